@@ -1,0 +1,1 @@
+"""Pure numpy kinematics and measures, and the Drake LeafSystems built on them."""

@@ -1,0 +1,417 @@
+"""Exact kinematics of an arm of revolute joints held in a Drake ``MultibodyPlant``.
+
+Notation (Drake monogram notation, SI units):
+
+  * ``W`` -- the world frame, which is the robot base (the paper's F_b).
+  * ``E`` -- the end-effector frame, a frame of the model (e.g. ``l_gripper_tool_frame``).
+  * ``T`` -- the tool tip, rigidly attached to E by ``X_ET``.
+
+For joint positions ``q`` [rad] (n joints, in chain order from the base to the tip):
+
+  * ``X_WT`` -- pose of T in W (``p_WT`` [m], ``R_WT``).
+  * ``J`` (6 x n) -- the Jacobian of the tool tip in W, rows ``[J_t; J_w]`` (the paper's
+    order, translational first): ``v_WT = J_t qdot`` [m/s] and ``w_WE = J_w qdot`` [rad/s],
+    both expressed in W. (Drake's ``CalcJacobianSpatialVelocity`` has rows ``[w; v]``.)
+  * ``H`` (n x 6 x n) -- its derivative, ``H[i] = dJ/dq_i`` [m/rad^2 and 1/rad].
+
+``H`` is computed analytically, in closed form, from the columns of ``J`` alone. For
+revolute joints the angular column j is the joint axis ``z_j`` and the translational
+column is ``v_j = z_j x (p_WT - o_j)``. Differentiating the product of exponentials
+(the Lie bracket of the joint twists), with ``i < j`` meaning "joint i is nearer the
+base than joint j":
+
+  * angular rows:       ``dz_j/dq_i = z_i x z_j``  if ``i < j``, else 0;
+  * translational rows: ``dv_j/dq_i = z_i x v_j``  if ``i < j``, else ``z_j x v_i``.
+
+(The second line is the method note's formula simplified with the Jacobi identity.)
+It is checked against Drake's ``AutoDiffXd`` plant in ``tests/test_kinematics.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import Frame, FrameIndex, JacobianWrtVariable, JointIndex
+
+__all__ = ["ArmKinematics", "ArmKinematicsResult", "KinematicsError"]
+
+
+class KinematicsError(ValueError):
+    """A model file, frame or joint that ``ArmKinematics`` cannot work with."""
+
+
+@dataclass(frozen=True)
+class ArmKinematicsResult:
+    """Everything the controller needs at one configuration ``q``.
+
+    Attributes:
+      q: joint positions [rad], shape (n,).
+      X_WT: pose of the tool tip T in the world W.
+      p_WT: position of T in W [m], shape (3,).
+      R_WT: orientation of T in W, shape (3, 3).
+      J: tool-tip Jacobian ``[J_t; J_w]`` in W, shape (6, n).
+      H: ``H[i] = dJ/dq_i``, shape (n, 6, n).
+    """
+
+    q: np.ndarray
+    X_WT: RigidTransform
+    p_WT: np.ndarray
+    R_WT: np.ndarray
+    J: np.ndarray
+    H: np.ndarray
+
+    @property
+    def J_t(self) -> np.ndarray:
+        """Translational Jacobian (3, n) [m/rad]."""
+        return self.J[:3]
+
+    @property
+    def J_w(self) -> np.ndarray:
+        """Rotational Jacobian (3, n) [1]."""
+        return self.J[3:]
+
+    @property
+    def H_t(self) -> np.ndarray:
+        """``dJ_t/dq_i`` stacked, shape (n, 3, n)."""
+        return self.H[:, :3, :]
+
+    @property
+    def H_w(self) -> np.ndarray:
+        """``dJ_w/dq_i`` stacked, shape (n, 3, n)."""
+        return self.H[:, 3:, :]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product along the last axis, with broadcasting (cheaper than np.cross)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
+def jacobian_derivative_from_jacobian(J: np.ndarray, precedes: np.ndarray) -> np.ndarray:
+    """Returns ``H`` (n, 6, n), ``H[i] = dJ/dq_i``, from the tool-tip Jacobian of revolute joints.
+
+    Args:
+      J: ``[J_t; J_w]`` (6, n) of an all-revolute chain, in W.
+      precedes: boolean (n, n); ``precedes[i, j]`` is True when joint i lies strictly
+        between the base and joint j on the chain.
+    """
+    z = J[3:].T  # (n, 3) joint axes in W
+    v = J[:3].T  # (n, 3) translational columns
+    z_x_v = _cross(z[:, None, :], v[None, :, :])  # [i, j] = z_i x v_j
+    z_x_z = _cross(z[:, None, :], z[None, :, :])  # [i, j] = z_i x z_j
+    upper = precedes[:, :, None]
+    H_t = np.where(upper, z_x_v, np.swapaxes(z_x_v, 0, 1))  # [i, j] = z_j x v_i when i >= j
+    H_w = np.where(upper, z_x_z, 0.0)
+    H = np.empty((J.shape[1], 6, J.shape[1]))
+    H[:, :3, :] = np.swapaxes(H_t, 1, 2)
+    H[:, 3:, :] = np.swapaxes(H_w, 1, 2)
+    return H
+
+
+class ArmKinematics:
+    """Tool pose, Jacobian and its analytic derivative for an arm of revolute joints.
+
+    The arm is the chain of joints from the world to the body of the end-effector frame
+    E. Every joint on that chain that moves must be revolute. Other degrees of freedom
+    of the plant (if any) are held at their default positions.
+
+    Construct it from a model file with :meth:`from_file` (it builds its own plant), or
+    from an existing finalized plant, so that a diagram reuses its plant::
+
+        kin = ArmKinematics(plant, plant.GetFrameByName("l_gripper_tool_frame"), X_ET)
+
+    It keeps its own plant context: it never touches a simulation's context.
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        end_effector_frame: Frame | str,
+        X_ET: RigidTransform | None = None,
+    ) -> None:
+        if not plant.is_finalized():
+            raise KinematicsError("ArmKinematics needs a finalized MultibodyPlant")
+        if isinstance(end_effector_frame, str):
+            if not plant.HasFrameNamed(end_effector_frame):
+                raise KinematicsError(
+                    f"unknown end-effector frame '{end_effector_frame}'; the model has: "
+                    + ", ".join(sorted(_frame_names(plant)))
+                )
+            end_effector_frame = plant.GetFrameByName(end_effector_frame)
+        self._plant = plant
+        self._frame_E = end_effector_frame
+        self._frame_W = plant.world_frame()
+        self._X_ET = RigidTransform() if X_ET is None else RigidTransform(X_ET)
+        self._p_ET = self._X_ET.translation().copy()
+        self._context = plant.CreateDefaultContext()
+
+        joints = _chain_joints(plant, end_effector_frame)
+        if not joints:
+            raise KinematicsError(f"frame '{end_effector_frame.name()}' is not moved by any joint")
+        self._joints = joints
+        self._q_index = np.array([j.position_start() for j in joints], dtype=int)
+        self._v_index = np.array([j.velocity_start() for j in joints], dtype=int)
+        n = len(joints)
+        self._n = n
+        # Joints are listed base to tip, so "nearer the base" is the list order.
+        self._precedes = np.triu(np.ones((n, n), dtype=bool), k=1)
+        self._q_full = plant.GetPositions(self._context).copy()
+        self._identity_q = plant.num_positions() == n and np.array_equal(
+            self._q_index, np.arange(n)
+        )
+        self._identity_v = plant.num_velocities() == n and np.array_equal(
+            self._v_index, np.arange(n)
+        )
+        lower = plant.GetPositionLowerLimits()[self._q_index]
+        upper = plant.GetPositionUpperLimits()[self._q_index]
+        self._q_lower = lower.copy()
+        self._q_upper = upper.copy()
+        self._v_limit = np.minimum(
+            -plant.GetVelocityLowerLimits()[self._v_index],
+            plant.GetVelocityUpperLimits()[self._v_index],
+        )
+        self._last: ArmKinematicsResult | None = None
+
+    @classmethod
+    def from_file(
+        cls,
+        path: str | Path,
+        end_effector_frame: str,
+        X_ET: RigidTransform | None = None,
+        base_frame: str | None = None,
+    ) -> ArmKinematics:
+        """Builds a plant from a URDF/SDF file and returns the kinematics of its arm.
+
+        The model's root body (or ``base_frame``, when given) is welded to the world,
+        unless the file already welds it.
+
+        Raises:
+          KinematicsError: the file is missing or cannot be parsed, a frame is unknown,
+            or a joint on the chain is not revolute.
+        """
+        plant = load_arm_plant(path, base_frame=base_frame)
+        return cls(plant, end_effector_frame, X_ET)
+
+    @classmethod
+    def from_plant(
+        cls,
+        plant: MultibodyPlant,
+        end_effector_frame: Frame | str,
+        X_ET: RigidTransform | None = None,
+    ) -> ArmKinematics:
+        """Same as the constructor; reads better beside :meth:`from_file`."""
+        return cls(plant, end_effector_frame, X_ET)
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def plant(self) -> MultibodyPlant:
+        return self._plant
+
+    @property
+    def num_joints(self) -> int:
+        """Number n of revolute joints on the chain from the base to E."""
+        return self._n
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Joint names in chain order (the order of ``q``)."""
+        return [j.name() for j in self._joints]
+
+    @property
+    def position_lower_limits(self) -> np.ndarray:
+        """Lower joint position limits [rad] (-inf for continuous joints)."""
+        return self._q_lower.copy()
+
+    @property
+    def position_upper_limits(self) -> np.ndarray:
+        """Upper joint position limits [rad] (+inf for continuous joints)."""
+        return self._q_upper.copy()
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        """Symmetric joint velocity limits [rad/s] (the tighter of the two bounds)."""
+        return self._v_limit.copy()
+
+    @property
+    def X_ET(self) -> RigidTransform:
+        """Pose of the tool tip T in the end-effector frame E."""
+        return RigidTransform(self._X_ET)
+
+    @property
+    def end_effector_frame(self) -> Frame:
+        return self._frame_E
+
+    @property
+    def position_indices(self) -> np.ndarray:
+        """Where the arm's q sits in the plant's position vector."""
+        return self._q_index.copy()
+
+    @property
+    def velocity_indices(self) -> np.ndarray:
+        """Where the arm's qdot sits in the plant's velocity vector."""
+        return self._v_index.copy()
+
+    # ----------------------------------------------------------------- evaluation
+    def _set_positions(self, q: np.ndarray) -> None:
+        if q.shape != (self._n,):
+            raise ValueError(f"q must have shape ({self._n},), got {q.shape}")
+        if self._identity_q:
+            self._plant.SetPositions(self._context, q)
+        else:
+            self._q_full[self._q_index] = q
+            self._plant.SetPositions(self._context, self._q_full)
+
+    def evaluate(self, q: np.ndarray) -> ArmKinematicsResult:
+        """Returns tool pose, Jacobian and its derivative at ``q`` [rad], in one call.
+
+        The last result is cached: asking again for the same ``q`` costs nothing.
+        """
+        q = np.asarray(q, dtype=float)
+        last = self._last
+        if last is not None and np.array_equal(last.q, q):
+            return last
+        self._set_positions(q)
+        plant, context = self._plant, self._context
+        X_WE = self._frame_E.CalcPoseInWorld(context)
+        X_WT = X_WE @ self._X_ET
+        Jv = plant.CalcJacobianSpatialVelocity(
+            context,
+            JacobianWrtVariable.kV,
+            self._frame_E,
+            self._p_ET,
+            self._frame_W,
+            self._frame_W,
+        )
+        if not self._identity_v:
+            Jv = Jv[:, self._v_index]
+        J = np.vstack((Jv[3:], Jv[:3]))
+        H = jacobian_derivative_from_jacobian(J, self._precedes)
+        result = ArmKinematicsResult(
+            q=q.copy(),
+            X_WT=X_WT,
+            p_WT=X_WT.translation().copy(),
+            R_WT=X_WT.rotation().matrix(),
+            J=J,
+            H=H,
+        )
+        self._last = result
+        return result
+
+    def tool_pose(self, q: np.ndarray) -> RigidTransform:
+        """``X_WT``: pose of the tool tip T in the world W at ``q`` [rad]."""
+        return self.evaluate(q).X_WT
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``J`` (6, n): rows ``[J_t; J_w]`` of the tool tip T, expressed in W."""
+        return self.evaluate(q).J
+
+    def jacobian_derivative(self, q: np.ndarray) -> np.ndarray:
+        """``H`` (n, 6, n) with ``H[i] = dJ/dq_i``, analytic (closed form)."""
+        return self.evaluate(q).H
+
+    def within_limits(self, q: np.ndarray, tolerance: float = 0.0) -> bool:
+        """True when ``q`` [rad] respects the joint position limits."""
+        q = np.asarray(q, dtype=float)
+        return bool(
+            np.all(q >= self._q_lower - tolerance) and np.all(q <= self._q_upper + tolerance)
+        )
+
+
+def _frame_names(plant: MultibodyPlant) -> list[str]:
+    names = []
+    for i in range(plant.num_frames()):
+        frame = plant.get_frame(FrameIndex(i))
+        if frame.name():
+            names.append(frame.name())
+    return names
+
+
+def _chain_joints(plant: MultibodyPlant, frame: Frame) -> list:
+    """Joints with degrees of freedom from the world to ``frame``'s body, base first."""
+    joint_of_child = {}
+    for i in plant.GetJointIndices():
+        joint = plant.get_joint(JointIndex(int(i)))
+        joint_of_child[int(joint.child_body().index())] = joint
+    world = int(plant.world_body().index())
+    body = frame.body()
+    chain = []
+    while int(body.index()) != world:
+        joint = joint_of_child.get(int(body.index()))
+        if joint is None:
+            raise KinematicsError(f"body '{body.name()}' is not connected to the world")
+        if joint.num_velocities() > 0:
+            if joint.type_name() != "revolute":
+                raise KinematicsError(
+                    f"joint '{joint.name()}' is of type '{joint.type_name()}': "
+                    "ArmKinematics supports revolute joints only"
+                )
+            chain.append(joint)
+        body = joint.parent_body()
+    chain.reverse()
+    return chain
+
+
+def add_arm_model(plant: MultibodyPlant, path: str | Path, base_frame: str | None = None) -> list:
+    """Parses an arm model file into ``plant`` (not finalized) and welds its base to W.
+
+    Returns the model instances added.
+
+    Raises:
+      KinematicsError: the file is missing or cannot be parsed, or ``base_frame`` is
+        unknown, or the model has several unconnected root bodies and no ``base_frame``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise KinematicsError(f"model file not found: {path}")
+    try:
+        instances = Parser(plant).AddModels(str(path))
+    except Exception as e:  # Drake raises RuntimeError with the parser's message.
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise KinematicsError(f"could not parse model file {path}: {first}") from None
+    if base_frame is not None:
+        if not plant.HasFrameNamed(base_frame):
+            raise KinematicsError(
+                f"unknown base frame '{base_frame}' in model file {path}; the model has: "
+                + ", ".join(sorted(_frame_names(plant)))
+            )
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base_frame))
+        return instances
+    roots = _root_bodies(plant, instances)
+    if len(roots) > 1:
+        raise KinematicsError(
+            f"model file {path} has several root bodies ("
+            + ", ".join(b.name() for b in roots)
+            + "); name the one to weld to the world with base_frame"
+        )
+    if roots:
+        plant.WeldFrames(plant.world_frame(), roots[0].body_frame())
+    return instances
+
+
+def _root_bodies(plant: MultibodyPlant, instances: list) -> list:
+    """Bodies of ``instances`` that no joint has as its child (free, not yet welded)."""
+    children = set()
+    for i in plant.GetJointIndices():
+        children.add(int(plant.get_joint(JointIndex(int(i))).child_body().index()))
+    roots = []
+    for instance in instances:
+        for index in plant.GetBodyIndices(instance):
+            if int(index) not in children:
+                roots.append(plant.get_body(index))
+    return roots
+
+
+def load_arm_plant(
+    path: str | Path, base_frame: str | None = None, time_step: float = 0.0
+) -> MultibodyPlant:
+    """A finalized plant holding only the arm of ``path``, its base welded to W."""
+    plant = MultibodyPlant(time_step)
+    add_arm_model(plant, path, base_frame=base_frame)
+    plant.Finalize()
+    return plant
