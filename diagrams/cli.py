@@ -1,9 +1,55 @@
-"""The ``redres`` command line: ``redres --help`` lists the subcommands."""
+"""The ``redres`` command line.
+
+Exit status: 0 success; 2 bad input (configuration, model, arguments, output directory)
+with a one-line message and no traceback (``--debug`` shows one); 130 interrupted by
+Ctrl-C (what was simulated is written, ``summary.json`` says ``"complete": false``).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+
+from diagrams.config import ConfigError, dump_config, load_config
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(ValueError):
+    """Bad input that is not a configuration field (e.g. an output directory)."""
+
+
+# ------------------------------------------------------------------ arguments
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number > 0")
+    return value
+
+
+def _add_config_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+    p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
+    p.add_argument("--mode", choices=["dynamic", "kinematic"], help="joint-level tracking")
+
+
+def _load(args) -> object:
+    config = load_config(args.config)
+    if getattr(args, "duration", None) is not None:
+        config.simulation.duration = args.duration
+    if getattr(args, "mode", None) is not None:
+        config.simulation.mode = args.mode
+    if getattr(args, "method", None) is not None:
+        config.controller.method = args.method
+    from diagrams.config import validate_config
+
+    validate_config(config, "command line")
+    return config
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,8 +63,80 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("config", help="print the full effective configuration as YAML")
+    p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+
+    p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
+    _add_config_arguments(p)
+    p.add_argument("--method", type=int, choices=[0, 1, 2], help="0, 1 or 2 (paper, VI-B)")
+    p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
+    p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
     return parser
+
+
+# ------------------------------------------------------------------- commands
+def _cmd_config(args) -> int:
+    config = load_config(args.config)
+    sys.stdout.write(dump_config(config))
+    return EXIT_OK
+
+
+def _summary_table(summary: dict) -> str:
+    def mm(x):
+        return "n/a" if x is None else f"{1e3 * x:.4f}"
+
+    e = summary["tracking_error_m"]
+    es = summary["tracking_error_after_settle_m"]
+    rows = [
+        ("method", summary["method"]),
+        ("mode", summary["mode"]),
+        (
+            "simulated [s]",
+            f"{summary['duration_s']:.1f}" + ("" if summary["complete"] else " (interrupted)"),
+        ),
+        ("ticks", summary["ticks"]),
+        ("|eta1| max / rms [mm]", f"{mm(e['max'])} / {mm(e['rms'])}"),
+        (
+            f"|eta1| after {summary['settle_time_s']:g} s max / rms [mm]",
+            f"{mm(es['max'])} / {mm(es['rms'])}",
+        ),
+        ("eta0 min (b0)", f"{summary['eta0']['min']:.4f} ({summary['eta0']['bound_b0']:g})"),
+        ("eta2 min (b2)", f"{summary['eta2']['min']:.4f} ({summary['eta2']['bound_b2']:.4f})"),
+        ("alpha_x mean [m/rad]", f"{summary['alpha_x']['mean']:.4f}"),
+        ("beta_z mean", f"{summary['beta_z']['mean']:.4f}"),
+        ("cos(phi) mean", f"{summary['cos_phi']['mean']:.4f}"),
+        (
+            "solver failures / fallback ticks",
+            f"{summary['solver']['failures']} / {summary['solver']['fallback_ticks']}",
+        ),
+        (
+            "wall time [s] (real-time factor)",
+            f"{summary['wall_time_s']:.1f} ({summary['real_time_factor'] or 0:.2f}x)",
+        ),
+    ]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k:<{width}}  {v}" for k, v in rows]
+    for w in summary.get("warnings", []):
+        lines.append(f"warning: {w}")
+    return "\n".join(lines)
+
+
+def _cmd_trace(args) -> int:
+    from diagrams.outputs import prepare_output_directory
+    from diagrams.trace_job import ProgressBar, run_trace
+
+    config = _load(args)
+    out = prepare_output_directory(args.out, args.force)
+    run = run_trace(config, out, record=not args.no_record, progress=ProgressBar("trace"))
+    print(_summary_table(run.summary))
+    print(f"outputs in {out}/")
+    return EXIT_OK if run.complete else EXIT_INTERRUPTED
+
+
+COMMANDS = {"config": _cmd_config, "trace": _cmd_trace}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -26,8 +144,21 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
-        return 0
-    return 0
+        return EXIT_OK
+    from diagrams.outputs import OutputDirectoryError
+
+    try:
+        return COMMANDS[args.command](args)
+    except (ConfigError, UsageError, OutputDirectoryError) as e:
+        if args.debug:
+            raise
+        print(f"redres {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print(f"redres {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -1,0 +1,112 @@
+"""PNG plots of one or several runs (matplotlib, no display needed).
+
+Each function takes a list of ``(label, logs, config)``: ``logs`` as in ``logs.npz``
+(``time``, ``measures``, ``p_WT``, ``reference``, ...). Units on every axis.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from diagrams.outputs import atomic_write  # noqa: E402
+from systems.measure_evaluator import MEASURE_NAMES  # noqa: E402
+
+__all__ = ["plot_constraints", "plot_ratios", "plot_tool_path"]
+
+_M = {name: i for i, name in enumerate(MEASURE_NAMES)}
+_COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
+
+
+def _save(fig, path: str | Path) -> Path:
+    def write(tmp: Path) -> None:
+        fig.savefig(tmp, format="png", dpi=110)
+
+    try:
+        return atomic_write(path, write)
+    finally:
+        plt.close(fig)
+
+
+def _in_plate(points_W: np.ndarray, config) -> np.ndarray:
+    X_WP = config.X_WP
+    R = X_WP.rotation().matrix()
+    return (points_W - X_WP.translation()) @ R  # rows: R_WP^T (p - p_WP)
+
+
+def plot_tool_path(runs, path: str | Path, title: str = "Tool path on the plate") -> Path:
+    """The reference and each run's tool tip in the plate's x-y plane [mm]."""
+    from diagrams.tracing import reference_polyline
+
+    fig, ax = plt.subplots(figsize=(6.4, 6.8))
+    config0 = runs[0][2]
+    curve = _in_plate(reference_polyline(config0).T, config0) * 1e3
+    ax.plot(curve[:, 0], curve[:, 1], color="0.75", lw=4, label="reference (closed curve)")
+    ref = _in_plate(runs[0][1]["reference"][:, :3], config0) * 1e3
+    ax.plot(ref[:, 0], ref[:, 1], color="k", lw=1.2, ls="--", label="reference (this run)")
+    for i, (label, logs, config) in enumerate(runs):
+        tool = _in_plate(logs["p_WT"], config) * 1e3
+        ax.plot(tool[:, 0], tool[:, 1], color=_COLORS[i % len(_COLORS)], lw=1.0, label=label)
+        ax.plot(tool[0, 0], tool[0, 1], "o", color=_COLORS[i % len(_COLORS)], ms=4)
+    ax.set_xlabel("x_P [mm]")
+    ax.set_ylabel("y_P [mm]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_constraints(runs, path: str | Path, title: str = "Constraints") -> Path:
+    """|eta1| [mm], eta0 with b0 and eta2 with b2 against time [s]."""
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.5), sharex=True)
+    config0 = runs[0][2]
+    for i, (label, logs, _config) in enumerate(runs):
+        t = logs["time"]
+        m = logs["measures"]
+        color = _COLORS[i % len(_COLORS)]
+        axes[0].plot(t, m[:, _M["eta1_norm"]] * 1e3, color=color, lw=1.0, label=label)
+        axes[1].plot(t, m[:, _M["eta0"]], color=color, lw=1.0, label=label)
+        axes[2].plot(t, m[:, _M["eta2"]], color=color, lw=1.0, label=label)
+    b0 = config0.controller.b0
+    b2 = config0.controller.b2
+    axes[1].axhline(b0, color="r", ls="--", lw=1.0, label=f"b0 = {b0:.3g}")
+    axes[2].axhline(b2, color="r", ls="--", lw=1.0, label=f"b2 = cos(30 deg) = {b2:.3f}")
+    axes[0].set_ylabel("|eta1| tracking error [mm]")
+    axes[1].set_ylabel("eta0 = sqrt(det(J J^T))")
+    axes[2].set_ylabel("eta2 = z_T . z_C [1]")
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[0].set_title(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_ratios(runs, path: str | Path, title: str = "Transmission ratios") -> Path:
+    """alpha_x [m/rad], beta_z [1] and cos(phi) [1] against time [s]."""
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.5), sharex=True)
+    for i, (label, logs, _config) in enumerate(runs):
+        t = logs["time"]
+        m = logs["measures"]
+        color = _COLORS[i % len(_COLORS)]
+        axes[0].plot(t, m[:, _M["alpha_x"]], color=color, lw=1.0, label=label)
+        axes[1].plot(t, m[:, _M["beta_z"]], color=color, lw=1.0, label=label)
+        axes[2].plot(t, m[:, _M["cos_phi"]], color=color, lw=1.0, label=label)
+    axes[0].set_ylabel("alpha_x [m/rad]")
+    axes[1].set_ylabel("beta_z [1]")
+    axes[2].set_ylabel("cos(phi) [1]")
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[0].set_title(title)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,0 +1,246 @@
+"""The pieces of the controller's QP, each a small class that adds its own variables,
+cost or constraint to a Drake ``MathematicalProgram`` once, and updates its coefficients
+in place every tick.
+
+Notation: W world, T tool tip, C contact frame (x_C curve tangent, z_C plate normal).
+``qdot`` [rad/s] are the joint velocities the QP decides; the slacks ``nu0`` [1/s],
+``nu1`` [m/s] and ``nu2`` [1/s] relax the rows they belong to.
+
+The QP of method.md (Drake's ``AddQuadraticCost(Q, b, x)`` means ``0.5 x^T Q x + b^T x``,
+hence the factors 2)::
+
+    minimise   c^T qdot + qdot^T Q qdot + w0 nu0^2 + w1 |nu1|^2 + w2 nu2^2
+    subject to grad(eta0)^T qdot + nu0 >= -k0 (eta0 - b0)          SingularityRow
+               J_t qdot + nu1 = -k1 (p_WT - p_WC) [+ v_WC]            TrackingRow
+               grad(eta2)^T qdot + nu2 >= -k2 (eta2 - b2)           OrientationRow
+               position and velocity limits on qdot                 JointLimitBounds
+
+``c`` comes from the task measure eta3 (TaskMeasureCost) and ``Q`` from
+JointVelocityCost. Adding a row means adding a class here and listing it in the
+controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram, MathematicalProgramResult
+
+from systems.kinematics import ArmKinematicsResult
+from systems.measures import TaskMeasures
+
+__all__ = [
+    "JointLimitBounds",
+    "JointVelocityCost",
+    "OrientationRow",
+    "QpTerm",
+    "SingularityRow",
+    "TaskMeasureCost",
+    "Tick",
+    "TrackingRow",
+]
+
+
+@dataclass
+class Tick:
+    """What every piece may read at one control tick.
+
+    Attributes:
+      q: joint positions [rad] (n,).
+      kin: tool pose, J and dJ/dq at q.
+      measures: the measures and their gradients at q for this tick's directions.
+      p_WC: contact reference position [m]; v_WC: its velocity [m/s]; R_WC: its frame.
+      w_beta: this tick's weight of beta_z in eta3 (fixed or computed).
+      dt: control period [s].
+    """
+
+    q: np.ndarray
+    kin: ArmKinematicsResult
+    measures: TaskMeasures
+    p_WC: np.ndarray
+    v_WC: np.ndarray
+    R_WC: np.ndarray
+    w_beta: float
+    dt: float
+
+
+class QpTerm:
+    """A piece of the QP. Subclasses add their bindings in ``__init__``."""
+
+    #: Names of the slack values this piece reports (in ``slacks``).
+    slack_names: tuple[str, ...] = ()
+    #: Names of the activity counts this piece reports (in ``active_rows``).
+    active_names: tuple[str, ...] = ()
+
+    def update(self, tick: Tick) -> None:
+        """Writes this tick's coefficients into the program, in place."""
+
+    def slacks(self, x: np.ndarray) -> tuple[float, ...]:
+        """The slack values (as reported in the status) at the solution ``x``."""
+        return ()
+
+    def active_rows(self, x: np.ndarray, tolerance: float) -> tuple[float, ...]:
+        """How many of this piece's inequality rows are at their bound at ``x``."""
+        return ()
+
+
+def _slack(prog: MathematicalProgram, size: int, name: str, weight: float):
+    """A slack variable of ``size`` with the cost ``weight |nu|^2``."""
+    nu = prog.NewContinuousVariables(size, name)
+    prog.AddQuadraticCost(2.0 * weight * np.eye(size), np.zeros(size), nu, is_convex=True)
+    return nu
+
+
+class JointVelocityCost(QpTerm):
+    """``qdot^T Q qdot`` with a constant positive diagonal ``Q`` [s^2/rad^2]."""
+
+    def __init__(self, prog: MathematicalProgram, qdot, weights: np.ndarray) -> None:
+        weights = np.broadcast_to(np.asarray(weights, dtype=float), (len(qdot),))
+        prog.AddQuadraticCost(np.diag(2.0 * weights), np.zeros(len(qdot)), qdot, is_convex=True)
+
+
+class TaskMeasureCost(QpTerm):
+    """``c^T qdot`` from the task measure eta3 (methods 1 and 2; absent in method 0).
+
+    ``velocity`` formulation: ``c = -grad(eta3)``, eta3 = w_alpha alpha_x + w_beta beta_z
+    is maximised. ``force``: ``c = +grad(eta3)``, eta3 = w_alpha gamma_x + w_beta gamma_z
+    is minimised (the paper's surrogate). The weights are held constant in the gradient.
+    """
+
+    def __init__(self, prog: MathematicalProgram, qdot, w_alpha: float, formulation: str):
+        self._w_alpha = w_alpha
+        self._formulation = formulation
+        self._sign = -1.0 if formulation == "velocity" else 1.0
+        self._binding = prog.AddLinearCost(np.zeros(len(qdot)), 0.0, qdot)
+
+    def update(self, tick: Tick) -> None:
+        grad = tick.measures.eta3_gradient(self._w_alpha, tick.w_beta, self._formulation)
+        self._binding.evaluator().UpdateCoefficients(self._sign * grad, 0.0)
+
+
+class _SlackedInequalityRow(QpTerm):
+    """``g^T qdot + nu >= -k (eta - b)`` with the slack cost ``w nu^2``."""
+
+    def __init__(self, prog, qdot, gain: float, bound: float, weight: float, name: str):
+        self._gain = gain
+        self._bound = bound
+        self._n = len(qdot)
+        self._nu = _slack(prog, 1, name, weight)
+        self._vars = np.concatenate((qdot, self._nu))
+        self._A = np.zeros((1, self._n + 1))
+        self._A[0, -1] = 1.0
+        self._lb = np.zeros(1)
+        self._binding = prog.AddLinearConstraint(self._A, self._lb, np.full(1, np.inf), self._vars)
+        self._index = prog.FindDecisionVariableIndices(self._vars)
+
+    def _set(self, gradient: np.ndarray, value: float) -> None:
+        self._A[0, : self._n] = gradient
+        self._lb[0] = -self._gain * (value - self._bound)
+        evaluator = self._binding.evaluator()
+        evaluator.UpdateCoefficients(self._A, self._lb, evaluator.upper_bound())
+
+    def slacks(self, x):
+        return (float(x[self._index[-1]]),)
+
+    def active_rows(self, x, tolerance):
+        value = float(self._A[0] @ x[self._index])
+        return (float(value - self._lb[0] <= tolerance * max(1.0, abs(self._lb[0]))),)
+
+
+class SingularityRow(_SlackedInequalityRow):
+    """Keeps eta0 out of the singular region: ``grad(eta0)^T qdot + nu0 >= -k0 (eta0 - b0)``."""
+
+    slack_names = ("nu0",)
+    active_names = ("singularity_row_active",)
+
+    def __init__(self, prog, qdot, k0: float, b0: float, w0: float) -> None:
+        super().__init__(prog, qdot, k0, b0, w0, "nu0")
+
+    def update(self, tick: Tick) -> None:
+        self._set(tick.measures.eta0_gradient, tick.measures.eta0)
+
+
+class OrientationRow(_SlackedInequalityRow):
+    """Keeps z_T in the cone about z_C: ``-z_C^T [z_T]x J_w qdot + nu2 >= -k2 (eta2 - b2)``
+    (a static plate)."""
+
+    slack_names = ("nu2",)
+    active_names = ("orientation_row_active",)
+
+    def __init__(self, prog, qdot, k2: float, b2: float, w2: float) -> None:
+        super().__init__(prog, qdot, k2, b2, w2, "nu2")
+
+    def update(self, tick: Tick) -> None:
+        self._set(tick.measures.eta2_gradient, tick.measures.eta2)
+
+
+class TrackingRow(QpTerm):
+    """The tool tip follows the curve: ``J_t qdot + nu1 = -k1 (p_WT - p_WC) [+ v_WC]``."""
+
+    slack_names = ("nu1_norm",)
+
+    def __init__(self, prog, qdot, k1: float, w1: float, feedforward: bool) -> None:
+        self._k1 = k1
+        self._feedforward = feedforward
+        self._n = len(qdot)
+        self._nu = _slack(prog, 3, "nu1", w1)
+        self._A = np.hstack((np.zeros((3, self._n)), np.eye(3)))
+        self._binding = prog.AddLinearEqualityConstraint(
+            self._A, np.zeros(3), np.concatenate((qdot, self._nu))
+        )
+        self._nu_index = prog.FindDecisionVariableIndices(self._nu)
+
+    def update(self, tick: Tick) -> None:
+        self._A[:, : self._n] = tick.kin.J_t
+        rhs = -self._k1 * (tick.kin.p_WT - tick.p_WC)
+        if self._feedforward:
+            rhs = rhs + tick.v_WC
+        self._binding.evaluator().UpdateCoefficients(self._A, rhs)
+
+    def slacks(self, x):
+        return (float(np.linalg.norm(x[self._nu_index])),)
+
+
+class JointLimitBounds(QpTerm):
+    """Hard bounds on qdot: ``|qdot| <= v_max`` and ``q + dt qdot`` within the position
+    limits shrunk by ``margin`` [rad]. Both are clipped to [-v_max, v_max], so that a q
+    already outside a limit asks for the fastest allowed return and the box is never empty.
+    """
+
+    active_names = ("joint_limits_active",)
+
+    def __init__(self, prog, qdot, lower, upper, velocity_limits, margin: float) -> None:
+        self._lower = np.asarray(lower, float) + margin
+        self._upper = np.asarray(upper, float) - margin
+        self._vmax = np.asarray(velocity_limits, float)
+        n = len(qdot)
+        self._binding = prog.AddBoundingBoxConstraint(-self._vmax, self._vmax, qdot)
+        self._index = prog.FindDecisionVariableIndices(qdot)
+        self.lb = -self._vmax.copy()
+        self.ub = self._vmax.copy()
+        self._n = n
+
+    def update(self, tick: Tick) -> None:
+        vmax = self._vmax
+        with np.errstate(invalid="ignore"):  # inf - inf cannot happen; -inf limits give -inf
+            lb = np.clip((self._lower - tick.q) / tick.dt, -vmax, vmax)
+            ub = np.clip((self._upper - tick.q) / tick.dt, -vmax, vmax)
+        crossed = lb > ub  # only when the margins leave no room: stand still between them
+        if np.any(crossed):
+            mid = 0.5 * (lb + ub)
+            lb = np.where(crossed, mid, lb)
+            ub = np.where(crossed, mid, ub)
+        self.lb, self.ub = lb, ub
+        self._binding.evaluator().set_bounds(lb, ub)
+
+    def active_rows(self, x, tolerance):
+        qdot = x[self._index]
+        scale = tolerance * np.maximum(1.0, self._vmax)
+        active = (qdot - self.lb <= scale) | (self.ub - qdot <= scale)
+        return (float(np.count_nonzero(active)),)
+
+
+def solution_vector(result: MathematicalProgramResult) -> np.ndarray:
+    """All decision variables at the solution, in the program's order."""
+    return result.get_x_val()
