@@ -132,14 +132,19 @@ class ControllerConfig:
     # Singular-region bound on eta0 (sqrt(det(J J^T)) of the 6 x 7 J, in m^3 per rad^6):
     # about a quarter of the default start's eta0 = 0.109, so the start is well outside.
     b0: float = 0.03
-    w0: float = 1e5  # slack weight: nearly hard (1e-3 of violation costs 0.1, > motion cost)
+    # Slack weights make the rows nearly hard. Against qdot^T Q qdot, a row
+    # g^T qdot + nu >= d leaves the slack nu = d q / (q + w |g|^2): with |grad eta0|^2 ~ 7e-3
+    # here, w0 = 1e8 leaves 0.15 % of the demanded rate undone.
+    w0: float = 1e8
     # [1/s] tracking gain: a 0.2 s time constant (40 ticks at 200 Hz, far from the one-tick
     # delay limit); without feed-forward the tool lags by |v_WC| / k1 <= 0.7 mm.
     k1: float = 5.0
-    w1: float = 1e6  # slack weight on tracking: primary task, 10x the inequality slacks
+    # The tracking slack: the tool velocity is damped by q / (q + w1 alpha^2) with
+    # alpha^2 ~ 0.1 m^2/rad^2: 0.1 % at w1 = 1e7.
+    w1: float = 1e7
     k2: float = 1.0  # [1/s] same time constant as the eta0 row
     b2: float = math.cos(math.pi / 6)  # orientation cone: 30 deg (paper)
-    w2: float = 1e5  # slack weight, as w0
+    w2: float = 1e7  # |grad eta2|^2 ~ 0.5 near the cone's edge: 0.02 % left undone
     position_limit_margin: float = 0.02  # [rad] stay this far inside each position limit
     velocity_limit_scale: float = 1.0  # fraction of the model's velocity limits allowed
     active_tolerance: float = 1e-6  # a row within this of its bound is reported active

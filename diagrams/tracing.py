@@ -399,6 +399,10 @@ def simulate(
         if "time" not in logs:
             logs["time"] = log.sample_times().copy()
         logs[name] = log.data().T.copy()
+    # When the periodic publish fell on the end time as well, the forced one repeats it.
+    t_log = logs["time"]
+    if t_log.size >= 2 and t_log[-1] - t_log[-2] < 1e-9:
+        logs = {name: value[:-1] for name, value in logs.items()}
     n = logs["position"].shape[1]
     run = TracingRun(
         config=config,

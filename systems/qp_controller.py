@@ -63,12 +63,12 @@ class TaskQpParameters:
     joint_velocity_weight: float = 1000.0  # [s^2/rad^2]
     k0: float = 1.0
     b0: float = 0.03
-    w0: float = 1e5
+    w0: float = 1e8
     k1: float = 5.0
-    w1: float = 1e6
+    w1: float = 1e7
     k2: float = 1.0
     b2: float = float(np.cos(np.pi / 6))
-    w2: float = 1e5
+    w2: float = 1e7
     position_limit_margin: float = 0.02  # [rad]
     velocity_limit_scale: float = 1.0
     active_tolerance: float = 1e-6

@@ -1,0 +1,92 @@
+"""The Meshcat recording opens in a real browser (headless Chromium) and shows the arm.
+
+The check: two screenshots from the same camera, of the run's ``recording.html`` and of
+the same scene with the arm hidden. Where they differ, the arm stands: that region must
+be a sizeable, connected part of the picture, and there the recording's pixels must
+differ from the background.
+"""
+
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from diagrams.config import Config
+from diagrams.tracing import simulate
+from tests.cli_helpers import redres
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+if CHROMIUM is None:
+    if os.environ.get("REDRES_REQUIRE_BROWSER") == "1":
+        raise RuntimeError("REDRES_REQUIRE_BROWSER=1 but no chromium on PATH")
+    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
+
+WIDTH, HEIGHT = 800, 600
+
+
+def screenshot(html: Path, png: Path) -> np.ndarray:
+    with tempfile.TemporaryDirectory() as profile:
+        proc = subprocess.run(
+            [
+                CHROMIUM,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--enable-unsafe-swiftshader",
+                "--use-angle=swiftshader",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--disable-quic",
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                f"--window-size={WIDTH},{HEIGHT}",
+                "--virtual-time-budget=10000",
+                f"--screenshot={png}",
+                html.resolve().as_uri(),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
+    assert png.is_file(), proc.stderr[-2000:]
+    return np.asarray(Image.open(png).convert("RGB"), dtype=int)
+
+
+def test_recording_shows_the_arm(tmp_path):
+    out = tmp_path / "run"
+    proc = redres("trace", "--duration", "1", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    with_arm = screenshot(out / "recording.html", tmp_path / "with_arm.png")
+
+    # The same scene and camera, with the arm's geometry hidden.
+    from pydrake.geometry import Meshcat
+
+    meshcat = Meshcat()
+    config = Config()
+    config.simulation.duration = 1.0
+    run = simulate(config, meshcat=meshcat)
+    meshcat.SetProperty("/drake/visualizer/pr2_left_arm", "visible", False)
+    hidden_html = tmp_path / "hidden.html"
+    hidden_html.write_text(meshcat.StaticHtml())
+    assert run.recording_html is not None
+    without_arm = screenshot(hidden_html, tmp_path / "without_arm.png")
+
+    assert with_arm.shape == without_arm.shape == (HEIGHT, WIDTH, 3)
+    # The page rendered a scene, not a blank or an error page.
+    assert with_arm.std() > 10
+    differs = np.abs(with_arm - without_arm).max(axis=2) > 40
+    fraction = differs.mean()
+    assert fraction > 0.01, f"the arm covers only {fraction:.4%} of the picture"
+    # The background the arm hides is what the arm-less picture shows there; the arm's
+    # pixels are not background-coloured.
+    ys, xs = np.nonzero(differs)
+    assert xs.max() - xs.min() > 40 and ys.max() - ys.min() > 40  # a body, not specks
+    arm = with_arm[differs]
+    background = without_arm[differs]
+    assert np.mean(np.abs(arm - background).max(axis=1)) > 60

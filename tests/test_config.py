@@ -1,0 +1,106 @@
+"""Configuration: defaults, partial files, round trips and errors that name the field."""
+
+import dataclasses
+import math
+
+import pytest
+
+from diagrams.config import (
+    Config,
+    ConfigError,
+    dump_config,
+    load_config,
+    parse_config,
+    validate_config,
+)
+
+
+def test_defaults_are_the_papers_values_and_valid():
+    c = load_config()
+    assert (c.lissajous.a, c.lissajous.b) == (0.1, 0.1)
+    assert (c.lissajous.omega_x, c.lissajous.omega_y) == (0.03, 0.02)
+    assert (c.lissajous.delta_x, c.lissajous.delta_y) == (0.7853, 0.0)
+    assert c.controller.control_rate == 200.0
+    assert c.controller.w_alpha == c.controller.w_beta == 200.0
+    assert c.controller.b2 == pytest.approx(math.cos(math.pi / 6))
+    assert c.controller.feedforward is False
+    assert c.arm.tool.xyz == [0.05, 0.0, 0.0]
+    assert c.arm.tool.rpy[2] == pytest.approx(math.pi / 12)
+    assert c.simulation.duration == 628.3
+    assert c.model_path.is_file()
+
+
+def test_a_partial_file_merges_over_the_defaults(tmp_path):
+    f = tmp_path / "partial.yaml"
+    f.write_text("controller: {method: 0, feedforward: true}\nsimulation: {duration: 12}\n")
+    c = load_config(f)
+    assert c.controller.method == 0 and c.controller.feedforward is True
+    assert c.simulation.duration == 12.0
+    defaults = Config()
+    assert c.lissajous == defaults.lissajous and c.plate == defaults.plate
+    assert c.controller.k1 == defaults.controller.k1
+
+
+def test_dump_is_accepted_back_unchanged(tmp_path):
+    c = Config()
+    c.controller.method = 1
+    c.plate.xyz = [0.5, 0.2, 0.6]
+    f = tmp_path / "full.yaml"
+    f.write_text(dump_config(c))
+    assert load_config(f) == c
+
+
+def test_empty_file_gives_the_defaults(tmp_path):
+    f = tmp_path / "empty.yaml"
+    f.write_text("")
+    assert load_config(f) == Config()
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("controller: {gain: 3}", "unknown key 'controller.gain'"),
+        ("lissajous: {a: fast}", "lissajous.a = 'fast': must be a number"),
+        ("controller: {method: 1.5}", "controller.method = 1.5: must be an integer"),
+        ("controller: {feedforward: 1}", "controller.feedforward = 1: must be true or false"),
+        ("plate: {xyz: 3}", "plate.xyz = 3: must be a list of a number"),
+        ("plate: {xyz: [1, 2]}", "plate.xyz = [1.0, 2.0]: must have 3 entries"),
+        ("lissajous: {a: -0.1}", "lissajous.a = -0.1: must be > 0"),
+        ("lissajous: {omega_x: .inf}", "lissajous.omega_x = inf: must be a finite number"),
+        ("controller: {method: 3}", "controller.method = 3: must be 0, 1 or 2"),
+        ("controller: {b2: 1.5}", "controller.b2 = 1.5: must be in (0, 1]"),
+        ("controller: {b2: 0}", "controller.b2 = 0.0: must be in (0, 1]"),
+        ("controller: {b0: -1}", "controller.b0 = -1.0: must be >= 0"),
+        ("controller: {w1: -5}", "controller.w1 = -5.0: must be >= 0"),
+        ("controller: {control_rate: 0}", "controller.control_rate = 0.0: must be > 0"),
+        ("controller: {formulation: torque}", "controller.formulation = 'torque'"),
+        ("simulation: {duration: 0}", "simulation.duration = 0.0: must be > 0"),
+        ("simulation: {mode: real}", "simulation.mode = 'real'"),
+        (
+            "simulation: {mode: dynamic, time_step: 0.003}",
+            "simulation.time_step = 0.003: the control period",
+        ),
+        ("arm: {initial_positions: []}", "arm.initial_positions is empty"),
+        ("[1, 2]", "the configuration must be a mapping"),
+        ("controller: {method: 0}\ncontroller: {method: 1}", "the key 'controller' is given twice"),
+        ("controller: {method: [0", "malformed YAML"),
+    ],
+)
+def test_bad_values_name_the_field(text, message):
+    with pytest.raises(ConfigError) as e:
+        parse_config(text, "test.yaml")
+    assert message in str(e.value)
+    assert str(e.value).startswith("test.yaml: ")
+    assert "\n" not in str(e.value)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="configuration file not found"):
+        load_config(tmp_path / "nope.yaml")
+
+
+def test_validate_catches_programmatic_changes():
+    c = dataclasses.replace(Config())
+    c.controller.k1 = float("nan")
+    with pytest.raises(ConfigError, match="controller.k1 = nan: must be a finite number"):
+        validate_config(c)

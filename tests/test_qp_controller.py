@@ -1,0 +1,244 @@
+"""The QP controller: tiny cases with known answers, the direction of the eta3 term,
+limits, the safe fallback, and the system in isolation (EvalUniquePeriodicDiscreteUpdate)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.solvers import MathematicalProgramResult, SolutionResult
+
+from diagrams.config import Config
+from systems import measures as m
+from systems.kinematics import ArmKinematics
+from systems.qp_controller import (
+    STATUS_NAMES,
+    TaskQpController,
+    TaskQpParameters,
+    TaskQpSolver,
+    status_index,
+)
+
+CONFIG = Config()
+Q0 = np.array(CONFIG.arm.initial_positions)
+R_WC = np.eye(3)  # x_C = x_W, z_C = z_W: the default plate's frame
+
+
+@pytest.fixture(scope="module")
+def kin():
+    return ArmKinematics.from_file(CONFIG.model_path, CONFIG.arm.end_effector_frame, CONFIG.X_ET)
+
+
+def _params(**kw) -> TaskQpParameters:
+    return dataclasses.replace(TaskQpParameters(), **kw)
+
+
+def test_tracking_only_has_the_damped_least_squares_answer(kin):
+    """Method 0 with the inequality rows inactive: eliminating nu1 = r - J_t qdot,
+    qdot = argmin q |qdot|^2 + w1 |r - J_t qdot|^2 = (q I + w1 J_t^T J_t)^-1 w1 J_t^T r."""
+    p = _params(method=0, k1=5.0, w1=1e4, joint_velocity_weight=2.0)
+    qp = TaskQpSolver(kin, p)
+    r = kin.evaluate(Q0)
+    e = np.array([0.004, -0.002, 0.003])  # [m] the tool is off the reference by e
+    p_WC = r.p_WT - e
+    qdot, status = qp.solve(Q0, p_WC, np.zeros(3), R_WC)
+    J = r.J_t
+    rhs = -p.k1 * e
+    expected = np.linalg.solve(2.0 * np.eye(7) + p.w1 * J.T @ J, p.w1 * J.T @ rhs)
+    np.testing.assert_allclose(qdot, expected, rtol=1e-5, atol=1e-9)
+    assert status[status_index("solver_success")] == 1
+    assert status[status_index("singularity_row_active")] == 0
+    assert status[status_index("orientation_row_active")] == 0
+    # the slack is what the damping leaves undone
+    nu1 = rhs - J @ expected
+    assert status[status_index("nu1_norm")] == pytest.approx(np.linalg.norm(nu1), rel=1e-4)
+
+
+def test_feedforward_adds_the_reference_velocity(kin):
+    """With e = 0, the tool moves at v_WC (damped by Q against w1, as in the closed form
+    above) with feed-forward, and not at all without."""
+    r = kin.evaluate(Q0)
+    v_WC = np.array([0.002, 0.001, 0.0])  # [m/s]
+    p = _params(method=0)
+    J = r.J_t
+    damped = J @ np.linalg.solve(
+        p.joint_velocity_weight * np.eye(7) + p.w1 * J.T @ J, p.w1 * J.T @ v_WC
+    )
+    assert np.linalg.norm(damped - v_WC) < 0.02 * np.linalg.norm(v_WC)  # ~1 % damping
+    for feedforward, expected in ((True, damped), (False, np.zeros(3))):
+        qp = TaskQpSolver(kin, dataclasses.replace(p, feedforward=feedforward))
+        qdot, _ = qp.solve(Q0, r.p_WT, v_WC, R_WC)
+        np.testing.assert_allclose(J @ qdot, expected, rtol=1e-5, atol=1e-9)
+
+
+def _climb(kin, params, steps=40):
+    """Ticks with the reference kept at the tool tip: only the posture terms move q."""
+    q = Q0.copy()
+    values = []
+    qp = TaskQpSolver(kin, params)
+    for _ in range(steps):
+        r = kin.evaluate(q)
+        tm = m.evaluate_task_measures(r.J, r.H, R_WC[:, 0], R_WC[:, 2], r.R_WT[:, 2], False)
+        values.append((tm.alpha_x, tm.gamma_x, r.p_WT.copy()))
+        qdot, status = qp.solve(q, r.p_WT, np.zeros(3), R_WC)
+        assert status[status_index("solver_success")] == 1
+        q = q + params.control_period * qdot
+    return values
+
+
+@pytest.mark.parametrize("method", [1, 2])
+def test_velocity_formulation_increases_alpha_x(kin, method):
+    values = _climb(kin, _params(method=method, formulation="velocity"))
+    alphas = np.array([v[0] for v in values])
+    assert np.all(np.diff(alphas) > 0), "alpha_x must increase at every tick"
+    tool = np.array([v[2] for v in values])
+    assert np.max(np.linalg.norm(tool - tool[0], axis=1)) < 1e-4  # [m] while the tool stays
+
+
+@pytest.mark.parametrize("method", [1, 2])
+def test_force_formulation_decreases_gamma_x_and_still_increases_alpha_x(kin, method):
+    values = _climb(kin, _params(method=method, formulation="force"))
+    gammas = np.array([v[1] for v in values])
+    alphas = np.array([v[0] for v in values])
+    assert np.all(np.diff(gammas) < 0), "gamma_x must decrease at every tick"
+    assert alphas[-1] > alphas[0]  # the surrogate moves alpha_x the right way here
+
+
+def test_method_0_holds_still_on_the_reference(kin):
+    qp = TaskQpSolver(kin, _params(method=0))
+    r = kin.evaluate(Q0)
+    qdot, _ = qp.solve(Q0, r.p_WT, np.zeros(3), R_WC)
+    np.testing.assert_allclose(qdot, 0.0, atol=1e-8)
+
+
+def test_singularity_row_pushes_eta0_up_when_the_bound_is_above(kin):
+    r = kin.evaluate(Q0)
+    eta0 = m.manipulability(r.J)
+    qp = TaskQpSolver(kin, _params(method=0, b0=eta0 + 0.01, k0=1.0))
+    qdot, status = qp.solve(Q0, r.p_WT, np.zeros(3), R_WC)
+    grad = m.manipulability_gradient(r.J, r.H)
+    # The row asks for d eta0/dt >= k0 (b0 - eta0) = d = 0.01 /s. Active, with the slacks
+    # eliminated (nu1 = -J_t qdot, nu0 = d - g^T qdot), the QP is unconstrained:
+    # (q I + w1 J_t^T J_t + w0 g g^T) qdot = w0 g d.
+    p = qp.params
+    d = 0.01
+    A = p.joint_velocity_weight * np.eye(7) + p.w1 * r.J_t.T @ r.J_t + p.w0 * np.outer(grad, grad)
+    expected = np.linalg.solve(A, p.w0 * grad * d)
+    np.testing.assert_allclose(qdot, expected, rtol=1e-4, atol=1e-8)
+    rate = grad @ qdot
+    assert rate >= 0.98 * d  # nearly hard: the slack takes the rest
+    assert status[status_index("nu0")] == pytest.approx(d - rate, abs=1e-6)
+    assert status[status_index("singularity_row_active")] == 1
+    # w0 > w1: keeping out of the singular region wins over tracking, which yields a little.
+    assert np.linalg.norm(r.J_t @ qdot) < 5e-4  # [m/s]
+
+
+def test_joint_limits_are_hard(kin):
+    """A joint at its position limit (minus margin) is not driven past it, and no joint
+    exceeds its velocity limit, whatever the tracking asks."""
+    lower = kin.position_lower_limits
+    q = Q0.copy()
+    q[3] = lower[3] + 0.02  # the elbow exactly at the margin
+    p = _params(method=2, velocity_limit_scale=0.1)
+    qp = TaskQpSolver(kin, p)
+    r = kin.evaluate(q)
+    qdot, status = qp.solve(q, r.p_WT + np.array([0.3, -0.3, 0.3]), np.zeros(3), R_WC)
+    vmax = 0.1 * kin.velocity_limits
+    assert np.all(np.abs(qdot) <= vmax + 1e-12)
+    assert q[3] + p.control_period * qdot[3] >= lower[3] + 0.02 - 1e-12
+    assert status[status_index("joint_limits_active")] >= 1
+
+
+def test_outside_a_limit_the_box_asks_for_a_return(kin):
+    lower = kin.position_lower_limits
+    q = Q0.copy()
+    q[1] = lower[1] - 0.05  # beyond the limit
+    qp = TaskQpSolver(kin, _params(method=0))
+    r = kin.evaluate(q)
+    qdot, status = qp.solve(q, r.p_WT, np.zeros(3), R_WC)
+    assert qdot[1] > 0 and status[status_index("solver_success")] == 1
+
+
+class _FailingSolver:
+    """Stands in for OSQP: reports an iteration limit, or raises."""
+
+    def __init__(self, raise_error=False):
+        self.raise_error = raise_error
+        self.calls = 0
+
+    def Solve(self, prog, initial_guess, options, result: MathematicalProgramResult):
+        self.calls += 1
+        if self.raise_error:
+            raise RuntimeError("injected solver crash")
+        result.set_solution_result(SolutionResult.kIterationLimit)
+
+
+@pytest.mark.parametrize("raise_error", [False, True])
+def test_injected_solver_failure_falls_back_to_zero_velocity(kin, raise_error):
+    qp = TaskQpSolver(kin, _params(), solver=_FailingSolver(raise_error))
+    r = kin.evaluate(Q0)
+    qdot, status = qp.solve(Q0, r.p_WT + 0.01, np.zeros(3), R_WC, previous_fallbacks=3)
+    np.testing.assert_array_equal(qdot, np.zeros(7))
+    assert status[status_index("fallback")] == 1
+    assert status[status_index("solver_success")] == 0
+    assert status[status_index("fallback_count")] == 4
+    assert np.all(np.isfinite(status))
+
+
+def test_real_osqp_failure_with_one_iteration_falls_back(kin):
+    qp = TaskQpSolver(kin, _params(max_iter=1, polishing=False))
+    r = kin.evaluate(Q0)
+    qdot, status = qp.solve(Q0, r.p_WT + 0.01, np.zeros(3), R_WC)
+    assert status[status_index("fallback")] == 1
+    np.testing.assert_array_equal(qdot, 0.0)
+
+
+@pytest.mark.parametrize("bad", ["q", "p_WC", "v_WC", "R_WC"])
+def test_non_finite_inputs_fall_back(kin, bad):
+    qp = TaskQpSolver(kin, _params())
+    r = kin.evaluate(Q0)
+    inputs = {"q": Q0.copy(), "p_WC": r.p_WT.copy(), "v_WC": np.zeros(3), "R_WC": np.eye(3)}
+    inputs[bad] = inputs[bad].astype(float)
+    inputs[bad].flat[0] = np.nan if bad != "v_WC" else np.inf
+    qdot, status = qp.solve(inputs["q"], inputs["p_WC"], inputs["v_WC"], inputs["R_WC"])
+    np.testing.assert_array_equal(qdot, 0.0)
+    assert status[status_index("fallback")] == 1
+    assert np.all(np.isfinite(status))
+
+
+def test_system_in_isolation_matches_the_solver(kin):
+    params = _params(method=2)
+    dut = TaskQpController(kin, params)
+    context = dut.CreateDefaultContext()
+    r = kin.evaluate(Q0)
+    p_WC = r.p_WT + np.array([0.001, 0.0, -0.002])
+    v_WC = np.array([0.002, 0.0, 0.0])
+    dut.GetInputPort("position").FixValue(context, Q0)
+    dut.GetInputPort("p_WC").FixValue(context, p_WC)
+    dut.GetInputPort("v_WC").FixValue(context, v_WC)
+    dut.GetInputPort("R_WC").FixValue(context, np.eye(3).flatten(order="F"))
+    # Before any tick the command is zero.
+    np.testing.assert_array_equal(dut.GetOutputPort("commanded_velocity").Eval(context), 0.0)
+    update = dut.EvalUniquePeriodicDiscreteUpdate(context)
+    qdot_expected, status_expected = TaskQpSolver(kin, params).solve(Q0, p_WC, v_WC, np.eye(3))
+    np.testing.assert_allclose(update.get_vector(0).CopyToVector(), qdot_expected, atol=1e-12)
+    status = update.get_vector(1).CopyToVector()
+    assert status.shape == (len(STATUS_NAMES),)
+    np.testing.assert_allclose(status, status_expected, atol=1e-12)
+    # Applied to the context, the outputs show it.
+    context.SetDiscreteState(update)
+    np.testing.assert_allclose(
+        dut.GetOutputPort("commanded_velocity").Eval(context), qdot_expected, atol=1e-12
+    )
+
+
+def test_fallbacks_accumulate_in_the_system_state(kin):
+    dut = TaskQpController(kin, _params(), solver=_FailingSolver())
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("position").FixValue(context, Q0)
+    dut.GetInputPort("p_WC").FixValue(context, np.zeros(3))
+    dut.GetInputPort("v_WC").FixValue(context, np.zeros(3))
+    dut.GetInputPort("R_WC").FixValue(context, np.eye(3).flatten(order="F"))
+    for _ in range(3):
+        context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
+    status = dut.GetOutputPort("status").Eval(context)
+    assert status[status_index("fallback_count")] == 3

@@ -1,0 +1,135 @@
+"""The whole diagram, closed loop: tracking converges, bounds hold, runs repeat exactly,
+both modes, both arms."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from diagrams.config import Config, load_config
+from diagrams.tracing import MakeTracingDiagram, simulate
+from models import MODELS_DIR
+
+DURATION = 8.0  # [s] 1600 ticks; settle time 5 s = 25 tracking time constants
+
+
+def _config(**sections) -> Config:
+    c = Config()
+    c.simulation.duration = DURATION
+    for dotted, value in sections.items():
+        section, key = dotted.split("__")
+        setattr(getattr(c, section), key, value)
+    return c
+
+
+def _lag_bound(c: Config) -> float:
+    """Steady-state lag of a first-order tracker without feed-forward: |v_WC|max / k1."""
+    li = c.lissajous
+    return np.hypot(li.a * li.omega_x, li.b * li.omega_y) / c.controller.k1
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {k: simulate(_config(controller__method=k)) for k in (0, 1, 2)}
+
+
+@pytest.mark.parametrize("method", [0, 1, 2])
+def test_each_method_tracks_within_the_lag_and_keeps_its_bounds(runs, method):
+    run = runs[method]
+    s = run.summary
+    c = run.config
+    assert s["complete"] and s["ticks"] == round(DURATION * c.controller.control_rate)
+    assert s["solver"]["failures"] == 0 and s["solver"]["fallback_ticks"] == 0
+    assert s["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
+    assert s["eta0"]["min"] >= c.controller.b0
+    assert s["eta2"]["min"] >= c.controller.b2
+    assert s["warnings"] == []
+    for name, value in run.logs.items():
+        assert np.all(np.isfinite(value)), name
+
+
+def test_methods_1_and_2_end_with_a_larger_alpha_x_than_method_0(runs):
+    """Same curve, same time: only the eta3 term differs, and it raises alpha_x."""
+    alpha = {k: runs[k].logs["measures"][:, 3] for k in runs}
+    assert alpha[0][0] == alpha[1][0] == alpha[2][0]
+    assert alpha[1][-1] > alpha[0][-1]
+    assert alpha[2][-1] > alpha[0][-1]
+
+
+def test_tracking_converges_from_an_offset_start():
+    c = _config(controller__method=2)
+    offset = [0.05, -0.05, 0, 0.05, 0, 0, 0]  # [rad]
+    c.arm.initial_positions = list(np.array(c.arm.initial_positions) + offset)
+    run = simulate(c)
+    e = run.logs["measures"][:, 1]
+    assert e[0] > 0.02  # [m] starts centimetres off the curve
+    assert run.summary["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
+
+
+@pytest.mark.parametrize(
+    "column, key, bound, tolerance",
+    [
+        # eta0 = 0.109 at the start: the row lifts it to b0. The rows are slack-relaxed
+        # first-order barriers: while the curve drags eta0 down, eta0 settles a little
+        # below b0 (0.7 % measured); 1 % is the allowance.
+        (0, "b0", 0.115, 0.01 * 0.115),
+        # eta2 = 0.9962 (5 deg) at the start, b2 = cos(2.6 deg).
+        (2, "b2", 0.999, 1e-4),
+    ],
+)
+def test_a_bound_above_the_start_is_restored_and_held(column, key, bound, tolerance):
+    c = _config(controller__method=0, **{f"controller__{key}": bound})
+    run = simulate(c)
+    t = run.logs["time"]
+    m = run.logs["measures"]
+    assert m[0, column] < bound
+    late = t >= 5.0  # five time constants 1 / k
+    assert np.all(m[late, column] >= bound - tolerance)
+    assert run.summary["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
+
+
+def test_two_identical_runs_give_identical_summaries():
+    a = simulate(_config(controller__method=2)).summary
+    b = simulate(_config(controller__method=2)).summary
+    for s in (a, b):
+        s.pop("wall_time_s")
+        s.pop("real_time_factor")
+    assert a == b
+
+
+def test_dynamic_mode_tracks_like_the_kinematic_mode(runs):
+    c = _config(controller__method=2, simulation__mode="dynamic")
+    dyn = simulate(c)
+    s = dyn.summary
+    assert s["mode"] == "dynamic" and s["solver"]["fallback_ticks"] == 0
+    assert s["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
+    # The joint controller follows the command closely: same task, nearly the same path.
+    kin_path = runs[2].logs["p_WT"]
+    assert np.max(np.linalg.norm(dyn.logs["p_WT"] - kin_path, axis=1)) < 2e-4  # [m]
+    assert np.all(np.isfinite(dyn.logs["velocity"]))
+
+
+def test_the_iiwa_runs_by_configuration_alone():
+    c = load_config(MODELS_DIR / "iiwa14_like.yaml")
+    c.simulation.duration = DURATION
+    run = simulate(c)
+    s = run.summary
+    assert s["solver"]["fallback_ticks"] == 0
+    assert s["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
+    assert s["eta0"]["min"] >= c.controller.b0 and s["eta2"]["min"] >= c.controller.b2
+
+
+def test_diagram_names_its_systems():
+    diagram = MakeTracingDiagram(_config())
+    for name in ("lissajous_reference", "task_qp_controller", "measure_evaluator", "kinematic_arm"):
+        assert diagram.GetSubsystemByName(name).get_name() == name
+    dyn = MakeTracingDiagram(_config(simulation__mode="dynamic"))
+    for name in ("plant", "joint_controller", "desired_position", "status_logger"):
+        assert dyn.GetSubsystemByName(name).get_name() == name
+
+
+def test_config_is_not_mutated_by_a_run():
+    c = _config()
+    before = copy.deepcopy(c)
+    simulate(c)
+    assert c == before
