@@ -8,6 +8,7 @@ Ctrl-C (what was simulated is written, ``summary.json`` says ``"complete": false
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from diagrams.config import ConfigError, dump_config, load_config
@@ -140,6 +141,8 @@ COMMANDS = {"config": _cmd_config, "trace": _cmd_trace}
 
 
 def main(argv: list[str] | None = None) -> int:
+    # Ctrl-C raises KeyboardInterrupt even when started with SIGINT ignored (e.g. `cmd &`).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -134,17 +134,21 @@ def manipulability_gradient(J: np.ndarray, H: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------- velocity transmission ratio
 def _alpha_svd(U, s, u) -> tuple[float, np.ndarray, np.ndarray]:
     """alpha, and the two vectors its gradient needs (see the derivation below)."""
+    if s.size == 0 or s[0] <= 0.0:  # J = 0: no velocity in any direction
+        return 0.0, np.zeros(U.shape[0]), np.zeros(s.size)
     sf = _floored(s)
     c = U.T @ u  # components of u along the left singular vectors
-    a = c / sf
-    norm_a = float(np.linalg.norm(a))
-    alpha = 1.0 / norm_a
+    # a = c / s, scaled by the smallest s so that nothing overflows: a_scaled = s_min a.
+    s_min = float(sf[-1])
+    a_scaled = c * (s_min / sf)
+    norm_scaled = float(np.linalg.norm(a_scaled))
+    alpha = s_min / norm_scaled  # = 1 / |c / s|
     # grad_i = alpha^3 (U c/s^2)^T H_i (V c/s)  =  p^T H_i q  with
     #   p = U b,  b_k = alpha^2 c_k / s_k^2 = c_k / sum_l (c_l s_k / s_l)^2  (bounded),
     #   q = V a_hat,  a_hat = alpha c / s  (a unit vector).
     ratio = sf[:, None] / sf[None, :]  # [k, l] = s_k / s_l
     b = c / ((c[None, :] * ratio) ** 2).sum(axis=1)
-    return alpha, U @ b, a / norm_a
+    return alpha, U @ b, a_scaled / norm_scaled
 
 
 def _alpha_gradient_svd(U, s, Vt, H_part, u) -> np.ndarray:
