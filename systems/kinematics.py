@@ -29,7 +29,8 @@ It is checked against Drake's ``AutoDiffXd`` plant in ``tests/test_kinematics.py
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,8 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, FrameIndex, JacobianWrtVariable, JointIndex
+
+from systems import _fast_kernels
 
 __all__ = ["ArmKinematics", "ArmKinematicsResult", "KinematicsError"]
 
@@ -55,7 +58,7 @@ class ArmKinematicsResult:
       p_WT: position of T in W [m], shape (3,).
       R_WT: orientation of T in W, shape (3, 3).
       J: tool-tip Jacobian ``[J_t; J_w]`` in W, shape (6, n).
-      H: ``H[i] = dJ/dq_i``, shape (n, 6, n).
+      H: ``H[i] = dJ/dq_i``, shape (n, 6, n); computed on first use, then kept.
     """
 
     q: np.ndarray
@@ -63,7 +66,11 @@ class ArmKinematicsResult:
     p_WT: np.ndarray
     R_WT: np.ndarray
     J: np.ndarray
-    H: np.ndarray
+    precedes: np.ndarray = field(repr=False)
+
+    @cached_property
+    def H(self) -> np.ndarray:
+        return jacobian_derivative_from_jacobian(self.J, self.precedes)
 
     @property
     def J_t(self) -> np.ndarray:
@@ -86,13 +93,6 @@ class ArmKinematicsResult:
         return self.H[:, 3:, :]
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product along the last axis, with broadcasting (cheaper than np.cross)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
-
-
 def jacobian_derivative_from_jacobian(J: np.ndarray, precedes: np.ndarray) -> np.ndarray:
     """Returns ``H`` (n, 6, n), ``H[i] = dJ/dq_i``, from the tool-tip Jacobian of revolute joints.
 
@@ -100,18 +100,15 @@ def jacobian_derivative_from_jacobian(J: np.ndarray, precedes: np.ndarray) -> np
       J: ``[J_t; J_w]`` (6, n) of an all-revolute chain, in W.
       precedes: boolean (n, n); ``precedes[i, j]`` is True when joint i lies strictly
         between the base and joint j on the chain.
+
+    The closed form of the module docstring, compiled (``systems._fast_kernels``).
     """
-    z = J[3:].T  # (n, 3) joint axes in W
-    v = J[:3].T  # (n, 3) translational columns
-    z_x_v = _cross(z[:, None, :], v[None, :, :])  # [i, j] = z_i x v_j
-    z_x_z = _cross(z[:, None, :], z[None, :, :])  # [i, j] = z_i x z_j
-    upper = precedes[:, :, None]
-    H_t = np.where(upper, z_x_v, np.swapaxes(z_x_v, 0, 1))  # [i, j] = z_j x v_i when i >= j
-    H_w = np.where(upper, z_x_z, 0.0)
-    H = np.empty((J.shape[1], 6, J.shape[1]))
-    H[:, :3, :] = np.swapaxes(H_t, 1, 2)
-    H[:, 3:, :] = np.swapaxes(H_w, 1, 2)
-    return H
+    return _fast_kernels.jacobian_derivative(
+        np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(precedes, dtype=np.bool_)
+    )
+
+
+_ROWS_V_W = np.array([3, 4, 5, 0, 1, 2])
 
 
 class ArmKinematics:
@@ -177,6 +174,7 @@ class ArmKinematics:
             plant.GetVelocityUpperLimits()[self._v_index],
         )
         self._last: ArmKinematicsResult | None = None
+        self._last_key: bytes | None = None
 
     @classmethod
     def from_file(
@@ -270,16 +268,16 @@ class ArmKinematics:
     def evaluate(self, q: np.ndarray) -> ArmKinematicsResult:
         """Returns tool pose, Jacobian and its derivative at ``q`` [rad], in one call.
 
-        The last result is cached: asking again for the same ``q`` costs nothing.
+        The derivative ``H`` is computed when first read. The last result is cached:
+        asking again for the same ``q`` costs nothing.
         """
         q = np.asarray(q, dtype=float)
-        last = self._last
-        if last is not None and np.array_equal(last.q, q):
-            return last
+        key = q.tobytes()
+        if key == self._last_key:
+            return self._last
         self._set_positions(q)
         plant, context = self._plant, self._context
-        X_WE = self._frame_E.CalcPoseInWorld(context)
-        X_WT = X_WE @ self._X_ET
+        X_WT = self._frame_E.CalcPoseInWorld(context) @ self._X_ET
         Jv = plant.CalcJacobianSpatialVelocity(
             context,
             JacobianWrtVariable.kV,
@@ -288,19 +286,18 @@ class ArmKinematics:
             self._frame_W,
             self._frame_W,
         )
-        if not self._identity_v:
-            Jv = Jv[:, self._v_index]
-        J = np.vstack((Jv[3:], Jv[:3]))
-        H = jacobian_derivative_from_jacobian(J, self._precedes)
+        # Drake's rows are [w; v]; ours [v; w] (and only the arm's columns).
+        J = Jv[_ROWS_V_W] if self._identity_v else Jv[_ROWS_V_W][:, self._v_index]
         result = ArmKinematicsResult(
             q=q.copy(),
             X_WT=X_WT,
-            p_WT=X_WT.translation().copy(),
+            p_WT=X_WT.translation(),
             R_WT=X_WT.rotation().matrix(),
             J=J,
-            H=H,
+            precedes=self._precedes,
         )
         self._last = result
+        self._last_key = key
         return result
 
     def tool_pose(self, q: np.ndarray) -> RigidTransform:

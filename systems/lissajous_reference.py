@@ -75,11 +75,9 @@ def lissajous_point(
         norm = np.hypot(acc_P[0], acc_P[1])
         x_P = -acc_P / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
     R_WP = X_WP.rotation().matrix()
-    x_C = R_WP @ x_P
-    z_C = R_WP[:, 2].copy()
-    y_C = np.cross(z_C, x_C)
-    R_WC = np.column_stack((x_C, y_C, z_C))
-    return X_WP.translation() + R_WP @ p_P, R_WP @ v_P, R_WC
+    # In P, z = (0, 0, 1) and x = (x0, x1, 0): y = z x x = (-x1, x0, 0).
+    R_PC = np.array([[x_P[0], -x_P[1], 0.0], [x_P[1], x_P[0], 0.0], [0.0, 0.0, 1.0]])
+    return X_WP.translation() + R_WP @ p_P, R_WP @ v_P, R_WP @ R_PC
 
 
 class LissajousReference(LeafSystem):

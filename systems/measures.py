@@ -40,11 +40,14 @@ from typing import Literal
 
 import numpy as np
 
+from systems import _fast_kernels
+
 __all__ = [
     "SINGULAR_VALUE_FLOOR",
     "TaskMeasures",
     "computed_weight",
     "evaluate_task_measures",
+    "evaluate_task_measures_svd",
     "force_transmission_ratio",
     "force_transmission_ratio_gradient",
     "manipulability",
@@ -68,20 +71,16 @@ _TINY = 1e-300
 
 
 # --------------------------------------------------------------------------- helpers
-def _svd(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return np.linalg.svd(A, full_matrices=False)
-
-
-def _floored(s: np.ndarray) -> np.ndarray:
-    """Singular values raised to the floor, so that they can divide."""
-    smax = s[0] if s.size else 0.0
-    return np.maximum(s, SINGULAR_VALUE_FLOOR * smax + _TINY)
+# The kernels below work on batches (a leading axis b) so that one call serves both
+# the single functions and evaluate_task_measures. A gradient is always a contraction
+# g_i = sum(H[i] * K) with a "kernel" K of J's shape; _contract does it for a stack of
+# kernels in one matrix product.
 
 
 def _contract(H: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """``g_i = sum(H[i] * K)`` for every i: the directional derivative of a linear form."""
+    """``g[..., i] = sum(H[i] * K[...])``: H (n, r, n), K (..., r, n) -> (..., n)."""
     n = H.shape[0]
-    return H.reshape(n, -1) @ K.ravel()
+    return K.reshape(*K.shape[:-2], -1) @ H.reshape(n, -1).T
 
 
 def _prod_except_each(s: np.ndarray) -> np.ndarray:
@@ -104,56 +103,67 @@ def _check_unit(u: np.ndarray) -> np.ndarray:
     return u
 
 
+def _parts(J_part: np.ndarray) -> np.ndarray:
+    """A (3, n) block as a batch of one."""
+    return np.asarray(J_part, dtype=float)[None]
+
+
 # ------------------------------------------------------------------ manipulability
-def _manipulability_svd(m: int, s: np.ndarray) -> float:
+def _eta0(m: int, s: np.ndarray) -> float:
     # J J^T (m x m) is singular when J has fewer columns than rows.
     return float(np.prod(s)) if s.size == m else 0.0
 
 
-def _manipulability_gradient_svd(m, U, s, Vt, H) -> np.ndarray:
+def _eta0_kernel(m: int, U, s, Vt) -> np.ndarray:
+    """d eta0 = sum_k (prod_{l != k} s_l) d s_k with d s_k = u_k^T dJ v_k."""
     if s.size < m:
-        return np.zeros(H.shape[0])
-    # d eta0 = sum_k (prod_{l != k} s_l) d s_k, with d s_k = u_k^T dJ v_k.
-    K = (U * _prod_except_each(s)) @ Vt
-    return _contract(H, K)
+        return np.zeros((m, Vt.shape[1]))
+    return (U * _prod_except_each(s)) @ Vt
 
 
 def manipulability(J: np.ndarray) -> float:
     """``eta0 = sqrt(det(J J^T))``: the product of the singular values of ``J`` (6 x n)."""
     J = np.asarray(J, dtype=float)
-    return _manipulability_svd(J.shape[0], np.linalg.svd(J, compute_uv=False))
+    return _eta0(J.shape[0], np.linalg.svd(J, compute_uv=False))
 
 
 def manipulability_gradient(J: np.ndarray, H: np.ndarray) -> np.ndarray:
     """``d eta0 / dq`` (n,) [1/rad]; equals ``0.5 eta0 tr(mu^-1 dmu_i)``, ``mu = J J^T``."""
     J = np.asarray(J, dtype=float)
-    U, s, Vt = _svd(J)
-    return _manipulability_gradient_svd(J.shape[0], U, s, Vt, np.asarray(H, dtype=float))
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    return _contract(np.asarray(H, dtype=float), _eta0_kernel(J.shape[0], U, s, Vt))
 
 
 # ------------------------------------------------------- velocity transmission ratio
-def _alpha_svd(U, s, u) -> tuple[float, np.ndarray, np.ndarray]:
-    """alpha, and the two vectors its gradient needs (see the derivation below)."""
-    if s.size == 0 or s[0] <= 0.0:  # J = 0: no velocity in any direction
-        return 0.0, np.zeros(U.shape[0]), np.zeros(s.size)
-    sf = _floored(s)
-    c = U.T @ u  # components of u along the left singular vectors
-    # a = c / s, scaled by the smallest s so that nothing overflows: a_scaled = s_min a.
-    s_min = float(sf[-1])
+def _alpha(U, s, Vt, u, kernel: bool):
+    """alpha_u for a batch: U (b, 3, 3), s (b, 3), Vt (b, 3, n), u (b, 3).
+
+    Returns alpha (b,) and, when ``kernel``, K (b, 3, n) with ``d alpha = sum(dJ * K)``.
+
+    With c = U^T u, alpha = 1 / |c / s| and
+    ``d alpha / dq_i = alpha^3 (U c/s^2)^T H_i (V c/s) = p^T H_i q`` where
+    ``p = U b``, ``b_k = alpha^2 c_k / s_k^2 = c_k / sum_l (c_l s_k / s_l)^2`` (bounded),
+    ``q = V a_hat``, ``a_hat = alpha c / s`` (a unit vector). Everything is scaled by the
+    smallest (floored) singular value, so that nothing overflows.
+    """
+    smax = s[:, :1]
+    sf = np.maximum(s, SINGULAR_VALUE_FLOOR * smax + _TINY)
+    c = np.einsum("bji,bj->bi", U, u)
+    s_min = sf[:, -1:]
     a_scaled = c * (s_min / sf)
-    norm_scaled = float(np.linalg.norm(a_scaled))
-    alpha = s_min / norm_scaled  # = 1 / |c / s|
-    # grad_i = alpha^3 (U c/s^2)^T H_i (V c/s)  =  p^T H_i q  with
-    #   p = U b,  b_k = alpha^2 c_k / s_k^2 = c_k / sum_l (c_l s_k / s_l)^2  (bounded),
-    #   q = V a_hat,  a_hat = alpha c / s  (a unit vector).
-    ratio = sf[:, None] / sf[None, :]  # [k, l] = s_k / s_l
-    b = c / ((c[None, :] * ratio) ** 2).sum(axis=1)
-    return alpha, U @ b, a_scaled / norm_scaled
-
-
-def _alpha_gradient_svd(U, s, Vt, H_part, u) -> np.ndarray:
-    _, p, a_hat = _alpha_svd(U, s, u)
-    return _contract(H_part, np.outer(p, Vt.T @ a_hat))
+    norm = np.sqrt(np.einsum("bi,bi->b", a_scaled, a_scaled))
+    dead = smax[:, 0] <= 0.0  # J_part = 0: no velocity in any direction
+    alpha = np.where(dead, 0.0, s_min[:, 0] / np.where(dead, 1.0, norm))
+    if not kernel:
+        return alpha, None
+    ratio = sf[:, :, None] / sf[:, None, :]  # [b, k, l] = s_k / s_l
+    b = c / np.einsum("bkl,bkl->bk", c[:, None, :] * ratio, c[:, None, :] * ratio)
+    p = np.einsum("bij,bj->bi", U, b)
+    a_hat = a_scaled / np.where(dead, 1.0, norm)[:, None]
+    q = np.einsum("bji,bj->bi", Vt, a_hat)
+    K = p[:, :, None] * q[:, None, :]
+    K[dead] = 0.0
+    return alpha, K
 
 
 def velocity_transmission_ratio(J_part: np.ndarray, u: np.ndarray) -> float:
@@ -161,57 +171,58 @@ def velocity_transmission_ratio(J_part: np.ndarray, u: np.ndarray) -> float:
 
     With ``J_t`` it is the translational ratio alpha [m/rad]; with ``J_w``, beta [1].
     """
-    U, s, _ = _svd(np.asarray(J_part, dtype=float))
-    return _alpha_svd(U, s, _check_unit(u))[0]
+    U, s, Vt = np.linalg.svd(_parts(J_part), full_matrices=False)
+    return float(_alpha(U, s, Vt, _check_unit(u)[None], kernel=False)[0][0])
 
 
 def velocity_transmission_ratio_gradient(
     J_part: np.ndarray, H_part: np.ndarray, u: np.ndarray
 ) -> np.ndarray:
     """``d alpha_u / dq`` (n,) = ``0.5 alpha^3 m^T dM_i m``, ``M = J J^T``, ``m = M^-1 u``."""
-    U, s, Vt = _svd(np.asarray(J_part, dtype=float))
-    return _alpha_gradient_svd(U, s, Vt, np.asarray(H_part, dtype=float), _check_unit(u))
+    U, s, Vt = np.linalg.svd(_parts(J_part), full_matrices=False)
+    _, K = _alpha(U, s, Vt, _check_unit(u)[None], kernel=True)
+    return _contract(np.asarray(H_part, dtype=float), K[0])
 
 
 # ---------------------------------------------------------- force transmission ratio
-def _gamma(J_part: np.ndarray, u: np.ndarray) -> tuple[float, np.ndarray]:
-    g = J_part.T @ u
-    norm_g = float(np.linalg.norm(g))
-    scale = float(np.linalg.norm(J_part, 2)) if norm_g == 0.0 else norm_g
-    gamma = 1.0 / max(norm_g, SINGULAR_VALUE_FLOOR * scale, _TINY)
-    return gamma, g
+def _gamma(J_parts: np.ndarray, u: np.ndarray, kernel: bool):
+    """gamma_u = 1 / |J_part^T u| for a batch (b, 3, n), u (b, 3); and the kernel
+    ``K = -gamma^3 u (J_part^T u)^T`` of ``d gamma = sum(dJ * K)``.
 
-
-def _gamma_gradient(J_part, H_part, u) -> np.ndarray:
-    gamma, g = _gamma(J_part, u)
-    return -(gamma**3) * _contract(H_part, np.outer(u, g))
+    ``|J_part^T u|`` is floored at ``SINGULAR_VALUE_FLOOR |J_part|_F`` (and 1e-300)."""
+    g = np.einsum("bij,bi->bj", J_parts, u)
+    norm = np.sqrt(np.einsum("bj,bj->b", g, g))
+    scale = np.sqrt(np.einsum("bij,bij->b", J_parts, J_parts))
+    gamma = 1.0 / np.maximum(norm, SINGULAR_VALUE_FLOOR * scale + _TINY)
+    if not kernel:
+        return gamma, None
+    return gamma, -(gamma**3)[:, None, None] * (u[:, :, None] * g[:, None, :])
 
 
 def force_transmission_ratio(J_part: np.ndarray, u: np.ndarray) -> float:
     """``gamma_u = (u^T (J J^T) u)^(-1/2) = 1 / ||J_part^T u||`` (no inverse at all)."""
-    return _gamma(np.asarray(J_part, dtype=float), _check_unit(u))[0]
+    return float(_gamma(_parts(J_part), _check_unit(u)[None], kernel=False)[0][0])
 
 
 def force_transmission_ratio_gradient(
     J_part: np.ndarray, H_part: np.ndarray, u: np.ndarray
 ) -> np.ndarray:
     """``d gamma_u / dq`` (n,) = ``-gamma^3 u^T H_i (J_part^T u)``."""
-    return _gamma_gradient(
-        np.asarray(J_part, dtype=float), np.asarray(H_part, dtype=float), _check_unit(u)
-    )
+    _, K = _gamma(_parts(J_part), _check_unit(u)[None], kernel=True)
+    return _contract(np.asarray(H_part, dtype=float), K[0])
 
 
 # -------------------------------------------------------------- computable weights
-def _row_space_basis(s: np.ndarray, Vt: np.ndarray) -> np.ndarray:
-    if s.size == 0 or s[0] <= 0.0:
-        return Vt[:0]
-    return Vt[s > RANK_TOLERANCE * s[0]]
-
-
-def _principal_angle_cosine_bases(Q_t: np.ndarray, Q_w: np.ndarray) -> float:
-    if Q_t.shape[0] == 0 or Q_w.shape[0] == 0:
-        return 0.0
-    cos_phi = np.linalg.svd(Q_t @ Q_w.T, compute_uv=False)[0]
+def _cos_phi(s: np.ndarray, Vt: np.ndarray) -> float:
+    """From the SVDs of J_t and J_w (a batch of two): the largest singular value of
+    ``Q_t Q_w^T``, Q the orthonormal bases of the row spaces (the rows of Vt with
+    singular values above ``RANK_TOLERANCE`` times the largest)."""
+    bases = []
+    for k in range(2):
+        if s[k, 0] <= 0.0:
+            return 0.0
+        bases.append(Vt[k][s[k] > RANK_TOLERANCE * s[k, 0]])
+    cos_phi = np.linalg.svd(bases[0] @ bases[1].T, compute_uv=False)[0]
     return float(min(max(cos_phi, 0.0), 1.0))
 
 
@@ -222,9 +233,9 @@ def principal_angle_cosine(J_t: np.ndarray, J_w: np.ndarray) -> float:
     ``Q_t, Q_w`` of the two row spaces (from the SVD), ``cos(phi)`` is the largest
     singular value of ``Q_t Q_w^T``. A zero matrix has a zero row space: cos(phi) = 0.
     """
-    _, s_t, Vt_t = _svd(np.asarray(J_t, dtype=float))
-    _, s_w, Vt_w = _svd(np.asarray(J_w, dtype=float))
-    return _principal_angle_cosine_bases(_row_space_basis(s_t, Vt_t), _row_space_basis(s_w, Vt_w))
+    parts = np.stack((np.asarray(J_t, dtype=float), np.asarray(J_w, dtype=float)))
+    _, s, Vt = np.linalg.svd(parts, full_matrices=False)
+    return _cos_phi(s, Vt)
 
 
 def computed_weight(w_alpha: float, cos_phi: float) -> float:
@@ -244,6 +255,11 @@ def orientation_measure_gradient(z_T: np.ndarray, z_C: np.ndarray, J_w: np.ndarr
 
 
 # -------------------------------------------------------------------- task measure
+def _check_formulation(formulation: str) -> None:
+    if formulation not in ("velocity", "force"):
+        raise ValueError(f"formulation must be 'velocity' or 'force', got {formulation!r}")
+
+
 def task_measure(
     J: np.ndarray,
     x_C: np.ndarray,
@@ -254,13 +270,9 @@ def task_measure(
 ) -> float:
     """``eta3``: ``w_alpha alpha_x + w_beta beta_z`` (velocity, maximise) or
     ``w_alpha gamma_x + w_beta gamma_z`` (force, minimise)."""
+    _check_formulation(formulation)
     J = np.asarray(J, dtype=float)
-    if formulation == "velocity":
-        ratio = velocity_transmission_ratio
-    elif formulation == "force":
-        ratio = force_transmission_ratio
-    else:
-        raise ValueError(f"formulation must be 'velocity' or 'force', got {formulation!r}")
+    ratio = velocity_transmission_ratio if formulation == "velocity" else force_transmission_ratio
     return w_alpha * ratio(J[:3], x_C) + w_beta * ratio(J[3:], z_C)
 
 
@@ -274,14 +286,13 @@ def task_measure_gradient(
     formulation: Formulation = "velocity",
 ) -> np.ndarray:
     """``d eta3 / dq`` (n,), the weights held constant (as the paper does for w_beta)."""
+    _check_formulation(formulation)
     J = np.asarray(J, dtype=float)
     H = np.asarray(H, dtype=float)
     if formulation == "velocity":
         grad = velocity_transmission_ratio_gradient
-    elif formulation == "force":
-        grad = force_transmission_ratio_gradient
     else:
-        raise ValueError(f"formulation must be 'velocity' or 'force', got {formulation!r}")
+        grad = force_transmission_ratio_gradient
     return w_alpha * grad(J[:3], H[:, :3], x_C) + w_beta * grad(J[3:], H[:, 3:], z_C)
 
 
@@ -328,36 +339,69 @@ def evaluate_task_measures(
 ) -> TaskMeasures:
     """All the measures of one tick (and their gradients, when ``gradients``).
 
-    The same numbers as the single functions above (the tests check it), with each
-    decomposition done once: one SVD of J and one batched SVD of ``[J_t, J_w]``.
+    The same numbers as the single functions above (the tests check it). Where the
+    Cholesky factors of ``J J^T``, ``J_t J_t^T`` and ``J_w J_w^T`` are well conditioned
+    (nearly everywhere the controller goes) a compiled kernel computes them in a few
+    microseconds (``systems._fast_kernels``); elsewhere the SVD-based code of the single
+    functions does, with its documented behaviour at singular configurations.
     """
-    U, s, Vt = _svd(J)
-    U2, s2, Vt2 = np.linalg.svd(J.reshape(2, 3, -1), full_matrices=False)
-    eta0 = _manipulability_svd(6, s)
-    alpha_x = _alpha_svd(U2[0], s2[0], x_C)[0]
-    beta_z = _alpha_svd(U2[1], s2[1], z_C)[0]
-    J_t, J_w = J[:3], J[3:]
-    gamma_x = _gamma(J_t, x_C)[0]
-    gamma_z = _gamma(J_w, z_C)[0]
-    cos_phi = _principal_angle_cosine_bases(
-        _row_space_basis(s2[0], Vt2[0]), _row_space_basis(s2[1], Vt2[1])
-    )
-    eta2 = orientation_measure(z_T, z_C)
+    J = np.ascontiguousarray(J, dtype=float)
+    x_C = np.ascontiguousarray(x_C, dtype=float)
+    z_C = np.ascontiguousarray(z_C, dtype=float)
+    z_T = np.ascontiguousarray(z_T, dtype=float)
+    H_arg = _NO_H if H is None else np.ascontiguousarray(H, dtype=float)
+    ok, values, grads = _fast_kernels.task_measures(J, H_arg, x_C, z_C, z_T, gradients)
+    if not ok:
+        return evaluate_task_measures_svd(J, H, x_C, z_C, z_T, gradients)
+    v = values.tolist()
     if not gradients:
-        return TaskMeasures(eta0, eta2, alpha_x, beta_z, gamma_x, gamma_z, cos_phi)
-    H_t, H_w = H[:, :3], H[:, 3:]
+        return TaskMeasures(*v)
+    return TaskMeasures(*v, *grads)
+
+
+_NO_H = np.zeros((1, 6, 1))
+
+
+def evaluate_task_measures_svd(
+    J: np.ndarray,
+    H: np.ndarray | None,
+    x_C: np.ndarray,
+    z_C: np.ndarray,
+    z_T: np.ndarray,
+    gradients: bool = True,
+) -> TaskMeasures:
+    """:func:`evaluate_task_measures` through SVDs only (robust at singularities): one
+    SVD of J, one batched SVD of ``[J_t, J_w]``, all five gradients from one product."""
+    n = J.shape[1]
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    parts = J.reshape(2, 3, n)
+    U2, s2, Vt2 = np.linalg.svd(parts, full_matrices=False)
+    directions = np.stack((x_C, z_C))
+    ab, K_ab = _alpha(U2, s2, Vt2, directions, kernel=gradients)
+    gg, K_gg = _gamma(parts, directions, kernel=gradients)
+    values = (
+        _eta0(6, s),
+        orientation_measure(z_T, z_C),
+        float(ab[0]),
+        float(ab[1]),
+        float(gg[0]),
+        float(gg[1]),
+        _cos_phi(s2, Vt2),
+    )
+    if not gradients:
+        return TaskMeasures(*values)
+    # One kernel per gradient, each of J's shape: eta0, alpha_x, beta_z, gamma_x, gamma_z.
+    K = np.zeros((5, 6, n))
+    K[0] = _eta0_kernel(6, U, s, Vt)
+    K[1, :3], K[2, 3:] = K_ab[0], K_ab[1]
+    K[3, :3], K[4, 3:] = K_gg[0], K_gg[1]
+    g = _contract(H, K)
     return TaskMeasures(
-        eta0,
-        eta2,
-        alpha_x,
-        beta_z,
-        gamma_x,
-        gamma_z,
-        cos_phi,
-        eta0_gradient=_manipulability_gradient_svd(6, U, s, Vt, H),
-        eta2_gradient=orientation_measure_gradient(z_T, z_C, J_w),
-        alpha_x_gradient=_alpha_gradient_svd(U2[0], s2[0], Vt2[0], H_t, x_C),
-        beta_z_gradient=_alpha_gradient_svd(U2[1], s2[1], Vt2[1], H_w, z_C),
-        gamma_x_gradient=_gamma_gradient(J_t, H_t, x_C),
-        gamma_z_gradient=_gamma_gradient(J_w, H_w, z_C),
+        *values,
+        eta0_gradient=g[0],
+        eta2_gradient=orientation_measure_gradient(z_T, z_C, J[3:]),
+        alpha_x_gradient=g[1],
+        beta_z_gradient=g[2],
+        gamma_x_gradient=g[3],
+        gamma_z_gradient=g[4],
     )

@@ -98,9 +98,19 @@ STATUS_NAMES = (
     "orientation_row_active",  # 1 when the eta2 row is at its bound
     "joint_limits_active",  # how many joint velocity/position bounds are at their bound
     "solver_iterations",  # OSQP iterations
-    "w_beta",  # this tick's weight of beta_z
+    "w_beta",  # this tick's weight of beta_z (0 for method 0, which has no eta3 term)
 )
 _S = {name: i for i, name in enumerate(STATUS_NAMES)}
+
+
+def _all_finite(*arrays: np.ndarray) -> bool:
+    """True when every entry is finite (a sum of squares overflows only for entries
+    beyond 1e150, which are treated as not finite: the safe fallback)."""
+    total = 0.0
+    for a in arrays:
+        flat = a.ravel()
+        total += flat @ flat
+    return bool(np.isfinite(total))
 
 
 class TaskQpSolver:
@@ -174,7 +184,7 @@ class TaskQpSolver:
         p = self._params
         if p.method == 2:
             return computed_weight(p.w_alpha, cos_phi)
-        return p.w_beta
+        return p.w_beta if p.method == 1 else 0.0
 
     def solve(
         self,
@@ -187,13 +197,7 @@ class TaskQpSolver:
         """One tick: joint velocities [rad/s] (n,) and the status vector (STATUS_NAMES)."""
         status = np.zeros(len(STATUS_NAMES))
         status[_S["fallback_count"]] = previous_fallbacks
-        inputs_finite = (
-            np.all(np.isfinite(q))
-            and np.all(np.isfinite(p_WC))
-            and np.all(np.isfinite(v_WC))
-            and np.all(np.isfinite(R_WC))
-        )
-        if not inputs_finite:
+        if not _all_finite(q, p_WC, v_WC, R_WC):
             return self._fallback(status)
         kin = self._kin.evaluate(q)
         x_C, z_C = R_WC[:, 0], R_WC[:, 2]
@@ -211,14 +215,13 @@ class TaskQpSolver:
         if not result.is_success():
             return self._fallback(status)
         x = result.get_x_val()
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x @ x):
             return self._fallback(status)
         self._x_guess = x
         # OSQP meets bounds to its tolerance; the command meets them exactly.
-        qdot = np.clip(x[self._qdot_index], self._bounds.lb, self._bounds.ub)
+        qdot = np.minimum(np.maximum(x[self._qdot_index], self._bounds.lb), self._bounds.ub)
         status[_S["solver_success"]] = 1.0
-        details = result.get_solver_details()
-        status[_S["solver_iterations"]] = getattr(details, "iter", 0)
+        status[_S["solver_iterations"]] = result.get_solver_details().iter
         tol = self._params.active_tolerance
         for term, slack_slots, active_slots in self._report_slots:
             if slack_slots:

@@ -25,7 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram, MathematicalProgramResult
+from pydrake.solvers import MathematicalProgram
 
 from systems.kinematics import ArmKinematicsResult
 from systems.measures import TaskMeasures
@@ -112,11 +112,11 @@ class TaskMeasureCost(QpTerm):
         self._w_alpha = w_alpha
         self._formulation = formulation
         self._sign = -1.0 if formulation == "velocity" else 1.0
-        self._binding = prog.AddLinearCost(np.zeros(len(qdot)), 0.0, qdot)
+        self._evaluator = prog.AddLinearCost(np.zeros(len(qdot)), 0.0, qdot).evaluator()
 
     def update(self, tick: Tick) -> None:
         grad = tick.measures.eta3_gradient(self._w_alpha, tick.w_beta, self._formulation)
-        self._binding.evaluator().UpdateCoefficients(self._sign * grad, 0.0)
+        self._evaluator.UpdateCoefficients(self._sign * grad, 0.0)
 
 
 class _SlackedInequalityRow(QpTerm):
@@ -131,14 +131,15 @@ class _SlackedInequalityRow(QpTerm):
         self._A = np.zeros((1, self._n + 1))
         self._A[0, -1] = 1.0
         self._lb = np.zeros(1)
-        self._binding = prog.AddLinearConstraint(self._A, self._lb, np.full(1, np.inf), self._vars)
-        self._index = prog.FindDecisionVariableIndices(self._vars)
+        self._ub = np.full(1, np.inf)
+        self._binding = prog.AddLinearConstraint(self._A, self._lb, self._ub, self._vars)
+        self._evaluator = self._binding.evaluator()
+        self._index = np.asarray(prog.FindDecisionVariableIndices(self._vars))
 
     def _set(self, gradient: np.ndarray, value: float) -> None:
         self._A[0, : self._n] = gradient
         self._lb[0] = -self._gain * (value - self._bound)
-        evaluator = self._binding.evaluator()
-        evaluator.UpdateCoefficients(self._A, self._lb, evaluator.upper_bound())
+        self._evaluator.UpdateCoefficients(self._A, self._lb, self._ub)
 
     def slacks(self, x):
         return (float(x[self._index[-1]]),)
@@ -189,17 +190,19 @@ class TrackingRow(QpTerm):
         self._binding = prog.AddLinearEqualityConstraint(
             self._A, np.zeros(3), np.concatenate((qdot, self._nu))
         )
-        self._nu_index = prog.FindDecisionVariableIndices(self._nu)
+        self._evaluator = self._binding.evaluator()
+        self._nu_index = np.asarray(prog.FindDecisionVariableIndices(self._nu))
 
     def update(self, tick: Tick) -> None:
         self._A[:, : self._n] = tick.kin.J_t
         rhs = -self._k1 * (tick.kin.p_WT - tick.p_WC)
         if self._feedforward:
             rhs = rhs + tick.v_WC
-        self._binding.evaluator().UpdateCoefficients(self._A, rhs)
+        self._evaluator.UpdateCoefficients(self._A, rhs)
 
     def slacks(self, x):
-        return (float(np.linalg.norm(x[self._nu_index])),)
+        nu = x[self._nu_index]
+        return (float(np.sqrt(nu @ nu)),)
 
 
 class JointLimitBounds(QpTerm):
@@ -214,20 +217,21 @@ class JointLimitBounds(QpTerm):
         self._lower = np.asarray(lower, float) + margin
         self._upper = np.asarray(upper, float) - margin
         self._vmax = np.asarray(velocity_limits, float)
-        n = len(qdot)
+        self._neg_vmax = -self._vmax
         self._binding = prog.AddBoundingBoxConstraint(-self._vmax, self._vmax, qdot)
-        self._index = prog.FindDecisionVariableIndices(qdot)
+        self._index = np.asarray(prog.FindDecisionVariableIndices(qdot))
+        self._scale = np.maximum(1.0, self._vmax)
         self.lb = -self._vmax.copy()
         self.ub = self._vmax.copy()
-        self._n = n
 
     def update(self, tick: Tick) -> None:
-        vmax = self._vmax
-        with np.errstate(invalid="ignore"):  # inf - inf cannot happen; -inf limits give -inf
-            lb = np.clip((self._lower - tick.q) / tick.dt, -vmax, vmax)
-            ub = np.clip((self._upper - tick.q) / tick.dt, -vmax, vmax)
+        # (limit - q) / dt, clipped to [-v_max, v_max]; -inf limits give -v_max.
+        lb = (self._lower - tick.q) / tick.dt
+        ub = (self._upper - tick.q) / tick.dt
+        np.minimum(np.maximum(lb, self._neg_vmax, out=lb), self._vmax, out=lb)
+        np.minimum(np.maximum(ub, self._neg_vmax, out=ub), self._vmax, out=ub)
         crossed = lb > ub  # only when the margins leave no room: stand still between them
-        if np.any(crossed):
+        if crossed.any():
             mid = 0.5 * (lb + ub)
             lb = np.where(crossed, mid, lb)
             ub = np.where(crossed, mid, ub)
@@ -236,11 +240,6 @@ class JointLimitBounds(QpTerm):
 
     def active_rows(self, x, tolerance):
         qdot = x[self._index]
-        scale = tolerance * np.maximum(1.0, self._vmax)
+        scale = tolerance * self._scale
         active = (qdot - self.lb <= scale) | (self.ub - qdot <= scale)
         return (float(np.count_nonzero(active)),)
-
-
-def solution_vector(result: MathematicalProgramResult) -> np.ndarray:
-    """All decision variables at the solution, in the program's order."""
-    return result.get_x_val()

@@ -163,7 +163,10 @@ def test_evaluate_task_measures_equals_the_single_functions(samples):
             (tm.eta2_gradient, m.orientation_measure_gradient(z_T, z_C, J_w)),
         ]
         for got, want in pairs:
-            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+            # The fast path (Cholesky) and the single functions (SVD) are different
+            # algorithms: they agree to rounding, relative to the largest entry.
+            scale = max(1e-300, float(np.max(np.abs(want))))
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-11 * scale)
         for f in ("velocity", "force"):
             np.testing.assert_allclose(
                 tm.eta3(200, 30, f), m.task_measure(r.J, x_C, z_C, 200, 30, f)
@@ -174,6 +177,58 @@ def test_evaluate_task_measures_equals_the_single_functions(samples):
             )
         light = m.evaluate_task_measures(r.J, None, x_C, z_C, z_T, gradients=False)
         assert light.eta0 == tm.eta0 and light.eta0_gradient is None
+
+
+def test_fast_path_and_svd_path_agree_with_the_oracle(samples, record_error):
+    """Both implementations of evaluate_task_measures against the AutoDiffXd oracle."""
+    from systems import _fast_kernels
+
+    case, _, data = samples
+    for _, r, ad, x_C, z_C in data:
+        z_T = r.R_WT[:, 2]
+        ok, _, _ = _fast_kernels.task_measures(r.J, r.H, x_C, z_C, z_T, True)
+        assert ok  # random configurations within the limits are well conditioned
+        for label, tm in (
+            ("fast", m.evaluate_task_measures(r.J, r.H, x_C, z_C, z_T)),
+            ("svd", m.evaluate_task_measures_svd(r.J, r.H, x_C, z_C, z_T)),
+        ):
+            for name, exact in (
+                ("eta0", oracles.eta0(ad.J)),
+                ("alpha_x", oracles.alpha(ad.J[:3], x_C)),
+                ("beta_z", oracles.alpha(ad.J[3:], z_C)),
+                ("gamma_x", oracles.gamma(ad.J[:3], x_C)),
+                ("gamma_z", oracles.gamma(ad.J[3:], z_C)),
+                ("eta2", oracles.eta2(ad.R_WT, z_C)),
+            ):
+                _check(
+                    record_error, f"{case.name}: {name} ({label} path)", getattr(tm, name), exact
+                )
+                _check(
+                    record_error,
+                    f"{case.name}: d {name}/dq ({label} path)",
+                    getattr(tm, f"{name}_gradient"),
+                    exact,
+                    grad=True,
+                )
+            err = abs(tm.cos_phi - oracles.cos_phi_projectors(r.J_t, r.J_w))
+            record_error(f"{case.name}: cos(phi) ({label} path)", err)
+            assert err < 1e-10
+
+
+def test_singular_configurations_take_the_svd_path():
+    from models import PR2_LEFT_ARM
+    from systems import _fast_kernels
+    from systems.kinematics import ArmKinematics
+
+    kin = ArmKinematics.from_file(PR2_LEFT_ARM, "l_gripper_tool_frame")
+    r = kin.evaluate(np.zeros(7))  # stretched out: singular
+    x, z = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    ok, _, _ = _fast_kernels.task_measures(r.J, r.H, x, z, r.R_WT[:, 2], True)
+    assert not ok
+    fast = m.evaluate_task_measures(r.J, r.H, x, z, r.R_WT[:, 2])
+    svd = m.evaluate_task_measures_svd(r.J, r.H, x, z, r.R_WT[:, 2])
+    for name in vars(svd):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(svd, name))
 
 
 # ------------------------------------------------------------------- properties

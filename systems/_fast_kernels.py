@@ -1,0 +1,245 @@
+"""Compiled (numba) kernels for the controller's hot path: dJ/dq and the tick's measures.
+
+They compute the same quantities as the numpy reference code in ``systems.kinematics``
+and ``systems.measures`` (the tests check both against the AutoDiffXd oracles), with
+closed forms that need no SVD: Cholesky factors of ``J J^T`` (6 x 6) and of
+``J_t J_t^T``, ``J_w J_w^T`` (3 x 3). They are used only where those factors are well
+conditioned (every pivot ratio above ``CONDITION_FLOOR``); elsewhere -- at and near
+singular configurations -- the callers fall back on the SVD-based numpy code, whose
+behaviour there is documented in ``systems.measures``.
+
+Formulas (``P`` a 3 x n block of J, ``M = P P^T``, ``u`` a unit direction):
+
+  * ``eta0 = prod(diag(L))`` with ``L L^T = J J^T``; ``d eta0 = sum(dJ * eta0 (J J^T)^-1 J)``;
+  * ``m = M^-1 u``, ``alpha = (u . m)^(-1/2)``, ``d alpha = sum(dP * alpha^3 m (P^T m)^T)``;
+  * ``g = P^T u``, ``gamma = 1 / |g|``, ``d gamma = sum(dP * -gamma^3 u g^T)``;
+  * ``cos(phi)`` = the largest singular value of ``L_t^-1 (J_t J_w^T) L_w^-T``, which is
+    ``Q_t^T Q_w`` for the orthonormal row-space bases ``Q = P^T L^-T``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Smallest accepted ratio of the smallest to the largest Cholesky pivot.
+CONDITION_FLOOR = 1e-4
+
+
+@njit(cache=True)
+def jacobian_derivative(J: np.ndarray, precedes: np.ndarray) -> np.ndarray:
+    """``H[i] = dJ/dq_i`` (n, 6, n) from the columns of J (see systems.kinematics)."""
+    n = J.shape[1]
+    H = np.zeros((n, 6, n))
+    for i in range(n):
+        zi0, zi1, zi2 = J[3, i], J[4, i], J[5, i]
+        for j in range(n):
+            if precedes[i, j]:  # z_i x v_j and z_i x z_j
+                a0, a1, a2 = zi0, zi1, zi2
+                b0, b1, b2 = J[0, j], J[1, j], J[2, j]
+                c0, c1, c2 = J[3, j], J[4, j], J[5, j]
+                H[i, 3, j] = a1 * c2 - a2 * c1
+                H[i, 4, j] = a2 * c0 - a0 * c2
+                H[i, 5, j] = a0 * c1 - a1 * c0
+            else:  # z_j x v_i
+                a0, a1, a2 = J[3, j], J[4, j], J[5, j]
+                b0, b1, b2 = J[0, i], J[1, i], J[2, i]
+            H[i, 0, j] = a1 * b2 - a2 * b1
+            H[i, 1, j] = a2 * b0 - a0 * b2
+            H[i, 2, j] = a0 * b1 - a1 * b0
+    return H
+
+
+@njit(cache=True)
+def _cholesky(A: np.ndarray, L: np.ndarray) -> bool:
+    """L L^T = A (lower L); False when A is not numerically positive definite enough."""
+    m = A.shape[0]
+    dmax = 0.0
+    dmin = np.inf
+    for j in range(m):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        dmax = max(dmax, d)
+        dmin = min(dmin, d)
+        for i in range(j + 1, m):
+            t = A[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+    return dmin > CONDITION_FLOOR * dmax
+
+
+@njit(cache=True)
+def _forward(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``L^-1 B`` by forward substitution (B has columns)."""
+    m, k = B.shape
+    X = np.empty((m, k))
+    for c in range(k):
+        for i in range(m):
+            t = B[i, c]
+            for j in range(i):
+                t -= L[i, j] * X[j, c]
+            X[i, c] = t / L[i, i]
+    return X
+
+
+@njit(cache=True)
+def _backward(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``L^-T B`` by back substitution."""
+    m, k = B.shape
+    X = np.empty((m, k))
+    for c in range(k):
+        for i in range(m - 1, -1, -1):
+            t = B[i, c]
+            for j in range(i + 1, m):
+                t -= L[j, i] * X[j, c]
+            X[i, c] = t / L[i, i]
+    return X
+
+
+@njit(cache=True)
+def _cho_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    return _backward(L, _forward(L, B))
+
+
+@njit(cache=True)
+def _gram(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A B^T`` (no BLAS: numba's needs SciPy)."""
+    m, n = A.shape
+    k = B.shape[0]
+    G = np.zeros((m, k))
+    for i in range(m):
+        for j in range(k):
+            t = 0.0
+            for c in range(n):
+                t += A[i, c] * B[j, c]
+            G[i, j] = t
+    return G
+
+
+@njit(cache=True)
+def _tvec(A: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``A^T u``."""
+    m, n = A.shape
+    g = np.zeros(n)
+    for c in range(n):
+        t = 0.0
+        for r in range(m):
+            t += A[r, c] * u[r]
+        g[c] = t
+    return g
+
+
+@njit(cache=True)
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    t = 0.0
+    for i in range(a.shape[0]):
+        t += a[i] * b[i]
+    return t
+
+
+@njit(cache=True)
+def _largest_eigenvalue_sym3(S: np.ndarray) -> float:
+    """The largest eigenvalue of a symmetric 3 x 3 matrix (closed form, trigonometric)."""
+    p1 = S[0, 1] ** 2 + S[0, 2] ** 2 + S[1, 2] ** 2
+    if p1 == 0.0:
+        return max(S[0, 0], max(S[1, 1], S[2, 2]))
+    q = (S[0, 0] + S[1, 1] + S[2, 2]) / 3.0
+    p2 = (S[0, 0] - q) ** 2 + (S[1, 1] - q) ** 2 + (S[2, 2] - q) ** 2 + 2.0 * p1
+    p = math.sqrt(p2 / 6.0)
+    b00, b11, b22 = (S[0, 0] - q) / p, (S[1, 1] - q) / p, (S[2, 2] - q) / p
+    b01, b02, b12 = S[0, 1] / p, S[0, 2] / p, S[1, 2] / p
+    det = (
+        b00 * (b11 * b22 - b12 * b12)
+        - b01 * (b01 * b22 - b12 * b02)
+        + b02 * (b01 * b12 - b11 * b02)
+    )
+    r = min(max(det / 2.0, -1.0), 1.0)
+    return q + 2.0 * p * math.cos(math.acos(r) / 3.0)
+
+
+@njit(cache=True)
+def _outer(a: np.ndarray, b: np.ndarray, scale: float) -> np.ndarray:
+    K = np.empty((a.shape[0], b.shape[0]))
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            K[i, j] = scale * a[i] * b[j]
+    return K
+
+
+@njit(cache=True)
+def _contract(H: np.ndarray, K: np.ndarray, row0: int, rows: int) -> np.ndarray:
+    """``g_i = sum_{r, c} H[i, row0 + r, c] K[r, c]``."""
+    n = H.shape[0]
+    g = np.zeros(n)
+    for i in range(n):
+        t = 0.0
+        for r in range(rows):
+            for c in range(n):
+                t += H[i, row0 + r, c] * K[r, c]
+        g[i] = t
+    return g
+
+
+@njit(cache=True)
+def task_measures(J, H, x_C, z_C, z_T, gradients):
+    """``(ok, values, grads)``: values = [eta0, eta2, alpha_x, beta_z, gamma_x, gamma_z,
+    cos_phi]; grads (6, n) rows = d[eta0, eta2, alpha_x, beta_z, gamma_x, gamma_z]/dq.
+    ``ok`` is False when a factor is ill conditioned (the caller must fall back)."""
+    n = J.shape[1]
+    values = np.zeros(7)
+    grads = np.zeros((6, n))
+    L = np.zeros((6, 6))
+    if not _cholesky(_gram(J, J), L):
+        return False, values, grads
+    Jt = np.ascontiguousarray(J[:3])
+    Jw = np.ascontiguousarray(J[3:])
+    Lt = np.zeros((3, 3))
+    Lw = np.zeros((3, 3))
+    if not _cholesky(_gram(Jt, Jt), Lt) or not _cholesky(_gram(Jw, Jw), Lw):
+        return False, values, grads
+    eta0 = 1.0
+    for k in range(6):
+        eta0 *= L[k, k]
+    values[0] = eta0
+    values[1] = _dot(z_T, z_C)
+    # alpha_x, beta_z
+    m_t = _cho_solve(Lt, x_C.reshape(3, 1).copy())[:, 0]
+    m_w = _cho_solve(Lw, z_C.reshape(3, 1).copy())[:, 0]
+    alpha = 1.0 / math.sqrt(_dot(x_C, m_t))
+    beta = 1.0 / math.sqrt(_dot(z_C, m_w))
+    values[2] = alpha
+    values[3] = beta
+    # gamma_x, gamma_z
+    g_t = _tvec(Jt, x_C)
+    g_w = _tvec(Jw, z_C)
+    gamma_x = 1.0 / math.sqrt(_dot(g_t, g_t))
+    gamma_z = 1.0 / math.sqrt(_dot(g_w, g_w))
+    values[4] = gamma_x
+    values[5] = gamma_z
+    # cos(phi): the largest singular value of C = Lt^-1 (Jt Jw^T) Lw^-T
+    C = _forward(Lt, _gram(Jt, Jw))
+    C = _forward(Lw, C.T.copy()).T.copy()
+    cos_phi = math.sqrt(max(_largest_eigenvalue_sym3(_gram(C, C)), 0.0))
+    values[6] = min(max(cos_phi, 0.0), 1.0)
+    if not gradients:
+        return True, values, grads
+    K0 = _cho_solve(L, J.copy())
+    grads[0] = _contract(H, K0, 0, 6) * eta0
+    cx = z_T[1] * z_C[2] - z_T[2] * z_C[1]
+    cy = z_T[2] * z_C[0] - z_T[0] * z_C[2]
+    cz = z_T[0] * z_C[1] - z_T[1] * z_C[0]
+    for c in range(n):
+        grads[1, c] = cx * Jw[0, c] + cy * Jw[1, c] + cz * Jw[2, c]
+    grads[2] = _contract(H, _outer(m_t, _tvec(Jt, m_t), alpha**3), 0, 3)
+    grads[3] = _contract(H, _outer(m_w, _tvec(Jw, m_w), beta**3), 3, 3)
+    grads[4] = _contract(H, _outer(x_C, g_t, -(gamma_x**3)), 0, 3)
+    grads[5] = _contract(H, _outer(z_C, g_w, -(gamma_z**3)), 3, 3)
+    return True, values, grads
