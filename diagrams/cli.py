@@ -33,6 +33,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be >= 1")
+    return value
+
+
 def _add_config_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
     p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
@@ -74,6 +84,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", type=int, choices=[0, 1, 2], help="0, 1 or 2 (paper, VI-B)")
     p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    p = sub.add_parser("compare", help="methods 0, 1 and 2 on the same task, in parallel")
+    _add_config_arguments(p)
+    p.add_argument("--jobs", type=_positive_int, metavar="N", help="processes (default: cores)")
+    p.add_argument("--out", metavar="DIR", default="results/compare", help="output directory")
+    p.add_argument(
+        "--starts",
+        type=_positive_int,
+        metavar="K",
+        help="run from K random IK start configurations instead",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
     return parser
 
@@ -137,7 +160,29 @@ def _cmd_trace(args) -> int:
     return EXIT_OK if run.complete else EXIT_INTERRUPTED
 
 
-COMMANDS = {"config": _cmd_config, "trace": _cmd_trace}
+def _cmd_compare(args) -> int:
+    from diagrams.compare import default_jobs, run_compare, run_starts
+
+    config = _load(args)
+    jobs = args.jobs or default_jobs()
+    if args.starts:
+        data = run_starts(config, args.out, args.starts, args.seed, jobs, force=args.force)
+        from diagrams.compare import starts_table
+
+        print(starts_table(data))
+        print(f"outputs in {args.out}/")
+        return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
+    result = run_compare(config, args.out, jobs, record=not args.no_record, force=args.force)
+    from diagrams.compare import comparison_table
+
+    print(comparison_table(result.summaries))
+    print(f"outputs in {result.out}/")
+    if any(s is None for s in result.summaries.values()):
+        return 1
+    return EXIT_OK if result.complete else EXIT_INTERRUPTED
+
+
+COMMANDS = {"config": _cmd_config, "trace": _cmd_trace, "compare": _cmd_compare}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,12 +19,17 @@ __all__ = ["ProgressBar", "run_trace", "write_trace_outputs"]
 class ProgressBar:
     """A one-line progress bar on stderr (a line every 10% when stderr is not a terminal)."""
 
-    def __init__(self, label: str = "trace", stream=None, width: int = 30) -> None:
+    def __init__(
+        self, label: str = "trace", stream=None, width: int = 30, lines: bool | None = None
+    ) -> None:
+        """``lines``: a line every 10 % (True), or one redrawn line (False); by default,
+        redrawn when ``stream`` is a terminal."""
         self._label = label
         self._stream = stream or sys.stderr
         self._width = width
         self._start = time.perf_counter()
-        self._tty = getattr(self._stream, "isatty", lambda: False)()
+        tty = getattr(self._stream, "isatty", lambda: False)()
+        self._tty = tty if lines is None else not lines
         self._last_decile = -1
 
     def __call__(self, t: float, duration: float) -> None:

@@ -47,6 +47,7 @@ from diagrams.config import Config, ConfigError
 from systems.kinematics import ArmKinematics, KinematicsError, add_arm_model
 from systems.lissajous_reference import LissajousParameters, LissajousReference, lissajous_point
 from systems.measure_evaluator import MEASURE_NAMES, MeasureEvaluator
+from systems.measures import MeasureCache
 from systems.qp_controller import STATUS_NAMES, TaskQpController, TaskQpParameters
 
 __all__ = [
@@ -162,11 +163,16 @@ def AddReferenceAndController(
         "lissajous_reference", LissajousReference(lissajous_parameters(config), config.X_WP)
     )
     params = controller_parameters(config)
-    controller = builder.AddNamedSystem("task_qp_controller", TaskQpController(kin, params))
+    # One memo of each tick's measures for both systems (they evaluate the same q).
+    cache = MeasureCache(kin)
+    controller = builder.AddNamedSystem(
+        "task_qp_controller", TaskQpController(kin, params, measure_cache=cache)
+    )
     c = config.controller
     w_beta = None if c.method != 1 else c.w_beta
     evaluator = builder.AddNamedSystem(
-        "measure_evaluator", MeasureEvaluator(kin, c.w_alpha, w_beta, c.formulation)
+        "measure_evaluator",
+        MeasureEvaluator(kin, c.w_alpha, w_beta, c.formulation, measure_cache=cache),
     )
     for name in ("p_WC", "v_WC", "R_WC"):
         builder.Connect(reference.GetOutputPort(name), controller.GetInputPort(name))

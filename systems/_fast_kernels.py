@@ -243,3 +243,64 @@ def task_measures(J, H, x_C, z_C, z_T, gradients):
     grads[4] = _contract(H, _outer(x_C, g_t, -(gamma_x**3)), 0, 3)
     grads[5] = _contract(H, _outer(z_C, g_w, -(gamma_z**3)), 3, 3)
     return True, values, grads
+
+
+@njit(cache=True)
+def _compose(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A B`` for 4 x 4 homogeneous transforms (no BLAS)."""
+    C = np.zeros((4, 4))
+    for i in range(3):
+        for j in range(4):
+            t = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+            if j == 3:
+                t += A[i, 3]
+            C[i, j] = t
+    C[3, 3] = 1.0
+    return C
+
+
+@njit(cache=True)
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """The homogeneous transform of a rotation by ``angle`` about the unit ``axis``."""
+    x, y, z = axis[0], axis[1], axis[2]
+    c = math.cos(angle)
+    s = math.sin(angle)
+    k = 1.0 - c
+    T = np.zeros((4, 4))
+    T[0, 0] = c + x * x * k
+    T[0, 1] = x * y * k - z * s
+    T[0, 2] = x * z * k + y * s
+    T[1, 0] = y * x * k + z * s
+    T[1, 1] = c + y * y * k
+    T[1, 2] = y * z * k - x * s
+    T[2, 0] = z * x * k - y * s
+    T[2, 1] = z * y * k + x * s
+    T[2, 2] = c + z * z * k
+    T[3, 3] = 1.0
+    return T
+
+
+@njit(cache=True)
+def forward_kinematics(fixed: np.ndarray, axes: np.ndarray, q: np.ndarray):
+    """``(X_WT (4, 4), J (6, n))`` of a revolute chain ``fixed[0] R(a_0, q_0) fixed[1] ...
+    R(a_(n-1), q_(n-1)) fixed[n]``; axis a_j is expressed in the frame it rotates about,
+    whose origin lies on the axis. J rows ``[J_t; J_w]`` of the chain's end T, in W."""
+    n = q.shape[0]
+    T = fixed[0].copy()
+    z = np.zeros((n, 3))
+    o = np.zeros((n, 3))
+    for j in range(n):
+        for r in range(3):
+            z[j, r] = T[r, 0] * axes[j, 0] + T[r, 1] * axes[j, 1] + T[r, 2] * axes[j, 2]
+            o[j, r] = T[r, 3]
+        T = _compose(_compose(T, _rotation(axes[j], q[j])), fixed[j + 1])
+    J = np.zeros((6, n))
+    for j in range(n):
+        d0, d1, d2 = T[0, 3] - o[j, 0], T[1, 3] - o[j, 1], T[2, 3] - o[j, 2]
+        J[0, j] = z[j, 1] * d2 - z[j, 2] * d1
+        J[1, j] = z[j, 2] * d0 - z[j, 0] * d2
+        J[2, j] = z[j, 0] * d1 - z[j, 1] * d0
+        J[3, j] = z[j, 0]
+        J[4, j] = z[j, 1]
+        J[5, j] = z[j, 2]
+    return T, J

@@ -24,7 +24,11 @@ base than joint j":
   * translational rows: ``dv_j/dq_i = z_i x v_j``  if ``i < j``, else ``z_j x v_i``.
 
 (The second line is the method note's formula simplified with the Jacobi identity.)
-It is checked against Drake's ``AutoDiffXd`` plant in ``tests/test_kinematics.py``.
+
+The pose and J come from the product of the chain's transforms, read from the plant
+once (joint frames, welds, axes) and multiplied in compiled code (``_fast_kernels``);
+the tests check them against Drake's ``CalcJacobianSpatialVelocity`` and H against
+Drake's ``AutoDiffXd`` plant, in ``tests/test_kinematics.py``.
 """
 
 from __future__ import annotations
@@ -34,10 +38,10 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import Frame, FrameIndex, JacobianWrtVariable, JointIndex
+from pydrake.multibody.tree import Frame, FrameIndex, JointIndex
 
 from systems import _fast_kernels
 
@@ -54,19 +58,22 @@ class ArmKinematicsResult:
 
     Attributes:
       q: joint positions [rad], shape (n,).
-      X_WT: pose of the tool tip T in the world W.
-      p_WT: position of T in W [m], shape (3,).
+      p_WT: position of the tool tip T in W [m], shape (3,).
       R_WT: orientation of T in W, shape (3, 3).
       J: tool-tip Jacobian ``[J_t; J_w]`` in W, shape (6, n).
+      X_WT: pose of T in W (a RigidTransform, built when first read).
       H: ``H[i] = dJ/dq_i``, shape (n, 6, n); computed on first use, then kept.
     """
 
     q: np.ndarray
-    X_WT: RigidTransform
     p_WT: np.ndarray
     R_WT: np.ndarray
     J: np.ndarray
     precedes: np.ndarray = field(repr=False)
+
+    @cached_property
+    def X_WT(self) -> RigidTransform:
+        return RigidTransform(RotationMatrix(self.R_WT), self.p_WT)
 
     @cached_property
     def H(self) -> np.ndarray:
@@ -108,9 +115,6 @@ def jacobian_derivative_from_jacobian(J: np.ndarray, precedes: np.ndarray) -> np
     )
 
 
-_ROWS_V_W = np.array([3, 4, 5, 0, 1, 2])
-
-
 class ArmKinematics:
     """Tool pose, Jacobian and its analytic derivative for an arm of revolute joints.
 
@@ -143,14 +147,13 @@ class ArmKinematics:
             end_effector_frame = plant.GetFrameByName(end_effector_frame)
         self._plant = plant
         self._frame_E = end_effector_frame
-        self._frame_W = plant.world_frame()
         self._X_ET = RigidTransform() if X_ET is None else RigidTransform(X_ET)
-        self._p_ET = self._X_ET.translation().copy()
-        self._context = plant.CreateDefaultContext()
 
         joints = _chain_joints(plant, end_effector_frame)
         if not joints:
             raise KinematicsError(f"frame '{end_effector_frame.name()}' is not moved by any joint")
+        # The chain as fixed transforms and joint axes, for the compiled kinematics.
+        self._fixed, self._axes = _chain_segments(plant, end_effector_frame, self._X_ET)
         self._joints = joints
         self._q_index = np.array([j.position_start() for j in joints], dtype=int)
         self._v_index = np.array([j.velocity_start() for j in joints], dtype=int)
@@ -158,13 +161,6 @@ class ArmKinematics:
         self._n = n
         # Joints are listed base to tip, so "nearer the base" is the list order.
         self._precedes = np.triu(np.ones((n, n), dtype=bool), k=1)
-        self._q_full = plant.GetPositions(self._context).copy()
-        self._identity_q = plant.num_positions() == n and np.array_equal(
-            self._q_index, np.arange(n)
-        )
-        self._identity_v = plant.num_velocities() == n and np.array_equal(
-            self._v_index, np.arange(n)
-        )
         lower = plant.GetPositionLowerLimits()[self._q_index]
         upper = plant.GetPositionUpperLimits()[self._q_index]
         self._q_lower = lower.copy()
@@ -256,15 +252,6 @@ class ArmKinematics:
         return self._v_index.copy()
 
     # ----------------------------------------------------------------- evaluation
-    def _set_positions(self, q: np.ndarray) -> None:
-        if q.shape != (self._n,):
-            raise ValueError(f"q must have shape ({self._n},), got {q.shape}")
-        if self._identity_q:
-            self._plant.SetPositions(self._context, q)
-        else:
-            self._q_full[self._q_index] = q
-            self._plant.SetPositions(self._context, self._q_full)
-
     def evaluate(self, q: np.ndarray) -> ArmKinematicsResult:
         """Returns tool pose, Jacobian and its derivative at ``q`` [rad], in one call.
 
@@ -275,26 +262,11 @@ class ArmKinematics:
         key = q.tobytes()
         if key == self._last_key:
             return self._last
-        self._set_positions(q)
-        plant, context = self._plant, self._context
-        X_WT = self._frame_E.CalcPoseInWorld(context) @ self._X_ET
-        Jv = plant.CalcJacobianSpatialVelocity(
-            context,
-            JacobianWrtVariable.kV,
-            self._frame_E,
-            self._p_ET,
-            self._frame_W,
-            self._frame_W,
-        )
-        # Drake's rows are [w; v]; ours [v; w] (and only the arm's columns).
-        J = Jv[_ROWS_V_W] if self._identity_v else Jv[_ROWS_V_W][:, self._v_index]
+        if q.shape != (self._n,):
+            raise ValueError(f"q must have shape ({self._n},), got {q.shape}")
+        X, J = _fast_kernels.forward_kinematics(self._fixed, self._axes, q)
         result = ArmKinematicsResult(
-            q=q.copy(),
-            X_WT=X_WT,
-            p_WT=X_WT.translation(),
-            R_WT=X_WT.rotation().matrix(),
-            J=J,
-            precedes=self._precedes,
+            q=q.copy(), p_WT=X[:3, 3].copy(), R_WT=X[:3, :3].copy(), J=J, precedes=self._precedes
         )
         self._last = result
         self._last_key = key
@@ -352,6 +324,51 @@ def _chain_joints(plant: MultibodyPlant, frame: Frame) -> list:
         body = joint.parent_body()
     chain.reverse()
     return chain
+
+
+def _matrix(X: RigidTransform) -> np.ndarray:
+    return np.asarray(X.GetAsMatrix4(), dtype=float)
+
+
+def _chain_segments(
+    plant: MultibodyPlant, frame_E: Frame, X_ET: RigidTransform
+) -> tuple[np.ndarray, np.ndarray]:
+    """The chain from W to T as ``fixed[0] R(a_0, q_0) fixed[1] ... fixed[n]``.
+
+    For each joint on the path (parent body P, child body B, joint frames F on P and M on
+    B): ``X_PB = X_PF X_FM(q) X_MB``; welds are folded into the fixed transforms.
+    """
+    world = int(plant.world_body().index())
+    joint_of_child = {}
+    for i in plant.GetJointIndices():
+        joint = plant.get_joint(JointIndex(int(i)))
+        joint_of_child[int(joint.child_body().index())] = joint
+    path = []
+    body = frame_E.body()
+    while int(body.index()) != world:
+        joint = joint_of_child[int(body.index())]
+        path.append(joint)
+        body = joint.parent_body()
+    path.reverse()
+    fixed, axes = [], []
+    T = np.eye(4)
+    for joint in path:
+        X_PF = _matrix(joint.frame_on_parent().GetFixedPoseInBodyFrame())
+        X_MB = _matrix(joint.frame_on_child().GetFixedPoseInBodyFrame().inverse())
+        if joint.type_name() == "revolute":
+            fixed.append(T @ X_PF)
+            axis = np.asarray(joint.revolute_axis(), dtype=float)
+            axes.append(axis / np.linalg.norm(axis))
+            T = X_MB
+        elif joint.type_name() == "weld":
+            T = T @ X_PF @ _matrix(joint.X_FM()) @ X_MB
+        else:
+            raise KinematicsError(
+                f"joint '{joint.name()}' is of type '{joint.type_name()}': "
+                "ArmKinematics supports revolute joints only"
+            )
+    fixed.append(T @ _matrix(frame_E.GetFixedPoseInBodyFrame()) @ _matrix(X_ET))
+    return np.ascontiguousarray(fixed), np.ascontiguousarray(axes).reshape(-1, 3)
 
 
 def add_arm_model(plant: MultibodyPlant, path: str | Path, base_frame: str | None = None) -> list:

@@ -18,6 +18,7 @@ after 2 pi / gcd(omega_x, omega_y) = 628.3 s and its speed never vanishes.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,23 +62,29 @@ def lissajous_point(
     a cusp), the tangent is the limit of the tangent as time approaches t from below:
     minus the unit acceleration; if the acceleration vanishes too, x_P.
     """
-    p = params
+    return _lissajous_point(
+        t, params, X_WP.rotation().matrix(), np.asarray(X_WP.translation(), dtype=float)
+    )
+
+
+def _lissajous_point(t: float, p: LissajousParameters, R_WP: np.ndarray, p_WP: np.ndarray):
     sx = p.omega_x * t - p.delta_x
     sy = p.omega_y * t - p.delta_y
-    p_P = np.array([p.a * np.cos(sx), p.b * np.cos(sy), 0.0])
-    v_P = np.array([-p.a * p.omega_x * np.sin(sx), -p.b * p.omega_y * np.sin(sy), 0.0])
-    speed = np.hypot(v_P[0], v_P[1])
+    cx, sx_ = math.cos(sx), math.sin(sx)
+    cy, sy_ = math.cos(sy), math.sin(sy)
+    p_P = np.array([p.a * cx, p.b * cy, 0.0])
+    v_P = np.array([-p.a * p.omega_x * sx_, -p.b * p.omega_y * sy_, 0.0])
+    speed = math.hypot(v_P[0], v_P[1])
     scale = abs(p.a * p.omega_x) + abs(p.b * p.omega_y)
     if speed > 1e-12 * scale:
-        x_P = v_P / speed
+        tx, ty = v_P[0] / speed, v_P[1] / speed
     else:
-        acc_P = np.array([-p.a * p.omega_x**2 * np.cos(sx), -p.b * p.omega_y**2 * np.cos(sy), 0.0])
-        norm = np.hypot(acc_P[0], acc_P[1])
-        x_P = -acc_P / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
-    R_WP = X_WP.rotation().matrix()
-    # In P, z = (0, 0, 1) and x = (x0, x1, 0): y = z x x = (-x1, x0, 0).
-    R_PC = np.array([[x_P[0], -x_P[1], 0.0], [x_P[1], x_P[0], 0.0], [0.0, 0.0, 1.0]])
-    return X_WP.translation() + R_WP @ p_P, R_WP @ v_P, R_WP @ R_PC
+        ax, ay = -p.a * p.omega_x**2 * cx, -p.b * p.omega_y**2 * cy
+        norm = math.hypot(ax, ay)
+        tx, ty = (-ax / norm, -ay / norm) if norm > 0 else (1.0, 0.0)
+    # In P, z = (0, 0, 1) and x = (tx, ty, 0): y = z x x = (-ty, tx, 0).
+    R_PC = np.array([[tx, -ty, 0.0], [ty, tx, 0.0], [0.0, 0.0, 1.0]])
+    return p_WP + R_WP @ p_P, R_WP @ v_P, R_WP @ R_PC
 
 
 class LissajousReference(LeafSystem):
@@ -99,6 +106,8 @@ class LissajousReference(LeafSystem):
         super().__init__()
         self._params = params
         self._X_WP = RigidTransform(X_WP)
+        self._R_WP = X_WP.rotation().matrix()
+        self._p_WP = np.asarray(X_WP.translation(), dtype=float).copy()
         self._cache_time: float | None = None
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.DeclareVectorOutputPort("p_WC", 3, self._calc_p_WC)
@@ -116,7 +125,7 @@ class LissajousReference(LeafSystem):
     def _point(self, context: Context):
         t = context.get_time()
         if self._cache_time != t:
-            self._cache = lissajous_point(t, self._params, self._X_WP)
+            self._cache = _lissajous_point(t, self._params, self._R_WP, self._p_WP)
             self._cache_time = t
         return self._cache
 

@@ -9,7 +9,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from systems.kinematics import ArmKinematics
-from systems.measures import computed_weight, evaluate_task_measures
+from systems.measures import MeasureCache, computed_weight
 
 __all__ = ["MEASURE_NAMES", "MeasureEvaluator", "evaluate_measure_vector"]
 
@@ -29,7 +29,7 @@ MEASURE_NAMES = (
 
 
 def evaluate_measure_vector(
-    kin: ArmKinematics,
+    cache: MeasureCache,
     q: np.ndarray,
     p_WC: np.ndarray,
     R_WC: np.ndarray,
@@ -41,15 +41,14 @@ def evaluate_measure_vector(
 
     ``w_beta`` None means the computed weight ``(1 - cos(phi)) w_alpha``.
     """
-    r = kin.evaluate(q)
-    x_C, z_C = R_WC[:, 0], R_WC[:, 2]
-    tm = evaluate_task_measures(r.J, None, x_C, z_C, r.R_WT[:, 2], gradients=False)
+    r, tm = cache.get(q, R_WC)
     ratio = 1.0 - tm.cos_phi
     wb = computed_weight(w_alpha, tm.cos_phi) if w_beta is None else w_beta
+    d = r.p_WT - p_WC
     values = np.array(
         [
             tm.eta0,
-            np.linalg.norm(r.p_WT - p_WC),
+            np.sqrt(d @ d),
             tm.eta2,
             tm.alpha_x,
             tm.beta_z,
@@ -82,6 +81,8 @@ class MeasureEvaluator(LeafSystem):
     ``p_WT``: the tool tip's position in W [m].
 
     ``eta3`` uses ``w_alpha`` and ``w_beta`` (None: the computed weight, as method 2).
+    ``measure_cache``: share one with the diagram's TaskQpController, so that each tick's
+    measures are computed once (see ``systems.measures.MeasureCache``).
     """
 
     def __init__(
@@ -90,9 +91,11 @@ class MeasureEvaluator(LeafSystem):
         w_alpha: float = 200.0,
         w_beta: float | None = None,
         formulation: str = "velocity",
+        measure_cache: MeasureCache | None = None,
     ) -> None:
         super().__init__()
         self._kin = kin
+        self._cache = MeasureCache(kin) if measure_cache is None else measure_cache
         self._w_alpha = w_alpha
         self._w_beta = w_beta
         self._formulation = formulation
@@ -108,7 +111,7 @@ class MeasureEvaluator(LeafSystem):
         p_WC = self._p_WC_port.Eval(context)
         R_WC = np.reshape(self._R_WC_port.Eval(context), (3, 3), order="F")
         return evaluate_measure_vector(
-            self._kin, q, p_WC, R_WC, self._w_alpha, self._w_beta, self._formulation
+            self._cache, q, p_WC, R_WC, self._w_alpha, self._w_beta, self._formulation
         )
 
     def _calc_measures(self, context: Context, output: BasicVector) -> None:

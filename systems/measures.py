@@ -48,6 +48,7 @@ __all__ = [
     "computed_weight",
     "evaluate_task_measures",
     "evaluate_task_measures_svd",
+    "MeasureCache",
     "force_transmission_ratio",
     "force_transmission_ratio_gradient",
     "manipulability",
@@ -405,3 +406,34 @@ def evaluate_task_measures_svd(
         gamma_x_gradient=g[3],
         gamma_z_gradient=g[4],
     )
+
+
+class MeasureCache:
+    """The last tick's kinematics and measures, shared by the systems that need them.
+
+    ``get(q, R_WC)`` returns ``(ArmKinematicsResult, TaskMeasures)`` (with gradients) for
+    the arm's positions q [rad] and the contact frame R_WC, computing them only when
+    (q, x_C, z_C) differ from the last call. A pure memo of a pure function: sharing it
+    between the MeasureEvaluator and the TaskQpController of a diagram changes no result,
+    it only saves the second evaluation at each tick.
+    """
+
+    def __init__(self, kin) -> None:
+        self._kin = kin
+        self._key: bytes | None = None
+        self._value = None
+
+    @property
+    def kinematics(self):
+        return self._kin
+
+    def get(self, q: np.ndarray, R_WC: np.ndarray):
+        x_C = np.ascontiguousarray(R_WC[:, 0])
+        z_C = np.ascontiguousarray(R_WC[:, 2])
+        key = q.tobytes() + x_C.tobytes() + z_C.tobytes()
+        if key != self._key:
+            kin = self._kin.evaluate(q)
+            measures = evaluate_task_measures(kin.J, kin.H, x_C, z_C, kin.R_WT[:, 2])
+            self._value = (kin, measures)
+            self._key = key
+        return self._value

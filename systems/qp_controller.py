@@ -34,7 +34,7 @@ from pydrake.solvers import (
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems.kinematics import ArmKinematics
-from systems.measures import computed_weight, evaluate_task_measures
+from systems.measures import MeasureCache, computed_weight
 from systems.qp_terms import (
     JointLimitBounds,
     JointVelocityCost,
@@ -119,8 +119,15 @@ class TaskQpSolver:
     ``solve(q, p_WC, v_WC, R_WC)`` returns ``(qdot [rad/s], status)`` for one tick.
     """
 
-    def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
+    def __init__(
+        self,
+        kin: ArmKinematics,
+        params: TaskQpParameters,
+        solver=None,
+        measure_cache: MeasureCache | None = None,
+    ) -> None:
         self._kin = kin
+        self._measures = MeasureCache(kin) if measure_cache is None else measure_cache
         self._params = params
         n = kin.num_joints
         self._n = n
@@ -199,9 +206,7 @@ class TaskQpSolver:
         status[_S["fallback_count"]] = previous_fallbacks
         if not _all_finite(q, p_WC, v_WC, R_WC):
             return self._fallback(status)
-        kin = self._kin.evaluate(q)
-        x_C, z_C = R_WC[:, 0], R_WC[:, 2]
-        measures = evaluate_task_measures(kin.J, kin.H, x_C, z_C, kin.R_WT[:, 2])
+        kin, measures = self._measures.get(q, R_WC)
         w_beta = self.w_beta(measures.cos_phi)
         tick = Tick(q, kin, measures, p_WC, v_WC, R_WC, w_beta, self._params.control_period)
         for term in self._terms:
@@ -259,9 +264,17 @@ class TaskQpController(LeafSystem):
     before the first tick). ``status``: see ``STATUS_NAMES``.
     """
 
-    def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
+    def __init__(
+        self,
+        kin: ArmKinematics,
+        params: TaskQpParameters,
+        solver=None,
+        measure_cache: MeasureCache | None = None,
+    ) -> None:
+        """``measure_cache``: share one with the diagram's MeasureEvaluator (see
+        ``systems.measures.MeasureCache``); by default the controller has its own."""
         super().__init__()
-        self._qp = TaskQpSolver(kin, params, solver)
+        self._qp = TaskQpSolver(kin, params, solver, measure_cache)
         n = kin.num_joints
         self._position_port = self.DeclareVectorInputPort("position", n)
         self._p_WC_port = self.DeclareVectorInputPort("p_WC", 3)
