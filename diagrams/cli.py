@@ -98,6 +98,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    p = sub.add_parser("optimize", help="climb one measure with the tool held (Figs. 4-5)")
+    p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+    p.add_argument("--measure", required=True, choices=["eta0", "alpha_x", "alpha_z", "beta_z"])
+    p.add_argument("--gradient", default="analytic", choices=["analytic", "numeric"])
+    p.add_argument(
+        "--step",
+        type=_positive_float,
+        default=0.01,
+        metavar="RAD",
+        help="forward-difference step of --gradient numeric [rad] (0.01)",
+    )
+    p.add_argument("--max-iterations", type=_positive_int, default=50000, metavar="N")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output directory (default results/optimize_MEASURE_GRADIENT)",
+    )
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    p = sub.add_parser("reproduce", help="every experiment of the paper, and REPORT.md")
+    _add_config_arguments(p)
+    p.add_argument("--out", metavar="DIR", default="results/reproduce", help="output directory")
+    p.add_argument("--jobs", type=_positive_int, metavar="N", help="processes (default: cores)")
+    p.add_argument(
+        "--starts",
+        type=int,
+        default=20,
+        metavar="K",
+        help="random starts for the many-starts comparison (0: none; default 20)",
+    )
+    p.add_argument(
+        "--starts-duration",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="simulated time of each start's run [s] (default: the full curve)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
     return parser
 
 
@@ -182,7 +222,56 @@ def _cmd_compare(args) -> int:
     return EXIT_OK if result.complete else EXIT_INTERRUPTED
 
 
-COMMANDS = {"config": _cmd_config, "trace": _cmd_trace, "compare": _cmd_compare}
+def _cmd_optimize(args) -> int:
+    from diagrams.optimize import run_optimize
+    from diagrams.outputs import prepare_output_directory
+
+    config = _load(args)
+    out = args.out or f"results/optimize_{args.measure}_{args.gradient}"
+    out = prepare_output_directory(out, args.force)
+    r = run_optimize(
+        config, args.measure, args.gradient, args.step, out, max_iterations=args.max_iterations
+    )
+    print(
+        f"max {r.measure} with the {r.gradient} gradient: {r.initial[r.measure]:.6g} -> "
+        f"{r.final[r.measure]:.6g} in {r.iterations} steps ({r.stopped_because}); "
+        f"tool held within {1e3 * r.tool_displacement_m:.4f} mm"
+    )
+    print("final: " + ", ".join(f"{k} = {v:.4f}" for k, v in r.final.items()))
+    print(f"outputs in {out}/")
+    return EXIT_OK
+
+
+def _cmd_reproduce(args) -> int:
+    from diagrams.compare import default_jobs
+    from diagrams.reproduce import run_reproduce
+
+    config = _load(args)
+    if args.starts < 0:
+        raise UsageError(f"--starts {args.starts}: must be >= 0")
+    data = run_reproduce(
+        config,
+        args.out,
+        args.jobs or default_jobs(),
+        starts=args.starts,
+        starts_duration=args.starts_duration,
+        seed=args.seed,
+        record=not args.no_record,
+        force=args.force,
+    )
+    for c in data["claims"]:
+        print(f"{c['figure']:8s} {c['verdict']:15s} {c['claim']}")
+    print(f"report: {args.out}/REPORT.md")
+    return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
+
+
+COMMANDS = {
+    "reproduce": _cmd_reproduce,
+    "config": _cmd_config,
+    "trace": _cmd_trace,
+    "compare": _cmd_compare,
+    "optimize": _cmd_optimize,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -195,10 +195,16 @@ def comparison_table(summaries: dict[int, dict | None]) -> str:
 
 
 # -------------------------------------------------------------------- starts
+def _mm(x: float | None) -> float | None:
+    return None if x is None else 1e3 * x
+
+
 STARTS_METRICS = {
-    "tracking_error_rms_mm": lambda s: 1e3 * s["tracking_error_m"]["rms"],
-    "tracking_error_max_mm": lambda s: 1e3 * s["tracking_error_m"]["max"],
-    "tracking_error_after_settle_rms_mm": lambda s: 1e3 * s["tracking_error_after_settle_m"]["rms"],
+    "tracking_error_rms_mm": lambda s: _mm(s["tracking_error_m"]["rms"]),
+    "tracking_error_max_mm": lambda s: _mm(s["tracking_error_m"]["max"]),
+    # None when the run is shorter than the settle time
+    "tracking_error_after_settle_rms_mm": lambda s: _mm(s["tracking_error_after_settle_m"]["rms"]),
+    "eta0_initial": lambda s: s["eta0"]["initial"],
     "eta0_min": lambda s: s["eta0"]["min"],
     "eta2_min": lambda s: s["eta2"]["min"],
     "alpha_x_mean": lambda s: s["alpha_x"]["mean"],
@@ -246,7 +252,7 @@ def run_starts(
         for j, k in enumerate(METHODS):
             s = results[3 * i + j]
             entry["methods"][str(k)] = (
-                None if s is None else {name: float(f(s)) for name, f in STARTS_METRICS.items()}
+                None if s is None else {name: f(s) for name, f in STARTS_METRICS.items()}
             )
         per_start.append(entry)
     stats = {}
@@ -271,7 +277,8 @@ def run_starts(
     return data
 
 
-def _spread(values: list[float]) -> dict:
+def _spread(values: list[float | None]) -> dict:
+    values = [v for v in values if v is not None]
     if not values:
         return {"mean": None, "std": None, "min": None, "max": None}
     a = np.asarray(values, dtype=float)

@@ -37,6 +37,8 @@ def _stats(x: np.ndarray, *names: str) -> dict:
             out[name] = float(np.sqrt(np.mean(x**2)))
         elif name == "final":
             out[name] = float(x[-1])
+        elif name == "initial":
+            out[name] = float(x[0])
     return out
 
 
@@ -79,12 +81,12 @@ def summarize(run) -> dict:
         "tracking_error_m": _stats(e, "max", "mean", "rms", "final"),
         "tracking_error_after_settle_m": _stats(after, "max", "rms"),
         "eta0": {
-            **_stats(eta0, "min", "mean", "max"),
+            **_stats(eta0, "min", "mean", "max", "initial"),
             "bound_b0": ct.b0,
             "time_below_bound_s": _time_below(t, eta0, ct.b0),
         },
         "eta2": {
-            **_stats(eta2, "min", "mean"),
+            **_stats(eta2, "min", "mean", "initial"),
             "bound_b2": ct.b2,
             "time_below_bound_s": _time_below(t, eta2, ct.b2),
         },

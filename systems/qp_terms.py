@@ -36,6 +36,7 @@ __all__ = [
     "OrientationRow",
     "QpTerm",
     "SingularityRow",
+    "GradientCost",
     "TaskMeasureCost",
     "Tick",
     "TrackingRow",
@@ -100,7 +101,21 @@ class JointVelocityCost(QpTerm):
         prog.AddQuadraticCost(np.diag(2.0 * weights), np.zeros(len(qdot)), qdot, is_convex=True)
 
 
-class TaskMeasureCost(QpTerm):
+class GradientCost(QpTerm):
+    """``c^T qdot`` with ``c = -weight * gradient``: moves qdot up a measure's gradient.
+
+    ``set_gradient(g)`` writes this tick's gradient [per rad] in place.
+    """
+
+    def __init__(self, prog: MathematicalProgram, qdot, weight: float = 1.0) -> None:
+        self._weight = weight
+        self._evaluator = prog.AddLinearCost(np.zeros(len(qdot)), 0.0, qdot).evaluator()
+
+    def set_gradient(self, gradient: np.ndarray) -> None:
+        self._evaluator.UpdateCoefficients(-self._weight * gradient, 0.0)
+
+
+class TaskMeasureCost(GradientCost):
     """``c^T qdot`` from the task measure eta3 (methods 1 and 2; absent in method 0).
 
     ``velocity`` formulation: ``c = -grad(eta3)``, eta3 = w_alpha alpha_x + w_beta beta_z
@@ -109,14 +124,14 @@ class TaskMeasureCost(QpTerm):
     """
 
     def __init__(self, prog: MathematicalProgram, qdot, w_alpha: float, formulation: str):
+        super().__init__(prog, qdot, 1.0 if formulation == "velocity" else -1.0)
         self._w_alpha = w_alpha
         self._formulation = formulation
-        self._sign = -1.0 if formulation == "velocity" else 1.0
-        self._evaluator = prog.AddLinearCost(np.zeros(len(qdot)), 0.0, qdot).evaluator()
 
     def update(self, tick: Tick) -> None:
-        grad = tick.measures.eta3_gradient(self._w_alpha, tick.w_beta, self._formulation)
-        self._evaluator.UpdateCoefficients(self._sign * grad, 0.0)
+        self.set_gradient(
+            tick.measures.eta3_gradient(self._w_alpha, tick.w_beta, self._formulation)
+        )
 
 
 class _SlackedInequalityRow(QpTerm):
@@ -177,21 +192,30 @@ class OrientationRow(_SlackedInequalityRow):
 
 
 class TrackingRow(QpTerm):
-    """The tool tip follows the curve: ``J_t qdot + nu1 = -k1 (p_WT - p_WC) [+ v_WC]``."""
+    """The tool tip follows the curve: ``J_t qdot + nu1 = -k1 (p_WT - p_WC) [+ v_WC]``.
+
+    With ``w1 = None`` the row is a hard equality (no slack): ``J_t qdot = ...``.
+    """
 
     slack_names = ("nu1_norm",)
 
-    def __init__(self, prog, qdot, k1: float, w1: float, feedforward: bool) -> None:
+    def __init__(self, prog, qdot, k1: float, w1: float | None, feedforward: bool) -> None:
         self._k1 = k1
         self._feedforward = feedforward
         self._n = len(qdot)
-        self._nu = _slack(prog, 3, "nu1", w1)
-        self._A = np.hstack((np.zeros((3, self._n)), np.eye(3)))
-        self._binding = prog.AddLinearEqualityConstraint(
-            self._A, np.zeros(3), np.concatenate((qdot, self._nu))
-        )
+        if w1 is None:
+            self._nu = None
+            self._A = np.zeros((3, self._n))
+            variables = qdot
+        else:
+            self._nu = _slack(prog, 3, "nu1", w1)
+            self._A = np.hstack((np.zeros((3, self._n)), np.eye(3)))
+            variables = np.concatenate((qdot, self._nu))
+        self._binding = prog.AddLinearEqualityConstraint(self._A, np.zeros(3), variables)
         self._evaluator = self._binding.evaluator()
-        self._nu_index = np.asarray(prog.FindDecisionVariableIndices(self._nu))
+        self._nu_index = (
+            None if self._nu is None else np.asarray(prog.FindDecisionVariableIndices(self._nu))
+        )
 
     def update(self, tick: Tick) -> None:
         self._A[:, : self._n] = tick.kin.J_t
@@ -201,6 +225,8 @@ class TrackingRow(QpTerm):
         self._evaluator.UpdateCoefficients(self._A, rhs)
 
     def slacks(self, x):
+        if self._nu_index is None:
+            return (0.0,)
         nu = x[self._nu_index]
         return (float(np.sqrt(nu @ nu)),)
 

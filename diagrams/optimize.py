@@ -1,0 +1,309 @@
+"""``redres optimize``: the static experiments of the paper's Figs. 4 and 5.
+
+Notation: W world, T tool tip, C the contact frame at the curve's start (x_C its
+tangent, z_C the plate normal). Positions [m], angles [rad].
+
+From the initial configuration the tool tip is held where it is (a hard equality row,
+``J_t qdot = -k (p_WT - p_WT(0))``) while repeated QP steps climb one measure::
+
+    minimise  -(g / |g|)^T qdot + |qdot|^2      g the measure's gradient at q
+    s.t.      J_t qdot = -k (p_WT - p_WT(0)),   joint position and velocity limits
+    then      q <- q + h qdot                  (h halved when the step does not improve)
+
+until the measure stops improving (the step h has shrunk below ``min_step_size``) or
+``max_iterations``. The gradient is either the analytic one
+(``systems.measures``) or, as in the paper's comparison, forward differences of the
+measure with a fixed joint step ``step`` [rad].
+
+Measures: ``eta0`` (manipulability), ``alpha_x`` and ``alpha_z`` (translational velocity
+transmission ratios along x_C and z_C [m/rad]), ``beta_z`` (rotational, about z_C).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram, MathematicalProgramResult, OsqpSolver
+
+from diagrams.config import Config, ConfigError
+from diagrams.outputs import write_json
+from systems import measures as m
+from systems.kinematics import ArmKinematics, KinematicsError
+from systems.qp_terms import GradientCost, JointLimitBounds, JointVelocityCost, Tick, TrackingRow
+
+__all__ = ["MEASURES", "OptimizeResult", "climb", "measure_values", "run_optimize"]
+
+MEASURES = ("eta0", "alpha_x", "alpha_z", "beta_z")
+GRADIENTS = ("analytic", "numeric")
+
+
+def measure_values(kin: ArmKinematics, q: np.ndarray, x_C, z_C) -> dict[str, float]:
+    """The four measures at q."""
+    r = kin.evaluate(q)
+    return {
+        "eta0": m.manipulability(r.J),
+        "alpha_x": m.velocity_transmission_ratio(r.J_t, x_C),
+        "alpha_z": m.velocity_transmission_ratio(r.J_t, z_C),
+        "beta_z": m.velocity_transmission_ratio(r.J_w, z_C),
+    }
+
+
+def _value(kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C) -> float:
+    return measure_values(kin, q, x_C, z_C)[name]
+
+
+def analytic_gradient(kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C) -> np.ndarray:
+    r = kin.evaluate(q)
+    if name == "eta0":
+        return m.manipulability_gradient(r.J, r.H)
+    if name == "alpha_x":
+        return m.velocity_transmission_ratio_gradient(r.J_t, r.H_t, x_C)
+    if name == "alpha_z":
+        return m.velocity_transmission_ratio_gradient(r.J_t, r.H_t, z_C)
+    return m.velocity_transmission_ratio_gradient(r.J_w, r.H_w, z_C)
+
+
+def numeric_gradient(
+    kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C, step: float
+) -> np.ndarray:
+    """Forward differences ``(f(q + h e_i) - f(q)) / h`` with a fixed step h [rad]."""
+    f0 = _value(kin, q, name, x_C, z_C)
+    g = np.empty(q.size)
+    for i in range(q.size):
+        dq = q.copy()
+        dq[i] += step
+        g[i] = (_value(kin, dq, name, x_C, z_C) - f0) / step
+    return g
+
+
+@dataclass
+class OptimizeResult:
+    measure: str
+    gradient: str
+    step: float
+    initial_positions: np.ndarray
+    final_positions: np.ndarray
+    initial: dict[str, float]
+    final: dict[str, float]
+    iterations: int
+    tool_displacement_m: float
+    stopped_because: str
+    history: list[float] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        return {
+            "measure": self.measure,
+            "gradient": self.gradient,
+            "step_rad": self.step,
+            "initial": self.initial,
+            "final": self.final,
+            "improvement": self.final[self.measure] - self.initial[self.measure],
+            "iterations": self.iterations,
+            "stopped_because": self.stopped_because,
+            "tool_displacement_m": self.tool_displacement_m,
+            "initial_positions": [float(x) for x in self.initial_positions],
+            "final_positions": [float(x) for x in self.final_positions],
+            "history": self.history,
+        }
+
+
+def climb(
+    kin: ArmKinematics,
+    q0: np.ndarray,
+    x_C: np.ndarray,
+    z_C: np.ndarray,
+    measure: str,
+    gradient: str = "analytic",
+    step: float = 0.01,
+    initial_step_size: float = 0.02,
+    min_step_size: float = 1e-7,
+    hold_gain: float = 0.5,
+    max_iterations: int = 50000,
+    position_limit_margin: float = 0.02,
+) -> OptimizeResult:
+    """Climbs ``measure`` from ``q0`` [rad] with the tool tip held (see the module doc).
+
+    Each step solves the QP with the gradient g normalised (the unconstrained step is
+    ``h g / (2 |g|)``, about h/2 rad) and moves ``q += h qdot``. A step that does not
+    increase the measure is undone and h halved; an accepted one grows h by 1.5 (up to
+    ``initial_step_size``). The climb stops when h falls below ``min_step_size``: no
+    step along the (analytic or finite-difference) gradient improves the measure any
+    more. ``hold_gain`` is the fraction of the tool's drift corrected per step.
+    """
+    if measure not in MEASURES:
+        raise ValueError(f"measure = {measure!r}: must be one of {', '.join(MEASURES)}")
+    if gradient not in GRADIENTS:
+        raise ValueError(f"gradient = {gradient!r}: must be 'analytic' or 'numeric'")
+    if not step > 0:
+        raise ValueError(f"step = {step}: must be > 0")
+    n = kin.num_joints
+    prog = MathematicalProgram()
+    qdot = prog.NewContinuousVariables(n, "qdot")
+    JointVelocityCost(prog, qdot, 1.0)
+    ascent = GradientCost(prog, qdot)
+    hold = TrackingRow(prog, qdot, k1=1.0, w1=None, feedforward=False)
+    bounds = JointLimitBounds(
+        prog,
+        qdot,
+        kin.position_lower_limits,
+        kin.position_upper_limits,
+        kin.velocity_limits,
+        position_limit_margin,
+    )
+    index = np.asarray(prog.FindDecisionVariableIndices(qdot))
+    solver = OsqpSolver()
+    result = MathematicalProgramResult()
+
+    def grad(q):
+        if gradient == "analytic":
+            return analytic_gradient(kin, q, measure, x_C, z_C)
+        return numeric_gradient(kin, q, measure, x_C, z_C, step)
+
+    q = np.asarray(q0, dtype=float).copy()
+    p0 = kin.evaluate(q).p_WT.copy()
+    value = _value(kin, q, measure, x_C, z_C)
+    history = [value]
+    displacement = 0.0
+    h = initial_step_size
+    stopped = "max_iterations"
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        if h < min_step_size:
+            stopped = "no_improvement"
+            break
+        g = grad(q)
+        norm = float(np.linalg.norm(g))
+        if norm == 0.0:
+            stopped = "zero_gradient"
+            break
+        # The hold row asks the tool back by hold_gain of its drift within this step.
+        hold._k1 = hold_gain / h
+        tick = Tick(q, kin.evaluate(q), None, p0, np.zeros(3), np.eye(3), 0.0, h)
+        ascent.set_gradient(g / norm)
+        hold.update(tick)
+        bounds.update(tick)
+        solver.Solve(prog, None, None, result)
+        if not result.is_success():
+            stopped = "solver_failure"
+            break
+        q_new = q + h * result.get_x_val()[index]
+        new = _value(kin, q_new, measure, x_C, z_C)
+        if new > value:
+            q, value = q_new, new
+            history.append(value)
+            displacement = max(displacement, float(np.linalg.norm(kin.evaluate(q).p_WT - p0)))
+            h = min(1.5 * h, initial_step_size)
+        else:
+            h *= 0.5
+    every = max(1, len(history) // 500)
+    return OptimizeResult(
+        measure=measure,
+        gradient=gradient,
+        step=step,
+        initial_positions=np.asarray(q0, dtype=float),
+        final_positions=q,
+        initial=measure_values(kin, np.asarray(q0, dtype=float), x_C, z_C),
+        final=measure_values(kin, q, x_C, z_C),
+        iterations=iterations,
+        tool_displacement_m=displacement,
+        stopped_because=stopped,
+        history=[float(v) for v in history[::every]],
+    )
+
+
+def _kinematics(config: Config) -> ArmKinematics:
+    try:
+        return ArmKinematics.from_file(
+            config.model_path,
+            config.arm.end_effector_frame,
+            config.X_ET,
+            base_frame=config.arm.base_frame or None,
+        )
+    except KinematicsError as e:
+        raise ConfigError(f"arm.model: {e}") from None
+
+
+def task_directions(config: Config) -> tuple[np.ndarray, np.ndarray]:
+    """x_C and z_C of the contact frame at the curve's start."""
+    from diagrams.tracing import lissajous_parameters
+    from systems.lissajous_reference import lissajous_point
+
+    _, _, R_WC = lissajous_point(0.0, lissajous_parameters(config), config.X_WP)
+    return R_WC[:, 0].copy(), R_WC[:, 2].copy()
+
+
+def run_optimize(
+    config: Config, measure: str, gradient: str, step: float, out: Path, **kw
+) -> OptimizeResult:
+    """Climbs from the config's initial positions; writes optimize.json and posture.png."""
+    kin = _kinematics(config)
+    q0 = np.asarray(config.arm.initial_positions, dtype=float)
+    if q0.shape != (kin.num_joints,):
+        raise ConfigError(
+            f"arm.initial_positions has {q0.size} entries: the arm has {kin.num_joints} joints"
+        )
+    x_C, z_C = task_directions(config)
+    result = climb(kin, q0, x_C, z_C, measure, gradient, step, **kw)
+    write_json(out / "optimize.json", result.to_json())
+    plot_postures(kin, config, result, out / "posture.png")
+    return result
+
+
+# --------------------------------------------------------------------- picture
+def _chain_points(kin: ArmKinematics, q: np.ndarray) -> np.ndarray:
+    """Joint origins and the tool tip [m] in W, base to tip (for a stick drawing)."""
+    plant = kin.plant
+    context = plant.CreateDefaultContext()
+    q_full = plant.GetPositions(context)
+    q_full[kin.position_indices] = q
+    plant.SetPositions(context, q_full)
+    from systems.kinematics import _chain_joints
+
+    points = [
+        joint.frame_on_child().CalcPoseInWorld(context).translation()
+        for joint in _chain_joints(plant, kin.end_effector_frame)
+    ]
+    points.append(kin.evaluate(q).p_WT)
+    return np.array(points)
+
+
+def plot_postures(kin: ArmKinematics, config: Config, result: OptimizeResult, path: Path) -> Path:
+    """The initial (grey) and final (coloured) postures, seen from two sides."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from diagrams.plots import _save
+
+    a = _chain_points(kin, result.initial_positions)
+    b = _chain_points(kin, result.final_positions)
+    fig = plt.figure(figsize=(10, 5))
+    for k, (elev, azim) in enumerate(((20, -60), (89, -90))):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        ax.plot(*a.T, "-o", color="0.6", lw=3, ms=4, label="initial")
+        ax.plot(*b.T, "-o", color="tab:blue", lw=3, ms=4, label="final")
+        ax.scatter(*b[-1], color="tab:red", s=30, label="tool tip")
+        ax.plot([0], [0], [0], "ks", label="base (W)")
+        ax.set_xlabel("x_W [m]")
+        ax.set_ylabel("y_W [m]")
+        ax.set_zlabel("z_W [m]")
+        ax.view_init(elev=elev, azim=azim)
+        pts = np.vstack((a, b, np.zeros((1, 3))))
+        mid = pts.mean(axis=0)
+        half = 0.55 * max(np.ptp(pts, axis=0).max(), 0.3)
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+        ax.set_zlim(mid[2] - half, mid[2] + half)
+        if k == 0:
+            ax.legend(fontsize=8, loc="upper left")
+    name = result.measure
+    fig.suptitle(
+        f"max {name} ({result.gradient} gradient): {result.initial[name]:.4g} -> "
+        f"{result.final[name]:.4g}, tool held within {1e3 * result.tool_displacement_m:.3f} mm"
+    )
+    fig.tight_layout()
+    return _save(fig, path)
