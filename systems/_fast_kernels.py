@@ -304,3 +304,14 @@ def forward_kinematics(fixed: np.ndarray, axes: np.ndarray, q: np.ndarray):
         J[4, j] = z[j, 1]
         J[5, j] = z[j, 2]
     return T, J
+
+
+@njit(cache=True)
+def tick_kernel(fixed, axes, precedes, q, x_C, z_C):
+    """Forward kinematics, dJ/dq and every measure with its gradient, in one call:
+    ``(X_WT, J, H, ok, values, grads)`` (see forward_kinematics and task_measures)."""
+    X, J = forward_kinematics(fixed, axes, q)
+    H = jacobian_derivative(J, precedes)
+    z_T = np.ascontiguousarray(X[:3, 2])
+    ok, values, grads = task_measures(J, H, x_C, z_C, z_T, True)
+    return X, J, H, ok, values, grads

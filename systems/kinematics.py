@@ -272,6 +272,11 @@ class ArmKinematics:
         self._last_key = key
         return result
 
+    def compiled_chain(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(fixed (n+1, 4, 4), axes (n, 3), precedes (n, n))``: the chain as the compiled
+        kernels take it (``systems._fast_kernels.forward_kinematics``)."""
+        return self._fixed, self._axes, self._precedes
+
     def tool_pose(self, q: np.ndarray) -> RigidTransform:
         """``X_WT``: pose of the tool tip T in the world W at ``q`` [rad]."""
         return self.evaluate(q).X_WT

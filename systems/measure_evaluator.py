@@ -118,5 +118,4 @@ class MeasureEvaluator(LeafSystem):
         output.SetFromVector(self._evaluate(context)[0])
 
     def _calc_p_WT(self, context: Context, output: BasicVector) -> None:
-        q = self._position_port.Eval(context)
-        output.SetFromVector(self._kin.evaluate(q).p_WT)
+        output.SetFromVector(self._evaluate(context)[1])

@@ -413,13 +413,16 @@ class MeasureCache:
 
     ``get(q, R_WC)`` returns ``(ArmKinematicsResult, TaskMeasures)`` (with gradients) for
     the arm's positions q [rad] and the contact frame R_WC, computing them only when
-    (q, x_C, z_C) differ from the last call. A pure memo of a pure function: sharing it
-    between the MeasureEvaluator and the TaskQpController of a diagram changes no result,
-    it only saves the second evaluation at each tick.
+    (q, x_C, z_C) differ from the last call -- in one compiled call (kinematics, dJ/dq,
+    measures), or, where the factors are ill conditioned, with the SVD-based code. A
+    pure memo of a pure function: sharing it between the MeasureEvaluator and the
+    TaskQpController of a diagram changes no result, it only saves the second
+    evaluation at each tick.
     """
 
     def __init__(self, kin) -> None:
         self._kin = kin
+        self._fixed, self._axes, self._precedes = kin.compiled_chain()
         self._key: bytes | None = None
         self._value = None
 
@@ -428,12 +431,31 @@ class MeasureCache:
         return self._kin
 
     def get(self, q: np.ndarray, R_WC: np.ndarray):
-        x_C = np.ascontiguousarray(R_WC[:, 0])
-        z_C = np.ascontiguousarray(R_WC[:, 2])
+        from systems.kinematics import ArmKinematicsResult
+
+        q = np.ascontiguousarray(q, dtype=float)
+        x_C = np.ascontiguousarray(R_WC[:, 0], dtype=float)
+        z_C = np.ascontiguousarray(R_WC[:, 2], dtype=float)
         key = q.tobytes() + x_C.tobytes() + z_C.tobytes()
-        if key != self._key:
-            kin = self._kin.evaluate(q)
-            measures = evaluate_task_measures(kin.J, kin.H, x_C, z_C, kin.R_WT[:, 2])
-            self._value = (kin, measures)
-            self._key = key
+        if key == self._key:
+            return self._value
+        if q.shape != self._precedes.shape[:1]:
+            raise ValueError(f"q must have shape ({self._precedes.shape[0]},), got {q.shape}")
+        X, J, H, ok, values, grads = _fast_kernels.tick_kernel(
+            self._fixed, self._axes, self._precedes, q, x_C, z_C
+        )
+        kin = ArmKinematicsResult(
+            q=q.copy(),
+            p_WT=X[:3, 3].copy(),
+            R_WT=X[:3, :3].copy(),
+            J=J,
+            precedes=self._precedes,
+        )
+        kin.__dict__["H"] = H  # the cached_property, already computed
+        if ok:
+            measures = TaskMeasures(*values.tolist(), *grads)
+        else:
+            measures = evaluate_task_measures_svd(J, H, x_C, z_C, kin.R_WT[:, 2])
+        self._value = (kin, measures)
+        self._key = key
         return self._value

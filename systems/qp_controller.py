@@ -165,14 +165,10 @@ class TaskQpSolver:
         self._qdot_index = np.asarray(prog.FindDecisionVariableIndices(qdot))
         self._x_guess = np.zeros(prog.num_vars())
         # Where each piece's reports go in the status vector.
-        self._report_slots = [
-            (
-                term,
-                [_S[name] for name in term.slack_names],
-                [_S[name] for name in term.active_names],
-            )
-            for term in terms
-        ]
+        self._reporters = [term for term in terms if term.report_names]
+        self._report_index = np.array(
+            [_S[name] for term in self._reporters for name in term.report_names], dtype=int
+        )
 
     @property
     def prog(self) -> MathematicalProgram:
@@ -228,11 +224,10 @@ class TaskQpSolver:
         status[_S["solver_success"]] = 1.0
         status[_S["solver_iterations"]] = result.get_solver_details().iter
         tol = self._params.active_tolerance
-        for term, slack_slots, active_slots in self._report_slots:
-            if slack_slots:
-                status[slack_slots] = term.slacks(x)
-            if active_slots:
-                status[active_slots] = term.active_rows(x, tol)
+        values: list[float] = []
+        for term in self._reporters:
+            values.extend(term.report(x, tol))
+        status[self._report_index] = values
         return qdot, status
 
     def _fallback(self, status: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

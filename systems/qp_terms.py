@@ -69,20 +69,15 @@ class Tick:
 class QpTerm:
     """A piece of the QP. Subclasses add their bindings in ``__init__``."""
 
-    #: Names of the slack values this piece reports (in ``slacks``).
-    slack_names: tuple[str, ...] = ()
-    #: Names of the activity counts this piece reports (in ``active_rows``).
-    active_names: tuple[str, ...] = ()
+    #: Names of the values ``report`` returns, in order (entries of the status).
+    report_names: tuple[str, ...] = ()
 
     def update(self, tick: Tick) -> None:
         """Writes this tick's coefficients into the program, in place."""
 
-    def slacks(self, x: np.ndarray) -> tuple[float, ...]:
-        """The slack values (as reported in the status) at the solution ``x``."""
-        return ()
-
-    def active_rows(self, x: np.ndarray, tolerance: float) -> tuple[float, ...]:
-        """How many of this piece's inequality rows are at their bound at ``x``."""
+    def report(self, x: np.ndarray, tolerance: float) -> tuple[float, ...]:
+        """Slack values and how many inequality rows are at their bound (within
+        ``tolerance``, relative) at the solution ``x``, as named by ``report_names``."""
         return ()
 
 
@@ -156,19 +151,16 @@ class _SlackedInequalityRow(QpTerm):
         self._lb[0] = -self._gain * (value - self._bound)
         self._evaluator.UpdateCoefficients(self._A, self._lb, self._ub)
 
-    def slacks(self, x):
-        return (float(x[self._index[-1]]),)
-
-    def active_rows(self, x, tolerance):
+    def report(self, x, tolerance):
+        lb = self._lb[0]
         value = float(self._A[0] @ x[self._index])
-        return (float(value - self._lb[0] <= tolerance * max(1.0, abs(self._lb[0]))),)
+        return (float(x[self._index[-1]]), float(value - lb <= tolerance * max(1.0, abs(lb))))
 
 
 class SingularityRow(_SlackedInequalityRow):
     """Keeps eta0 out of the singular region: ``grad(eta0)^T qdot + nu0 >= -k0 (eta0 - b0)``."""
 
-    slack_names = ("nu0",)
-    active_names = ("singularity_row_active",)
+    report_names = ("nu0", "singularity_row_active")
 
     def __init__(self, prog, qdot, k0: float, b0: float, w0: float) -> None:
         super().__init__(prog, qdot, k0, b0, w0, "nu0")
@@ -181,8 +173,7 @@ class OrientationRow(_SlackedInequalityRow):
     """Keeps z_T in the cone about z_C: ``-z_C^T [z_T]x J_w qdot + nu2 >= -k2 (eta2 - b2)``
     (a static plate)."""
 
-    slack_names = ("nu2",)
-    active_names = ("orientation_row_active",)
+    report_names = ("nu2", "orientation_row_active")
 
     def __init__(self, prog, qdot, k2: float, b2: float, w2: float) -> None:
         super().__init__(prog, qdot, k2, b2, w2, "nu2")
@@ -197,7 +188,7 @@ class TrackingRow(QpTerm):
     With ``w1 = None`` the row is a hard equality (no slack): ``J_t qdot = ...``.
     """
 
-    slack_names = ("nu1_norm",)
+    report_names = ("nu1_norm",)
 
     def __init__(self, prog, qdot, k1: float, w1: float | None, feedforward: bool) -> None:
         self._k1 = k1
@@ -224,7 +215,7 @@ class TrackingRow(QpTerm):
             rhs = rhs + tick.v_WC
         self._evaluator.UpdateCoefficients(self._A, rhs)
 
-    def slacks(self, x):
+    def report(self, x, tolerance):
         if self._nu_index is None:
             return (0.0,)
         nu = x[self._nu_index]
@@ -237,7 +228,7 @@ class JointLimitBounds(QpTerm):
     already outside a limit asks for the fastest allowed return and the box is never empty.
     """
 
-    active_names = ("joint_limits_active",)
+    report_names = ("joint_limits_active",)
 
     def __init__(self, prog, qdot, lower, upper, velocity_limits, margin: float) -> None:
         self._lower = np.asarray(lower, float) + margin
@@ -264,7 +255,7 @@ class JointLimitBounds(QpTerm):
         self.lb, self.ub = lb, ub
         self._binding.evaluator().set_bounds(lb, ub)
 
-    def active_rows(self, x, tolerance):
+    def report(self, x, tolerance):
         qdot = x[self._index]
         scale = tolerance * self._scale
         active = (qdot - self.lb <= scale) | (self.ub - qdot <= scale)
