@@ -138,6 +138,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    p = sub.add_parser("bench", help="benchmarks against Drake's DiffIK and AutoDiffXd")
+    p.add_argument("--quick", action="store_true", help="about two minutes")
+    p.add_argument("--out", metavar="DIR", default="results/bench", help="output directory")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
     return parser
 
 
@@ -249,12 +253,15 @@ def _cmd_reproduce(args) -> int:
     config = _load(args)
     if args.starts < 0:
         raise UsageError(f"--starts {args.starts}: must be >= 0")
+    starts_duration = args.starts_duration
+    if starts_duration is None and not args.full:
+        starts_duration = min(60.0, config.simulation.duration)
     data = run_reproduce(
         config,
         args.out,
         args.jobs or default_jobs(),
         starts=args.starts,
-        starts_duration=args.starts_duration,
+        starts_duration=starts_duration,
         seed=args.seed,
         record=not args.no_record,
         force=args.force,
@@ -265,7 +272,19 @@ def _cmd_reproduce(args) -> int:
     return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
 
 
+def _cmd_bench(args) -> int:
+    from diagrams.bench import run_bench
+    from diagrams.outputs import prepare_output_directory
+
+    out = prepare_output_directory(args.out, args.force)
+    data = run_bench(out, args.quick)
+    print((out / "bench.md").read_text())
+    print(f"outputs in {out}/ ({data['bench_wall_s']:.0f} s)")
+    return EXIT_OK
+
+
 COMMANDS = {
+    "bench": _cmd_bench,
     "reproduce": _cmd_reproduce,
     "config": _cmd_config,
     "trace": _cmd_trace,

@@ -307,9 +307,12 @@ def forward_kinematics(fixed: np.ndarray, axes: np.ndarray, q: np.ndarray):
 
 
 @njit(cache=True)
-def tick_kernel(fixed, axes, precedes, q, x_C, z_C):
+def tick_kernel(fixed, axes, precedes, q, R_WC):
     """Forward kinematics, dJ/dq and every measure with its gradient, in one call:
-    ``(X_WT, J, H, ok, values, grads)`` (see forward_kinematics and task_measures)."""
+    ``(X_WT, J, H, ok, values, grads)`` (see forward_kinematics and task_measures);
+    ``R_WC`` gives x_C (column 0) and z_C (column 2)."""
+    x_C = np.ascontiguousarray(R_WC[:, 0])
+    z_C = np.ascontiguousarray(R_WC[:, 2])
     X, J = forward_kinematics(fixed, axes, q)
     H = jacobian_derivative(J, precedes)
     z_T = np.ascontiguousarray(X[:3, 2])

@@ -52,7 +52,7 @@ class KinematicsError(ValueError):
     """A model file, frame or joint that ``ArmKinematics`` cannot work with."""
 
 
-@dataclass(frozen=True)
+@dataclass
 class ArmKinematicsResult:
     """Everything the controller needs at one configuration ``q``.
 

@@ -298,7 +298,7 @@ def task_measure_gradient(
 
 
 # ------------------------------------------------------------ everything at once
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class TaskMeasures:
     """Every measure of one tick, from shared decompositions (the controller's hot path).
 
@@ -431,31 +431,30 @@ class MeasureCache:
         return self._kin
 
     def get(self, q: np.ndarray, R_WC: np.ndarray):
-        from systems.kinematics import ArmKinematicsResult
-
         q = np.ascontiguousarray(q, dtype=float)
-        x_C = np.ascontiguousarray(R_WC[:, 0], dtype=float)
-        z_C = np.ascontiguousarray(R_WC[:, 2], dtype=float)
-        key = q.tobytes() + x_C.tobytes() + z_C.tobytes()
+        R_WC = np.ascontiguousarray(R_WC, dtype=float)
+        key = q.tobytes() + R_WC.tobytes()
         if key == self._key:
             return self._value
         if q.shape != self._precedes.shape[:1]:
             raise ValueError(f"q must have shape ({self._precedes.shape[0]},), got {q.shape}")
         X, J, H, ok, values, grads = _fast_kernels.tick_kernel(
-            self._fixed, self._axes, self._precedes, q, x_C, z_C
+            self._fixed, self._axes, self._precedes, q, R_WC
         )
-        kin = ArmKinematicsResult(
-            q=q.copy(),
-            p_WT=X[:3, 3].copy(),
-            R_WT=X[:3, :3].copy(),
-            J=J,
-            precedes=self._precedes,
-        )
+        kin = _kinematics_result(q.copy(), X[:3, 3].copy(), X[:3, :3].copy(), J, self._precedes)
         kin.__dict__["H"] = H  # the cached_property, already computed
         if ok:
             measures = TaskMeasures(*values.tolist(), *grads)
         else:
-            measures = evaluate_task_measures_svd(J, H, x_C, z_C, kin.R_WT[:, 2])
+            measures = evaluate_task_measures_svd(
+                J, H, R_WC[:, 0].copy(), R_WC[:, 2].copy(), kin.R_WT[:, 2]
+            )
         self._value = (kin, measures)
         self._key = key
         return self._value
+
+
+def _kinematics_result(q, p_WT, R_WT, J, precedes):
+    from systems.kinematics import ArmKinematicsResult
+
+    return ArmKinematicsResult(q, p_WT, R_WT, J, precedes)

@@ -227,7 +227,7 @@ def test_singular_configurations_take_the_svd_path():
     assert not ok
     fast = m.evaluate_task_measures(r.J, r.H, x, z, r.R_WT[:, 2])
     svd = m.evaluate_task_measures_svd(r.J, r.H, x, z, r.R_WT[:, 2])
-    for name in vars(svd):
+    for name in svd.__slots__:
         np.testing.assert_array_equal(getattr(fast, name), getattr(svd, name))
 
 
@@ -307,7 +307,8 @@ def test_singular_configurations_are_finite():
     tm = m.evaluate_task_measures(r.J, r.H, x, np.array([0.0, 0.0, 1.0]), r.R_WT[:, 2])
     assert tm.eta0 == pytest.approx(0.0, abs=1e-12)
     assert tm.alpha_x < 1e-10
-    for name, value in vars(tm).items():
+    for name in tm.__slots__:
+        value = getattr(tm, name)
         assert np.all(np.isfinite(value)), name
     # An all-zero Jacobian: no row space, nothing can move.
     Z = np.zeros((6, 7))
