@@ -11,7 +11,7 @@ import argparse
 import signal
 import sys
 
-from diagrams.config import ConfigError, dump_config, load_config
+from diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
 
 EXIT_OK = 0
 EXIT_USAGE = 2
@@ -49,7 +49,9 @@ def _add_config_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=["dynamic", "kinematic"], help="joint-level tracking")
 
 
-def _load(args) -> object:
+def _load(args) -> Config:
+    """The configuration with the command line's overrides, checked completely -- the
+    fields, and the arm model they name -- before anything is run or written."""
     config = load_config(args.config)
     if getattr(args, "duration", None) is not None:
         config.simulation.duration = args.duration
@@ -57,9 +59,14 @@ def _load(args) -> object:
         config.simulation.mode = args.mode
     if getattr(args, "method", None) is not None:
         config.controller.method = args.method
-    from diagrams.config import validate_config
+    source = args.config or "default configuration"
+    validate_config(config, source)
+    from diagrams.tracing import check_arm
 
-    validate_config(config, "command line")
+    try:
+        check_arm(config)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {e}") from None
     return config
 
 
@@ -133,7 +140,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_float,
         default=None,
         metavar="S",
-        help="simulated time of each start's run [s] (default: the full curve)",
+        help="simulated time of each start's run [s] (default 60; with --full, the whole curve)",
+    )
+    p.add_argument(
+        "--full",
+        action="store_true",
+        help="run the random starts over the whole curve too (about 25 minutes)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.config import Config
+from diagrams.config import Config, ConfigError
 from diagrams.outputs import atomic_write_text, prepare_output_directory, write_json
 
 __all__ = ["ComparisonResult", "run_compare", "run_starts"]
@@ -217,18 +217,19 @@ STARTS_METRICS = {
 def start_configurations(config: Config, count: int, seed: int) -> list[np.ndarray]:
     """``count`` IK solutions with the tool on the curve's start, from random seeds."""
     from diagrams.initial import random_start_configurations
-    from diagrams.tracing import lissajous_parameters
-    from systems.kinematics import ArmKinematics
+    from diagrams.tracing import arm_kinematics, lissajous_parameters
     from systems.lissajous_reference import lissajous_point
 
-    kin = ArmKinematics.from_file(
-        config.model_path,
-        config.arm.end_effector_frame,
-        config.X_ET,
-        base_frame=config.arm.base_frame or None,
-    )
+    kin = arm_kinematics(config)
     p_WC, _, R_WC = lissajous_point(0.0, lissajous_parameters(config), config.X_WP)
-    return random_start_configurations(kin, p_WC, R_WC[:, 2], count, seed)
+    try:
+        return random_start_configurations(kin, p_WC, R_WC[:, 2], count, seed)
+    except RuntimeError as e:
+        raise ConfigError(
+            f"plate.xyz = {config.plate.xyz}: no start configuration puts the tool on the "
+            f"curve's start p_WC(0) = {np.round(p_WC, 4).tolist()} m with z_T within 10 deg "
+            f"of the plate normal ({e})"
+        ) from None
 
 
 def run_starts(

@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 from pydrake.solvers import MathematicalProgram, MathematicalProgramResult, OsqpSolver
 
-from diagrams.config import Config, ConfigError
+from diagrams.config import Config
 from diagrams.outputs import write_json
 from systems import measures as m
-from systems.kinematics import ArmKinematics, KinematicsError
+from systems.kinematics import ArmKinematics
 from systems.qp_terms import GradientCost, JointLimitBounds, JointVelocityCost, Tick, TrackingRow
 
 __all__ = ["MEASURES", "OptimizeResult", "climb", "measure_values", "run_optimize"]
@@ -214,18 +214,6 @@ def climb(
     )
 
 
-def _kinematics(config: Config) -> ArmKinematics:
-    try:
-        return ArmKinematics.from_file(
-            config.model_path,
-            config.arm.end_effector_frame,
-            config.X_ET,
-            base_frame=config.arm.base_frame or None,
-        )
-    except KinematicsError as e:
-        raise ConfigError(f"arm.model: {e}") from None
-
-
 def task_directions(config: Config) -> tuple[np.ndarray, np.ndarray]:
     """x_C and z_C of the contact frame at the curve's start."""
     from diagrams.tracing import lissajous_parameters
@@ -239,12 +227,10 @@ def run_optimize(
     config: Config, measure: str, gradient: str, step: float, out: Path, **kw
 ) -> OptimizeResult:
     """Climbs from the config's initial positions; writes optimize.json and posture.png."""
-    kin = _kinematics(config)
-    q0 = np.asarray(config.arm.initial_positions, dtype=float)
-    if q0.shape != (kin.num_joints,):
-        raise ConfigError(
-            f"arm.initial_positions has {q0.size} entries: the arm has {kin.num_joints} joints"
-        )
+    from diagrams.tracing import arm_kinematics, check_initial_positions
+
+    kin = arm_kinematics(config)
+    q0 = check_initial_positions(config, kin)
     x_C, z_C = task_directions(config)
     result = climb(kin, q0, x_C, z_C, measure, gradient, step, **kw)
     write_json(out / "optimize.json", result.to_json())

@@ -41,7 +41,7 @@ def prepare_output_directory(path: str | Path, force: bool) -> Path:
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputDirectoryError(f"--out {path}: exists and is not a directory")
-    if path.is_dir() and any(path.iterdir()) and not force:
+    if path.is_dir() and any(p.name != MARKER for p in path.iterdir()) and not force:
         raise OutputDirectoryError(
             f"--out {path}: the directory exists and is not empty (from another run?); "
             "choose another directory or pass --force to overwrite its files"

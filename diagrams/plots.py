@@ -63,50 +63,60 @@ def plot_tool_path(runs, path: str | Path, title: str = "Tool path on the plate"
     return _save(fig, path)
 
 
-def plot_constraints(runs, path: str | Path, title: str = "Constraints") -> Path:
-    """|eta1| [mm], eta0 with b0 and eta2 with b2 against time [s]."""
-    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.5), sharex=True)
-    config0 = runs[0][2]
+def _panels(runs, path, title, panels, bounds=None) -> Path:
+    """Three stacked plots against time [s]: ``panels`` are (measure, y label, scale)."""
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8.0, 7.5), sharex=True)
     for i, (label, logs, _config) in enumerate(runs):
-        t = logs["time"]
-        m = logs["measures"]
         color = _COLORS[i % len(_COLORS)]
-        axes[0].plot(t, m[:, _M["eta1_norm"]] * 1e3, color=color, lw=1.0, label=label)
-        axes[1].plot(t, m[:, _M["eta0"]], color=color, lw=1.0, label=label)
-        axes[2].plot(t, m[:, _M["eta2"]], color=color, lw=1.0, label=label)
-    b0 = config0.controller.b0
-    b2 = config0.controller.b2
-    axes[1].axhline(b0, color="r", ls="--", lw=1.0, label=f"b0 = {b0:.3g}")
-    axes[2].axhline(b2, color="r", ls="--", lw=1.0, label=f"b2 = cos(30 deg) = {b2:.3f}")
-    axes[0].set_ylabel("|eta1| tracking error [mm]")
-    axes[1].set_ylabel("eta0 = sqrt(det(J J^T))")
-    axes[2].set_ylabel("eta2 = z_T . z_C [1]")
-    axes[2].set_xlabel("time [s]")
-    for ax in axes:
+        for ax, (name, _, scale) in zip(axes, panels, strict=True):
+            ax.plot(
+                logs["time"],
+                scale * logs["measures"][:, _M[name]],
+                color=color,
+                lw=1.0,
+                label=label,
+            )
+    for ax, (name, ylabel, _) in zip(axes, panels, strict=True):
+        if bounds and name in bounds:
+            value, text = bounds[name]
+            ax.axhline(value, color="r", ls="--", lw=1.0, label=text)
+        ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("time [s]")
     axes[0].set_title(title)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_constraints(runs, path: str | Path, title: str = "Constraints") -> Path:
+    """|eta1| [mm], eta0 with b0 and eta2 with b2 against time [s]."""
+    ct = runs[0][2].controller
+    return _panels(
+        runs,
+        path,
+        title,
+        [
+            ("eta1_norm", "|eta1| tracking error [mm]", 1e3),
+            ("eta0", "eta0 = sqrt(det(J J^T))", 1.0),
+            ("eta2", "eta2 = z_T . z_C [1]", 1.0),
+        ],
+        bounds={
+            "eta0": (ct.b0, f"b0 = {ct.b0:.3g}"),
+            "eta2": (ct.b2, f"b2 = {ct.b2:.3f}"),
+        },
+    )
 
 
 def plot_ratios(runs, path: str | Path, title: str = "Transmission ratios") -> Path:
     """alpha_x [m/rad], beta_z [1] and cos(phi) [1] against time [s]."""
-    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.5), sharex=True)
-    for i, (label, logs, _config) in enumerate(runs):
-        t = logs["time"]
-        m = logs["measures"]
-        color = _COLORS[i % len(_COLORS)]
-        axes[0].plot(t, m[:, _M["alpha_x"]], color=color, lw=1.0, label=label)
-        axes[1].plot(t, m[:, _M["beta_z"]], color=color, lw=1.0, label=label)
-        axes[2].plot(t, m[:, _M["cos_phi"]], color=color, lw=1.0, label=label)
-    axes[0].set_ylabel("alpha_x [m/rad]")
-    axes[1].set_ylabel("beta_z [1]")
-    axes[2].set_ylabel("cos(phi) [1]")
-    axes[2].set_xlabel("time [s]")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-    axes[0].set_title(title)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _panels(
+        runs,
+        path,
+        title,
+        [
+            ("alpha_x", "alpha_x [m/rad]", 1.0),
+            ("beta_z", "beta_z [1]", 1.0),
+            ("cos_phi", "cos(phi) [1]", 1.0),
+        ],
+    )

@@ -137,11 +137,28 @@ def warnings(config, t: np.ndarray, m: np.ndarray, status: np.ndarray) -> list[s
                 f"{name} was below {what} = {bound:.4g} for {below:.3f} s "
                 f"(worst {float(np.min(x)):.4g})"
             )
+    li = config.lissajous
+    lag = math.hypot(li.a * li.omega_x, li.b * li.omega_y) / ct.k1 if ct.k1 > 0 else math.inf
+    threshold = max(2.0 * (0.0 if ct.feedforward else lag), 1e-3)
+    after = t >= config.simulation.settle_time
+    e = m[:, _M["eta1_norm"]]
+    off = _time_below(t[after], -e[after], -threshold) if np.any(after) else 0.0
+    if off > 0 and math.isfinite(threshold):
+        out.append(
+            f"after the settle time the tool was more than {1e3 * threshold:.3g} mm off the "
+            f"curve for {off:.3f} s (worst {1e3 * float(np.max(e[after])):.4g} mm)"
+        )
     if status.size:
         fallbacks = int(np.count_nonzero(status[:, _S["fallback"]]))
         if fallbacks:
             out.append(
                 f"{fallbacks} ticks fell back to zero velocity (solver failure or bad input)"
+            )
+        limits = float(np.mean(status[:, _S["joint_limits_active"]] > 0))
+        if limits > 0:
+            out.append(
+                f"joint position or velocity limits were active in {100 * limits:.3g} % "
+                "of the ticks"
             )
     return out
 

@@ -44,7 +44,7 @@ from pydrake.systems.primitives import Demultiplexer, Integrator, LogVectorOutpu
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from diagrams.config import Config, ConfigError
-from systems.kinematics import ArmKinematics, KinematicsError, add_arm_model
+from systems.kinematics import ArmKinematics, KinematicsError, add_arm_model, unknown_frame_error
 from systems.lissajous_reference import LissajousParameters, LissajousReference, lissajous_point
 from systems.measure_evaluator import MEASURE_NAMES, MeasureEvaluator
 from systems.measures import MeasureCache
@@ -59,7 +59,7 @@ __all__ = [
     "simulate",
 ]
 
-#: The loggers of the diagram: name -> (what, column names or None for per-joint).
+#: The loggers of the diagram (subsystems named "<name>_logger"), at the control rate.
 LOG_NAMES = (
     "position",
     "commanded_velocity",
@@ -110,12 +110,9 @@ def AddArmAndPlate(plant: MultibodyPlant, config: Config) -> None:
     try:
         add_arm_model(plant, config.model_path, base_frame=config.arm.base_frame or None)
     except KinematicsError as e:
-        raise ConfigError(f"arm.model: {e}") from None
+        raise arm_config_error(config, e) from None
     if not plant.HasFrameNamed(config.arm.end_effector_frame):
-        raise ConfigError(
-            f"arm.end_effector_frame = {config.arm.end_effector_frame!r}: no such frame in "
-            f"{config.model_path}"
-        )
+        raise arm_config_error(config, unknown_frame_error(plant, config.arm.end_effector_frame))
     size = np.asarray(config.plate.size, float)
     # The plate's top face is its x-y plane (z_P = 0), the box hangs below it.
     X_PB = RigidTransform([0.0, 0.0, -size[2] / 2])
@@ -137,7 +134,35 @@ def AddArmAndPlate(plant: MultibodyPlant, config: Config) -> None:
     )
 
 
-def _check_initial_positions(config: Config, kin: ArmKinematics) -> np.ndarray:
+def arm_config_error(config: Config, e: KinematicsError) -> ConfigError:
+    """A KinematicsError as a ConfigError naming the arm field and its value."""
+    value = getattr(config.arm, e.subject, config.arm.model)
+    return ConfigError(f"arm.{e.subject} = {value!r}: {e}")
+
+
+def arm_kinematics(config: Config) -> ArmKinematics:
+    """The arm of ``config`` in a plant of its own; model errors as ConfigError."""
+    try:
+        return ArmKinematics.from_file(
+            config.model_path,
+            config.arm.end_effector_frame,
+            config.X_ET,
+            base_frame=config.arm.base_frame or None,
+        )
+    except KinematicsError as e:
+        raise arm_config_error(config, e) from None
+
+
+def check_arm(config: Config) -> ArmKinematics:
+    """Loads the arm of ``config`` and checks the fields that need it (frames, joints,
+    initial positions); raises ConfigError naming the field."""
+    kin = arm_kinematics(config)
+    check_initial_positions(config, kin)
+    return kin
+
+
+def check_initial_positions(config: Config, kin: ArmKinematics) -> np.ndarray:
+    """``arm.initial_positions`` [rad] as an array: the arm's length, within its limits."""
     q0 = np.asarray(config.arm.initial_positions, dtype=float)
     n = kin.num_joints
     if q0.shape != (n,):
@@ -203,13 +228,14 @@ def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagra
     try:
         kin = ArmKinematics(plant, config.arm.end_effector_frame, config.X_ET)
     except KinematicsError as e:
-        raise ConfigError(f"arm.model: {e}") from None
+        raise arm_config_error(config, e) from None
     if plant.num_positions() != kin.num_joints:
         raise ConfigError(
-            f"arm.model: the model has {plant.num_positions()} positions but only "
-            f"{kin.num_joints} joints lead to {config.arm.end_effector_frame!r}"
+            f"arm.model = {config.arm.model!r}: the model has {plant.num_positions()} "
+            f"positions but only {kin.num_joints} joints lead to "
+            f"{config.arm.end_effector_frame!r}; every moving joint must be on that chain"
         )
-    q0 = _check_initial_positions(config, kin)
+    q0 = check_initial_positions(config, kin)
     n = kin.num_joints
     reference, controller, evaluator = AddReferenceAndController(builder, config, kin)
     command = controller.GetOutputPort("commanded_velocity")
@@ -336,7 +362,7 @@ class TracingRun:
     recording_html: str | None = None
 
 
-def _column_names(diagram: Diagram, n: int) -> dict[str, list[str]]:
+def _column_names(n: int) -> dict[str, list[str]]:
     joints = [f"q{i}" for i in range(n)]
     return {
         "position": joints,
@@ -416,7 +442,7 @@ def simulate(
         summary={},
         complete=complete,
         wall_time_s=wall,
-        column_names=_column_names(diagram, n),
+        column_names=_column_names(n),
     )
     run.summary = summarize(run)
     if meshcat is not None:

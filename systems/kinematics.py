@@ -49,7 +49,15 @@ __all__ = ["ArmKinematics", "ArmKinematicsResult", "KinematicsError"]
 
 
 class KinematicsError(ValueError):
-    """A model file, frame or joint that ``ArmKinematics`` cannot work with."""
+    """A model file, frame or joint that ``ArmKinematics`` cannot work with.
+
+    ``subject`` says what was wrong: "model" (the file or its joints), "base_frame" or
+    "end_effector_frame".
+    """
+
+    def __init__(self, message: str, subject: str = "model") -> None:
+        super().__init__(message)
+        self.subject = subject
 
 
 @dataclass
@@ -140,10 +148,7 @@ class ArmKinematics:
             raise KinematicsError("ArmKinematics needs a finalized MultibodyPlant")
         if isinstance(end_effector_frame, str):
             if not plant.HasFrameNamed(end_effector_frame):
-                raise KinematicsError(
-                    f"unknown end-effector frame '{end_effector_frame}'; the model has: "
-                    + ", ".join(sorted(_frame_names(plant)))
-                )
+                raise unknown_frame_error(plant, end_effector_frame)
             end_effector_frame = plant.GetFrameByName(end_effector_frame)
         self._plant = plant
         self._frame_E = end_effector_frame
@@ -297,12 +302,21 @@ class ArmKinematics:
         )
 
 
+def unknown_frame_error(plant: MultibodyPlant, name: str) -> KinematicsError:
+    return KinematicsError(
+        f"unknown end-effector frame '{name}'; the model has: "
+        + ", ".join(sorted(_frame_names(plant))),
+        "end_effector_frame",
+    )
+
+
 def _frame_names(plant: MultibodyPlant) -> list[str]:
+    """The model's frame names, without the joint frames Drake adds (``*_parent``)."""
     names = []
     for i in range(plant.num_frames()):
-        frame = plant.get_frame(FrameIndex(i))
-        if frame.name():
-            names.append(frame.name())
+        name = plant.get_frame(FrameIndex(i)).name()
+        if name and not name.endswith(("_parent", "_child")):
+            names.append(name)
     return names
 
 
@@ -397,7 +411,8 @@ def add_arm_model(plant: MultibodyPlant, path: str | Path, base_frame: str | Non
         if not plant.HasFrameNamed(base_frame):
             raise KinematicsError(
                 f"unknown base frame '{base_frame}' in model file {path}; the model has: "
-                + ", ".join(sorted(_frame_names(plant)))
+                + ", ".join(sorted(_frame_names(plant))),
+                "base_frame",
             )
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base_frame))
         return instances
@@ -406,7 +421,8 @@ def add_arm_model(plant: MultibodyPlant, path: str | Path, base_frame: str | Non
         raise KinematicsError(
             f"model file {path} has several root bodies ("
             + ", ".join(b.name() for b in roots)
-            + "); name the one to weld to the world with base_frame"
+            + "); name the one to weld to the world with base_frame",
+            "base_frame",
         )
     if roots:
         plant.WeldFrames(plant.world_frame(), roots[0].body_frame())

@@ -112,7 +112,7 @@ def _parts(J_part: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------ manipulability
 def _eta0(m: int, s: np.ndarray) -> float:
     # J J^T (m x m) is singular when J has fewer columns than rows.
-    return float(np.prod(s)) if s.size == m else 0.0
+    return float(np.prod(s)) + 0.0 if s.size == m else 0.0  # + 0.0: never -0.0
 
 
 def _eta0_kernel(m: int, U, s, Vt) -> np.ndarray:

@@ -13,6 +13,21 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from models import IIWA14_LIKE, PR2_LEFT_ARM
 from systems.kinematics import ArmKinematics
 
+#: A one-joint model whose joint is prismatic, for the "not revolute" errors.
+PRISMATIC_URDF = """<?xml version="1.0"?>
+<robot name="slider">
+  <link name="base"/>
+  <joint name="slide" type="prismatic">
+    <parent link="base"/><child link="carriage"/><axis xyz="1 0 0"/>
+    <limit lower="0" upper="1" effort="10" velocity="1"/>
+  </joint>
+  <link name="carriage">
+    <inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>
+    </inertial>
+  </link>
+</robot>
+"""
+
 NUM_RANDOM_CONFIGURATIONS = 40
 ORACLE_TOLERANCE = 1e-10  # relative, against exact (AutoDiffXd) oracles
 

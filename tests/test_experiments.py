@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from diagrams.config import Config
-from diagrams.optimize import MEASURES, _kinematics, climb, task_directions
+from diagrams.optimize import MEASURES, climb, task_directions
 from diagrams.reproduce import FAILS, HOLDS, evaluate_claims
+from diagrams.tracing import arm_kinematics
 from tests.cli_helpers import redres
 
 
@@ -67,7 +68,7 @@ def test_compare_from_random_starts(tmp_path):
 @pytest.fixture(scope="module")
 def climb_setup():
     config = Config()
-    kin = _kinematics(config)
+    kin = arm_kinematics(config)
     x_C, z_C = task_directions(config)
     return kin, np.array(config.arm.initial_positions), x_C, z_C
 

@@ -9,7 +9,12 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from models import PR2_LEFT_ARM
 from systems.kinematics import ArmKinematics, KinematicsError, load_arm_plant
 from tests import oracles
-from tests.conftest import NUM_RANDOM_CONFIGURATIONS, ORACLE_TOLERANCE, random_configurations
+from tests.conftest import (
+    NUM_RANDOM_CONFIGURATIONS,
+    ORACLE_TOLERANCE,
+    PRISMATIC_URDF,
+    random_configurations,
+)
 
 
 def test_jacobian_matches_drake_spatial_velocity_jacobian(arm, record_error):
@@ -110,20 +115,7 @@ def test_unknown_base_frame():
 
 def test_non_revolute_joint(tmp_path):
     urdf = tmp_path / "prismatic.urdf"
-    urdf.write_text(
-        """<?xml version="1.0"?>
-<robot name="slider">
-  <link name="base"/>
-  <joint name="slide" type="prismatic">
-    <parent link="base"/><child link="carriage"/><axis xyz="1 0 0"/>
-    <limit lower="0" upper="1" effort="10" velocity="1"/>
-  </joint>
-  <link name="carriage">
-    <inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>
-    </inertial>
-  </link>
-</robot>"""
-    )
+    urdf.write_text(PRISMATIC_URDF)
     with pytest.raises(KinematicsError, match="joint 'slide' is of type 'prismatic'"):
         ArmKinematics.from_file(urdf, "carriage")
 

@@ -1,0 +1,405 @@
+"""Reliability: bad input gets a one-line error and exit status 2; hard tasks run to the
+end with warnings and nothing non-finite; faults fall back safely and are counted;
+Ctrl-C stops cleanly; outputs are never half-written or overwritten; parallel runs do
+not interfere; long runs have bounded memory."""
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from diagrams.config import Config
+from diagrams.tracing import simulate
+from models import PR2_LEFT_ARM
+from systems import measures as m
+from systems.kinematics import ArmKinematics
+from tests.cli_helpers import ROOT, redres
+from tests.conftest import PRISMATIC_URDF
+
+# ------------------------------------------------------------ bad input, exit 2
+
+
+def _bad_inputs(tmp):
+    (tmp / "broken.urdf").write_text("<robot name='x'><link name='a'>")
+    (tmp / "prismatic.urdf").write_text(PRISMATIC_URDF)
+    (tmp / "malformed.yaml").write_text("controller: {method: [0\n")
+    return [
+        # (yaml, expected message)
+        ("lissajous: {a: 0}", "lissajous.a = 0.0: must be > 0"),
+        ("lissajous: {omega_y: .nan}", "lissajous.omega_y = nan: must be a finite number"),
+        ("controller: {control_rate: -200}", "controller.control_rate = -200.0: must be > 0"),
+        ("controller: {b2: 1.2}", "controller.b2 = 1.2: must be in (0, 1]"),
+        ("controller: {b0: -0.1}", "controller.b0 = -0.1: must be >= 0"),
+        ("controller: {w2: -1}", "controller.w2 = -1.0: must be >= 0"),
+        ("controller: {method: 5}", "controller.method = 5: must be 0, 1 or 2"),
+        ("simulation: {duration: -3}", "simulation.duration = -3.0: must be > 0"),
+        (
+            "simulation: {mode: dynamic, time_step: 0.0007}",
+            "the control period 1/controller.control_rate = 0.005 s must be a whole multiple",
+        ),
+        ("controler: {method: 1}", "unknown key 'controler'"),
+        (
+            "arm: {initial_positions: [0, 0, 0]}",
+            "arm.initial_positions has 3 entries: the arm has 7 joints",
+        ),
+        (
+            "arm: {initial_positions: [0, 0, 0, 0.5, 0, 0, 0]}",
+            "arm.initial_positions[3] = 0.5 (l_elbow_flex_joint): must be within [-2.3213, 0.0]",
+        ),
+        ("arm: {model: nowhere.urdf}", "arm.model = 'nowhere.urdf': model file not found"),
+        (f"arm: {{model: {tmp / 'broken.urdf'}}}", "could not parse model file"),
+        (
+            "arm: {end_effector_frame: gripper}",
+            "arm.end_effector_frame = 'gripper': unknown end-effector frame 'gripper'",
+        ),
+        ("arm: {base_frame: plinth}", "arm.base_frame = 'plinth': unknown base frame 'plinth'"),
+        (
+            f"arm: {{model: {tmp / 'prismatic.urdf'}, end_effector_frame: carriage, "
+            "initial_positions: [0.5]}",
+            "arm.model = '" + str(tmp / "prismatic.urdf") + "': joint 'slide' is of type",
+        ),
+    ]
+
+
+@pytest.mark.parametrize("index", range(17))
+def test_bad_configuration_exits_2_with_one_line(tmp_path, index):
+    text, message = _bad_inputs(tmp_path)[index]
+    config = tmp_path / "config.yaml"
+    config.write_text(text + "\n")
+    proc = redres(
+        "trace", "--config", config, "--duration", "1", "--no-record", "--out", tmp_path / "out"
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if not line.startswith("INFO:drake")]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("redres trace: error: ")
+    assert message in lines[0], lines[0]
+    assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_a_rejected_run_leaves_its_output_directory_usable(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("arm: {model: nowhere.urdf}\n")
+    out = tmp_path / "out"
+    assert redres("trace", "--config", bad, "--out", out).returncode == 2
+    assert not out.exists() or not [p for p in out.iterdir() if not p.name.startswith(".")]
+    proc = redres("trace", "--duration", "1", "--no-record", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_malformed_yaml_and_missing_file(tmp_path):
+    _bad_inputs(tmp_path)
+    proc = redres("trace", "--config", tmp_path / "malformed.yaml", "--out", tmp_path / "o")
+    assert proc.returncode == 2 and "malformed YAML (line" in proc.stderr
+    proc = redres("optimize", "--measure", "eta0", "--config", tmp_path / "none.yaml")
+    assert proc.returncode == 2 and "configuration file not found" in proc.stderr
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    proc = redres("--debug", "trace", "--config", tmp_path / "none.yaml")
+    assert proc.returncode != 0 and "Traceback" in proc.stderr
+
+
+# ------------------------------------------------------------------ hard tasks
+def _hard(**changes) -> Config:
+    c = Config()
+    c.simulation.duration = 8.0
+    for dotted, value in changes.items():
+        section, key = dotted.split("__")
+        setattr(getattr(c, section), key, value)
+    return c
+
+
+HARD_TASKS = {
+    # the whole curve beyond the arm's reach
+    "out_of_reach": (dict(plate__xyz=[1.6, 0.3, 0.65]), ["tool was more than", "eta0 was below"]),
+    # a curve 0.9 m wide: parts beyond reach, the arm stretched through singular regions
+    "partly_out_of_reach": (dict(lissajous__a=0.45), ["tool was more than", "eta0 was below"]),
+    # the plate upside down: z_T must turn through 180 deg to get into the cone
+    "orientation": (dict(plate__rpy=[math.pi, 0.0, 0.0]), ["eta2 was below"]),
+    # started stretched out: eta0 = 0
+    "singular_start": (dict(arm__initial_positions=[0.0] * 7), ["eta0 was below"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HARD_TASKS))
+def test_hard_tasks_complete_with_warnings_and_nothing_non_finite(name):
+    changes, expected = HARD_TASKS[name]
+    run = simulate(_hard(**changes))
+    s = run.summary
+    assert run.complete and s["complete"]
+    for key, value in run.logs.items():
+        assert np.all(np.isfinite(value)), key
+    json.dumps(s, allow_nan=False)  # no NaN or inf anywhere in the summary
+    text = " ".join(s["warnings"])
+    for phrase in expected:
+        assert phrase in text, s["warnings"]
+    # the slacks took what could not be done, and no tick needed the fallback
+    assert s["solver"]["fallback_ticks"] == 0
+
+
+def test_hard_task_through_the_cli_exits_0(tmp_path):
+    config = tmp_path / "far.yaml"
+    config.write_text("plate: {xyz: [1.6, 0.3, 0.65]}\n")
+    proc = redres(
+        "trace", "--config", config, "--duration", "2", "--no-record", "--out", tmp_path / "o"
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "warning:" in proc.stdout
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["warnings"]
+
+
+# ----------------------------------------------------------------------- faults
+class _FlakySolver:
+    """OSQP, except that every fifth call fails."""
+
+    def __init__(self):
+        from pydrake.solvers import OsqpSolver
+
+        self._osqp = OsqpSolver()
+        self.calls = 0
+
+    def Solve(self, prog, guess, options, result):
+        from pydrake.solvers import SolutionResult
+
+        self.calls += 1
+        if self.calls % 5 == 0:
+            result.set_solution_result(SolutionResult.kIterationLimit)
+            return
+        self._osqp.Solve(prog, guess, options, result)
+
+
+def test_injected_solver_failures_in_the_loop_are_counted_and_safe(monkeypatch):
+    import systems.qp_controller as qc
+
+    solver = _FlakySolver()
+    original = qc.TaskQpSolver.__init__
+
+    def init(self, kin, params, solver_arg=None, measure_cache=None):
+        original(self, kin, params, solver, measure_cache)
+
+    monkeypatch.setattr(qc.TaskQpSolver, "__init__", init)
+    run = simulate(_hard(simulation__duration=2.0))
+    s = run.summary
+    assert s["solver"]["fallback_ticks"] == s["solver"]["failures"] == 400 // 5
+    assert any("fell back to zero velocity" in w for w in s["warnings"])
+    status = run.logs["status"]
+    assert status[-1, run.column_names["status"].index("fallback_count")] == 80
+    # a fallback tick commands exactly zero
+    fallback = status[1:, run.column_names["status"].index("fallback")] == 1
+    np.testing.assert_array_equal(run.logs["commanded_velocity"][1:][fallback], 0.0)
+    assert np.all(np.isfinite(run.logs["commanded_velocity"]))
+
+
+def test_non_finite_reference_in_the_loop_falls_back(monkeypatch):
+    """A reference that turns NaN for a while: zero commands, counted, then recovery."""
+    import systems.lissajous_reference as lr
+
+    original = lr._lissajous_point
+
+    def flaky(t, params, R_WP, p_WP):
+        p, v, R = original(t, params, R_WP, p_WP)
+        if 0.5 <= t < 0.6:
+            p = p * np.nan
+        return p, v, R
+
+    monkeypatch.setattr(lr, "_lissajous_point", flaky)
+    run = simulate(_hard(simulation__duration=1.5))
+    s = run.summary
+    assert s["solver"]["fallback_ticks"] == 20  # 0.1 s at 200 Hz
+    assert np.all(np.isfinite(run.logs["commanded_velocity"]))
+    assert np.all(np.isfinite(run.logs["position"]))
+
+
+def test_ctrl_c_stops_cleanly_and_writes_what_ran(tmp_path):
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "diagrams.cli", "trace", "--duration", "300", "--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    # wait until the simulation is under way (the progress bar has started)
+    deadline = time.time() + 120
+    started = False
+    while time.time() < deadline and not started:
+        line = proc.stderr.readline()
+        started = "trace [" in line and "0.5%" not in line
+    assert started
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-2000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False and 0 < s["duration_s"] < 300
+    assert (out / "recording.html").stat().st_size > 100_000
+    logs = np.load(out / "logs.npz")
+    assert logs["time"][-1] == pytest.approx(s["duration_s"], abs=0.01)
+    assert not list(out.glob(".*.tmp"))
+
+
+# -------------------------------------------------------- outputs and parallel
+def test_parallel_runs_into_different_directories_do_not_interfere(tmp_path):
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "diagrams.cli",
+                "trace",
+                "--duration",
+                "2",
+                "--method",
+                str(k),
+                "--out",
+                str(tmp_path / name),
+            ],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for name, k in (("run1", 1), ("run1_again", 1), ("run2", 2))
+    ]
+    # Two identical runs and a third, all at once, each with its own Meshcat server.
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0, 0], [o[1][-500:] for o in outs]
+    ports = {
+        line.split(":")[-1]
+        for _, err in outs
+        for line in err.splitlines()
+        if "Meshcat listening" in line
+    }
+    assert len(ports) == 3  # each run its own Meshcat server
+    a = json.loads((tmp_path / "run1" / "summary.json").read_text())
+    single = redres(
+        "trace", "--duration", "2", "--method", "2", "--no-record", "--out", tmp_path / "alone"
+    )
+    assert single.returncode == 0
+    b = json.loads((tmp_path / "run2" / "summary.json").read_text())
+    a2 = json.loads((tmp_path / "run1_again" / "summary.json").read_text())
+    for key in ("tracking_error_m", "eta0", "eta2", "alpha_x", "solver"):
+        assert a[key] == a2[key], key
+    c = json.loads((tmp_path / "alone" / "summary.json").read_text())
+    assert a["method"] == 1 and b["method"] == 2
+    for key in ("tracking_error_m", "eta0", "eta2", "alpha_x", "solver"):
+        assert b[key] == c[key], key
+
+
+def test_force_overwrites_and_a_file_is_never_half_written(tmp_path, monkeypatch):
+    from diagrams.outputs import atomic_write
+
+    target = tmp_path / "x.json"
+    target.write_text("old")
+
+    def failing(tmp):
+        tmp.write_text("half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        atomic_write(target, failing)
+    assert target.read_text() == "old"
+    assert list(tmp_path.iterdir()) == [target]
+
+
+# ------------------------------------------------------------------- long runs
+def _child_peak_rss_mb(args):
+    code = (
+        "import resource, sys; from diagrams.cli import main; rc = main(sys.argv[1:]); "
+        "print('RSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(rc)"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, *args], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    kib = int(next(line for line in proc.stdout.splitlines() if line.startswith("RSS")).split()[1])
+    return kib / 1024.0
+
+
+def test_memory_grows_only_with_the_logs(tmp_path):
+    """Peak memory of a 120 s run against a 10 s one: the difference is bounded by what
+    110 s of logs and recording frames need (60 doubles x 200 Hz x 110 s = 10.6 MB,
+    plus 8 frames/s of poses), with room to spare -- not by anything per tick."""
+    short = _child_peak_rss_mb(["trace", "--duration", "10", "--out", str(tmp_path / "a")])
+    long = _child_peak_rss_mb(["trace", "--duration", "120", "--out", str(tmp_path / "b")])
+    assert long - short < 60.0, (short, long)
+
+
+# ---------------------------------------------------- properties of the measures
+_KIN = ArmKinematics.from_file(PR2_LEFT_ARM, "l_gripper_tool_frame")
+_LO = np.where(np.isfinite(_KIN.position_lower_limits), _KIN.position_lower_limits, -np.pi)
+_HI = np.where(np.isfinite(_KIN.position_upper_limits), _KIN.position_upper_limits, np.pi)
+
+configurations = st.tuples(
+    *[st.floats(float(lo), float(hi), allow_nan=False) for lo, hi in zip(_LO, _HI, strict=True)]
+).map(np.array)
+directions = (
+    st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 3)
+    .filter(lambda v: np.linalg.norm(v) > 0.1)
+    .map(lambda v: np.array(v) / np.linalg.norm(v))
+)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(q=configurations, u=directions, z=directions)
+def test_measures_are_finite_and_in_range(q, u, z):
+    r = _KIN.evaluate(q)
+    tm = m.evaluate_task_measures(r.J, r.H, u, z, r.R_WT[:, 2])
+    for name in tm.__slots__:
+        assert np.all(np.isfinite(getattr(tm, name))), name
+    assert tm.eta0 >= 0.0
+    assert tm.alpha_x >= 0.0 and tm.beta_z >= 0.0
+    assert tm.gamma_x > 0.0 and tm.gamma_z > 0.0
+    assert 0.0 <= tm.cos_phi <= 1.0
+    assert -1.0 - 1e-12 <= tm.eta2 <= 1.0 + 1e-12
+    # alpha <= the largest singular value of J_t, gamma >= 1 / that value
+    s_max = np.linalg.svd(r.J_t, compute_uv=False)[0]
+    assert tm.alpha_x <= s_max * (1 + 1e-9)
+    assert tm.gamma_x >= (1 - 1e-9) / s_max
+
+
+def _central(f, q, h=1e-6):
+    g = np.empty(q.size)
+    for i in range(q.size):
+        d = np.zeros(q.size)
+        d[i] = h
+        g[i] = (f(q + d) - f(q - d)) / (2 * h)
+    return g
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(q=configurations, u=directions)
+def test_gradients_match_central_differences(q, u):
+    r = _KIN.evaluate(q)
+    if np.linalg.svd(r.J, compute_uv=False)[-1] < 1e-2:
+        return  # near a singularity, differences are not a fair oracle
+    z_C = np.array([0.0, 0.0, 1.0])
+    checks = {
+        "eta0": (
+            lambda q_: m.manipulability(_KIN.evaluate(q_).J),
+            m.manipulability_gradient(r.J, r.H),
+        ),
+        "alpha": (
+            lambda q_: m.velocity_transmission_ratio(_KIN.evaluate(q_).J_t, u),
+            m.velocity_transmission_ratio_gradient(r.J_t, r.H_t, u),
+        ),
+        "gamma": (
+            lambda q_: m.force_transmission_ratio(_KIN.evaluate(q_).J_w, u),
+            m.force_transmission_ratio_gradient(r.J_w, r.H_w, u),
+        ),
+        "eta2": (
+            lambda q_: m.orientation_measure(_KIN.evaluate(q_).R_WT[:, 2], z_C),
+            m.orientation_measure_gradient(r.R_WT[:, 2], z_C, r.J_w),
+        ),
+    }
+    for name, (f, analytic) in checks.items():
+        numeric = _central(f, q)
+        scale = max(1e-3, float(np.max(np.abs(numeric))))
+        assert np.max(np.abs(analytic - numeric)) <= 1e-6 * scale, name
