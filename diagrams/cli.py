@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from pathlib import Path
 
 from diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
 
@@ -147,6 +148,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="run the random starts over the whole curve too (about 25 minutes)",
     )
+    p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="rebuild REPORT.md from the outputs already in --out (runs nothing)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
@@ -263,6 +269,16 @@ def _cmd_reproduce(args) -> int:
     from diagrams.reproduce import run_reproduce
 
     config = _load(args)
+    if args.report_only:
+        from diagrams.reproduce import rebuild_report
+
+        if not (Path(args.out) / "reproduce.json").is_file():
+            raise UsageError(f"--out {args.out}: no reproduce.json from an earlier run there")
+        data = rebuild_report(config, Path(args.out))
+        for c in data["claims"]:
+            print(f"{c['figure']:8s} {c['verdict']:15s} {c['claim']}")
+        print(f"report: {args.out}/REPORT.md")
+        return EXIT_OK
     if args.starts < 0:
         raise UsageError(f"--starts {args.starts}: must be >= 0")
     starts_duration = args.starts_duration

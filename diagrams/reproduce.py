@@ -168,10 +168,15 @@ def evaluate_claims(results: dict) -> list[Claim]:
             ]
             inside = [r for r in runs if r["eta0_initial"] >= b0]
             held = sum(1 for r in inside if r["eta0_min"] >= b0 and r["eta2_min"] >= b2)
+            under0 = max([b0 - r["eta0_min"] for r in inside] + [0.0])
+            under2 = max([b2 - r["eta2_min"] for r in inside] + [0.0])
             reason += (
-                f" Over the random starts: held in {held} of the {len(inside)} runs that "
-                f"started outside the singular region ({len(runs) - len(inside)} started "
-                "inside it, with eta0 below b0)."
+                f" Over the random starts, in the {len(inside)} runs that started outside the "
+                f"singular region ({len(runs) - len(inside)} started inside it, eta0 < b0): "
+                f"{held} never went below either bound; the largest undershoots were "
+                f"{under0:.1e} for eta0 and {under2:.1e} for eta2 -- the rows are soft "
+                "(slack-relaxed), so where the eta3 term presses a measure against its bound "
+                "it settles that little below it."
             )
         claims.append(
             Claim(
@@ -210,9 +215,11 @@ def evaluate_claims(results: dict) -> list[Claim]:
                     "Fig. 8",
                     "Method 2 gives a bigger alpha_x than method 1.",
                     "method 2 above method 1",
-                    f"mean {a2:.4f} vs {a1:.4f} ({100 * _rel(a2, a1):+.2f} %)",
+                    f"mean {a2:.4f} vs {a1:.4f} ({100 * _rel(a2, a1):+.2f} %)"
+                    + _paired_starts(starts, "alpha_x_mean", above=True),
                     HOLDS if _rel(a2, a1) > RELATIVE_RESOLUTION else FAILS,
-                    "Means over the run.",
+                    "Means over the run. The verdict is the paper's single run from the "
+                    "default start; the random starts are reported beside it.",
                 )
             )
             b2_, b1 = s2["beta_z"]["mean"], s1["beta_z"]["mean"]
@@ -222,12 +229,33 @@ def evaluate_claims(results: dict) -> list[Claim]:
                     "Fig. 8",
                     "Method 2 gives a smaller beta_z than method 1.",
                     "method 2 below method 1",
-                    f"mean {b2_:.4f} vs {b1:.4f} ({100 * _rel(b2_, b1):+.2f} %)",
+                    f"mean {b2_:.4f} vs {b1:.4f} ({100 * _rel(b2_, b1):+.2f} %)"
+                    + _paired_starts(starts, "beta_z_mean", above=False),
                     HOLDS if _rel(b2_, b1) < -RELATIVE_RESOLUTION else FAILS,
-                    "Means over the run.",
+                    "Means over the run. The verdict is the paper's single run from the "
+                    "default start; the random starts are reported beside it.",
                 )
             )
     return claims
+
+
+def _paired_starts(starts: dict | None, metric: str, above: bool) -> str:
+    """'; over N random starts: method 2 above (below) method 1 in K, mean +x %'."""
+    if not starts:
+        return ""
+    rel = []
+    for st in starts["starts"]:
+        m1, m2 = st["methods"]["1"], st["methods"]["2"]
+        if m1 and m2 and m1[metric] is not None and m2[metric] is not None:
+            rel.append(_rel(m2[metric], m1[metric]))
+    if not rel:
+        return ""
+    better = sum(1 for r in rel if (r > 0) == above and r != 0)
+    word = "above" if above else "below"
+    return (
+        f"; over {len(rel)} random starts: method 2 {word} method 1 in {better}, mean "
+        f"{100 * sum(rel) / len(rel):+.2f} %"
+    )
 
 
 def _tracking_claim(cmp_: dict, starts: dict | None) -> Claim:
@@ -347,6 +375,27 @@ def run_reproduce(
         "timings_s": timings,
         "complete": comparison.complete and (starts_data is None or starts_data["complete"]),
     }
+    write_json(out / "reproduce.json", data)
+    atomic_write_text(out / "REPORT.md", report_markdown(config, data, out))
+    return data
+
+
+def rebuild_report(config: Config, out: Path) -> dict:
+    """REPORT.md and reproduce.json again from the outputs of an earlier run in ``out``
+    (e.g. after the claims' wording changed), without running anything."""
+    import json
+
+    out = Path(out)
+    previous = json.loads((out / "reproduce.json").read_text())
+    compare = json.loads((out / "compare" / "comparison.json").read_text())["methods"]
+    optimize = {
+        f"{m}_{g}": json.loads((out / f"optimize_{m}_{g}" / "optimize.json").read_text())
+        for m, g in CLIMBS
+    }
+    starts_path = out / "starts" / "starts.json"
+    starts = json.loads(starts_path.read_text()) if starts_path.is_file() else None
+    claims = evaluate_claims({"compare": compare, "optimize": optimize, "starts": starts})
+    data = {**previous, "claims": [asdict(c) for c in claims]}
     write_json(out / "reproduce.json", data)
     atomic_write_text(out / "REPORT.md", report_markdown(config, data, out))
     return data
