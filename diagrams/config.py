@@ -108,8 +108,10 @@ class ArmConfig:
 class SolverConfig:
     """OSQP settings (through Drake's OsqpSolver)."""
 
-    eps_abs: float = 1e-6  # absolute tolerance: ~1e-6 rad/s on commands of ~1e-2 rad/s
-    eps_rel: float = 1e-6  # relative tolerance, same reason
+    # Tolerances: with polishing, 1e-4 gives the same command as 1e-10 (measured on 60
+    # configurations, docs/benchmarks.md) in 25 OSQP iterations instead of 50.
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
     max_iter: int = 4000  # OSQP's default; a tick that needs more falls back safely
     polishing: bool = True  # Drake's default: an active-set refinement, exact on active rows
 

@@ -20,6 +20,8 @@ controller's status.
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -376,6 +378,27 @@ def _column_names(n: int) -> dict[str, list[str]]:
     }
 
 
+class _StopOnInterrupt:
+    """While active, Ctrl-C (SIGINT) only asks the simulation loop to stop after the
+    current chunk: no exception is raised inside Drake's C++ (or a system's callback)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous = None
+
+    def _handler(self, signum, frame) -> None:
+        self.requested = True
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
 def simulate(
     config: Config,
     meshcat: Meshcat | None = None,
@@ -408,15 +431,17 @@ def simulate(
     chunk = chunk or max(duration / 200.0, config.control_period)
     complete = True
     start = time.perf_counter()
-    try:
-        t = 0.0
-        while t < duration - 1e-12:
-            t = min(duration, t + chunk)
-            simulator.AdvanceTo(t)
-            if progress is not None:
-                progress(t, duration)
-    except KeyboardInterrupt:
-        complete = False
+    with _StopOnInterrupt() as stop:
+        try:
+            t = 0.0
+            while t < duration - 1e-12 and not stop.requested:
+                t = min(duration, t + chunk)
+                simulator.AdvanceTo(t)
+                if progress is not None:
+                    progress(t, duration)
+        except KeyboardInterrupt:
+            stop.requested = True
+    complete = not stop.requested
     # Log the final state too: the status of the last tick is published at the end time.
     diagram.ForcedPublish(simulator.get_context())
     wall = time.perf_counter() - start

@@ -72,8 +72,8 @@ class TaskQpParameters:
     position_limit_margin: float = 0.02  # [rad]
     velocity_limit_scale: float = 1.0
     active_tolerance: float = 1e-6
-    eps_abs: float = 1e-6
-    eps_rel: float = 1e-6
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
     max_iter: int = 4000
     polishing: bool = True
 
