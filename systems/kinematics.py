@@ -320,28 +320,38 @@ def _frame_names(plant: MultibodyPlant) -> list[str]:
     return names
 
 
-def _chain_joints(plant: MultibodyPlant, frame: Frame) -> list:
-    """Joints with degrees of freedom from the world to ``frame``'s body, base first."""
+def _path_joints(plant: MultibodyPlant, frame: Frame) -> list:
+    """Every joint from the world to ``frame``'s body (welds included), base first."""
     joint_of_child = {}
     for i in plant.GetJointIndices():
         joint = plant.get_joint(JointIndex(int(i)))
         joint_of_child[int(joint.child_body().index())] = joint
     world = int(plant.world_body().index())
     body = frame.body()
-    chain = []
+    path = []
     while int(body.index()) != world:
         joint = joint_of_child.get(int(body.index()))
         if joint is None:
             raise KinematicsError(f"body '{body.name()}' is not connected to the world")
-        if joint.num_velocities() > 0:
-            if joint.type_name() != "revolute":
-                raise KinematicsError(
-                    f"joint '{joint.name()}' is of type '{joint.type_name()}': "
-                    "ArmKinematics supports revolute joints only"
-                )
-            chain.append(joint)
+        path.append(joint)
         body = joint.parent_body()
-    chain.reverse()
+    path.reverse()
+    return path
+
+
+def _chain_joints(plant: MultibodyPlant, frame: Frame) -> list:
+    """The joints with degrees of freedom from the world to ``frame``'s body, base first;
+    each must be revolute."""
+    chain = []
+    for joint in _path_joints(plant, frame):
+        if joint.num_velocities() == 0:
+            continue
+        if joint.type_name() != "revolute":
+            raise KinematicsError(
+                f"joint '{joint.name()}' is of type '{joint.type_name()}': "
+                "ArmKinematics supports revolute joints only"
+            )
+        chain.append(joint)
     return chain
 
 
@@ -357,18 +367,7 @@ def _chain_segments(
     For each joint on the path (parent body P, child body B, joint frames F on P and M on
     B): ``X_PB = X_PF X_FM(q) X_MB``; welds are folded into the fixed transforms.
     """
-    world = int(plant.world_body().index())
-    joint_of_child = {}
-    for i in plant.GetJointIndices():
-        joint = plant.get_joint(JointIndex(int(i)))
-        joint_of_child[int(joint.child_body().index())] = joint
-    path = []
-    body = frame_E.body()
-    while int(body.index()) != world:
-        joint = joint_of_child[int(body.index())]
-        path.append(joint)
-        body = joint.parent_body()
-    path.reverse()
+    path = _path_joints(plant, frame_E)
     fixed, axes = [], []
     T = np.eye(4)
     for joint in path:

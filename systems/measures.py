@@ -41,6 +41,7 @@ from typing import Literal
 import numpy as np
 
 from systems import _fast_kernels
+from systems.kinematics import ArmKinematicsResult
 
 __all__ = [
     "SINGULAR_VALUE_FLOOR",
@@ -441,7 +442,7 @@ class MeasureCache:
         X, J, H, ok, values, grads = _fast_kernels.tick_kernel(
             self._fixed, self._axes, self._precedes, q, R_WC
         )
-        kin = _kinematics_result(q.copy(), X[:3, 3].copy(), X[:3, :3].copy(), J, self._precedes)
+        kin = ArmKinematicsResult(q.copy(), X[:3, 3].copy(), X[:3, :3].copy(), J, self._precedes)
         kin.__dict__["H"] = H  # the cached_property, already computed
         if ok:
             measures = TaskMeasures(*values.tolist(), *grads)
@@ -452,9 +453,3 @@ class MeasureCache:
         self._value = (kin, measures)
         self._key = key
         return self._value
-
-
-def _kinematics_result(q, p_WT, R_WT, J, precedes):
-    from systems.kinematics import ArmKinematicsResult
-
-    return ArmKinematicsResult(q, p_WT, R_WT, J, precedes)
