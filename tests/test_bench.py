@@ -1,0 +1,28 @@
+"""``redres bench --quick`` runs and writes a valid bench.json (no timing is asserted)."""
+
+import json
+
+from tests.cli_helpers import redres
+
+
+def test_bench_quick_writes_a_valid_bench_json(tmp_path):
+    out = tmp_path / "bench"
+    proc = redres("bench", "--quick", "--out", out, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    data = json.loads((out / "bench.json").read_text())
+    for key in ("analytic", "autodiff", "central_difference"):
+        stats = data["jacobian_derivative_us"][key]
+        assert set(stats) >= {"median", "p10", "p90"}
+        assert 0 < stats["p10"] <= stats["median"] <= stats["p90"]
+    for key in ("controller_tick_us", "diffik_tick_us"):
+        assert data[key]["median"] > 0
+    assert {"eta0_gradient", "alpha_x_gradient", "all_of_one_tick_numba"} <= set(
+        data["measures_us"]
+    )
+    assert data["ratio_tick_vs_diffik"] > 0 and data["speedup_analytic_vs_autodiff"] > 0
+    assert data["analytic_vs_autodiff_max_abs_error"] < 1e-12  # what was timed is right
+    assert data["diffik_status"].endswith("kSolutionFound")
+    for mode in ("kinematic", "dynamic"):
+        assert data["simulation"][f"real_time_factor_{mode}"]["real_time_factor"] > 0
+    assert len(data["osqp_settings"]) == 6
+    assert "controller tick / DiffIK" in (out / "bench.md").read_text()
