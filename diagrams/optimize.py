@@ -180,7 +180,7 @@ def climb(
             stopped = "zero_gradient"
             break
         # The hold row asks the tool back by hold_gain of its drift within this step.
-        hold._k1 = hold_gain / h
+        hold.gain = hold_gain / h
         tick = Tick(q, kin.evaluate(q), None, p0, np.zeros(3), np.eye(3), 0.0, h)
         ascent.set_gradient(g / norm)
         hold.update(tick)

@@ -42,12 +42,11 @@ def _stats(x: np.ndarray, *names: str) -> dict:
     return out
 
 
-def _time_below(t: np.ndarray, x: np.ndarray, bound: float) -> float:
-    """Simulated time [s] with x below bound (each sample stands for one period)."""
+def _time_where(t: np.ndarray, mask: np.ndarray) -> float:
+    """Simulated time [s] of the samples where ``mask`` holds (each stands for a period)."""
     if t.size < 2:
         return 0.0
-    h = float(t[1] - t[0])
-    return float(np.count_nonzero(x < bound) * h)
+    return float(np.count_nonzero(mask) * (t[1] - t[0]))
 
 
 def summarize(run) -> dict:
@@ -83,12 +82,12 @@ def summarize(run) -> dict:
         "eta0": {
             **_stats(eta0, "min", "mean", "max", "initial"),
             "bound_b0": ct.b0,
-            "time_below_bound_s": _time_below(t, eta0, ct.b0),
+            "time_below_bound_s": _time_where(t, eta0 < ct.b0),
         },
         "eta2": {
             **_stats(eta2, "min", "mean", "initial"),
             "bound_b2": ct.b2,
-            "time_below_bound_s": _time_below(t, eta2, ct.b2),
+            "time_below_bound_s": _time_where(t, eta2 < ct.b2),
         },
         "alpha_x": _stats(m[:, _M["alpha_x"]], "mean", "min", "max", "final"),
         "beta_z": _stats(m[:, _M["beta_z"]], "mean", "min", "max", "final"),
@@ -131,7 +130,7 @@ def warnings(config, t: np.ndarray, m: np.ndarray, status: np.ndarray) -> list[s
         ("eta2", m[:, _M["eta2"]], ct.b2, "the orientation bound b2"),
     ]
     for name, x, bound, what in checks:
-        below = _time_below(t, x, bound)
+        below = _time_where(t, x < bound)
         if below > 0:
             out.append(
                 f"{name} was below {what} = {bound:.4g} for {below:.3f} s "
@@ -142,7 +141,7 @@ def warnings(config, t: np.ndarray, m: np.ndarray, status: np.ndarray) -> list[s
     threshold = max(2.0 * (0.0 if ct.feedforward else lag), 1e-3)
     after = t >= config.simulation.settle_time
     e = m[:, _M["eta1_norm"]]
-    off = _time_below(t[after], -e[after], -threshold) if np.any(after) else 0.0
+    off = _time_where(t, after & (e > threshold))
     if off > 0 and math.isfinite(threshold):
         out.append(
             f"after the settle time the tool was more than {1e3 * threshold:.3g} mm off the "

@@ -442,13 +442,17 @@ def simulate(
         except KeyboardInterrupt:
             stop.requested = True
     complete = not stop.requested
-    # Log the final state too: the status of the last tick is published at the end time.
-    diagram.ForcedPublish(simulator.get_context())
+    # Log the final state too (the status of the last tick is published at the end time),
+    # unless the loggers' periodic publish already fell on it.
+    context = simulator.get_context()
+    last = diagram.GetSubsystemByName("status_logger")
+    times = last.FindLog(context).sample_times()
+    if times.size == 0 or times[-1] < context.get_time() - 1e-9:
+        diagram.ForcedPublish(context)
     wall = time.perf_counter() - start
     if visualizer is not None:
         visualizer.StopRecording()
 
-    context = simulator.get_context()
     logs: dict[str, np.ndarray] = {}
     for name in LOG_NAMES:
         logger = diagram.GetSubsystemByName(f"{name}_logger")
@@ -456,10 +460,6 @@ def simulate(
         if "time" not in logs:
             logs["time"] = log.sample_times().copy()
         logs[name] = log.data().T.copy()
-    # When the periodic publish fell on the end time as well, the forced one repeats it.
-    t_log = logs["time"]
-    if t_log.size >= 2 and t_log[-1] - t_log[-2] < 1e-9:
-        logs = {name: value[:-1] for name, value in logs.items()}
     n = logs["position"].shape[1]
     run = TracingRun(
         config=config,

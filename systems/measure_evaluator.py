@@ -94,7 +94,6 @@ class MeasureEvaluator(LeafSystem):
         measure_cache: MeasureCache | None = None,
     ) -> None:
         super().__init__()
-        self._kin = kin
         self._cache = MeasureCache(kin) if measure_cache is None else measure_cache
         self._w_alpha = w_alpha
         self._w_beta = w_beta
@@ -118,4 +117,6 @@ class MeasureEvaluator(LeafSystem):
         output.SetFromVector(self._evaluate(context)[0])
 
     def _calc_p_WT(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._evaluate(context)[1])
+        q = self._position_port.Eval(context)
+        R_WC = np.reshape(self._R_WC_port.Eval(context), (3, 3), order="F")
+        output.SetFromVector(self._cache.get(q, R_WC)[0].p_WT)

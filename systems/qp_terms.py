@@ -191,7 +191,7 @@ class TrackingRow(QpTerm):
     report_names = ("nu1_norm",)
 
     def __init__(self, prog, qdot, k1: float, w1: float | None, feedforward: bool) -> None:
-        self._k1 = k1
+        self.gain = k1  # [1/s]; may be changed between ticks
         self._feedforward = feedforward
         self._n = len(qdot)
         if w1 is None:
@@ -210,7 +210,7 @@ class TrackingRow(QpTerm):
 
     def update(self, tick: Tick) -> None:
         self._A[:, : self._n] = tick.kin.J_t
-        rhs = -self._k1 * (tick.kin.p_WT - tick.p_WC)
+        rhs = -self.gain * (tick.kin.p_WT - tick.p_WC)
         if self._feedforward:
             rhs = rhs + tick.v_WC
         self._evaluator.UpdateCoefficients(self._A, rhs)

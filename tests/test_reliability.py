@@ -293,7 +293,7 @@ def test_parallel_runs_into_different_directories_do_not_interfere(tmp_path):
         assert b[key] == c[key], key
 
 
-def test_force_overwrites_and_a_file_is_never_half_written(tmp_path, monkeypatch):
+def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
     from diagrams.outputs import atomic_write
 
     target = tmp_path / "x.json"
