@@ -98,7 +98,8 @@ def evaluate_claims(results: dict) -> list[Claim]:
                 "Absolute values are not comparable: our arm model (primitive links, torso "
                 "down) and start posture differ from the paper's PR2 simulation, so eta0 is on "
                 "another scale. Only the rise is compared. Here the tool is held fixed while "
-                "eta0 is climbed (as in Fig. 4); the start is already close to an optimum.",
+                "eta0 is climbed (as in Fig. 4); the climb ends "
+                f"{100 * _rel(f, i):.1f} % above the start.",
             )
         )
     e_n = opt.get("eta0_numeric")
