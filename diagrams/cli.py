@@ -12,7 +12,21 @@ import signal
 import sys
 from pathlib import Path
 
-from diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
+from redres.diagrams.arm import check_arm
+from redres.diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
+from redres.diagrams.experiments.bench import run_bench
+from redres.diagrams.experiments.compare import (
+    comparison_table,
+    default_jobs,
+    run_compare,
+    run_starts,
+    starts_table,
+)
+from redres.diagrams.experiments.optimize import run_optimize
+from redres.diagrams.experiments.outputs import OutputError, prepare_output_directory
+from redres.diagrams.experiments.reproduce import rebuild_report, run_reproduce
+from redres.diagrams.experiments.trace_job import ProgressBar, run_trace
+from redres.diagrams.summary import RunSummary
 
 EXIT_OK = 0
 EXIT_USAGE = 2
@@ -62,7 +76,6 @@ def _load(args) -> Config:
         config.controller.method = args.method
     source = args.config or "default configuration"
     validate_config(config, source)
-    from diagrams.tracing import check_arm
 
     try:
         check_arm(config)
@@ -170,50 +183,39 @@ def _cmd_config(args) -> int:
     return EXIT_OK
 
 
-def _summary_table(summary: dict) -> str:
+def _summary_table(s: RunSummary) -> str:
     def mm(x):
         return "n/a" if x is None else f"{1e3 * x:.4f}"
 
-    e = summary["tracking_error_m"]
-    es = summary["tracking_error_after_settle_m"]
+    def num(x, digits=4):
+        return "n/a" if x is None else f"{x:.{digits}f}"
+
+    e, es = s.tracking_error_m, s.tracking_error_after_settle_m
     rows = [
-        ("method", summary["method"]),
-        ("mode", summary["mode"]),
-        (
-            "simulated [s]",
-            f"{summary['duration_s']:.1f}" + ("" if summary["complete"] else " (interrupted)"),
-        ),
-        ("ticks", summary["ticks"]),
-        ("|eta1| max / rms [mm]", f"{mm(e['max'])} / {mm(e['rms'])}"),
-        (
-            f"|eta1| after {summary['settle_time_s']:g} s max / rms [mm]",
-            f"{mm(es['max'])} / {mm(es['rms'])}",
-        ),
-        ("eta0 min (b0)", f"{summary['eta0']['min']:.4f} ({summary['eta0']['bound_b0']:g})"),
-        ("eta2 min (b2)", f"{summary['eta2']['min']:.4f} ({summary['eta2']['bound_b2']:.4f})"),
-        ("alpha_x mean [m/rad]", f"{summary['alpha_x']['mean']:.4f}"),
-        ("beta_z mean", f"{summary['beta_z']['mean']:.4f}"),
-        ("cos(phi) mean", f"{summary['cos_phi']['mean']:.4f}"),
-        (
-            "solver failures / fallback ticks",
-            f"{summary['solver']['failures']} / {summary['solver']['fallback_ticks']}",
-        ),
+        ("method", s.method),
+        ("mode", s.mode),
+        ("simulated [s]", f"{s.duration_s:.1f}" + ("" if s.complete else " (interrupted)")),
+        ("ticks", s.ticks),
+        ("|eta1| max / rms [mm]", f"{mm(e.max)} / {mm(e.rms)}"),
+        (f"|eta1| after {s.settle_time_s:g} s max / rms [mm]", f"{mm(es.max)} / {mm(es.rms)}"),
+        ("eta0 min (b0)", f"{num(s.eta0.min)} ({s.eta0.bound:g})"),
+        ("eta2 min (b2)", f"{num(s.eta2.min)} ({s.eta2.bound:.4f})"),
+        ("alpha_x mean [m/rad]", num(s.alpha_x.mean)),
+        ("beta_z mean", num(s.beta_z.mean)),
+        ("cos(phi) mean", num(s.cos_phi.mean)),
+        ("solver failures / fallback ticks", f"{s.solver.failures} / {s.solver.fallback_ticks}"),
         (
             "wall time [s] (real-time factor)",
-            f"{summary['wall_time_s']:.1f} ({summary['real_time_factor'] or 0:.2f}x)",
+            f"{s.wall_time_s:.1f} ({s.real_time_factor or 0:.2f}x)",
         ),
     ]
     width = max(len(k) for k, _ in rows)
     lines = [f"{k:<{width}}  {v}" for k, v in rows]
-    for w in summary.get("warnings", []):
-        lines.append(f"warning: {w}")
+    lines += [f"warning: {w}" for w in s.warnings]
     return "\n".join(lines)
 
 
 def _cmd_trace(args) -> int:
-    from diagrams.outputs import prepare_output_directory
-    from diagrams.trace_job import ProgressBar, run_trace
-
     config = _load(args)
     out = prepare_output_directory(args.out, args.force)
     run = run_trace(config, out, record=not args.no_record, progress=ProgressBar("trace"))
@@ -223,20 +225,14 @@ def _cmd_trace(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from diagrams.compare import default_jobs, run_compare, run_starts
-
     config = _load(args)
     jobs = args.jobs or default_jobs()
     if args.starts:
         data = run_starts(config, args.out, args.starts, args.seed, jobs, force=args.force)
-        from diagrams.compare import starts_table
-
         print(starts_table(data))
         print(f"outputs in {args.out}/")
         return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
     result = run_compare(config, args.out, jobs, record=not args.no_record, force=args.force)
-    from diagrams.compare import comparison_table
-
     print(comparison_table(result.summaries))
     print(f"outputs in {result.out}/")
     if any(s is None for s in result.summaries.values()):
@@ -245,9 +241,6 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_optimize(args) -> int:
-    from diagrams.optimize import run_optimize
-    from diagrams.outputs import prepare_output_directory
-
     config = _load(args)
     out = args.out or f"results/optimize_{args.measure}_{args.gradient}"
     out = prepare_output_directory(out, args.force)
@@ -265,13 +258,8 @@ def _cmd_optimize(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from diagrams.compare import default_jobs
-    from diagrams.reproduce import run_reproduce
-
     config = _load(args)
     if args.report_only:
-        from diagrams.reproduce import rebuild_report
-
         if not (Path(args.out) / "reproduce.json").is_file():
             raise UsageError(f"--out {args.out}: no reproduce.json from an earlier run there")
         data = rebuild_report(config, Path(args.out))
@@ -301,9 +289,6 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from diagrams.bench import run_bench
-    from diagrams.outputs import prepare_output_directory
-
     out = prepare_output_directory(args.out, args.force)
     data = run_bench(out, args.quick)
     print((out / "bench.md").read_text())
@@ -329,11 +314,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_OK
-    from diagrams.outputs import OutputDirectoryError
 
     try:
         return COMMANDS[args.command](args)
-    except (ConfigError, UsageError, OutputDirectoryError) as e:
+    except (ConfigError, UsageError, OutputError) as e:
         if args.debug:
             raise
         print(f"redres {args.command}: error: {e}", file=sys.stderr)

@@ -1,49 +1,64 @@
-"""Configuration of a run: dataclasses whose defaults are the paper's values and ours.
+"""Configuration of a run: one scenario dataclass that embeds each system's own
+parameter type (``LissajousParameters``, ``TaskQpParameters``) and Drake's
+``SimulatorConfig``, defaults written once, where the parameter is defined.
 
 Loaded from YAML with ``pydrake.common.yaml.yaml_load_typed``: a partial file merges
 over the defaults; unknown keys, wrong types and out-of-range values are errors that
-name the field, the value and what is allowed (``ConfigError``). ``redres config``
-prints the full effective configuration as YAML that ``--config`` accepts back.
+name the field, the value and what is allowed (``ConfigError``). Numbers may be written
+as YAML 1.2 has them (``1e8``, ``1.0e-4``, ``.5``, ``-3``). ``redres config`` prints the
+full effective configuration as YAML that ``--config`` accepts back.
 
 Units are SI and written beside each field: metres [m], radians [rad], seconds [s].
-Where the paper gives a value, the default is the paper's; where it gives none (gains,
-bounds, weights), the comment says why we chose ours.
+
+Drake's ``VisualizationConfig`` is not used: ``ApplyVisualizationConfig`` also adds an
+LCM ``DrakeVisualizer`` that publishes over UDP multicast, and a batch run needs only
+the Meshcat recording (``RecordingConfig``).
 """
 
 import dataclasses
 import math
+import re
+import types
 import typing
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.systems.analysis import SimulatorConfig
 
-from models import MODELS_DIR
+from redres.systems.checks import (
+    check_choice,
+    check_finite,
+    check_nonnegative,
+    check_positive,
+    check_vector,
+)
+from redres.systems.lissajous_reference import LissajousParameters
+from redres.systems.qp_controller import TaskQpParameters
 
 __all__ = [
+    "MODES",
     "ArmConfig",
     "Config",
     "ConfigError",
-    "ControllerConfig",
     "JointControlConfig",
-    "LissajousConfig",
     "PlateConfig",
     "RecordingConfig",
     "SimulationConfig",
-    "SolverConfig",
     "ToolConfig",
+    "config_to_dict",
     "dump_config",
     "load_config",
+    "parse_config",
     "resolve_model_path",
     "validate_config",
 ]
 
-METHODS = (0, 1, 2)
-MODES = ("dynamic", "kinematic")
-FORMULATIONS = ("velocity", "force")
+MODES = ("kinematic", "dynamic")
 
 
 class ConfigError(ValueError):
@@ -51,18 +66,6 @@ class ConfigError(ValueError):
 
 
 # ----------------------------------------------------------------------- sections
-@dataclass
-class LissajousConfig:
-    """The reference curve on the plate's x-y plane (paper, Sec. VI-B)."""
-
-    a: float = 0.1  # [m] amplitude along x_P (paper)
-    b: float = 0.1  # [m] amplitude along y_P (paper)
-    omega_x: float = 0.03  # [rad/s] (paper)
-    omega_y: float = 0.02  # [rad/s] (paper)
-    delta_x: float = 0.7853  # [rad] (paper)
-    delta_y: float = 0.0  # [rad] (paper)
-
-
 @dataclass
 class PlateConfig:
     """The working plate P: pose in W and drawn size. Its x-y plane carries the curve."""
@@ -73,6 +76,17 @@ class PlateConfig:
     rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad] normal = z_W
     size: list[float] = field(default_factory=lambda: [0.4, 0.4, 0.01])  # [m] drawn box
 
+    def validate(self, prefix: str = "plate") -> None:
+        check_vector(self.xyz, 3, f"{prefix}.xyz")
+        check_vector(self.rpy, 3, f"{prefix}.rpy")
+        check_vector(self.size, 3, f"{prefix}.size")
+        for i, s in enumerate(self.size):
+            check_positive(s, f"{prefix}.size[{i}]")
+
+    @property
+    def X_WP(self) -> RigidTransform:
+        return RigidTransform(RollPitchYaw(self.rpy), np.asarray(self.xyz, float))
+
 
 @dataclass
 class ToolConfig:
@@ -80,6 +94,10 @@ class ToolConfig:
 
     xyz: list[float] = field(default_factory=lambda: [0.05, 0.0, 0.0])  # [m] (paper)
     rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, math.pi / 12])  # [rad] (paper)
+
+    @property
+    def X_ET(self) -> RigidTransform:
+        return RigidTransform(RollPitchYaw(self.rpy), np.asarray(self.xyz, float))
 
 
 # [rad] Solved once with Drake's InverseKinematics (diagrams.initial.solve_start_configuration)
@@ -94,63 +112,28 @@ PR2_INITIAL_POSITIONS = [0.899692, 0.306211, 1.230423, -0.872548, 0.404205, -1.0
 class ArmConfig:
     """The arm: its model file, end-effector frame, tool and initial positions."""
 
-    # A file path; a bare file name is looked up in the installed models/ folder.
+    # A file path; a bare file name is looked up in the installed redres.models package.
     model: str = "pr2_left_arm.urdf"
     end_effector_frame: str = "l_gripper_tool_frame"
     # The frame welded to the world; empty: the model's root body.
     base_frame: str = ""
     tool: ToolConfig = field(default_factory=ToolConfig)
-    initial_positions: list[float] = field(default_factory=lambda: list(PR2_INITIAL_POSITIONS))
     # [rad] q at t = 0, in chain order (base to tip).
+    initial_positions: list[float] = field(default_factory=lambda: list(PR2_INITIAL_POSITIONS))
 
-
-@dataclass
-class SolverConfig:
-    """OSQP settings (through Drake's OsqpSolver)."""
-
-    # Tolerances: with polishing, 1e-4 gives the same command as 1e-10 (measured on 60
-    # configurations, docs/benchmarks.md) in 25 OSQP iterations instead of 50.
-    eps_abs: float = 1e-4
-    eps_rel: float = 1e-4
-    max_iter: int = 4000  # OSQP's default; a tick that needs more falls back safely
-    polishing: bool = True  # Drake's default: an active-set refinement, exact on active rows
-
-
-@dataclass
-class ControllerConfig:
-    """The QP of method.md and its gains, bounds and weights."""
-
-    method: int = 2  # 0: constraints only; 1: + eta3, w_beta fixed; 2: + eta3, w_beta computed
-    feedforward: bool = False  # add v_WC to the tracking row (off in the paper)
-    formulation: str = "velocity"  # eta3 as velocity ratios (maximised) or force (minimised)
-    control_rate: float = 200.0  # [Hz] the paper's rate
-    w_alpha: float = 200.0  # weight of alpha_x in eta3 (paper)
-    w_beta: float = 200.0  # weight of beta_z in eta3 for method 1 (paper)
-    # [s^2/rad^2] the diagonal of Q in qdot^T Q qdot. It sets how fast the posture drifts
-    # under the eta3 term: with |grad eta3| ~ 200 x 0.4, |qdot| ~ 80 / (2 x 1000) = 0.04
-    # rad/s, i.e. the posture can change by radians over the 628 s run, not per second.
-    joint_velocity_weight: float = 1000.0
-    k0: float = 1.0  # [1/s] eta0 may approach b0 no faster than with a 1 s time constant
-    # Singular-region bound on eta0 (sqrt(det(J J^T)) of the 6 x 7 J, in m^3 per rad^6):
-    # about a quarter of the default start's eta0 = 0.109, so the start is well outside.
-    b0: float = 0.03
-    # Slack weights make the rows nearly hard. Against qdot^T Q qdot, a row
-    # g^T qdot + nu >= d leaves the slack nu = d q / (q + w |g|^2): with |grad eta0|^2 ~ 7e-3
-    # here, w0 = 1e8 leaves 0.15 % of the demanded rate undone.
-    w0: float = 1e8
-    # [1/s] tracking gain: a 0.2 s time constant (40 ticks at 200 Hz, far from the one-tick
-    # delay limit); without feed-forward the tool lags by |v_WC| / k1 <= 0.7 mm.
-    k1: float = 5.0
-    # The tracking slack: the tool velocity is damped by q / (q + w1 alpha^2) with
-    # alpha^2 ~ 0.1 m^2/rad^2: 0.1 % at w1 = 1e7.
-    w1: float = 1e7
-    k2: float = 1.0  # [1/s] same time constant as the eta0 row
-    b2: float = math.cos(math.pi / 6)  # orientation cone: 30 deg (paper)
-    w2: float = 1e7  # |grad eta2|^2 ~ 0.5 near the cone's edge: 0.02 % left undone
-    position_limit_margin: float = 0.02  # [rad] stay this far inside each position limit
-    velocity_limit_scale: float = 1.0  # fraction of the model's velocity limits allowed
-    active_tolerance: float = 1e-6  # a row within this of its bound is reported active
-    solver: SolverConfig = field(default_factory=SolverConfig)
+    def validate(self, prefix: str = "arm") -> None:
+        check_vector(self.tool.xyz, 3, f"{prefix}.tool.xyz")
+        check_vector(self.tool.rpy, 3, f"{prefix}.tool.rpy")
+        if not self.model:
+            raise ValueError(f"{prefix}.model is empty: give a URDF/SDF file")
+        if not self.end_effector_frame:
+            raise ValueError(f"{prefix}.end_effector_frame is empty: name a frame of the model")
+        if not self.initial_positions:
+            raise ValueError(
+                f"{prefix}.initial_positions is empty: give one position per joint [rad]"
+            )
+        for i, v in enumerate(self.initial_positions):
+            check_finite(v, f"{prefix}.initial_positions[{i}]")
 
 
 @dataclass
@@ -161,16 +144,22 @@ class JointControlConfig:
     kd: float = 40.0  # [1/s] 2 sqrt(kp): critically damped
     ki: float = 0.0  # [1/s^3] the controller has the exact model: no integral action needed
 
-
-@dataclass
-class RecordingConfig:
-    """The Meshcat recording (``recording.html``)."""
-
-    frames_per_second: float = 8.0  # the curve moves at ~3 mm/s: 8 frames/s are smooth
-    # and keep a full-length (628.3 s) recording small
+    def validate(self, prefix: str) -> None:
+        check_positive(self.kp, f"{prefix}.kp")
+        check_nonnegative(self.kd, f"{prefix}.kd")
+        check_nonnegative(self.ki, f"{prefix}.ki")
 
 
-@dataclass
+def _default_simulator() -> SimulatorConfig:
+    # The continuous state (the integrator of the command in kinematic mode) sees a
+    # command that is constant between ticks: explicit Euler is exact for it, and the
+    # periodic events bound every step anyway. No error control is needed.
+    return SimulatorConfig(
+        integration_scheme="explicit_euler", max_step_size=0.005, use_error_control=False
+    )
+
+
+@dataclass(eq=False)
 class SimulationConfig:
     """How long, in which mode, and with which steps."""
 
@@ -181,16 +170,68 @@ class SimulationConfig:
     time_step: float = 0.001  # [s] discrete MultibodyPlant step (dynamic mode)
     settle_time: float = 5.0  # [s] statistics "after settle" start here (25 time constants)
     joint_control: JointControlConfig = field(default_factory=JointControlConfig)
+    # Drake's own simulator settings (ApplySimulatorConfig).
+    simulator: SimulatorConfig = field(default_factory=_default_simulator)
+
+    def __eq__(self, other) -> bool:
+        # Drake's SimulatorConfig compares by identity: compare what YAML would hold.
+        if not isinstance(other, SimulationConfig):
+            return NotImplemented
+        return yaml_dump_typed(self) == yaml_dump_typed(other)
+
+    def __reduce__(self):
+        # Drake's SimulatorConfig does not pickle: a SimulationConfig travels as YAML
+        # (to worker processes, e.g.); copies are made the same way.
+        return (_simulation_from_yaml, (yaml_dump_typed(self),))
+
+    def __deepcopy__(self, memo) -> "SimulationConfig":
+        return _simulation_from_yaml(yaml_dump_typed(self))
+
+    def validate(self, control_period: float, prefix: str = "simulation") -> None:
+        check_positive(self.duration, f"{prefix}.duration")
+        check_choice(self.mode, f"{prefix}.mode", MODES)
+        check_positive(self.time_step, f"{prefix}.time_step")
+        check_nonnegative(self.settle_time, f"{prefix}.settle_time")
+        ratio = control_period / self.time_step
+        if self.mode == "dynamic" and abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise ValueError(
+                f"{prefix}.time_step = {self.time_step}: the control period "
+                f"1/controller.control_rate = {control_period} s must be a whole multiple of it"
+            )
+        self.joint_control.validate(f"{prefix}.joint_control")
+        sim = self.simulator
+        check_positive(sim.max_step_size, f"{prefix}.simulator.max_step_size")
+        check_nonnegative(sim.target_realtime_rate, f"{prefix}.simulator.target_realtime_rate")
+        if sim.start_time != 0.0:
+            raise ValueError(
+                f"{prefix}.simulator.start_time = {sim.start_time}: runs start at t = 0"
+            )
+
+
+def _simulation_from_yaml(text: str) -> SimulationConfig:
+    return yaml_load_typed(schema=SimulationConfig, data=text)
+
+
+@dataclass
+class RecordingConfig:
+    """The Meshcat recording (``recording.html``)."""
+
+    # The curve moves at ~3 mm/s: 8 frames/s are smooth and keep a full-length (628.3 s)
+    # recording small.
+    frames_per_second: float = 8.0
+
+    def validate(self, prefix: str = "recording") -> None:
+        check_positive(self.frames_per_second, f"{prefix}.frames_per_second")
 
 
 @dataclass
 class Config:
-    """Everything a run needs."""
+    """Everything a run needs (the scenario)."""
 
     arm: ArmConfig = field(default_factory=ArmConfig)
-    lissajous: LissajousConfig = field(default_factory=LissajousConfig)
+    lissajous: LissajousParameters = field(default_factory=LissajousParameters)
     plate: PlateConfig = field(default_factory=PlateConfig)
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    controller: TaskQpParameters = field(default_factory=TaskQpParameters)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
 
@@ -198,16 +239,15 @@ class Config:
     @property
     def control_period(self) -> float:
         """[s]"""
-        return 1.0 / self.controller.control_rate
+        return self.controller.control_period
 
     @property
     def X_WP(self) -> RigidTransform:
-        return RigidTransform(RollPitchYaw(self.plate.rpy), np.asarray(self.plate.xyz, float))
+        return self.plate.X_WP
 
     @property
     def X_ET(self) -> RigidTransform:
-        tool = self.arm.tool
-        return RigidTransform(RollPitchYaw(tool.rpy), np.asarray(tool.xyz, float))
+        return self.arm.tool.X_ET
 
     @property
     def model_path(self) -> Path:
@@ -215,17 +255,19 @@ class Config:
 
 
 def resolve_model_path(model: str) -> Path:
-    """A path as given if it exists, else the installed ``models/`` file of that name."""
+    """A path as given if it exists, else the file of that name shipped in the
+    ``redres.models`` package (found with importlib.resources)."""
     path = Path(model).expanduser()
     if path.exists() or path.is_absolute():
         return path
-    shipped = MODELS_DIR / model
-    return shipped if shipped.exists() else path
+    shipped = resources.files("redres.models").joinpath(model)
+    return Path(str(shipped)) if shipped.is_file() else path
 
 
 # ------------------------------------------------------------------- loading
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """A YAML loader that rejects a key given twice in one mapping."""
+class _Loader(yaml.SafeLoader):
+    """A safe YAML loader that rejects a key given twice in one mapping and reads
+    numbers as YAML 1.2 does (PyYAML's YAML 1.1 reads ``1e8`` as a string)."""
 
 
 def _construct_mapping(loader, node, deep=False):
@@ -240,13 +282,55 @@ def _construct_mapping(loader, node, deep=False):
     return yaml.SafeLoader.construct_mapping(loader, node, deep)
 
 
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+# YAML 1.2's core-schema floats: 1e8, 1.0e-4, .5, -3.0, .inf, .nan (and 1.1's own).
+_FLOAT = re.compile(
+    r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+    re.X,
+)
+_INT = re.compile(r"^[-+]?[0-9]+$")
+_Loader.yaml_implicit_resolvers = {
+    k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:float"]
+    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
+
+
+def _construct_float(loader, node):
+    text = loader.construct_scalar(node)
+    if _INT.match(text):  # an integer literal matched by the float pattern
+        return int(text)
+    lowered = text.lower()
+    if lowered.endswith("inf"):
+        return -math.inf if lowered.startswith("-") else math.inf
+    if lowered == ".nan":
+        return math.nan
+    return float(text)
+
+
+_Loader.add_constructor("tag:yaml.org,2002:float", _construct_float)
+
+
+def _fields(schema) -> dict[str, object]:
+    """Field names and types of a dataclass or of a Drake config struct."""
+    if dataclasses.is_dataclass(schema):
+        hints = typing.get_type_hints(schema)
+        return {f.name: hints[f.name] for f in dataclasses.fields(schema)}
+    return {f.name: f.type for f in getattr(schema, "__fields__", ())}
+
+
+def _is_schema(tp) -> bool:
+    return dataclasses.is_dataclass(tp) or hasattr(tp, "__fields__")
 
 
 def _describe(tp) -> str:
     origin = typing.get_origin(tp)
     if origin is list:
         return f"a list of {_describe(typing.get_args(tp)[0])}"
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(a) for a in typing.get_args(tp))
     return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(
         tp, getattr(tp, "__name__", str(tp))
     )
@@ -257,41 +341,44 @@ def _check_types(data, schema, path: str) -> None:
     if not isinstance(data, dict):
         where = path or "the configuration"
         raise ConfigError(f"{where} must be a mapping of keys to values, got {data!r}")
-    hints = typing.get_type_hints(schema)
-    names = [f.name for f in dataclasses.fields(schema)]
+    fields_ = _fields(schema)
     for key, value in data.items():
         dotted = f"{path}.{key}" if path else str(key)
-        if key not in names:
-            raise ConfigError(f"unknown key '{dotted}' (allowed here: {', '.join(names)})")
-        tp = hints[key]
-        if dataclasses.is_dataclass(tp):
+        if key not in fields_:
+            raise ConfigError(f"unknown key '{dotted}' (allowed here: {', '.join(fields_)})")
+        tp = fields_[key]
+        if _is_schema(tp):
             _check_types(value, tp, dotted)
         else:
             _check_value(value, tp, dotted)
 
 
-def _check_value(value, tp, dotted: str) -> None:
+def _matches(value, tp) -> bool:
     origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        return any(_matches(value, a) for a in typing.get_args(tp))
     if origin is list:
-        if not isinstance(value, list):
-            raise ConfigError(f"{dotted} = {value!r}: must be {_describe(tp)}")
-        for i, item in enumerate(value):
-            _check_value(item, typing.get_args(tp)[0], f"{dotted}[{i}]")
-        return
-    ok = {
+        return isinstance(value, list)
+    return {
         float: isinstance(value, int | float) and not isinstance(value, bool),
         int: isinstance(value, int) and not isinstance(value, bool),
         bool: isinstance(value, bool),
         str: isinstance(value, str),
-    }[tp]
-    if not ok:
+    }.get(tp, True)
+
+
+def _check_value(value, tp, dotted: str) -> None:
+    if not _matches(value, tp):
         raise ConfigError(f"{dotted} = {value!r}: must be {_describe(tp)}")
+    if typing.get_origin(tp) is list:
+        for i, item in enumerate(value):
+            _check_value(item, typing.get_args(tp)[0], f"{dotted}[{i}]")
 
 
-def parse_config(text: str, source: str = "configuration") -> Config:
-    """A ``Config`` from YAML text, merged over the defaults and validated."""
+def parse_data(text: str, source: str = "configuration") -> dict:
+    """The YAML text as a mapping (safe loader, YAML 1.2 numbers), types checked."""
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)
+        data = yaml.load(text, Loader=_Loader)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
     except yaml.YAMLError as e:
@@ -305,14 +392,28 @@ def parse_config(text: str, source: str = "configuration") -> Config:
         _check_types(data, Config, "")
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
+    return data
+
+
+def config_from_data(data: dict, source: str = "configuration") -> Config:
+    """A validated ``Config`` from a mapping of overrides, merged over the defaults."""
+    try:
+        _check_types(data, Config, "")
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {e}") from None
     config = yaml_load_typed(
         schema=Config,
-        data=text if data else "{}",
+        data=yaml.safe_dump(data) if data else "{}",
         defaults=Config(),
         allow_schema_with_no_yaml=True,
     )
     validate_config(config, source)
     return config
+
+
+def parse_config(text: str, source: str = "configuration") -> Config:
+    """A ``Config`` from YAML text, merged over the defaults and validated."""
+    return config_from_data(parse_data(text, source), source)
 
 
 def load_config(path: str | Path | None = None) -> Config:
@@ -337,114 +438,23 @@ def dump_config(config: Config) -> str:
 
 
 def config_to_dict(config: Config) -> dict:
-    return dataclasses.asdict(config)
+    """The configuration as plain data (for JSON): the mapping :func:`dump_config` writes."""
+    return yaml.load(dump_config(config), Loader=_Loader)
 
 
 # ---------------------------------------------------------------- validation
-def _finite(value: float, name: str) -> None:
-    if not math.isfinite(value):
-        raise ConfigError(f"{name} = {value}: must be a finite number")
-
-
-def _positive(value: float, name: str) -> None:
-    _finite(value, name)
-    if not value > 0:
-        raise ConfigError(f"{name} = {value}: must be > 0")
-
-
-def _nonnegative(value: float, name: str) -> None:
-    _finite(value, name)
-    if not value >= 0:
-        raise ConfigError(f"{name} = {value}: must be >= 0")
-
-
-def _vector(values: list[float], length: int, name: str) -> None:
-    if len(values) != length:
-        raise ConfigError(f"{name} = {values}: must have {length} entries, got {len(values)}")
-    for i, v in enumerate(values):
-        _finite(v, f"{name}[{i}]")
-
-
 def validate_config(config: Config, source: str = "configuration") -> None:
     """Range checks of every field; raises ``ConfigError`` naming the first bad one.
 
     Checks that need the arm model (initial positions within limits, frame names) are
-    made where the model is loaded (``diagrams.tracing``).
+    made where the model is loaded (``diagrams.tracing.check_arm``).
     """
     try:
-        _validate(config)
-    except ConfigError as e:
+        config.lissajous.validate("lissajous")
+        config.plate.validate("plate")
+        config.arm.validate("arm")
+        config.controller.validate("controller")
+        config.simulation.validate(config.control_period, "simulation")
+        config.recording.validate("recording")
+    except ValueError as e:
         raise ConfigError(f"{source}: {e}") from None
-
-
-def _validate(c: Config) -> None:
-    li = c.lissajous
-    _positive(li.a, "lissajous.a")
-    _positive(li.b, "lissajous.b")
-    for name in ("omega_x", "omega_y", "delta_x", "delta_y"):
-        _finite(getattr(li, name), f"lissajous.{name}")
-    if li.omega_x == 0 and li.omega_y == 0:
-        raise ConfigError("lissajous.omega_x = lissajous.omega_y = 0: the curve would not move")
-
-    _vector(c.plate.xyz, 3, "plate.xyz")
-    _vector(c.plate.rpy, 3, "plate.rpy")
-    _vector(c.plate.size, 3, "plate.size")
-    for i, s in enumerate(c.plate.size):
-        _positive(s, f"plate.size[{i}]")
-
-    _vector(c.arm.tool.xyz, 3, "arm.tool.xyz")
-    _vector(c.arm.tool.rpy, 3, "arm.tool.rpy")
-    if not c.arm.model:
-        raise ConfigError("arm.model is empty: give a URDF/SDF file")
-    if not c.arm.end_effector_frame:
-        raise ConfigError("arm.end_effector_frame is empty: name a frame of the model")
-    if not c.arm.initial_positions:
-        raise ConfigError("arm.initial_positions is empty: give one position per joint [rad]")
-    for i, v in enumerate(c.arm.initial_positions):
-        _finite(v, f"arm.initial_positions[{i}]")
-
-    ct = c.controller
-    if ct.method not in METHODS:
-        raise ConfigError(f"controller.method = {ct.method}: must be 0, 1 or 2")
-    if ct.formulation not in FORMULATIONS:
-        raise ConfigError(
-            f"controller.formulation = {ct.formulation!r}: must be 'velocity' or 'force'"
-        )
-    _positive(ct.control_rate, "controller.control_rate")
-    for name in ("w_alpha", "w_beta", "k0", "b0", "w0", "k1", "w1", "k2", "w2"):
-        _nonnegative(getattr(ct, name), f"controller.{name}")
-    _positive(ct.joint_velocity_weight, "controller.joint_velocity_weight")
-    for name in ("w0", "w1", "w2"):
-        _positive(getattr(ct, name), f"controller.{name}")
-    _finite(ct.b2, "controller.b2")
-    if not 0 < ct.b2 <= 1:
-        raise ConfigError(f"controller.b2 = {ct.b2}: must be in (0, 1] (the cosine of the cone)")
-    _nonnegative(ct.position_limit_margin, "controller.position_limit_margin")
-    _positive(ct.velocity_limit_scale, "controller.velocity_limit_scale")
-    if ct.velocity_limit_scale > 1:
-        raise ConfigError(
-            f"controller.velocity_limit_scale = {ct.velocity_limit_scale}: must be in (0, 1]"
-        )
-    _nonnegative(ct.active_tolerance, "controller.active_tolerance")
-    _positive(ct.solver.eps_abs, "controller.solver.eps_abs")
-    _positive(ct.solver.eps_rel, "controller.solver.eps_rel")
-    if ct.solver.max_iter < 1:
-        raise ConfigError(f"controller.solver.max_iter = {ct.solver.max_iter}: must be >= 1")
-
-    sim = c.simulation
-    _positive(sim.duration, "simulation.duration")
-    if sim.mode not in MODES:
-        raise ConfigError(f"simulation.mode = {sim.mode!r}: must be 'dynamic' or 'kinematic'")
-    _positive(sim.time_step, "simulation.time_step")
-    _nonnegative(sim.settle_time, "simulation.settle_time")
-    ratio = c.control_period / sim.time_step
-    if sim.mode == "dynamic" and abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-        raise ConfigError(
-            f"simulation.time_step = {sim.time_step}: the control period "
-            f"1/controller.control_rate = {c.control_period} s must be a whole multiple of it"
-        )
-    jc = sim.joint_control
-    _positive(jc.kp, "simulation.joint_control.kp")
-    _nonnegative(jc.kd, "simulation.joint_control.kd")
-    _nonnegative(jc.ki, "simulation.joint_control.ki")
-    _positive(c.recording.frames_per_second, "recording.frames_per_second")

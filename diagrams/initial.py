@@ -10,7 +10,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 
-from systems.kinematics import ArmKinematics
+from redres.systems.kinematics import ArmKinematics
 
 __all__ = ["random_start_configurations", "solve_start_configuration"]
 

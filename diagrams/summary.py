@@ -1,165 +1,350 @@
-"""The summary of a run (``summary.json``): tracking error, bounds, ratios, solver.
+"""The summary of a run (``summary.json``), computed incrementally from the log chunks
+as the simulation goes, so that its memory does not grow with simulated time.
 
 Log sample k is taken at t_k = k h (h the control period). The measures at t_k are
 those of q(t_k) and the reference at t_k; the controller's status at t_k is that of the
 tick at t_(k-1) (Drake publishes before the update due at the same time), so sample 0
 holds no tick and a run of duration T has T / h ticks.
+
+Statistics skip samples whose measures are not finite (an input that was not finite;
+the controller fell back there) and count them (``non_finite_samples``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from systems.measure_evaluator import MEASURE_NAMES
-from systems.qp_controller import STATUS_NAMES
+from redres.diagrams.config import Config, config_to_dict
+from redres.systems.measure_evaluator import MEASURE_NAMES
+from redres.systems.qp_controller import STATUS_NAMES
 
-__all__ = ["summarize"]
+__all__ = [
+    "ActiveFractions",
+    "BoundStats",
+    "RunSummary",
+    "SampleStats",
+    "SlackStats",
+    "SolverStats",
+    "SummaryAccumulator",
+]
 
 _M = {name: i for i, name in enumerate(MEASURE_NAMES)}
 _S = {name: i for i, name in enumerate(STATUS_NAMES)}
 
 
-def _stats(x: np.ndarray, *names: str) -> dict:
-    out = {}
-    if x.size == 0:
-        return {name: None for name in names}
-    for name in names:
-        if name == "max":
-            out[name] = float(np.max(x))
-        elif name == "min":
-            out[name] = float(np.min(x))
-        elif name == "mean":
-            out[name] = float(np.mean(x))
-        elif name == "rms":
-            out[name] = float(np.sqrt(np.mean(x**2)))
-        elif name == "final":
-            out[name] = float(x[-1])
-        elif name == "initial":
-            out[name] = float(x[0])
-    return out
+# --------------------------------------------------------------- typed summary
+@dataclass
+class SampleStats:
+    """Statistics of one signal over the samples of a run (None: no sample)."""
+
+    min: float | None = None
+    max: float | None = None
+    mean: float | None = None
+    rms: float | None = None
+    initial: float | None = None
+    final: float | None = None
 
 
-def _time_where(t: np.ndarray, mask: np.ndarray) -> float:
-    """Simulated time [s] of the samples where ``mask`` holds (each stands for a period)."""
-    if t.size < 2:
-        return 0.0
-    return float(np.count_nonzero(mask) * (t[1] - t[0]))
+@dataclass
+class BoundStats(SampleStats):
+    """A measure kept above a bound: its statistics and the time spent below it [s]."""
+
+    bound: float = 0.0
+    time_below_bound_s: float = 0.0
 
 
-def summarize(run) -> dict:
-    """The summary of a ``TracingRun`` as a JSON-ready dict (no NaN, no inf)."""
-    config = run.config
-    logs = run.logs
-    t = logs["time"]
-    m = logs["measures"]
-    status = logs["status"][1:]  # sample 0 holds no tick
-    ct = config.controller
-    settle = config.simulation.settle_time
-    e = m[:, _M["eta1_norm"]]
-    after = e[t >= settle]
-    ticks = int(status.shape[0])
-    fallback = status[:, _S["fallback"]] if ticks else np.zeros(0)
-    success = status[:, _S["solver_success"]] if ticks else np.zeros(0)
-    duration = float(t[-1]) if t.size else 0.0
-    wall = float(run.wall_time_s)
-    eta0 = m[:, _M["eta0"]]
-    eta2 = m[:, _M["eta2"]]
-    summary = {
-        "method": ct.method,
-        "mode": config.simulation.mode,
-        "formulation": ct.formulation,
-        "feedforward": ct.feedforward,
-        "complete": bool(run.complete),
-        "duration_s": duration,
-        "requested_duration_s": float(config.simulation.duration),
-        "ticks": ticks,
-        "settle_time_s": float(settle),
-        "tracking_error_m": _stats(e, "max", "mean", "rms", "final"),
-        "tracking_error_after_settle_m": _stats(after, "max", "rms"),
-        "eta0": {
-            **_stats(eta0, "min", "mean", "max", "initial"),
-            "bound_b0": ct.b0,
-            "time_below_bound_s": _time_where(t, eta0 < ct.b0),
-        },
-        "eta2": {
-            **_stats(eta2, "min", "mean", "initial"),
-            "bound_b2": ct.b2,
-            "time_below_bound_s": _time_where(t, eta2 < ct.b2),
-        },
-        "alpha_x": _stats(m[:, _M["alpha_x"]], "mean", "min", "max", "final"),
-        "beta_z": _stats(m[:, _M["beta_z"]], "mean", "min", "max", "final"),
-        "gamma_x": _stats(m[:, _M["gamma_x"]], "mean"),
-        "cos_phi": _stats(m[:, _M["cos_phi"]], "mean", "min", "max"),
-        "w_beta_over_w_alpha": _stats(m[:, _M["w_beta_over_w_alpha"]], "mean"),
-        "eta3": _stats(m[:, _M["eta3"]], "mean"),
-        "solver": {
-            "failures": int(np.count_nonzero(success == 0)) if ticks else 0,
-            "fallback_ticks": int(np.count_nonzero(fallback)) if ticks else 0,
-            "mean_iterations": _stats(status[:, _S["solver_iterations"]], "mean")["mean"],
-            "max_iterations": _stats(status[:, _S["solver_iterations"]], "max")["max"],
-        },
-        "slack": {
-            "nu0_max": _stats(np.abs(status[:, _S["nu0"]]), "max")["max"],
-            "nu1_norm_max": _stats(status[:, _S["nu1_norm"]], "max")["max"],
-            "nu2_max": _stats(np.abs(status[:, _S["nu2"]]), "max")["max"],
-        },
-        "active_fraction": {
-            "singularity_row": _stats(status[:, _S["singularity_row_active"]], "mean")["mean"],
-            "orientation_row": _stats(status[:, _S["orientation_row_active"]], "mean")["mean"],
-            "any_joint_limit": _stats(
-                (status[:, _S["joint_limits_active"]] > 0).astype(float), "mean"
-            )["mean"],
-        },
-        "wall_time_s": wall,
-        "real_time_factor": duration / wall if wall > 0 else None,
-        "warnings": warnings(config, t, m, status),
-        "config": dataclasses.asdict(config),
-    }
-    return _finite_json(summary)
+@dataclass
+class SolverStats:
+    failures: int = 0
+    fallback_ticks: int = 0
+    mean_iterations: float | None = None
+    max_iterations: float | None = None
 
 
-def warnings(config, t: np.ndarray, m: np.ndarray, status: np.ndarray) -> list[str]:
-    """What the run violated, in words: time outside each bound, worst values, fallbacks."""
-    out = []
-    ct = config.controller
-    checks = [
-        ("eta0", m[:, _M["eta0"]], ct.b0, "the singular-region bound b0"),
-        ("eta2", m[:, _M["eta2"]], ct.b2, "the orientation bound b2"),
-    ]
-    for name, x, bound, what in checks:
-        below = _time_where(t, x < bound)
-        if below > 0:
-            out.append(
-                f"{name} was below {what} = {bound:.4g} for {below:.3f} s "
-                f"(worst {float(np.min(x)):.4g})"
-            )
-    li = config.lissajous
-    lag = math.hypot(li.a * li.omega_x, li.b * li.omega_y) / ct.k1 if ct.k1 > 0 else math.inf
-    threshold = max(2.0 * (0.0 if ct.feedforward else lag), 1e-3)
-    after = t >= config.simulation.settle_time
-    e = m[:, _M["eta1_norm"]]
-    off = _time_where(t, after & (e > threshold))
-    if off > 0 and math.isfinite(threshold):
-        out.append(
-            f"after the settle time the tool was more than {1e3 * threshold:.3g} mm off the "
-            f"curve for {off:.3f} s (worst {1e3 * float(np.max(e[after])):.4g} mm)"
+@dataclass
+class SlackStats:
+    nu0_max: float | None = None  # [1/s]
+    nu1_norm_max: float | None = None  # [m/s]
+    nu2_max: float | None = None  # [1/s]
+
+
+@dataclass
+class ActiveFractions:
+    """Fraction of the ticks in which a row (or any joint bound) was at its bound."""
+
+    singularity_row: float | None = None
+    orientation_row: float | None = None
+    any_joint_limit: float | None = None
+
+
+@dataclass
+class RunSummary:
+    """What a run did, in numbers (``summary.json``)."""
+
+    method: int | str
+    mode: str
+    formulation: str
+    feedforward: bool
+    complete: bool
+    duration_s: float
+    requested_duration_s: float
+    ticks: int
+    settle_time_s: float
+    tracking_error_m: SampleStats
+    tracking_error_after_settle_m: SampleStats
+    eta0: BoundStats
+    eta2: BoundStats
+    alpha_x: SampleStats
+    beta_z: SampleStats
+    gamma_x: SampleStats
+    gamma_z: SampleStats
+    cos_phi: SampleStats
+    w_beta_over_w_alpha: SampleStats
+    eta3: SampleStats
+    solver: SolverStats
+    slack: SlackStats
+    active_fraction: ActiveFractions
+    non_finite_samples: int
+    wall_time_s: float
+    real_time_factor: float | None
+    warnings: list[str] = field(default_factory=list)
+    config: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        """A JSON-ready dict (no NaN, no inf)."""
+        return _finite_json(dataclasses.asdict(self))
+
+    @classmethod
+    def from_json(cls, data: dict) -> RunSummary:
+        """The inverse of :meth:`to_json` (e.g. a summary.json read back)."""
+        kwargs = {}
+        for f in dataclasses.fields(cls):
+            value = data.get(f.name)
+            tp = _SECTION_TYPES.get(f.name)
+            kwargs[f.name] = tp(**value) if tp is not None and value is not None else value
+        return cls(**kwargs)
+
+
+_SECTION_TYPES = {
+    "tracking_error_m": SampleStats,
+    "tracking_error_after_settle_m": SampleStats,
+    "eta0": BoundStats,
+    "eta2": BoundStats,
+    "alpha_x": SampleStats,
+    "beta_z": SampleStats,
+    "gamma_x": SampleStats,
+    "gamma_z": SampleStats,
+    "cos_phi": SampleStats,
+    "w_beta_over_w_alpha": SampleStats,
+    "eta3": SampleStats,
+    "solver": SolverStats,
+    "slack": SlackStats,
+    "active_fraction": ActiveFractions,
+}
+
+
+# --------------------------------------------------------------- accumulation
+class _Running:
+    """min, max, sum, sum of squares, first and last of a stream of finite samples."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.total = 0.0
+        self.squares = 0.0
+        self.low = math.inf
+        self.high = -math.inf
+        self.first: float | None = None
+        self.last: float | None = None
+
+    def add(self, x: np.ndarray) -> None:
+        x = x[np.isfinite(x)]
+        if x.size == 0:
+            return
+        if self.first is None:
+            self.first = float(x[0])
+        self.last = float(x[-1])
+        self.count += x.size
+        self.total += float(np.sum(x))
+        self.squares += float(x @ x)
+        self.low = min(self.low, float(np.min(x)))
+        self.high = max(self.high, float(np.max(x)))
+
+    def stats(self, cls=SampleStats, **extra) -> SampleStats:
+        if self.count == 0:
+            return cls(**extra)
+        return cls(
+            min=self.low,
+            max=self.high,
+            mean=self.total / self.count,
+            rms=math.sqrt(self.squares / self.count),
+            initial=self.first,
+            final=self.last,
+            **extra,
         )
-    if status.size:
-        fallbacks = int(np.count_nonzero(status[:, _S["fallback"]]))
-        if fallbacks:
+
+
+class SummaryAccumulator:
+    """Builds a run's ``RunSummary`` from its log chunks (``add``), then ``finish``."""
+
+    _MEASURES = ("eta1_norm", "eta0", "eta2", "alpha_x", "beta_z", "gamma_x", "gamma_z")
+    _MEASURES += ("cos_phi", "w_beta_over_w_alpha", "eta3")
+    _STATUS = ("nu0", "nu1_norm", "nu2", "solver_iterations")
+
+    def __init__(self, config: Config) -> None:
+        self._config = config
+        ct = config.controller
+        self._h = config.control_period
+        self._settle = config.simulation.settle_time
+        li = config.lissajous
+        lag = math.hypot(li.a * li.omega_x, li.b * li.omega_y) / ct.k1 if ct.k1 > 0 else math.inf
+        #: after the settle time, the tool counts as "off the curve" beyond this [m]
+        self.off_threshold = max(2.0 * (0.0 if ct.feedforward else lag), 1e-3)
+        self._m = {name: _Running() for name in self._MEASURES}
+        self._after = _Running()
+        self._s = {name: _Running() for name in self._STATUS}
+        self._abs_slack = {"nu0": _Running(), "nu2": _Running()}
+        self._samples = 0
+        self._last_time = 0.0
+        self._ticks = 0
+        self._failures = 0
+        self._fallbacks = 0
+        self._active = {"singularity": 0, "orientation": 0, "limits": 0}
+        self._below = {"eta0": 0, "eta2": 0}
+        self._off = 0
+        self._off_worst = 0.0
+        self._non_finite = 0
+
+    def add(self, time: np.ndarray, measures: np.ndarray, status: np.ndarray) -> None:
+        """One chunk: sample times (N,) [s], the measures (N, len(MEASURE_NAMES)) and the
+        controller's status (N, len(STATUS_NAMES)) logged at those times."""
+        if time.size == 0:
+            return
+        if self._samples == 0:
+            status = status[1:]  # sample 0 holds no tick
+        self._samples += time.size
+        self._last_time = float(time[-1])
+        finite = np.all(np.isfinite(measures), axis=1)
+        self._non_finite += int(np.count_nonzero(~finite))
+        for name, acc in self._m.items():
+            acc.add(measures[:, _M[name]])
+        e = measures[:, _M["eta1_norm"]]
+        after = (time >= self._settle) & finite
+        self._after.add(e[after])
+        ct = self._config.controller
+        self._below["eta0"] += int(np.count_nonzero(measures[finite, _M["eta0"]] < ct.b0))
+        self._below["eta2"] += int(np.count_nonzero(measures[finite, _M["eta2"]] < ct.b2))
+        off = after & (e > self.off_threshold)
+        self._off += int(np.count_nonzero(off))
+        if np.any(after):
+            self._off_worst = max(self._off_worst, float(np.max(e[after])))
+        if status.shape[0]:
+            self._ticks += status.shape[0]
+            self._failures += int(np.count_nonzero(status[:, _S["solver_success"]] == 0))
+            self._fallbacks += int(np.count_nonzero(status[:, _S["fallback"]]))
+            for name, acc in self._s.items():
+                acc.add(status[:, _S[name]])
+            for name, acc in self._abs_slack.items():
+                acc.add(np.abs(status[:, _S[name]]))
+            self._active["singularity"] += int(np.sum(status[:, _S["singularity_row_active"]]))
+            self._active["orientation"] += int(np.sum(status[:, _S["orientation_row_active"]]))
+            self._active["limits"] += int(np.count_nonzero(status[:, _S["joint_limits_active"]]))
+
+    def finish(self, complete: bool, wall_time_s: float) -> RunSummary:
+        c = self._config
+        ct = c.controller
+        h = self._h
+        ticks = self._ticks
+        m = self._m
+        s = self._s
+        duration = self._last_time
+        return RunSummary(
+            method=ct.method,
+            mode=c.simulation.mode,
+            formulation=ct.formulation,
+            feedforward=ct.feedforward,
+            complete=bool(complete),
+            duration_s=duration,
+            requested_duration_s=float(c.simulation.duration),
+            ticks=ticks,
+            settle_time_s=float(self._settle),
+            tracking_error_m=m["eta1_norm"].stats(),
+            tracking_error_after_settle_m=self._after.stats(),
+            eta0=m["eta0"].stats(
+                BoundStats, bound=ct.b0, time_below_bound_s=self._below["eta0"] * h
+            ),
+            eta2=m["eta2"].stats(
+                BoundStats, bound=ct.b2, time_below_bound_s=self._below["eta2"] * h
+            ),
+            alpha_x=m["alpha_x"].stats(),
+            beta_z=m["beta_z"].stats(),
+            gamma_x=m["gamma_x"].stats(),
+            gamma_z=m["gamma_z"].stats(),
+            cos_phi=m["cos_phi"].stats(),
+            w_beta_over_w_alpha=m["w_beta_over_w_alpha"].stats(),
+            eta3=m["eta3"].stats(),
+            solver=SolverStats(
+                failures=self._failures,
+                fallback_ticks=self._fallbacks,
+                mean_iterations=s["solver_iterations"].stats().mean,
+                max_iterations=s["solver_iterations"].stats().max,
+            ),
+            slack=SlackStats(
+                nu0_max=self._abs_slack["nu0"].stats().max,
+                nu1_norm_max=s["nu1_norm"].stats().max,
+                nu2_max=self._abs_slack["nu2"].stats().max,
+            ),
+            active_fraction=ActiveFractions(
+                singularity_row=self._active["singularity"] / ticks if ticks else None,
+                orientation_row=self._active["orientation"] / ticks if ticks else None,
+                any_joint_limit=self._active["limits"] / ticks if ticks else None,
+            ),
+            non_finite_samples=self._non_finite,
+            wall_time_s=float(wall_time_s),
+            real_time_factor=duration / wall_time_s if wall_time_s > 0 else None,
+            warnings=self._warnings(),
+            config=config_to_dict(c),
+        )
+
+    def _warnings(self) -> list[str]:
+        """What the run violated, in words: time outside each bound, worst values,
+        fallbacks, active limits."""
+        out = []
+        ct = self._config.controller
+        h = self._h
+        for name, bound, what in (
+            ("eta0", ct.b0, "the singular-region bound b0"),
+            ("eta2", ct.b2, "the orientation bound b2"),
+        ):
+            if self._below[name]:
+                out.append(
+                    f"{name} was below {what} = {bound:.4g} for {self._below[name] * h:.3f} s "
+                    f"(worst {self._m[name].low:.4g})"
+                )
+        if self._off:
             out.append(
-                f"{fallbacks} ticks fell back to zero velocity (solver failure or bad input)"
+                f"after the settle time the tool was more than {1e3 * self.off_threshold:.3g} "
+                f"mm off the curve for {self._off * h:.3f} s (worst {1e3 * self._off_worst:.4g}"
+                " mm)"
             )
-        limits = float(np.mean(status[:, _S["joint_limits_active"]] > 0))
-        if limits > 0:
+        if self._fallbacks:
             out.append(
-                f"joint position or velocity limits were active in {100 * limits:.3g} % "
-                "of the ticks"
+                f"{self._fallbacks} ticks fell back to zero velocity (solver failure or bad input)"
             )
-    return out
+        if self._non_finite:
+            out.append(
+                f"{self._non_finite} logged samples had non-finite measures (a non-finite "
+                "input); the statistics skip them"
+            )
+        if self._ticks and self._active["limits"]:
+            share = 100 * self._active["limits"] / self._ticks
+            out.append(
+                f"joint position or velocity limits were active in {share:.3g} % of the ticks"
+            )
+        return out
 
 
 def _finite_json(obj):

@@ -3,6 +3,11 @@
 Notation: W world (robot base), E end-effector frame, T tool tip (``X_ET``), P plate
 (``X_WP``), C contact frame. Positions [m], angles [rad], time [s].
 
+Data flows reference -> measure evaluator -> QP controller -> arm::
+
+    lissajous_reference --reference--> measure_evaluator --task_state--> task_qp_controller
+    arm --position--> measure_evaluator; task_qp_controller --commanded_velocity--> arm
+
 Two modes of joint-level tracking of the controller's ``commanded_velocity``:
 
   * ``kinematic`` -- ideal velocity tracking: the joint positions are the integral of the
@@ -12,9 +17,8 @@ Two modes of joint-level tracking of the controller's ``commanded_velocity``:
     the command is integrated into a desired state ``[q_d, qdot_cmd]`` that Drake's
     ``InverseDynamicsController`` tracks with joint torques (applied as generalized forces).
 
-Everything is logged with ``VectorLogSink`` at the control rate: positions, commanded
-and measured velocities, the reference, the tool position, the measures and the
-controller's status.
+Every signal is logged with ``VectorLogSink`` at the control rate; ``simulate`` drains the
+logs chunk by chunk into a sink (memory or ``logs.npz``) and the incremental summary.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import (
@@ -39,291 +43,198 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.controllers import InverseDynamicsController
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Integrator, LogVectorOutput, Multiplexer
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
-from diagrams.config import Config, ConfigError
-from systems.kinematics import ArmKinematics, KinematicsError, add_arm_model, unknown_frame_error
-from systems.lissajous_reference import LissajousParameters, LissajousReference, lissajous_point
-from systems.measure_evaluator import MEASURE_NAMES, MeasureEvaluator
-from systems.measures import MeasureCache
-from systems.qp_controller import STATUS_NAMES, TaskQpController, TaskQpParameters
+from redres.diagrams.arm import AddArmModel, arm_kinematics, check_initial_positions
+from redres.diagrams.config import Config, validate_config
+from redres.diagrams.logs import LogChunk, MemoryLogSink, RunLogs
+from redres.diagrams.summary import RunSummary, SummaryAccumulator
+from redres.systems.kinematics import ArmKinematics
+from redres.systems.lissajous_reference import LissajousReference, lissajous_point
+from redres.systems.measure_evaluator import MEASURE_NAMES, MeasureEvaluator
+from redres.systems.qp_controller import STATUS_NAMES, TaskQpController
 
 __all__ = [
     "LOG_NAMES",
+    "AddArm",
+    "AddLoggers",
+    "AddReferenceAndController",
+    "AddVisualization",
     "MakeTracingDiagram",
     "TracingRun",
-    "controller_parameters",
-    "lissajous_parameters",
+    "column_names",
+    "reference_polyline",
     "simulate",
 ]
 
 #: The loggers of the diagram (subsystems named "<name>_logger"), at the control rate.
-LOG_NAMES = (
-    "position",
-    "commanded_velocity",
-    "velocity",
-    "reference",
-    "p_WT",
-    "measures",
-    "status",
-)
+LOG_NAMES = ("position", "commanded_velocity", "velocity", "reference", "measures", "status")
 
 
-def lissajous_parameters(config: Config) -> LissajousParameters:
-    li = config.lissajous
-    return LissajousParameters(li.a, li.b, li.omega_x, li.omega_y, li.delta_x, li.delta_y)
-
-
-def controller_parameters(config: Config) -> TaskQpParameters:
-    c = config.controller
-    return TaskQpParameters(
-        method=c.method,
-        feedforward=c.feedforward,
-        formulation=c.formulation,
-        control_period=config.control_period,
-        w_alpha=c.w_alpha,
-        w_beta=c.w_beta,
-        joint_velocity_weight=c.joint_velocity_weight,
-        k0=c.k0,
-        b0=c.b0,
-        w0=c.w0,
-        k1=c.k1,
-        w1=c.w1,
-        k2=c.k2,
-        b2=c.b2,
-        w2=c.w2,
-        position_limit_margin=c.position_limit_margin,
-        velocity_limit_scale=c.velocity_limit_scale,
-        active_tolerance=c.active_tolerance,
-        eps_abs=c.solver.eps_abs,
-        eps_rel=c.solver.eps_rel,
-        max_iter=c.solver.max_iter,
-        polishing=c.solver.polishing,
-    )
+def column_names(n: int) -> dict[str, list[str]]:
+    """The column names of each logged signal, for an arm of n joints."""
+    joints = [f"q{i}" for i in range(n)]
+    return {
+        "position": joints,
+        "commanded_velocity": joints,
+        "velocity": joints,
+        "reference": ["p_WC_x", "p_WC_y", "p_WC_z", "v_WC_x", "v_WC_y", "v_WC_z"]
+        + [f"R_WC_{c}{r}" for c in "xyz" for r in "xyz"],
+        "measures": list(MEASURE_NAMES),
+        "status": list(STATUS_NAMES),
+    }
 
 
 # --------------------------------------------------------------------- builders
-def AddArmAndPlate(plant: MultibodyPlant, config: Config) -> None:
-    """Parses the arm into ``plant`` and draws the plate and the tool (visual only)."""
-    try:
-        add_arm_model(plant, config.model_path, base_frame=config.arm.base_frame or None)
-    except KinematicsError as e:
-        raise arm_config_error(config, e) from None
-    if not plant.HasFrameNamed(config.arm.end_effector_frame):
-        raise arm_config_error(config, unknown_frame_error(plant, config.arm.end_effector_frame))
+@dataclass
+class ArmPorts:
+    """What ``AddArm`` returns: the plant, its kinematics, and the arm's ports."""
+
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    kin: ArmKinematics
+    q0: np.ndarray
+    position: OutputPort  # q [rad]
+    velocity: OutputPort  # qdot [rad/s]
+    command: object  # the InputPort of the commanded velocity [rad/s]
+
+
+def _add_task_geometry(plant: MultibodyPlant, config: Config) -> None:
+    """Draws the plate and the tool tip (visual only)."""
     size = np.asarray(config.plate.size, float)
     # The plate's top face is its x-y plane (z_P = 0), the box hangs below it.
     X_PB = RigidTransform([0.0, 0.0, -size[2] / 2])
     plant.RegisterVisualGeometry(
-        plant.world_body(),
-        config.X_WP @ X_PB,
-        Box(*size),
-        "working_plate",
+        plant.world_body(), config.X_WP @ X_PB, Box(*size), "working_plate",
         np.array([0.80, 0.75, 0.62, 1.0]),
-    )
+    )  # fmt: skip
     frame_E = plant.GetFrameByName(config.arm.end_effector_frame)
-    X_BE = frame_E.GetFixedPoseInBodyFrame()
     plant.RegisterVisualGeometry(
-        frame_E.body(),
-        X_BE @ config.X_ET,
-        Sphere(0.008),
-        "tool_tip",
-        np.array([0.95, 0.15, 0.10, 1.0]),
-    )
+        frame_E.body(), frame_E.GetFixedPoseInBodyFrame() @ config.X_ET, Sphere(0.008),
+        "tool_tip", np.array([0.95, 0.15, 0.10, 1.0]),
+    )  # fmt: skip
 
 
-def arm_config_error(config: Config, e: KinematicsError) -> ConfigError:
-    """A KinematicsError as a ConfigError naming the arm field and its value."""
-    value = getattr(config.arm, e.subject, config.arm.model)
-    return ConfigError(f"arm.{e.subject} = {value!r}: {e}")
-
-
-def arm_kinematics(config: Config) -> ArmKinematics:
-    """The arm of ``config`` in a plant of its own; model errors as ConfigError."""
-    try:
-        return ArmKinematics.from_file(
-            config.model_path,
-            config.arm.end_effector_frame,
-            config.X_ET,
-            base_frame=config.arm.base_frame or None,
-        )
-    except KinematicsError as e:
-        raise arm_config_error(config, e) from None
-
-
-def check_arm(config: Config) -> ArmKinematics:
-    """Loads the arm of ``config`` and checks the fields that need it (frames, joints,
-    initial positions); raises ConfigError naming the field."""
-    kin = arm_kinematics(config)
-    check_initial_positions(config, kin)
-    return kin
-
-
-def check_initial_positions(config: Config, kin: ArmKinematics) -> np.ndarray:
-    """``arm.initial_positions`` [rad] as an array: the arm's length, within its limits."""
-    q0 = np.asarray(config.arm.initial_positions, dtype=float)
-    n = kin.num_joints
-    if q0.shape != (n,):
-        raise ConfigError(
-            f"arm.initial_positions has {q0.size} entries: the arm has {n} joints "
-            f"({', '.join(kin.joint_names)})"
-        )
-    lower, upper = kin.position_lower_limits, kin.position_upper_limits
-    for i in range(n):
-        if not lower[i] <= q0[i] <= upper[i]:
-            raise ConfigError(
-                f"arm.initial_positions[{i}] = {q0[i]} ({kin.joint_names[i]}): "
-                f"must be within [{lower[i]}, {upper[i]}] rad"
-            )
-    return q0
-
-
-def AddReferenceAndController(
-    builder: DiagramBuilder, config: Config, kin: ArmKinematics
-) -> tuple[LissajousReference, TaskQpController, MeasureEvaluator]:
-    """The three systems of the paper, wired to each other (not yet to the arm)."""
-    reference = builder.AddNamedSystem(
-        "lissajous_reference", LissajousReference(lissajous_parameters(config), config.X_WP)
-    )
-    params = controller_parameters(config)
-    # One memo of each tick's measures for both systems (they evaluate the same q).
-    cache = MeasureCache(kin)
-    controller = builder.AddNamedSystem(
-        "task_qp_controller", TaskQpController(kin, params, measure_cache=cache)
-    )
-    c = config.controller
-    w_beta = None if c.method != 1 else c.w_beta
-    evaluator = builder.AddNamedSystem(
-        "measure_evaluator",
-        MeasureEvaluator(kin, c.w_alpha, w_beta, c.formulation, measure_cache=cache),
-    )
-    for name in ("p_WC", "v_WC", "R_WC"):
-        builder.Connect(reference.GetOutputPort(name), controller.GetInputPort(name))
-    for name in ("p_WC", "R_WC"):
-        builder.Connect(reference.GetOutputPort(name), evaluator.GetInputPort(name))
-    return reference, controller, evaluator
-
-
-def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagram:
-    """Builds the closed-loop tracing diagram for ``config`` (kinematic or dynamic mode).
-
-    Named subsystems: ``plant`` (dynamic mode), ``scene_graph``, ``lissajous_reference``,
-    ``task_qp_controller``, ``measure_evaluator``, the loggers ``<name>_logger`` for
-    LOG_NAMES, and ``meshcat_visualizer`` when ``meshcat`` is given.
-    """
-    builder = DiagramBuilder()
+def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
+    """The arm in ``config.simulation.mode``, with its plant and scene graph; its
+    ``command`` input is not yet connected."""
     mode = config.simulation.mode
     if mode == "dynamic":
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.simulation.time_step)
-        plant.set_name("plant")
     else:
         scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
         plant = MultibodyPlant(config.simulation.time_step)
-        plant.set_name("plant")
         plant.RegisterAsSourceForSceneGraph(scene_graph)
-    AddArmAndPlate(plant, config)
+    plant.set_name("plant")
+    AddArmModel(plant, config)
+    _add_task_geometry(plant, config)
     plant.Finalize()
-    try:
-        kin = ArmKinematics(plant, config.arm.end_effector_frame, config.X_ET)
-    except KinematicsError as e:
-        raise arm_config_error(config, e) from None
-    if plant.num_positions() != kin.num_joints:
-        raise ConfigError(
-            f"arm.model = {config.arm.model!r}: the model has {plant.num_positions()} "
-            f"positions but only {kin.num_joints} joints lead to "
-            f"{config.arm.end_effector_frame!r}; every moving joint must be on that chain"
-        )
+    kin = arm_kinematics(config, plant)
     q0 = check_initial_positions(config, kin)
     n = kin.num_joints
-    reference, controller, evaluator = AddReferenceAndController(builder, config, kin)
-    command = controller.GetOutputPort("commanded_velocity")
-
     if mode == "kinematic":
         # Ideal velocity tracking: q is the integral of the command.
         arm = builder.AddNamedSystem("kinematic_arm", Integrator(n))
         arm.set_default_integral_value(q0)
-        builder.Connect(command, arm.get_input_port())
-        position = arm.get_output_port()
-        velocity = command
         to_pose = builder.AddNamedSystem(
             "position_to_geometry_pose", MultibodyPositionToGeometryPose(plant)
         )
-        builder.Connect(position, to_pose.get_input_port())
+        builder.Connect(arm.get_output_port(), to_pose.get_input_port())
         builder.Connect(
             to_pose.get_output_port(), scene_graph.get_source_pose_port(plant.get_source_id())
         )
-    else:
-        plant.SetDefaultPositions(q0)
-        desired = builder.AddNamedSystem("desired_position", Integrator(n))
-        desired.set_default_integral_value(q0)
-        builder.Connect(command, desired.get_input_port())
-        mux = builder.AddNamedSystem("desired_state", Multiplexer([n, n]))
-        builder.Connect(desired.get_output_port(), mux.GetInputPort("u0"))
-        builder.Connect(command, mux.GetInputPort("u1"))
-        jc = config.simulation.joint_control
-        joint_controller = builder.AddNamedSystem(
-            "joint_controller",
-            InverseDynamicsController(
-                plant, np.full(n, jc.kp), np.full(n, jc.ki), np.full(n, jc.kd), False
-            ),
-        )
-        builder.Connect(
-            plant.get_state_output_port(), joint_controller.get_input_port_estimated_state()
-        )
-        builder.Connect(mux.get_output_port(), joint_controller.get_input_port_desired_state())
-        builder.Connect(
-            joint_controller.get_output_port_generalized_force(),
-            plant.get_applied_generalized_force_input_port(),
-        )
-        split = builder.AddNamedSystem("state_split", Demultiplexer([n, n]))
-        builder.Connect(plant.get_state_output_port(), split.get_input_port())
-        position = split.GetOutputPort("y0")
-        velocity = split.GetOutputPort("y1")
+        # The command fans out to the integrator and (as the velocity) to the loggers.
+        command = builder.AddNamedSystem("command", Demultiplexer([n]))
+        builder.Connect(command.get_output_port(0), arm.get_input_port())
+        return ArmPorts(
+            plant, scene_graph, kin, q0, arm.get_output_port(), command.get_output_port(0),
+            command.get_input_port(),
+        )  # fmt: skip
+    plant.SetDefaultPositions(q0)
+    desired = builder.AddNamedSystem("desired_position", Integrator(n))
+    desired.set_default_integral_value(q0)
+    command = builder.AddNamedSystem("command", Demultiplexer([n]))
+    builder.Connect(command.get_output_port(0), desired.get_input_port())
+    mux = builder.AddNamedSystem("desired_state", Multiplexer([n, n]))
+    builder.Connect(desired.get_output_port(), mux.GetInputPort("u0"))
+    builder.Connect(command.get_output_port(0), mux.GetInputPort("u1"))
+    jc = config.simulation.joint_control
+    joint_controller = builder.AddNamedSystem(
+        "joint_controller",
+        InverseDynamicsController(
+            plant, np.full(n, jc.kp), np.full(n, jc.ki), np.full(n, jc.kd), False
+        ),
+    )
+    builder.Connect(
+        plant.get_state_output_port(), joint_controller.get_input_port_estimated_state()
+    )
+    builder.Connect(mux.get_output_port(), joint_controller.get_input_port_desired_state())
+    builder.Connect(
+        joint_controller.get_output_port_generalized_force(),
+        plant.get_applied_generalized_force_input_port(),
+    )
+    split = builder.AddNamedSystem("state_split", Demultiplexer([n, n]))
+    builder.Connect(plant.get_state_output_port(), split.get_input_port())
+    return ArmPorts(
+        plant, scene_graph, kin, q0, split.GetOutputPort("y0"), split.GetOutputPort("y1"),
+        command.get_input_port(),
+    )  # fmt: skip
 
-    builder.Connect(position, controller.GetInputPort("position"))
-    builder.Connect(position, evaluator.GetInputPort("position"))
 
-    period = config.control_period
-    ref_mux = builder.AddNamedSystem("reference_vector", Multiplexer([3, 3, 9]))
-    for i, name in enumerate(("p_WC", "v_WC", "R_WC")):
-        builder.Connect(reference.GetOutputPort(name), ref_mux.GetInputPort(f"u{i}"))
-    sources = {
-        "position": position,
-        "commanded_velocity": command,
-        "velocity": velocity,
-        "reference": ref_mux.get_output_port(),
-        "p_WT": evaluator.GetOutputPort("p_WT"),
-        "measures": evaluator.GetOutputPort("measures"),
-        "status": controller.GetOutputPort("status"),
-    }
-    for name in LOG_NAMES:
-        logger = LogVectorOutput(sources[name], builder, period)
+@dataclass
+class TaskSystems:
+    reference: LissajousReference
+    evaluator: MeasureEvaluator
+    controller: TaskQpController
+
+
+def AddReferenceAndController(
+    builder: DiagramBuilder, config: Config, kin: ArmKinematics
+) -> TaskSystems:
+    """The paper's three systems, wired reference -> evaluator -> controller (the
+    evaluator's ``position`` input and the controller's output are left to the caller)."""
+    reference = builder.AddNamedSystem(
+        "lissajous_reference", LissajousReference(config.lissajous, config.X_WP)
+    )
+    c = config.controller
+    evaluator = builder.AddNamedSystem(
+        "measure_evaluator",
+        MeasureEvaluator(kin, c.w_alpha, c.w_beta if c.method == 1 else None, c.formulation),
+    )
+    controller = builder.AddNamedSystem("task_qp_controller", TaskQpController(kin, c))
+    builder.Connect(reference.GetOutputPort("reference"), evaluator.GetInputPort("reference"))
+    builder.Connect(evaluator.GetOutputPort("task_state"), controller.GetInputPort("task_state"))
+    return TaskSystems(reference, evaluator, controller)
+
+
+def AddLoggers(builder: DiagramBuilder, sources: dict[str, OutputPort], period: float) -> dict:
+    """A ``VectorLogSink`` named ``<name>_logger`` per source, publishing every period."""
+    loggers = {}
+    for name, port in sources.items():
+        logger = LogVectorOutput(port, builder, period)
         logger.set_name(f"{name}_logger")
-
-    if meshcat is not None:
-        DrawTaskInMeshcat(meshcat, config, kin, q0)
-        params = MeshcatVisualizerParams()
-        params.publish_period = 1.0 / config.recording.frames_per_second
-        params.role = Role.kIllustration
-        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params).set_name(
-            "meshcat_visualizer"
-        )
-    diagram = builder.Build()
-    diagram.set_name("tracing")
-    return diagram
+        loggers[name] = logger
+    return loggers
 
 
-def DrawTaskInMeshcat(meshcat: Meshcat, config: Config, kin: ArmKinematics, q0) -> None:
-    """Draws the reference curve on the plate and aims the camera at the arm and plate."""
+def AddVisualization(
+    builder: DiagramBuilder, scene_graph: SceneGraph, meshcat: Meshcat, config: Config, p_WT0
+) -> MeshcatVisualizer:
+    """The Meshcat visualizer (illustration role, at the recording's frame rate), the
+    reference curve drawn in blue and the camera aimed at the arm and plate."""
+    params = MeshcatVisualizerParams()
+    params.publish_period = 1.0 / config.recording.frames_per_second
+    params.role = Role.kIllustration
+    visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+    visualizer.set_name("meshcat_visualizer")
     meshcat.SetLine(
         "/task/reference_curve", reference_polyline(config), 3.0, Rgba(0.1, 0.3, 0.9, 1.0)
     )
     p_WP = config.X_WP.translation()
-    p_WT0 = kin.tool_pose(q0).translation()
     # The base of the arm (W's origin), its tool and the plate in view: look at their
     # middle from the front-left and above, from 1.6 times their spread.
     points = np.vstack((np.zeros(3), p_WT0, p_WP))
@@ -331,17 +242,59 @@ def DrawTaskInMeshcat(meshcat: Meshcat, config: Config, kin: ArmKinematics, q0) 
     spread = max(float(np.max(np.linalg.norm(points - target, axis=1))), 0.3)
     direction = np.array([1.0, 0.8, 0.6]) / np.linalg.norm([1.0, 0.8, 0.6])
     meshcat.SetCameraPose(target + 1.6 * spread * direction + np.array([0, 0, 0.2]), target)
+    return visualizer
+
+
+def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagram:
+    """Builds the closed-loop tracing diagram for ``config`` (validated first).
+
+    Named subsystems: ``plant`` (dynamic mode), ``scene_graph``, ``lissajous_reference``,
+    ``measure_evaluator``, ``task_qp_controller``, ``kinematic_arm`` or the dynamic
+    mode's ``joint_controller``, the loggers ``<name>_logger`` for LOG_NAMES, and
+    ``meshcat_visualizer`` when ``meshcat`` is given.
+    """
+    validate_config(config)
+    builder = DiagramBuilder()
+    arm = AddArm(builder, config)
+    task = AddReferenceAndController(builder, config, arm.kin)
+    command = task.controller.GetOutputPort("commanded_velocity")
+    builder.Connect(command, arm.command)
+    builder.Connect(arm.position, task.evaluator.GetInputPort("position"))
+    sources = {
+        "position": arm.position,
+        "commanded_velocity": command,
+        "velocity": arm.velocity,
+        "reference": task.reference.GetOutputPort("reference"),
+        "measures": task.evaluator.GetOutputPort("measures"),
+        "status": task.controller.GetOutputPort("status"),
+    }
+    AddLoggers(builder, sources, config.control_period)
+    if meshcat is not None:
+        AddVisualization(builder, arm.scene_graph, meshcat, config, arm.kin.evaluate(arm.q0).p_WT)
+    diagram = builder.Build()
+    diagram.set_name("tracing")
+    return diagram
 
 
 def FinishRecording(meshcat: Meshcat, diagram: Diagram, p_WT: np.ndarray) -> str:
-    """Draws the tool's path, publishes the recording; returns the self-contained HTML."""
+    """Draws the tool's path in red, publishes the recording; returns the self-contained
+    HTML."""
     if p_WT.shape[0] >= 2:
         meshcat.SetLine(
             "/task/tool_path", np.ascontiguousarray(p_WT.T), 2.0, Rgba(0.9, 0.1, 0.1, 1)
         )
-    visualizer = diagram.GetSubsystemByName("meshcat_visualizer")
-    visualizer.PublishRecording()
+    diagram.GetSubsystemByName("meshcat_visualizer").PublishRecording()
     return meshcat.StaticHtml()
+
+
+def reference_polyline(config: Config, num_points: int = 2000) -> np.ndarray:
+    """Points (3, N) [m] of one closed period of the reference curve (or of the run)."""
+    params = config.lissajous
+    period = params.period()
+    span = period if math.isfinite(period) else config.simulation.duration
+    ts = np.linspace(0.0, span, num_points)
+    X_WP = config.X_WP
+    return np.column_stack([lissajous_point(t, params, X_WP).p_WC for t in ts])
 
 
 # ------------------------------------------------------------------- simulation
@@ -350,32 +303,18 @@ class TracingRun:
     """What a simulation produced.
 
     Attributes:
-      logs: ``name -> array`` with ``time`` (N,) [s] and each LOG_NAMES entry (N, k).
-      summary: the run's summary (see ``diagrams.summary``).
-      complete: False when the run was interrupted before ``duration``.
+      summary: the run's summary (``RunSummary``).
+      logs: the logged signals (``RunLogs``) when they were kept in memory, else None.
+      complete: False when the run was stopped (Ctrl-C) before ``duration``.
+      recording_html: the Meshcat recording (when recorded).
     """
 
     config: Config
-    logs: dict[str, np.ndarray]
-    summary: dict
+    summary: RunSummary
+    logs: RunLogs | None
     complete: bool
     wall_time_s: float
-    column_names: dict[str, list[str]] = field(default_factory=dict)
     recording_html: str | None = None
-
-
-def _column_names(n: int) -> dict[str, list[str]]:
-    joints = [f"q{i}" for i in range(n)]
-    return {
-        "position": joints,
-        "commanded_velocity": joints,
-        "velocity": joints,
-        "reference": ["p_WC_x", "p_WC_y", "p_WC_z", "v_WC_x", "v_WC_y", "v_WC_z"]
-        + [f"R_WC_{c}{r}" for c in "xyz" for r in "xyz"],
-        "p_WT": ["p_WT_x", "p_WT_y", "p_WT_z"],
-        "measures": list(MEASURE_NAMES),
-        "status": list(STATUS_NAMES),
-    }
 
 
 class _StopOnInterrupt:
@@ -399,87 +338,125 @@ class _StopOnInterrupt:
             signal.signal(signal.SIGINT, self._previous)
 
 
+class _LogDrain:
+    """Empties the diagram's loggers into a chunk (their memory does not grow)."""
+
+    def __init__(self, diagram: Diagram, context) -> None:
+        self._logs = {
+            name: diagram.GetSubsystemByName(f"{name}_logger").FindMutableLog(context)
+            for name in LOG_NAMES
+        }
+        self.last_time = -math.inf  # [s] of the last sample taken
+
+    def take(self) -> LogChunk:
+        signals = {}
+        times = None
+        for name, log in self._logs.items():
+            if times is None:
+                times = log.sample_times().copy()
+            signals[name] = log.data().T.copy()
+            log.Clear()
+        if times.size:
+            self.last_time = float(times[-1])
+        return LogChunk(times, signals)
+
+
+class _ToolPath:
+    """The tool tip's positions [m] at about the recording's frame rate (for the red
+    path drawn in the recording): one sample in ``every``."""
+
+    def __init__(self, frames_per_second: float, period: float) -> None:
+        self._every = max(1, int(round(1.0 / (frames_per_second * period))))
+        self._seen = 0
+        self._points: list[np.ndarray] = []
+
+    def add(self, p_WT: np.ndarray) -> None:
+        first = (-self._seen) % self._every
+        self._points.append(p_WT[first :: self._every])
+        self._seen += p_WT.shape[0]
+
+    def points(self) -> np.ndarray:
+        return np.concatenate(self._points) if self._points else np.zeros((0, 3))
+
+
+_P_WT = slice(MEASURE_NAMES.index("p_WT_x"), MEASURE_NAMES.index("p_WT_z") + 1)
+
+#: Target wall time of one simulation chunk [s]: Ctrl-C and progress are handled
+#: between chunks, so both react within about this long, whatever the duration.
+CHUNK_WALL_TIME = 0.25
+
+
 def simulate(
     config: Config,
     meshcat: Meshcat | None = None,
     progress: Callable[[float, float], None] | None = None,
-    chunk: float | None = None,
+    log_sink=None,
 ) -> TracingRun:
-    """Runs ``config`` with Drake's Simulator; returns the logs and the summary.
+    """Runs ``config`` with Drake's Simulator; returns the summary (and the logs).
 
-    With ``meshcat``, the run is recorded (publish it with ``publish_recording``).
-    ``progress(t, duration)`` is called between chunks of simulated time. Ctrl-C
-    (KeyboardInterrupt) stops the run cleanly: what was simulated is returned with
-    ``complete = False``.
+    With ``meshcat``, the run is recorded. ``progress(t, duration)`` is called after
+    every chunk of simulated time (each about ``CHUNK_WALL_TIME`` of wall time).
+    ``log_sink`` (``add(chunk)``) receives the logs as they come; by default they are
+    kept in memory and returned in ``TracingRun.logs``. Ctrl-C stops the run cleanly
+    between chunks: what was simulated is returned with ``complete = False``.
     """
-    from diagrams.summary import summarize
-
     diagram = MakeTracingDiagram(config, meshcat)
     simulator = Simulator(diagram)
-    # Continuous states (the integrators) see a command that is constant between
-    # ticks: explicit Euler with steps no longer than the shortest period is exact.
-    step = config.control_period
-    if config.simulation.mode == "dynamic":
-        step = min(step, config.simulation.time_step)
-    ResetIntegratorFromFlags(simulator, "explicit_euler", step)
+    ApplySimulatorConfig(config.simulation.simulator, simulator)
     visualizer = diagram.GetSubsystemByName("meshcat_visualizer") if meshcat else None
     if visualizer is not None:
         visualizer.StartRecording(set_transforms_while_recording=False)
-    simulator.Initialize()
+    n = diagram.GetSubsystemByName("task_qp_controller").qp.num_joints
+    memory = None
+    if log_sink is None:
+        memory = log_sink = MemoryLogSink(column_names(n))
+    summary = SummaryAccumulator(config)
+    tool_path = _ToolPath(config.recording.frames_per_second, config.control_period)
+    context = simulator.get_context()
+    drain = _LogDrain(diagram, context)
+
+    def hand_over() -> None:
+        chunk = drain.take()
+        log_sink.add(chunk)
+        m = chunk.signals["measures"]
+        summary.add(chunk.time, m, chunk.signals["status"])
+        tool_path.add(m[:, _P_WT])
 
     duration = config.simulation.duration
-    chunk = chunk or max(duration / 200.0, config.control_period)
-    complete = True
+    period = config.control_period
     start = time.perf_counter()
+    simulator.Initialize()
     with _StopOnInterrupt() as stop:
+        step = 20 * period  # simulated time per chunk [s], adapted to CHUNK_WALL_TIME
+        t = 0.0
         try:
-            t = 0.0
             while t < duration - 1e-12 and not stop.requested:
-                t = min(duration, t + chunk)
+                t = min(duration, t + step)
+                began = time.perf_counter()
                 simulator.AdvanceTo(t)
+                spent = time.perf_counter() - began
+                hand_over()
                 if progress is not None:
                     progress(t, duration)
+                step = min(max(step * CHUNK_WALL_TIME / max(spent, 1e-6), period), 4 * step)
         except KeyboardInterrupt:
             stop.requested = True
     complete = not stop.requested
-    # Log the final state too (the status of the last tick is published at the end time),
-    # unless the loggers' periodic publish already fell on it.
-    context = simulator.get_context()
-    last = diagram.GetSubsystemByName("status_logger")
-    times = last.FindLog(context).sample_times()
-    if times.size == 0 or times[-1] < context.get_time() - 1e-9:
+    # Log the final state too (the status of the last tick is published at the end
+    # time), unless the loggers' periodic publish already fell on it.
+    if drain.last_time < context.get_time() - 1e-9:
         diagram.ForcedPublish(context)
+        hand_over()
     wall = time.perf_counter() - start
     if visualizer is not None:
         visualizer.StopRecording()
-
-    logs: dict[str, np.ndarray] = {}
-    for name in LOG_NAMES:
-        logger = diagram.GetSubsystemByName(f"{name}_logger")
-        log = logger.FindLog(context)
-        if "time" not in logs:
-            logs["time"] = log.sample_times().copy()
-        logs[name] = log.data().T.copy()
-    n = logs["position"].shape[1]
     run = TracingRun(
         config=config,
-        logs=logs,
-        summary={},
+        summary=summary.finish(complete, wall),
+        logs=memory.logs() if memory is not None else None,
         complete=complete,
         wall_time_s=wall,
-        column_names=_column_names(n),
     )
-    run.summary = summarize(run)
     if meshcat is not None:
-        run.recording_html = FinishRecording(meshcat, diagram, logs["p_WT"])
+        run.recording_html = FinishRecording(meshcat, diagram, tool_path.points())
     return run
-
-
-def reference_polyline(config: Config, num_points: int = 2000) -> np.ndarray:
-    """Points (3, N) [m] of one closed period of the reference curve (or of the run)."""
-    params = lissajous_parameters(config)
-    period = params.period()
-    span = period if math.isfinite(period) else config.simulation.duration
-    ts = np.linspace(0.0, span, num_points)
-    X_WP = config.X_WP
-    return np.column_stack([lissajous_point(t, params, X_WP)[0] for t in ts])

@@ -1,12 +1,15 @@
-"""Compiled (numba) kernels for the controller's hot path: dJ/dq and the tick's measures.
+"""Compiled (numba) kernels of the tick: forward kinematics, dJ/dq and the measures.
 
-They compute the same quantities as the numpy reference code in ``systems.kinematics``
-and ``systems.measures`` (the tests check both against the AutoDiffXd oracles), with
-closed forms that need no SVD: Cholesky factors of ``J J^T`` (6 x 6) and of
-``J_t J_t^T``, ``J_w J_w^T`` (3 x 3). They are used only where those factors are well
-conditioned (every pivot ratio above ``CONDITION_FLOOR``); elsewhere -- at and near
-singular configurations -- the callers fall back on the SVD-based numpy code, whose
-behaviour there is documented in ``systems.measures``.
+The kinematics are the product of the chain's transforms (``KinematicChain`` in
+``systems.kinematics``); the tests check the pose and J against Drake's
+``CalcJacobianSpatialVelocity`` and H against Drake's AutoDiffXd plant. The measures
+use closed forms that need no SVD: Cholesky factors of ``J J^T`` (6 x 6) and of
+``J_t J_t^T``, ``J_w J_w^T`` (3 x 3). They are valid only where those factors are well
+conditioned (every pivot ratio above ``CONDITION_FLOOR``): ``task_measures`` says so
+with its ``ok`` flag, and ``systems.measures.evaluate_task_measures`` -- the one
+dispatcher -- then uses the SVD-based numpy functions of ``systems.measures`` instead,
+whose behaviour at and near singular configurations is documented there. The tests check
+both paths against the same oracles.
 
 Formulas (``P`` a 3 x n block of J, ``M = P P^T``, ``u`` a unit direction):
 
@@ -307,14 +310,93 @@ def forward_kinematics(fixed: np.ndarray, axes: np.ndarray, q: np.ndarray):
 
 
 @njit(cache=True)
-def tick_kernel(fixed, axes, precedes, q, R_WC):
-    """Forward kinematics, dJ/dq and every measure with its gradient, in one call:
-    ``(X_WT, J, H, ok, values, grads)`` (see forward_kinematics and task_measures);
-    ``R_WC`` gives x_C (column 0) and z_C (column 2)."""
-    x_C = np.ascontiguousarray(R_WC[:, 0])
-    z_C = np.ascontiguousarray(R_WC[:, 2])
+def kinematics(fixed, axes, precedes, q):
+    """``(X_WT (4, 4), J (6, n), H (n, 6, n))`` at q: forward_kinematics and dJ/dq."""
     X, J = forward_kinematics(fixed, axes, q)
-    H = jacobian_derivative(J, precedes)
+    return X, J, jacobian_derivative(J, precedes)
+
+
+@njit(cache=True)
+def task_state(fixed, axes, precedes, q, reference):
+    """One tick's kinematics and every measure with its gradient, in one call:
+    ``(finite, X_WT, J, H, ok, values, grads)`` (see ``kinematics`` and ``task_measures``).
+
+    ``reference`` is the 15-vector ``[p_WC, v_WC, x_C, y_C, z_C]``. ``finite`` is False
+    when q or the reference has a non-finite entry (nothing else is then computed);
+    ``ok`` is False when a factor is ill conditioned (the caller falls back on the SVD
+    code).
+    """
+    n = q.shape[0]
+    finite = True
+    for i in range(n):
+        if not math.isfinite(q[i]):
+            finite = False
+    for i in range(reference.shape[0]):
+        if not math.isfinite(reference[i]):
+            finite = False
+    if not finite:
+        return (
+            False,
+            np.eye(4),
+            np.zeros((6, n)),
+            np.zeros((n, 6, n)),
+            False,
+            np.zeros(7),
+            (np.zeros((6, n))),
+        )
+    X, J, H = kinematics(fixed, axes, precedes, q)
+    x_C = reference[6:9].copy()
+    z_C = reference[12:15].copy()
     z_T = np.ascontiguousarray(X[:3, 2])
     ok, values, grads = task_measures(J, H, x_C, z_C, z_T, True)
-    return X, J, H, ok, values, grads
+    return True, X, J, H, ok, values, grads
+
+
+@njit(cache=True)
+def joint_limit_bounds(lower, upper, vmax, q, dt, lb, ub):
+    """Writes into ``lb``, ``ub`` the bounds on qdot [rad/s] that keep ``q + dt qdot``
+    within [lower, upper] [rad] and ``|qdot| <= vmax``: both clipped to [-vmax, vmax]
+    (a q outside a limit asks for the fastest allowed return); where they cross, both
+    are their midpoint (the joint stands still between the margins)."""
+    for i in range(q.shape[0]):
+        lo = (lower[i] - q[i]) / dt  # -inf limits give -vmax
+        hi = (upper[i] - q[i]) / dt
+        lo = min(max(lo, -vmax[i]), vmax[i])
+        hi = min(max(hi, -vmax[i]), vmax[i])
+        if lo > hi:
+            lo = hi = 0.5 * (lo + hi)
+        lb[i] = lo
+        ub[i] = hi
+
+
+@njit(cache=True)
+def qp_report(A, x, lower, upper, tolerance, equality, row_group, slack_start, slack_size, out):
+    """The status of a QP solution ``x`` of ``lower <= A x <= upper``, into ``out``: first
+    the slack of each slacked block (its value, or its norm when it has several
+    columns: ``x[slack_start[k] : slack_start[k] + slack_size[k]]``; size 0 gives 0), then,
+    per row group (``row_group[r]``, -1 for none), how many of its rows are at a finite
+    bound within ``tolerance`` relative to max(1, |bound|); equality rows never are."""
+    k = slack_start.shape[0]
+    for j in range(k):
+        t = 0.0
+        for c in range(slack_start[j], slack_start[j] + slack_size[j]):
+            t += x[c] * x[c]
+        if slack_size[j] == 1:
+            out[j] = x[slack_start[j]]
+        else:
+            out[j] = math.sqrt(t)
+    for j in range(k, out.shape[0]):
+        out[j] = 0.0
+    m, n = A.shape
+    for r in range(m):
+        g = row_group[r]
+        if g < 0 or equality[r]:
+            continue
+        value = 0.0
+        for c in range(n):
+            value += A[r, c] * x[c]
+        lo, hi = lower[r], upper[r]
+        if (math.isfinite(lo) and value - lo <= tolerance * max(1.0, abs(lo))) or (
+            math.isfinite(hi) and hi - value <= tolerance * max(1.0, abs(hi))
+        ):
+            out[k + g] += 1.0

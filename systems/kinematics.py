@@ -33,8 +33,7 @@ Drake's ``AutoDiffXd`` plant, in ``tests/test_kinematics.py``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from functools import cached_property
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -43,9 +42,9 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, FrameIndex, JointIndex
 
-from systems import _fast_kernels
+from redres.systems import _fast_kernels
 
-__all__ = ["ArmKinematics", "ArmKinematicsResult", "KinematicsError"]
+__all__ = ["ArmKinematics", "ArmKinematicsResult", "KinematicChain", "KinematicsError"]
 
 
 class KinematicsError(ValueError):
@@ -60,32 +59,51 @@ class KinematicsError(ValueError):
         self.subject = subject
 
 
-@dataclass
+@dataclass(frozen=True, slots=True)
+class KinematicChain:
+    """The arm as the compiled kernels take it (``systems._fast_kernels``).
+
+    The pose of T in W is ``fixed[0] R(axes[0], q_0) fixed[1] ... R(axes[n-1], q_(n-1))
+    fixed[n]``, each ``R(a, q)`` a rotation by q [rad] about the unit axis a, expressed in
+    the frame it rotates about.
+
+    Attributes:
+      fixed: (n + 1, 4, 4) homogeneous transforms [m] between the joints (welds folded in).
+      axes: (n, 3) unit joint axes.
+      precedes: (n, n) booleans; ``precedes[i, j]`` when joint i is nearer the base than j.
+    """
+
+    fixed: np.ndarray
+    axes: np.ndarray
+    precedes: np.ndarray
+
+    @property
+    def num_joints(self) -> int:
+        return self.axes.shape[0]
+
+
+@dataclass(slots=True)
 class ArmKinematicsResult:
-    """Everything the controller needs at one configuration ``q``.
+    """The arm's kinematics at one configuration ``q``.
 
     Attributes:
       q: joint positions [rad], shape (n,).
       p_WT: position of the tool tip T in W [m], shape (3,).
       R_WT: orientation of T in W, shape (3, 3).
-      J: tool-tip Jacobian ``[J_t; J_w]`` in W, shape (6, n).
-      X_WT: pose of T in W (a RigidTransform, built when first read).
-      H: ``H[i] = dJ/dq_i``, shape (n, 6, n); computed on first use, then kept.
+      J: tool-tip Jacobian ``[J_t; J_w]`` in W, shape (6, n) [m/rad; 1].
+      H: ``H[i] = dJ/dq_i``, shape (n, 6, n) [m/rad^2; 1/rad].
     """
 
     q: np.ndarray
     p_WT: np.ndarray
     R_WT: np.ndarray
     J: np.ndarray
-    precedes: np.ndarray = field(repr=False)
+    H: np.ndarray
 
-    @cached_property
+    @property
     def X_WT(self) -> RigidTransform:
+        """Pose of T in W."""
         return RigidTransform(RotationMatrix(self.R_WT), self.p_WT)
-
-    @cached_property
-    def H(self) -> np.ndarray:
-        return jacobian_derivative_from_jacobian(self.J, self.precedes)
 
     @property
     def J_t(self) -> np.ndarray:
@@ -135,7 +153,7 @@ class ArmKinematics:
 
         kin = ArmKinematics(plant, plant.GetFrameByName("l_gripper_tool_frame"), X_ET)
 
-    It keeps its own plant context: it never touches a simulation's context.
+    It holds no per-call state: every method is a pure function of its arguments.
     """
 
     def __init__(
@@ -158,14 +176,15 @@ class ArmKinematics:
         if not joints:
             raise KinematicsError(f"frame '{end_effector_frame.name()}' is not moved by any joint")
         # The chain as fixed transforms and joint axes, for the compiled kinematics.
-        self._fixed, self._axes = _chain_segments(plant, end_effector_frame, self._X_ET)
+        fixed, axes = _chain_segments(plant, end_effector_frame, self._X_ET)
+        n = len(joints)
+        # Joints are listed base to tip, so "nearer the base" is the list order.
+        precedes = np.triu(np.ones((n, n), dtype=bool), k=1)
+        self._chain = KinematicChain(fixed, axes, precedes)
         self._joints = joints
         self._q_index = np.array([j.position_start() for j in joints], dtype=int)
         self._v_index = np.array([j.velocity_start() for j in joints], dtype=int)
-        n = len(joints)
         self._n = n
-        # Joints are listed base to tip, so "nearer the base" is the list order.
-        self._precedes = np.triu(np.ones((n, n), dtype=bool), k=1)
         lower = plant.GetPositionLowerLimits()[self._q_index]
         upper = plant.GetPositionUpperLimits()[self._q_index]
         self._q_lower = lower.copy()
@@ -174,8 +193,6 @@ class ArmKinematics:
             -plant.GetVelocityLowerLimits()[self._v_index],
             plant.GetVelocityUpperLimits()[self._v_index],
         )
-        self._last: ArmKinematicsResult | None = None
-        self._last_key: bytes | None = None
 
     @classmethod
     def from_file(
@@ -218,6 +235,11 @@ class ArmKinematics:
         return self._n
 
     @property
+    def joints(self) -> list:
+        """The plant's joints of the chain, base to tip (the order of ``q``)."""
+        return list(self._joints)
+
+    @property
     def joint_names(self) -> list[str]:
         """Joint names in chain order (the order of ``q``)."""
         return [j.name() for j in self._joints]
@@ -258,29 +280,20 @@ class ArmKinematics:
 
     # ----------------------------------------------------------------- evaluation
     def evaluate(self, q: np.ndarray) -> ArmKinematicsResult:
-        """Returns tool pose, Jacobian and its derivative at ``q`` [rad], in one call.
-
-        The derivative ``H`` is computed when first read. The last result is cached:
-        asking again for the same ``q`` costs nothing.
-        """
-        q = np.asarray(q, dtype=float)
-        key = q.tobytes()
-        if key == self._last_key:
-            return self._last
+        """Tool pose, Jacobian and its derivative at ``q`` [rad], in one compiled call."""
+        q = np.ascontiguousarray(q, dtype=float)
         if q.shape != (self._n,):
             raise ValueError(f"q must have shape ({self._n},), got {q.shape}")
-        X, J = _fast_kernels.forward_kinematics(self._fixed, self._axes, q)
-        result = ArmKinematicsResult(
-            q=q.copy(), p_WT=X[:3, 3].copy(), R_WT=X[:3, :3].copy(), J=J, precedes=self._precedes
+        c = self._chain
+        X, J, H = _fast_kernels.kinematics(c.fixed, c.axes, c.precedes, q)
+        return ArmKinematicsResult(
+            q=q.copy(), p_WT=X[:3, 3].copy(), R_WT=X[:3, :3].copy(), J=J, H=H
         )
-        self._last = result
-        self._last_key = key
-        return result
 
-    def compiled_chain(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(fixed (n+1, 4, 4), axes (n, 3), precedes (n, n))``: the chain as the compiled
-        kernels take it (``systems._fast_kernels.forward_kinematics``)."""
-        return self._fixed, self._axes, self._precedes
+    @property
+    def chain(self) -> KinematicChain:
+        """The chain as the compiled kernels take it."""
+        return self._chain
 
     def tool_pose(self, q: np.ndarray) -> RigidTransform:
         """``X_WT``: pose of the tool tip T in the world W at ``q`` [rad]."""

@@ -4,7 +4,8 @@ Notation (SI units):
 
   * ``W`` -- world frame (robot base).
   * ``P`` -- the working plate (the paper's F_w); its x-y plane is the surface and its z
-    axis the surface normal. ``X_WP`` is its pose in W (static).
+    axis the surface normal. ``X_WP`` is its pose in W, ``V_WP`` its spatial velocity
+    (``w_WP`` [rad/s], ``v_WP`` [m/s] of P's origin, both in W).
   * ``C`` -- the contact frame on the curve: origin ``p_WC`` on the curve, x = the curve
     tangent, z = the plate normal, y = z x x.
 
@@ -14,30 +15,45 @@ The curve, in P (paper, Sec. VI-B)::
 
 With the paper's values (a = b = 0.1 m, omega_x = 0.03, omega_y = 0.02 rad/s) it closes
 after 2 pi / gcd(omega_x, omega_y) = 628.3 s and its speed never vanishes.
-"""
 
-from __future__ import annotations
+In W, for a plate that may move: ``p_WC = p_WP + R_WP p_PC``, ``R_WC = R_WP R_PC`` and the
+total derivative ``v_WC = v_WP + w_WP x (R_WP p_PC) + R_WP v_PC``.
+"""
 
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from redres.systems.checks import check_finite, check_positive
+from redres.systems.task_state import REFERENCE_SIZE, ContactReference
 
 __all__ = ["LissajousParameters", "LissajousReference", "lissajous_point"]
 
 
-@dataclass(frozen=True)
+@dataclass
 class LissajousParameters:
-    """The curve on the plate. Amplitudes [m], frequencies [rad/s], phases [rad]."""
+    """The reference curve on the plate's x-y plane (paper, Sec. VI-B; its values)."""
 
-    a: float = 0.1
-    b: float = 0.1
-    omega_x: float = 0.03
-    omega_y: float = 0.02
-    delta_x: float = 0.7853
-    delta_y: float = 0.0
+    a: float = 0.1  # [m] amplitude along x_P
+    b: float = 0.1  # [m] amplitude along y_P
+    omega_x: float = 0.03  # [rad/s]
+    omega_y: float = 0.02  # [rad/s]
+    delta_x: float = 0.7853  # [rad]
+    delta_y: float = 0.0  # [rad]
+
+    def validate(self, prefix: str = "lissajous") -> None:
+        """Raises ValueError naming the first field out of range."""
+        check_positive(self.a, f"{prefix}.a")
+        check_positive(self.b, f"{prefix}.b")
+        for name in ("omega_x", "omega_y", "delta_x", "delta_y"):
+            check_finite(getattr(self, name), f"{prefix}.{name}")
+        if self.omega_x == 0 and self.omega_y == 0:
+            raise ValueError(f"{prefix}.omega_x = {prefix}.omega_y = 0: the curve would not move")
 
     def period(self) -> float:
         """Time [s] after which the curve closes (inf if the frequencies are incommensurate
@@ -53,53 +69,91 @@ class LissajousParameters:
 
 
 def lissajous_point(
-    t: float, params: LissajousParameters, X_WP: RigidTransform
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Returns ``(p_WC [m], v_WC [m/s], R_WC)`` of the reference at time ``t`` [s].
+    t: float,
+    params: LissajousParameters,
+    X_WP: RigidTransform,
+    V_WP: SpatialVelocity | None = None,
+) -> ContactReference:
+    """The reference (``p_WC`` [m], ``v_WC`` [m/s], ``R_WC``) at time ``t`` [s], on a
+    plate at ``X_WP`` moving with ``V_WP`` (None: at rest).
 
-    ``R_WC`` has columns x_C (the unit tangent), y_C = z_C x x_C and z_C (the plate
-    normal). Where the speed vanishes (only for degenerate curves, e.g. an omega of 0 or
-    a cusp), the tangent is the limit of the tangent as time approaches t from below:
-    minus the unit acceleration; if the acceleration vanishes too, x_P.
+    ``R_WC`` has columns x_C (the unit tangent of the curve on the plate),
+    y_C = z_C x x_C and z_C (the plate normal). Where the speed along the curve vanishes
+    (only for degenerate curves, e.g. an omega of 0 or a cusp), the tangent is the limit
+    of the tangent as time approaches t from below: minus the unit acceleration; if the
+    acceleration vanishes too, x_P.
     """
-    return _lissajous_point(
-        t, params, X_WP.rotation().matrix(), np.asarray(X_WP.translation(), dtype=float)
+    out = np.empty(REFERENCE_SIZE)
+    w, v = (_ZERO, _ZERO) if V_WP is None else (V_WP.rotational(), V_WP.translational())
+    _lissajous_vector(
+        t, params, X_WP.rotation().matrix(), np.asarray(X_WP.translation()), w, v, out
     )
+    return ContactReference.from_vector(out)
 
 
-def _lissajous_point(t: float, p: LissajousParameters, R_WP: np.ndarray, p_WP: np.ndarray):
+_ZERO = np.zeros(3)
+
+
+def _lissajous_vector(
+    t: float,
+    p: LissajousParameters,
+    R_WP: np.ndarray,
+    p_WP: np.ndarray,
+    w_WP: np.ndarray,
+    v_WP: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Writes ``[p_WC, v_WC, x_C, y_C, z_C]`` into ``out`` (15,) (the formulas of the
+    module docstring, in scalar arithmetic: this runs every tick)."""
     sx = p.omega_x * t - p.delta_x
     sy = p.omega_y * t - p.delta_y
     cx, sx_ = math.cos(sx), math.sin(sx)
     cy, sy_ = math.cos(sy), math.sin(sy)
-    p_P = np.array([p.a * cx, p.b * cy, 0.0])
-    v_P = np.array([-p.a * p.omega_x * sx_, -p.b * p.omega_y * sy_, 0.0])
-    speed = math.hypot(v_P[0], v_P[1])
+    x, y = p.a * cx, p.b * cy  # p_PC [m]
+    vx, vy = -p.a * p.omega_x * sx_, -p.b * p.omega_y * sy_  # v_PC [m/s]
+    speed = math.hypot(vx, vy)
     scale = abs(p.a * p.omega_x) + abs(p.b * p.omega_y)
     if speed > 1e-12 * scale:
-        tx, ty = v_P[0] / speed, v_P[1] / speed
+        tx, ty = vx / speed, vy / speed
     else:
         ax, ay = -p.a * p.omega_x**2 * cx, -p.b * p.omega_y**2 * cy
         norm = math.hypot(ax, ay)
         tx, ty = (-ax / norm, -ay / norm) if norm > 0 else (1.0, 0.0)
-    # In P, z = (0, 0, 1) and x = (tx, ty, 0): y = z x x = (-ty, tx, 0).
-    R_PC = np.array([[tx, -ty, 0.0], [ty, tx, 0.0], [0.0, 0.0, 1.0]])
-    return p_WP + R_WP @ p_P, R_WP @ v_P, R_WP @ R_PC
+    R = R_WP.tolist()
+    # In P: x_C = (tx, ty, 0), y_C = z x x = (-ty, tx, 0), z_C = (0, 0, 1).
+    for i in range(3):
+        r0, r1, r2 = R[i]
+        rp = r0 * x + r1 * y  # (R_WP p_PC)_i
+        out[i] = p_WP[i] + rp
+        out[3 + i] = v_WP[i] + r0 * vx + r1 * vy
+        out[6 + i] = r0 * tx + r1 * ty
+        out[9 + i] = -r0 * ty + r1 * tx
+        out[12 + i] = r2
+    if w_WP is not _ZERO:  # the plate turns: + w_WP x (R_WP p_PC)
+        rp = [R[i][0] * x + R[i][1] * y for i in range(3)]
+        out[3] += w_WP[1] * rp[2] - w_WP[2] * rp[1]
+        out[4] += w_WP[2] * rp[0] - w_WP[0] * rp[2]
+        out[5] += w_WP[0] * rp[1] - w_WP[1] * rp[0]
 
 
 class LissajousReference(LeafSystem):
-    """The Lissajous contact reference as a Drake system (no state, no inputs).
+    """The Lissajous contact reference as a Drake system (no state).
 
     .. pydrake_system::
 
         name: LissajousReference
+        input_ports:
+        - X_WP (optional)
+        - V_WP (optional)
         output_ports:
-        - p_WC
-        - v_WC
-        - R_WC
+        - reference
 
-    ``p_WC`` [m] and ``v_WC`` [m/s] are 3-vectors in W. ``R_WC`` is a 9-vector: the
-    columns x_C, y_C, z_C of the contact frame stacked (``R_WC.flatten(order="F")``).
+    ``X_WP`` (RigidTransform) and ``V_WP`` (SpatialVelocity, in W) are the plate's pose
+    and spatial velocity, e.g. from a ``PlateMotion`` source or a perception pipeline;
+    left unconnected, the plate stands still at the ``X_WP`` given here. ``reference``
+    (15): ``p_WC`` [m], ``v_WC`` [m/s] (the total derivative, plate motion included) and
+    the columns x_C, y_C, z_C of ``R_WC``, all in W (``ContactReference.to_vector``).
+    One wide port: Drake computes it once per tick for every reader.
     """
 
     def __init__(self, params: LissajousParameters, X_WP: RigidTransform) -> None:
@@ -108,11 +162,13 @@ class LissajousReference(LeafSystem):
         self._X_WP = RigidTransform(X_WP)
         self._R_WP = X_WP.rotation().matrix()
         self._p_WP = np.asarray(X_WP.translation(), dtype=float).copy()
-        self._cache_time: float | None = None
-        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self.DeclareVectorOutputPort("p_WC", 3, self._calc_p_WC)
-        self.DeclareVectorOutputPort("v_WC", 3, self._calc_v_WC)
-        self.DeclareVectorOutputPort("R_WC", 9, self._calc_R_WC)
+        self._pose_port = self.DeclareAbstractInputPort(
+            "X_WP", AbstractValue.Make(RigidTransform())
+        )
+        self._velocity_port = self.DeclareAbstractInputPort(
+            "V_WP", AbstractValue.Make(SpatialVelocity.Zero())
+        )
+        self.DeclareVectorOutputPort("reference", REFERENCE_SIZE, self._calc_reference)
 
     @property
     def params(self) -> LissajousParameters:
@@ -120,20 +176,17 @@ class LissajousReference(LeafSystem):
 
     @property
     def X_WP(self) -> RigidTransform:
+        """The plate's pose when the ``X_WP`` input is not connected."""
         return RigidTransform(self._X_WP)
 
-    def _point(self, context: Context):
-        t = context.get_time()
-        if self._cache_time != t:
-            self._cache = _lissajous_point(t, self._params, self._R_WP, self._p_WP)
-            self._cache_time = t
-        return self._cache
-
-    def _calc_p_WC(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._point(context)[0])
-
-    def _calc_v_WC(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._point(context)[1])
-
-    def _calc_R_WC(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._point(context)[2].flatten(order="F"))
+    def _calc_reference(self, context: Context, output: BasicVector) -> None:
+        R_WP, p_WP, w_WP, v_WP = self._R_WP, self._p_WP, _ZERO, _ZERO
+        if self._pose_port.HasValue(context):
+            X_WP = self._pose_port.Eval(context)
+            R_WP, p_WP = X_WP.rotation().matrix(), X_WP.translation()
+        if self._velocity_port.HasValue(context):
+            V_WP = self._velocity_port.Eval(context)
+            w_WP, v_WP = V_WP.rotational(), V_WP.translational()
+        _lissajous_vector(
+            context.get_time(), self._params, R_WP, p_WP, w_WP, v_WP, output.get_mutable_value()
+        )

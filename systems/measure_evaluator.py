@@ -1,4 +1,5 @@
-"""Every measure of the paper, evaluated from the arm's positions and the reference.
+"""Every measure of the paper, evaluated once per tick from the arm's positions and the
+reference, and published for the controller and the loggers.
 
 Notation: W world, T tool tip, C contact frame (x_C tangent, z_C plate normal).
 """
@@ -6,12 +7,19 @@ Notation: W world, T tool tip, C contact frame (x_C tangent, z_C plate normal).
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from systems.kinematics import ArmKinematics
-from systems.measures import MeasureCache, computed_weight
+from redres.systems.kinematics import ArmKinematics
+from redres.systems.measures import Formulation, computed_weight
+from redres.systems.task_state import (
+    REFERENCE_SIZE,
+    ContactReference,
+    TaskState,
+    evaluate_task_state,
+)
 
-__all__ = ["MEASURE_NAMES", "MeasureEvaluator", "evaluate_measure_vector"]
+__all__ = ["MEASURE_NAMES", "MeasureEvaluator", "measure_vector"]
 
 #: The entries of the ``measures`` output, in order.
 MEASURE_NAMES = (
@@ -25,27 +33,21 @@ MEASURE_NAMES = (
     "cos_phi",  # cosine of the minimal principal angle between row spaces of J_t, J_w
     "w_beta_over_w_alpha",  # the computed weight ratio 1 - cos(phi) (what method 2 uses)
     "eta3",  # the task measure with the run's weights and formulation
+    "p_WT_x",  # the tool tip's position in W [m]
+    "p_WT_y",
+    "p_WT_z",
 )
 
 
-def evaluate_measure_vector(
-    cache: MeasureCache,
-    q: np.ndarray,
-    p_WC: np.ndarray,
-    R_WC: np.ndarray,
-    w_alpha: float,
-    w_beta: float | None,
-    formulation: str,
-) -> tuple[np.ndarray, np.ndarray]:
-    """``(measures, p_WT)``: the MEASURE_NAMES vector and the tool position [m].
-
-    ``w_beta`` None means the computed weight ``(1 - cos(phi)) w_alpha``.
-    """
-    r, tm = cache.get(q, R_WC)
-    ratio = 1.0 - tm.cos_phi
+def measure_vector(
+    state: TaskState, w_alpha: float, w_beta: float | None, formulation: Formulation
+) -> np.ndarray:
+    """The MEASURE_NAMES vector of ``state``; ``w_beta`` None: the computed weight."""
+    tm = state.measures
     wb = computed_weight(w_alpha, tm.cos_phi) if w_beta is None else w_beta
-    d = r.p_WT - p_WC
-    values = np.array(
+    d = state.tracking_error
+    p = state.kinematics.p_WT
+    return np.array(
         [
             tm.eta0,
             np.sqrt(d @ d),
@@ -55,34 +57,36 @@ def evaluate_measure_vector(
             tm.gamma_x,
             tm.gamma_z,
             tm.cos_phi,
-            ratio,
+            1.0 - tm.cos_phi,
             tm.eta3(w_alpha, wb, formulation),
+            p[0],
+            p[1],
+            p[2],
         ]
     )
-    return values, r.p_WT
 
 
 class MeasureEvaluator(LeafSystem):
-    """Evaluates the measures for logging and plots (no state).
+    """Evaluates, once per tick, the kinematics, every measure and every gradient.
 
     .. pydrake_system::
 
         name: MeasureEvaluator
         input_ports:
         - position
-        - p_WC
-        - R_WC
+        - reference
         output_ports:
+        - task_state
         - measures
-        - p_WT
 
-    ``position``: joint positions q [rad]. ``p_WC`` [m] and ``R_WC`` (its columns
-    stacked, 9) as the LissajousReference gives them. ``measures``: see MEASURE_NAMES.
-    ``p_WT``: the tool tip's position in W [m].
+    ``position``: joint positions q [rad] (n). ``reference`` (15): the contact reference
+    (``ContactReference.to_vector``). ``task_state``: a ``TaskState`` (abstract value) --
+    kinematics, measures with gradients, the reference -- which the QP controller reads.
+    ``measures``: the MEASURE_NAMES vector, for logging and plots. Both outputs are
+    computed from one evaluation, which Drake caches per tick.
 
-    ``eta3`` uses ``w_alpha`` and ``w_beta`` (None: the computed weight, as method 2).
-    ``measure_cache``: share one with the diagram's TaskQpController, so that each tick's
-    measures are computed once (see ``systems.measures.MeasureCache``).
+    ``eta3`` in ``measures`` uses ``w_alpha`` and ``w_beta`` (None: the computed weight,
+    as method 2 does) in the given formulation.
     """
 
     def __init__(
@@ -90,33 +94,28 @@ class MeasureEvaluator(LeafSystem):
         kin: ArmKinematics,
         w_alpha: float = 200.0,
         w_beta: float | None = None,
-        formulation: str = "velocity",
-        measure_cache: MeasureCache | None = None,
+        formulation: Formulation = "velocity",
     ) -> None:
         super().__init__()
-        self._cache = MeasureCache(kin) if measure_cache is None else measure_cache
+        self._chain = kin.chain
         self._w_alpha = w_alpha
         self._w_beta = w_beta
         self._formulation = formulation
         n = kin.num_joints
         self._position_port = self.DeclareVectorInputPort("position", n)
-        self._p_WC_port = self.DeclareVectorInputPort("p_WC", 3)
-        self._R_WC_port = self.DeclareVectorInputPort("R_WC", 9)
-        self.DeclareVectorOutputPort("measures", len(MEASURE_NAMES), self._calc_measures)
-        self.DeclareVectorOutputPort("p_WT", 3, self._calc_p_WT)
-
-    def _evaluate(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        q = self._position_port.Eval(context)
-        p_WC = self._p_WC_port.Eval(context)
-        R_WC = np.reshape(self._R_WC_port.Eval(context), (3, 3), order="F")
-        return evaluate_measure_vector(
-            self._cache, q, p_WC, R_WC, self._w_alpha, self._w_beta, self._formulation
+        self._reference_port = self.DeclareVectorInputPort("reference", REFERENCE_SIZE)
+        reference = ContactReference(np.zeros(3), np.zeros(3), np.eye(3))
+        model = evaluate_task_state(self._chain, np.zeros(n), reference)
+        self._state_port = self.DeclareAbstractOutputPort(
+            "task_state", lambda: AbstractValue.Make(model), self._calc_task_state
         )
+        self.DeclareVectorOutputPort("measures", len(MEASURE_NAMES), self._calc_measures)
+
+    def _calc_task_state(self, context: Context, output: AbstractValue) -> None:
+        reference = ContactReference.from_vector(self._reference_port.Eval(context))
+        q = self._position_port.Eval(context)
+        output.set_value(evaluate_task_state(self._chain, q, reference))
 
     def _calc_measures(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._evaluate(context)[0])
-
-    def _calc_p_WT(self, context: Context, output: BasicVector) -> None:
-        q = self._position_port.Eval(context)
-        R_WC = np.reshape(self._R_WC_port.Eval(context), (3, 3), order="F")
-        output.SetFromVector(self._cache.get(q, R_WC)[0].p_WT)
+        state = self._state_port.Eval(context)
+        output.SetFromVector(measure_vector(state, self._w_alpha, self._w_beta, self._formulation))

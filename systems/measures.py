@@ -19,7 +19,22 @@ Measures (Yoshikawa 1985; Chiu 1988; the paper, Secs. IV-V):
     (``w_alpha alpha_x + w_beta beta_z``, to maximise) and ``force``
     (``w_alpha gamma_x + w_beta gamma_z``, the paper's surrogate, to minimise).
 
-Everything goes through a singular value decomposition; no matrix is inverted.
+Two implementations, one answer. The single functions below (``manipulability``,
+``velocity_transmission_ratio_gradient``, ...) work from singular value decompositions
+and invert no matrix; they are the reference, robust at singular configurations.
+:func:`evaluate_task_measures` -- what the diagram calls once per tick -- is the one
+dispatcher: it computes every measure and gradient with the compiled Cholesky kernel of
+``systems._fast_kernels`` where its factors are well conditioned, and falls back on the
+SVD code elsewhere. The tests check both paths against Drake's AutoDiffXd oracles.
+
+Signs. The paper's sign bookkeeping for eta3 is inconsistent (Sec. V-A writes
+``mu_v = -u^T M u``, Sec. V-C "minimise -eta3" with ``+grad^T qdot``, Sec. VI "minimising
+eta3"). What holds here, whatever that bookkeeping: the ``velocity`` formulation
+*maximises* eta3 = w_alpha alpha_x + w_beta beta_z, the ``force`` formulation *minimises*
+the surrogate w_alpha gamma_x + w_beta gamma_z; both move qdot so that the velocity
+transmission along x_C increases (``systems.qp_terms.TaskMeasureCost``; tested). The
+gradient of alpha carries a positive sign, ``d alpha / dq_i = 0.5 alpha^3 m^T dM_i m``
+(the paper's eq. (12) chain worked out), checked against AutoDiffXd.
 
 Behaviour at and near singular configurations (documented, finite, never NaN):
   singular values below ``SINGULAR_VALUE_FLOOR`` times the largest one are raised to that
@@ -40,8 +55,7 @@ from typing import Literal
 
 import numpy as np
 
-from systems import _fast_kernels
-from systems.kinematics import ArmKinematicsResult
+from redres.systems import _fast_kernels
 
 __all__ = [
     "SINGULAR_VALUE_FLOOR",
@@ -49,7 +63,7 @@ __all__ = [
     "computed_weight",
     "evaluate_task_measures",
     "evaluate_task_measures_svd",
-    "MeasureCache",
+    "choose_task_measures",
     "force_transmission_ratio",
     "force_transmission_ratio_gradient",
     "manipulability",
@@ -320,6 +334,15 @@ class TaskMeasures:
     gamma_x_gradient: np.ndarray | None = None
     gamma_z_gradient: np.ndarray | None = None
 
+    @classmethod
+    def from_kernel(cls, values: np.ndarray, gradients: np.ndarray | None) -> TaskMeasures:
+        """From ``_fast_kernels.task_measures``: values (7,) and gradient rows (6, n)."""
+        v = values.tolist()
+        if gradients is None:
+            return cls(*v)
+        g = gradients
+        return cls(*v, g[0], g[1], g[2], g[3], g[4], g[5])
+
     def eta3(self, w_alpha: float, w_beta: float, formulation: Formulation) -> float:
         if formulation == "velocity":
             return w_alpha * self.alpha_x + w_beta * self.beta_z
@@ -339,13 +362,15 @@ def evaluate_task_measures(
     z_T: np.ndarray,
     gradients: bool = True,
 ) -> TaskMeasures:
-    """All the measures of one tick (and their gradients, when ``gradients``).
+    """All the measures of one tick (and their gradients, when ``gradients``): the one
+    dispatcher between the compiled fast path and the SVD reference.
 
     The same numbers as the single functions above (the tests check it). Where the
     Cholesky factors of ``J J^T``, ``J_t J_t^T`` and ``J_w J_w^T`` are well conditioned
-    (nearly everywhere the controller goes) a compiled kernel computes them in a few
+    (nearly everywhere the controller goes) the compiled kernel computes them in a few
     microseconds (``systems._fast_kernels``); elsewhere the SVD-based code of the single
-    functions does, with its documented behaviour at singular configurations.
+    functions does (:func:`evaluate_task_measures_svd`), with its documented behaviour at
+    singular configurations.
     """
     J = np.ascontiguousarray(J, dtype=float)
     x_C = np.ascontiguousarray(x_C, dtype=float)
@@ -353,12 +378,26 @@ def evaluate_task_measures(
     z_T = np.ascontiguousarray(z_T, dtype=float)
     H_arg = _NO_H if H is None else np.ascontiguousarray(H, dtype=float)
     ok, values, grads = _fast_kernels.task_measures(J, H_arg, x_C, z_C, z_T, gradients)
+    return choose_task_measures(ok, values, grads, J, H, x_C, z_C, z_T, gradients)
+
+
+def choose_task_measures(
+    ok: bool,
+    values: np.ndarray,
+    grads: np.ndarray,
+    J: np.ndarray,
+    H: np.ndarray | None,
+    x_C: np.ndarray,
+    z_C: np.ndarray,
+    z_T: np.ndarray,
+    gradients: bool = True,
+) -> TaskMeasures:
+    """The one dispatcher: the compiled kernel's result (``values``, ``grads``) when its
+    Cholesky factors were well conditioned (``ok``), else the SVD reference code on the
+    same J, H and directions. Every caller of a compiled kernel goes through here."""
     if not ok:
         return evaluate_task_measures_svd(J, H, x_C, z_C, z_T, gradients)
-    v = values.tolist()
-    if not gradients:
-        return TaskMeasures(*v)
-    return TaskMeasures(*v, *grads)
+    return TaskMeasures.from_kernel(values, grads if gradients else None)
 
 
 _NO_H = np.zeros((1, 6, 1))
@@ -407,49 +446,3 @@ def evaluate_task_measures_svd(
         gamma_x_gradient=g[3],
         gamma_z_gradient=g[4],
     )
-
-
-class MeasureCache:
-    """The last tick's kinematics and measures, shared by the systems that need them.
-
-    ``get(q, R_WC)`` returns ``(ArmKinematicsResult, TaskMeasures)`` (with gradients) for
-    the arm's positions q [rad] and the contact frame R_WC, computing them only when
-    (q, x_C, z_C) differ from the last call -- in one compiled call (kinematics, dJ/dq,
-    measures), or, where the factors are ill conditioned, with the SVD-based code. A
-    pure memo of a pure function: sharing it between the MeasureEvaluator and the
-    TaskQpController of a diagram changes no result, it only saves the second
-    evaluation at each tick.
-    """
-
-    def __init__(self, kin) -> None:
-        self._kin = kin
-        self._fixed, self._axes, self._precedes = kin.compiled_chain()
-        self._key: bytes | None = None
-        self._value = None
-
-    @property
-    def kinematics(self):
-        return self._kin
-
-    def get(self, q: np.ndarray, R_WC: np.ndarray):
-        q = np.ascontiguousarray(q, dtype=float)
-        R_WC = np.ascontiguousarray(R_WC, dtype=float)
-        key = q.tobytes() + R_WC.tobytes()
-        if key == self._key:
-            return self._value
-        if q.shape != self._precedes.shape[:1]:
-            raise ValueError(f"q must have shape ({self._precedes.shape[0]},), got {q.shape}")
-        X, J, H, ok, values, grads = _fast_kernels.tick_kernel(
-            self._fixed, self._axes, self._precedes, q, R_WC
-        )
-        kin = ArmKinematicsResult(q.copy(), X[:3, 3].copy(), X[:3, :3].copy(), J, self._precedes)
-        kin.__dict__["H"] = H  # the cached_property, already computed
-        if ok:
-            measures = TaskMeasures(*values.tolist(), *grads)
-        else:
-            measures = evaluate_task_measures_svd(
-                J, H, R_WC[:, 0].copy(), R_WC[:, 2].copy(), kin.R_WT[:, 2]
-            )
-        self._value = (kin, measures)
-        self._key = key
-        return self._value

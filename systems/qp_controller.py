@@ -9,81 +9,159 @@ Methods (paper, Sec. VI-B):
   * 2 -- also optimise eta3 with ``w_alpha`` = 200 and ``w_beta = (1 - cos(phi)) w_alpha``
     computed every tick.
 
-The QP (see ``systems.qp_terms``) is built once with Drake's ``MathematicalProgram``;
-each tick updates its coefficients in place and solves it with Drake's ``OsqpSolver``.
-The previous solution is passed as the initial guess (Drake 1.51's OsqpSolver sets OSQP
-up anew on every call and does not use it; it is passed so that a solver that warm-starts
-will).
+The QP (``systems.qp_terms``) is built once with Drake's ``MathematicalProgram`` -- one
+stacked LinearConstraint, one QuadraticCost -- updated in place each tick and solved by
+Drake's ``OsqpSolver`` from the previous solution. Drake 1.51's OsqpSolver sets OSQP up
+anew on every call and warm-starts it from the initial guess (measured by ``redres
+bench``: with the previous tick's solution OSQP stops after 25 iterations where it needs
+50 from zero, at the default tolerances).
 
 Safe fallback: when an input is not finite, the solver fails, or its solution is not
 finite, the command is **zero joint velocity** (hold still), the tick is counted in the
 status (``fallback_count``) and nothing non-finite ever leaves the controller.
 """
 
-from __future__ import annotations
-
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.solvers import (
-    MathematicalProgram,
-    MathematicalProgramResult,
-    OsqpSolver,
-    SolverOptions,
-)
+from pydrake.common.value import AbstractValue
+from pydrake.solvers import OsqpSolver, SolverOptions
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-from systems.kinematics import ArmKinematics
-from systems.measures import MeasureCache, computed_weight
-from systems.qp_terms import (
-    JointLimitBounds,
-    JointVelocityCost,
-    OrientationRow,
-    QpTerm,
-    SingularityRow,
-    TaskMeasureCost,
-    Tick,
-    TrackingRow,
+from redres.systems.checks import (
+    check_choice,
+    check_nonnegative,
+    check_positive,
+    check_range,
 )
+from redres.systems.kinematics import ArmKinematics
+from redres.systems.measures import computed_weight
+from redres.systems.qp_terms import (
+    JointLimitRows,
+    OrientationRow,
+    SingularityRow,
+    StackedQp,
+    TaskMeasureCost,
+    TrackingRows,
+)
+from redres.systems.task_state import TaskState
 
-__all__ = ["STATUS_NAMES", "TaskQpController", "TaskQpParameters", "TaskQpSolver"]
+__all__ = [
+    "METHODS",
+    "STATUS_NAMES",
+    "OsqpSettings",
+    "TaskQp",
+    "TaskQpController",
+    "TaskQpParameters",
+    "status_index",
+]
+
+#: The paper's three methods.
+METHODS = (0, 1, 2)
 
 
-@dataclass(frozen=True)
-class TaskQpParameters:
-    """Gains [1/s], bounds, weights and limits of the QP (see diagrams.config for the
-    defaults and the reasons behind them)."""
+@dataclass
+class OsqpSettings:
+    """OSQP settings, through Drake's OsqpSolver."""
 
-    method: int = 2
-    feedforward: bool = False
-    formulation: str = "velocity"
-    control_period: float = 0.005  # [s]
-    w_alpha: float = 200.0
-    w_beta: float = 200.0
-    joint_velocity_weight: float = 1000.0  # [s^2/rad^2]
-    k0: float = 1.0
-    b0: float = 0.03
-    w0: float = 1e8
-    k1: float = 5.0
-    w1: float = 1e7
-    k2: float = 1.0
-    b2: float = float(np.cos(np.pi / 6))
-    w2: float = 1e7
-    position_limit_margin: float = 0.02  # [rad]
-    velocity_limit_scale: float = 1.0
-    active_tolerance: float = 1e-6
+    # Tolerances 1e-4: the same command as 1e-10 to within 3e-7 rad/s (redres bench,
+    # "osqp_settings"), in 25 warm-started iterations.
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
-    max_iter: int = 4000
-    polishing: bool = True
+    max_iter: int = 4000  # OSQP's default; a tick that needs more falls back safely
+    # Polishing (an active-set refinement after the iterations) moves the command by
+    # less than 3e-7 rad/s at these tolerances and costs time on every tick (redres
+    # bench, "osqp_settings"): off.
+    polishing: bool = False
+    # Ruiz equilibration passes of OSQP's setup (its default: 10). Warm-started in the
+    # closed loop, 1 pass converges in as many iterations, with the same command to
+    # 1e-8 rad/s, and saves ~5 us of setup per tick (redres bench, "osqp_settings").
+    scaling: int = 1
 
-    def __post_init__(self) -> None:
-        if self.method not in (0, 1, 2):
-            raise ValueError(f"method = {self.method}: must be 0, 1 or 2")
-        if self.formulation not in ("velocity", "force"):
-            raise ValueError(f"formulation = {self.formulation!r}: must be 'velocity' or 'force'")
-        if not self.control_period > 0:
-            raise ValueError(f"control_period = {self.control_period}: must be > 0")
+    def validate(self, prefix: str) -> None:
+        check_positive(self.eps_abs, f"{prefix}.eps_abs")
+        check_positive(self.eps_rel, f"{prefix}.eps_rel")
+        if self.max_iter < 1:
+            raise ValueError(f"{prefix}.max_iter = {self.max_iter}: must be >= 1")
+        if self.scaling < 0:
+            raise ValueError(f"{prefix}.scaling = {self.scaling}: must be >= 0")
+
+    def solver_options(self) -> SolverOptions:
+        options = SolverOptions()
+        sid = OsqpSolver.id()
+        options.SetOption(sid, "eps_abs", float(self.eps_abs))
+        options.SetOption(sid, "eps_rel", float(self.eps_rel))
+        options.SetOption(sid, "max_iter", int(self.max_iter))
+        options.SetOption(sid, "polishing", int(self.polishing))
+        options.SetOption(sid, "scaling", int(self.scaling))
+        return options
+
+
+@dataclass
+class TaskQpParameters:
+    """The QP of method.md and its gains, bounds and weights (the ``controller``
+    section of a run's configuration). Where the paper gives a value, it is the
+    default; where it gives none (gains, bounds, slack and joint weights), the comment
+    says why we chose ours."""
+
+    method: int = 2  # 0: constraints only; 1: + eta3, w_beta fixed; 2: + eta3, w_beta computed
+    feedforward: bool = False  # add v_WC to the tracking row (off in the paper)
+    formulation: str = "velocity"  # eta3 as velocity ratios (maximised) or force (minimised)
+    control_rate: float = 200.0  # [Hz] the paper's rate
+    w_alpha: float = 200.0  # weight of alpha_x in eta3 (paper)
+    w_beta: float = 200.0  # weight of beta_z in eta3 for method 1 (paper)
+    # [s^2/rad^2] the diagonal of Q in qdot^T Q qdot. It sets how fast the posture drifts
+    # under the eta3 term: with |grad eta3| ~ 200 x 0.4, |qdot| ~ 80 / (2 x 1000) = 0.04
+    # rad/s, i.e. the posture can change by radians over the 628 s run, not per second.
+    joint_velocity_weight: float = 1000.0
+    k0: float = 1.0  # [1/s] eta0 may approach b0 no faster than with a 1 s time constant
+    # Singular-region bound on eta0 (sqrt(det(J J^T)) of the 6 x 7 J, in m^3 per rad^6):
+    # about a quarter of the default start's eta0 = 0.109, so the start is well outside.
+    b0: float = 0.03
+    # Slack weights make the rows nearly hard. Against qdot^T Q qdot, a row
+    # g^T qdot + nu >= d leaves the slack nu = d q / (q + w |g|^2): with |grad eta0|^2 ~ 7e-3
+    # here, w0 = 1e8 leaves 0.15 % of the demanded rate undone.
+    w0: float = 1e8
+    # [1/s] tracking gain: a 0.2 s time constant (40 ticks at 200 Hz, far from the one-tick
+    # delay limit); without feed-forward the tool lags by |v_WC| / k1 <= 0.7 mm.
+    k1: float = 5.0
+    # The tracking slack: the tool velocity is damped by q / (q + w1 alpha^2) with
+    # alpha^2 ~ 0.1 m^2/rad^2: 0.1 % at w1 = 1e7.
+    w1: float = 1e7
+    k2: float = 1.0  # [1/s] same time constant as the eta0 row
+    b2: float = math.cos(math.pi / 6)  # orientation cone: 30 deg (paper)
+    w2: float = 1e7  # |grad eta2|^2 ~ 0.5 near the cone's edge: 0.02 % left undone
+    position_limit_margin: float = 0.02  # [rad] stay this far inside each position limit
+    velocity_limit_scale: float = 1.0  # fraction of the model's velocity limits allowed
+    active_tolerance: float = 1e-6  # a row within this of its bound is reported active
+    solver: OsqpSettings = field(default_factory=OsqpSettings)
+
+    @property
+    def control_period(self) -> float:
+        """[s]"""
+        return 1.0 / self.control_rate
+
+    def w_beta_for(self, cos_phi: float) -> float:
+        """This tick's weight of beta_z: 0 (method 0), fixed (1) or computed (2)."""
+        if self.method == 2:
+            return computed_weight(self.w_alpha, cos_phi)
+        return self.w_beta if self.method == 1 else 0.0
+
+    def validate(self, prefix: str = "controller") -> None:
+        """Raises ValueError naming the first field out of range."""
+        check_choice(self.method, f"{prefix}.method", METHODS)
+        check_choice(self.formulation, f"{prefix}.formulation", ("velocity", "force"))
+        check_positive(self.control_rate, f"{prefix}.control_rate")
+        for name in ("w_alpha", "w_beta", "k0", "b0", "k1", "k2"):
+            check_nonnegative(getattr(self, name), f"{prefix}.{name}")
+        for name in ("joint_velocity_weight", "w0", "w1", "w2"):
+            check_positive(getattr(self, name), f"{prefix}.{name}")
+        check_range(self.b2, f"{prefix}.b2", 0.0, 1.0, low_open=True, why="the cosine of the cone")
+        check_nonnegative(self.position_limit_margin, f"{prefix}.position_limit_margin")
+        check_range(self.velocity_limit_scale, f"{prefix}.velocity_limit_scale", 0.0, 1.0, True)
+        check_nonnegative(self.active_tolerance, f"{prefix}.active_tolerance")
+        self.solver.validate(f"{prefix}.solver")
 
 
 #: The entries of the controller's ``status`` output, in order.
@@ -103,76 +181,45 @@ STATUS_NAMES = (
 _S = {name: i for i, name in enumerate(STATUS_NAMES)}
 
 
-def _all_finite(*arrays: np.ndarray) -> bool:
-    """True when every entry is finite (a sum of squares overflows only for entries
-    beyond 1e150, which are treated as not finite: the safe fallback)."""
-    total = 0.0
-    for a in arrays:
-        flat = a.ravel()
-        total += flat @ flat
-    return bool(np.isfinite(total))
+def status_index(name: str) -> int:
+    """Index of ``name`` in the status vector."""
+    return _S[name]
 
 
-class TaskQpSolver:
-    """The QP and its solve, usable without a Drake context (tests, benchmarks, scripts).
+class TaskQp:
+    """The controller's QP and its solve, usable without a Drake context (tests,
+    benchmarks, scripts): ``solve(state)`` returns ``(qdot [rad/s], status)``."""
 
-    ``solve(q, p_WC, v_WC, R_WC)`` returns ``(qdot [rad/s], status)`` for one tick.
-    """
-
-    def __init__(
-        self,
-        kin: ArmKinematics,
-        params: TaskQpParameters,
-        solver=None,
-        measure_cache: MeasureCache | None = None,
-    ) -> None:
-        self._kin = kin
-        self._measures = MeasureCache(kin) if measure_cache is None else measure_cache
+    def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
         self._params = params
-        n = kin.num_joints
-        self._n = n
-        self._solver = OsqpSolver() if solver is None else solver
-        self._options = SolverOptions()
-        sid = OsqpSolver.id()
-        self._options.SetOption(sid, "eps_abs", params.eps_abs)
-        self._options.SetOption(sid, "eps_rel", params.eps_rel)
-        self._options.SetOption(sid, "max_iter", int(params.max_iter))
-        self._options.SetOption(sid, "polishing", int(params.polishing))
-        self._result = MathematicalProgramResult()
-
-        prog = MathematicalProgram()
-        qdot = prog.NewContinuousVariables(n, "qdot")
-        self._prog = prog
-        vmax = params.velocity_limit_scale * kin.velocity_limits
-        self._bounds = JointLimitBounds(
-            prog,
-            qdot,
+        self._n = kin.num_joints
+        self._dt = params.control_period
+        self.limits = JointLimitRows(
             kin.position_lower_limits,
             kin.position_upper_limits,
-            vmax,
+            params.velocity_limit_scale * kin.velocity_limits,
             params.position_limit_margin,
         )
-        terms: list[QpTerm] = [
-            JointVelocityCost(prog, qdot, params.joint_velocity_weight),
-            SingularityRow(prog, qdot, params.k0, params.b0, params.w0),
-            TrackingRow(prog, qdot, params.k1, params.w1, params.feedforward),
-            OrientationRow(prog, qdot, params.k2, params.b2, params.w2),
-            self._bounds,
+        rows = [
+            SingularityRow(params.k0, params.b0, params.w0),
+            TrackingRows(params.k1, params.w1, params.feedforward),
+            OrientationRow(params.k2, params.b2, params.w2),
+            self.limits,
         ]
+        costs = []
         if params.method in (1, 2):
-            terms.append(TaskMeasureCost(prog, qdot, params.w_alpha, params.formulation))
-        self._terms = terms
-        self._qdot_index = np.asarray(prog.FindDecisionVariableIndices(qdot))
-        self._x_guess = np.zeros(prog.num_vars())
-        # Where each piece's reports go in the status vector.
-        self._reporters = [term for term in terms if term.report_names]
-        self._report_index = np.array(
-            [_S[name] for term in self._reporters for name in term.report_names], dtype=int
+            costs.append(TaskMeasureCost(params.w_alpha, params.w_beta_for, params.formulation))
+        self.program = StackedQp(
+            self._n,
+            rows,
+            params.joint_velocity_weight,
+            costs,
+            params.solver.solver_options(),
+            solver,
         )
-
-    @property
-    def prog(self) -> MathematicalProgram:
-        return self._prog
+        self._report_index = np.array([_S[k] for k in self.program.report_names], dtype=int)
+        self._success = _S["solver_success"]
+        self._iterations = _S["solver_iterations"]
 
     @property
     def params(self) -> TaskQpParameters:
@@ -182,59 +229,32 @@ class TaskQpSolver:
     def num_joints(self) -> int:
         return self._n
 
-    def w_beta(self, cos_phi: float) -> float:
-        """This tick's weight of beta_z: fixed (method 1) or computed (method 2)."""
-        p = self._params
-        if p.method == 2:
-            return computed_weight(p.w_alpha, cos_phi)
-        return p.w_beta if p.method == 1 else 0.0
-
-    def solve(
-        self,
-        q: np.ndarray,
-        p_WC: np.ndarray,
-        v_WC: np.ndarray,
-        R_WC: np.ndarray,
-        previous_fallbacks: float = 0.0,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
         """One tick: joint velocities [rad/s] (n,) and the status vector (STATUS_NAMES)."""
         status = np.zeros(len(STATUS_NAMES))
         status[_S["fallback_count"]] = previous_fallbacks
-        if not _all_finite(q, p_WC, v_WC, R_WC):
+        if not state.valid:
             return self._fallback(status)
-        kin, measures = self._measures.get(q, R_WC)
-        w_beta = self.w_beta(measures.cos_phi)
-        tick = Tick(q, kin, measures, p_WC, v_WC, R_WC, w_beta, self._params.control_period)
-        for term in self._terms:
-            term.update(tick)
-        status[_S["w_beta"]] = w_beta
-        try:
-            self._solver.Solve(self._prog, self._x_guess, self._options, self._result)
-        except Exception:  # a solver that throws is a failed tick, never a crash
+        status[_S["w_beta"]] = self._params.w_beta_for(state.measures.cos_phi)
+        program = self.program
+        program.update(state, self._dt)
+        solution = program.solve()
+        if not solution.success:
             return self._fallback(status)
-        result = self._result
-        if not result.is_success():
-            return self._fallback(status)
-        x = result.get_x_val()
-        if not np.isfinite(x @ x):
-            return self._fallback(status)
-        self._x_guess = x
+        x = solution.x
+        lower, upper = program.qdot_bounds(self.limits)
         # OSQP meets bounds to its tolerance; the command meets them exactly.
-        qdot = np.minimum(np.maximum(x[self._qdot_index], self._bounds.lb), self._bounds.ub)
-        status[_S["solver_success"]] = 1.0
-        status[_S["solver_iterations"]] = result.get_solver_details().iter
-        tol = self._params.active_tolerance
-        values: list[float] = []
-        for term in self._reporters:
-            values.extend(term.report(x, tol))
-        status[self._report_index] = values
+        qdot = np.minimum(np.maximum(x[: self._n], lower), upper)
+        status[self._success] = 1.0
+        status[self._iterations] = solution.iterations
+        status[self._report_index] = program.report(x, self._params.active_tolerance)
         return qdot, status
 
-    def _fallback(self, status: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _fallback(self, status: np.ndarray):
         status[_S["fallback"]] = 1.0
         status[_S["fallback_count"]] += 1.0
         status[_S["solver_success"]] = 0.0
-        self._x_guess = np.zeros_like(self._x_guess)
+        self.program.reset()
         return np.zeros(self._n), status
 
 
@@ -245,36 +265,24 @@ class TaskQpController(LeafSystem):
 
         name: TaskQpController
         input_ports:
-        - position
-        - p_WC
-        - v_WC
-        - R_WC
+        - task_state
         output_ports:
         - commanded_velocity
         - status
 
-    ``position``: the arm's joint positions q [rad] (n). ``p_WC`` [m], ``v_WC`` [m/s]:
-    the contact reference in W. ``R_WC``: the contact frame, its columns x_C, y_C, z_C
-    stacked (9). ``commanded_velocity``: qdot [rad/s] (n), held between ticks (zero
-    before the first tick). ``status``: see ``STATUS_NAMES``.
+    ``task_state``: the ``TaskState`` of the MeasureEvaluator (kinematics, measures and
+    gradients, the reference), an abstract value. ``commanded_velocity``: qdot [rad/s]
+    (n), held between ticks (zero before the first tick). ``status``: see
+    ``STATUS_NAMES``.
     """
 
-    def __init__(
-        self,
-        kin: ArmKinematics,
-        params: TaskQpParameters,
-        solver=None,
-        measure_cache: MeasureCache | None = None,
-    ) -> None:
-        """``measure_cache``: share one with the diagram's MeasureEvaluator (see
-        ``systems.measures.MeasureCache``); by default the controller has its own."""
+    def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
         super().__init__()
-        self._qp = TaskQpSolver(kin, params, solver, measure_cache)
+        self._qp = TaskQp(kin, params, solver)
         n = kin.num_joints
-        self._position_port = self.DeclareVectorInputPort("position", n)
-        self._p_WC_port = self.DeclareVectorInputPort("p_WC", 3)
-        self._v_WC_port = self.DeclareVectorInputPort("v_WC", 3)
-        self._R_WC_port = self.DeclareVectorInputPort("R_WC", 9)
+        self._state_port = self.DeclareAbstractInputPort(
+            "task_state", AbstractValue.Make(_PLACEHOLDER)
+        )
         self._command_index = self.DeclareDiscreteState(n)
         self._status_index = self.DeclareDiscreteState(len(STATUS_NAMES))
         self.DeclarePeriodicDiscreteUpdateEvent(
@@ -284,20 +292,19 @@ class TaskQpController(LeafSystem):
         self.DeclareStateOutputPort("status", self._status_index)
 
     @property
-    def qp(self) -> TaskQpSolver:
+    def qp(self) -> TaskQp:
         return self._qp
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        q = self._position_port.Eval(context)
-        p_WC = self._p_WC_port.Eval(context)
-        v_WC = self._v_WC_port.Eval(context)
-        R_WC = np.reshape(self._R_WC_port.Eval(context), (3, 3), order="F")
+        state = self._state_port.Eval(context)
         previous = context.get_discrete_state(self._status_index).GetAtIndex(_S["fallback_count"])
-        qdot, status = self._qp.solve(q, p_WC, v_WC, R_WC, previous)
+        qdot, status = self._qp.solve(state, previous)
         discrete_state.get_mutable_vector(self._command_index).SetFromVector(qdot)
         discrete_state.get_mutable_vector(self._status_index).SetFromVector(status)
 
 
-def status_index(name: str) -> int:
-    """Index of ``name`` in the status vector."""
-    return _S[name]
+class _Placeholder:
+    """The model value of the abstract ``task_state`` input (a TaskState is expected)."""
+
+
+_PLACEHOLDER = _Placeholder()

@@ -1,262 +1,396 @@
-"""The pieces of the controller's QP, each a small class that adds its own variables,
-cost or constraint to a Drake ``MathematicalProgram`` once, and updates its coefficients
-in place every tick.
+"""The pieces of the controller's QP and the one program that stacks them.
 
 Notation: W world, T tool tip, C contact frame (x_C curve tangent, z_C plate normal).
 ``qdot`` [rad/s] are the joint velocities the QP decides; the slacks ``nu0`` [1/s],
 ``nu1`` [m/s] and ``nu2`` [1/s] relax the rows they belong to.
 
-The QP of method.md (Drake's ``AddQuadraticCost(Q, b, x)`` means ``0.5 x^T Q x + b^T x``,
-hence the factors 2)::
+The QP of method.md::
 
     minimise   c^T qdot + qdot^T Q qdot + w0 nu0^2 + w1 |nu1|^2 + w2 nu2^2
     subject to grad(eta0)^T qdot + nu0 >= -k0 (eta0 - b0)          SingularityRow
-               J_t qdot + nu1 = -k1 (p_WT - p_WC) [+ v_WC]            TrackingRow
+               J_t qdot + nu1 = -k1 (p_WT - p_WC) [+ v_WC]            TrackingRows
                grad(eta2)^T qdot + nu2 >= -k2 (eta2 - b2)           OrientationRow
-               position and velocity limits on qdot                 JointLimitBounds
+               q + dt qdot within the position limits, |qdot| <= v_max  JointLimitRows
 
-``c`` comes from the task measure eta3 (TaskMeasureCost) and ``Q`` from
-JointVelocityCost. Adding a row means adding a class here and listing it in the
-controller.
+Each row piece is a small class whose ``fill`` is a pure function of the tick's
+``TaskState``: it writes its rows ``lower <= A qdot + nu <= upper`` into the views it is
+given (``rows`` returns them freshly allocated, for tests). Cost pieces give the
+constant Hessian of ``qdot^T Q qdot`` (``JointVelocityCost``) or this tick's linear term
+``c`` (``TaskMeasureCost``, ``GradientCost``). ``StackedQp`` owns the one
+``MathematicalProgram``: one ``LinearConstraint`` holding every row (the joint limits
+included), one ``QuadraticCost`` (slack weights on its diagonal, the linear term folded
+in), both built once and updated in place each tick, and the solver options. Adding a
+row means writing one class and listing it where the controller builds its program.
+
+Drake's ``QuadraticCost`` means ``0.5 x^T H x + b^T x``: hence the factors 2 below.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import (
+    MathematicalProgram,
+    MathematicalProgramResult,
+    OsqpSolver,
+    SolverOptions,
+)
 
-from systems.kinematics import ArmKinematicsResult
-from systems.measures import TaskMeasures
+from redres.systems import _fast_kernels
+from redres.systems.measures import Formulation
+from redres.systems.task_state import TaskState
 
 __all__ = [
-    "JointLimitBounds",
-    "JointVelocityCost",
-    "OrientationRow",
-    "QpTerm",
-    "SingularityRow",
     "GradientCost",
+    "JointLimitRows",
+    "OrientationRow",
+    "QpSolution",
+    "RowPiece",
+    "Rows",
+    "SingularityRow",
+    "StackedQp",
     "TaskMeasureCost",
-    "Tick",
-    "TrackingRow",
+    "TrackingRows",
 ]
 
 
-@dataclass
-class Tick:
-    """What every piece may read at one control tick.
+@dataclass(frozen=True)
+class Rows:
+    """Rows ``lower <= A qdot + nu <= upper`` of one piece (``A`` on qdot only)."""
+
+    A: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+class RowPiece:
+    """A block of rows of the stacked constraint.
 
     Attributes:
-      q: joint positions [rad] (n,).
-      kin: tool pose, J and dJ/dq at q.
-      measures: the measures and their gradients at q for this tick's directions.
-      p_WC: contact reference position [m]; v_WC: its velocity [m/s]; R_WC: its frame.
-      w_beta: this tick's weight of beta_z in eta3 (fixed or computed).
-      dt: control period [s].
+      size: the number of rows.
+      equality: True when ``lower == upper`` (equality rows are never "active").
+      slack_weight: ``w`` of the slack cost ``w |nu|^2`` (one slack per row); None:
+        hard rows, no slack.
+      slack_status, active_status: the status entries this piece reports (the slack's
+        value -- or norm, for several rows -- and whether, or how many of, its rows are
+        at a bound); None: not reported.
     """
 
-    q: np.ndarray
-    kin: ArmKinematicsResult
-    measures: TaskMeasures
-    p_WC: np.ndarray
-    v_WC: np.ndarray
-    R_WC: np.ndarray
-    w_beta: float
-    dt: float
+    size: int = 1
+    equality: bool = False
+    slack_weight: float | None = None
+    slack_status: str | None = None
+    active_status: str | None = None
+
+    def fill(
+        self, state: TaskState, dt: float, A: np.ndarray, lower: np.ndarray, upper: np.ndarray
+    ) -> None:
+        """Writes this tick's rows: ``A`` (size, n) on qdot, ``lower``, ``upper`` (size,)."""
+        raise NotImplementedError
+
+    def rows(self, state: TaskState, dt: float) -> Rows:
+        """The rows of :meth:`fill`, in new arrays."""
+        n = state.q.size
+        A = np.zeros((self.size, n))
+        lower = np.zeros(self.size)
+        upper = np.zeros(self.size)
+        self.fill(state, dt, A, lower, upper)
+        return Rows(A, lower, upper)
 
 
-class QpTerm:
-    """A piece of the QP. Subclasses add their bindings in ``__init__``."""
+class _BarrierRow(RowPiece):
+    """``g^T qdot + nu >= -k (eta - b)``: a first-order barrier keeping eta above b."""
 
-    #: Names of the values ``report`` returns, in order (entries of the status).
-    report_names: tuple[str, ...] = ()
+    def __init__(self, gain: float, bound: float, slack_weight: float) -> None:
+        self.gain = gain  # [1/s]
+        self.bound = bound
+        self.slack_weight = slack_weight
 
-    def update(self, tick: Tick) -> None:
-        """Writes this tick's coefficients into the program, in place."""
-
-    def report(self, x: np.ndarray, tolerance: float) -> tuple[float, ...]:
-        """Slack values and how many inequality rows are at their bound (within
-        ``tolerance``, relative) at the solution ``x``, as named by ``report_names``."""
-        return ()
-
-
-def _slack(prog: MathematicalProgram, size: int, name: str, weight: float):
-    """A slack variable of ``size`` with the cost ``weight |nu|^2``."""
-    nu = prog.NewContinuousVariables(size, name)
-    prog.AddQuadraticCost(2.0 * weight * np.eye(size), np.zeros(size), nu, is_convex=True)
-    return nu
+    def _set(self, gradient, value, A, lower, upper) -> None:
+        A[0] = gradient
+        lower[0] = -self.gain * (value - self.bound)
+        upper[0] = np.inf
 
 
-class JointVelocityCost(QpTerm):
-    """``qdot^T Q qdot`` with a constant positive diagonal ``Q`` [s^2/rad^2]."""
+class SingularityRow(_BarrierRow):
+    """Out of the singular region: ``grad(eta0)^T qdot + nu0 >= -k0 (eta0 - b0)``."""
 
-    def __init__(self, prog: MathematicalProgram, qdot, weights: np.ndarray) -> None:
-        weights = np.broadcast_to(np.asarray(weights, dtype=float), (len(qdot),))
-        prog.AddQuadraticCost(np.diag(2.0 * weights), np.zeros(len(qdot)), qdot, is_convex=True)
+    slack_status = "nu0"
+    active_status = "singularity_row_active"
+
+    def fill(self, state, dt, A, lower, upper) -> None:
+        m = state.measures
+        self._set(m.eta0_gradient, m.eta0, A, lower, upper)
 
 
-class GradientCost(QpTerm):
+class OrientationRow(_BarrierRow):
+    """z_T in the cone about z_C: ``-z_C^T [z_T]x J_w qdot + nu2 >= -k2 (eta2 - b2)``
+    (a static plate)."""
+
+    slack_status = "nu2"
+    active_status = "orientation_row_active"
+
+    def fill(self, state, dt, A, lower, upper) -> None:
+        m = state.measures
+        self._set(m.eta2_gradient, m.eta2, A, lower, upper)
+
+
+class TrackingRows(RowPiece):
+    """The tool tip follows the curve: ``J_t qdot + nu1 = -k1 (p_WT - p_WC) [+ v_WC]``.
+
+    ``slack_weight`` None makes them hard equalities (``J_t qdot = ...``).
+    """
+
+    size = 3
+    equality = True
+    slack_status = "nu1_norm"
+
+    def __init__(self, gain: float, slack_weight: float | None, feedforward: bool) -> None:
+        self.gain = gain  # [1/s]; may be changed between ticks
+        self.slack_weight = slack_weight
+        self.feedforward = feedforward
+
+    def fill(self, state, dt, A, lower, upper) -> None:
+        kin = state.kinematics
+        A[:] = kin.J[:3]
+        np.multiply(kin.p_WT - state.reference.p_WC, -self.gain, out=lower)
+        if self.feedforward:
+            lower += state.reference.v_WC
+        upper[:] = lower
+
+
+class JointLimitRows(RowPiece):
+    """Hard bounds on qdot: ``|qdot| <= v_max`` [rad/s] and ``q + dt qdot`` within the
+    position limits [rad] shrunk by ``margin``. Both are clipped to [-v_max, v_max], so
+    that a q already outside a limit asks for the fastest allowed return, and the box is
+    never empty (where the margins leave no room, the joint stands still between them)."""
+
+    active_status = "joint_limits_active"
+
+    def __init__(self, lower, upper, velocity_limits, margin: float) -> None:
+        self._lower = np.asarray(lower, float) + margin
+        self._upper = np.asarray(upper, float) - margin
+        self._vmax = np.asarray(velocity_limits, float)
+        self.size = self._vmax.size
+        self._identity = np.eye(self.size)
+
+    def fill(self, state, dt, A, lower, upper) -> None:
+        A[:] = self._identity
+        _fast_kernels.joint_limit_bounds(
+            self._lower, self._upper, self._vmax, state.q, dt, lower, upper
+        )
+
+
+class GradientCost:
     """``c^T qdot`` with ``c = -weight * gradient``: moves qdot up a measure's gradient.
+    ``gradient`` [per rad] is set between ticks."""
 
-    ``set_gradient(g)`` writes this tick's gradient [per rad] in place.
-    """
+    def __init__(self, weight: float = 1.0) -> None:
+        self.weight = weight
+        self.gradient: np.ndarray | None = None
 
-    def __init__(self, prog: MathematicalProgram, qdot, weight: float = 1.0) -> None:
-        self._weight = weight
-        self._evaluator = prog.AddLinearCost(np.zeros(len(qdot)), 0.0, qdot).evaluator()
-
-    def set_gradient(self, gradient: np.ndarray) -> None:
-        self._evaluator.UpdateCoefficients(-self._weight * gradient, 0.0)
+    def linear_term(self, state: TaskState) -> np.ndarray:
+        return -self.weight * self.gradient
 
 
-class TaskMeasureCost(GradientCost):
+class TaskMeasureCost:
     """``c^T qdot`` from the task measure eta3 (methods 1 and 2; absent in method 0).
 
     ``velocity`` formulation: ``c = -grad(eta3)``, eta3 = w_alpha alpha_x + w_beta beta_z
     is maximised. ``force``: ``c = +grad(eta3)``, eta3 = w_alpha gamma_x + w_beta gamma_z
-    is minimised (the paper's surrogate). The weights are held constant in the gradient.
+    is minimised (the paper's surrogate). The weights are held constant in the gradient;
+    ``w_beta(cos_phi)`` gives this tick's weight of beta_z.
     """
 
-    def __init__(self, prog: MathematicalProgram, qdot, w_alpha: float, formulation: str):
-        super().__init__(prog, qdot, 1.0 if formulation == "velocity" else -1.0)
-        self._w_alpha = w_alpha
-        self._formulation = formulation
+    def __init__(self, w_alpha: float, w_beta, formulation: Formulation) -> None:
+        self.w_alpha = w_alpha
+        self.w_beta = w_beta  # a function of cos(phi) [1] -> weight
+        self.formulation = formulation
+        self._sign = -1.0 if formulation == "velocity" else 1.0
+        self._velocity = formulation == "velocity"
 
-    def update(self, tick: Tick) -> None:
-        self.set_gradient(
-            tick.measures.eta3_gradient(self._w_alpha, tick.w_beta, self._formulation)
-        )
-
-
-class _SlackedInequalityRow(QpTerm):
-    """``g^T qdot + nu >= -k (eta - b)`` with the slack cost ``w nu^2``."""
-
-    def __init__(self, prog, qdot, gain: float, bound: float, weight: float, name: str):
-        self._gain = gain
-        self._bound = bound
-        self._n = len(qdot)
-        self._nu = _slack(prog, 1, name, weight)
-        self._vars = np.concatenate((qdot, self._nu))
-        self._A = np.zeros((1, self._n + 1))
-        self._A[0, -1] = 1.0
-        self._lb = np.zeros(1)
-        self._ub = np.full(1, np.inf)
-        self._binding = prog.AddLinearConstraint(self._A, self._lb, self._ub, self._vars)
-        self._evaluator = self._binding.evaluator()
-        self._index = np.asarray(prog.FindDecisionVariableIndices(self._vars))
-
-    def _set(self, gradient: np.ndarray, value: float) -> None:
-        self._A[0, : self._n] = gradient
-        self._lb[0] = -self._gain * (value - self._bound)
-        self._evaluator.UpdateCoefficients(self._A, self._lb, self._ub)
-
-    def report(self, x, tolerance):
-        lb = self._lb[0]
-        value = float(self._A[0] @ x[self._index])
-        return (float(x[self._index[-1]]), float(value - lb <= tolerance * max(1.0, abs(lb))))
-
-
-class SingularityRow(_SlackedInequalityRow):
-    """Keeps eta0 out of the singular region: ``grad(eta0)^T qdot + nu0 >= -k0 (eta0 - b0)``."""
-
-    report_names = ("nu0", "singularity_row_active")
-
-    def __init__(self, prog, qdot, k0: float, b0: float, w0: float) -> None:
-        super().__init__(prog, qdot, k0, b0, w0, "nu0")
-
-    def update(self, tick: Tick) -> None:
-        self._set(tick.measures.eta0_gradient, tick.measures.eta0)
-
-
-class OrientationRow(_SlackedInequalityRow):
-    """Keeps z_T in the cone about z_C: ``-z_C^T [z_T]x J_w qdot + nu2 >= -k2 (eta2 - b2)``
-    (a static plate)."""
-
-    report_names = ("nu2", "orientation_row_active")
-
-    def __init__(self, prog, qdot, k2: float, b2: float, w2: float) -> None:
-        super().__init__(prog, qdot, k2, b2, w2, "nu2")
-
-    def update(self, tick: Tick) -> None:
-        self._set(tick.measures.eta2_gradient, tick.measures.eta2)
-
-
-class TrackingRow(QpTerm):
-    """The tool tip follows the curve: ``J_t qdot + nu1 = -k1 (p_WT - p_WC) [+ v_WC]``.
-
-    With ``w1 = None`` the row is a hard equality (no slack): ``J_t qdot = ...``.
-    """
-
-    report_names = ("nu1_norm",)
-
-    def __init__(self, prog, qdot, k1: float, w1: float | None, feedforward: bool) -> None:
-        self.gain = k1  # [1/s]; may be changed between ticks
-        self._feedforward = feedforward
-        self._n = len(qdot)
-        if w1 is None:
-            self._nu = None
-            self._A = np.zeros((3, self._n))
-            variables = qdot
+    def linear_term(self, state: TaskState) -> np.ndarray:
+        """``c = -/+ (w_alpha grad(alpha_x) + w_beta grad(beta_z))`` (or the gammas)."""
+        m = state.measures
+        sign = self._sign
+        if self._velocity:
+            a, b = m.alpha_x_gradient, m.beta_z_gradient
         else:
-            self._nu = _slack(prog, 3, "nu1", w1)
-            self._A = np.hstack((np.zeros((3, self._n)), np.eye(3)))
-            variables = np.concatenate((qdot, self._nu))
-        self._binding = prog.AddLinearEqualityConstraint(self._A, np.zeros(3), variables)
-        self._evaluator = self._binding.evaluator()
-        self._nu_index = (
-            None if self._nu is None else np.asarray(prog.FindDecisionVariableIndices(self._nu))
-        )
-
-    def update(self, tick: Tick) -> None:
-        self._A[:, : self._n] = tick.kin.J_t
-        rhs = -self.gain * (tick.kin.p_WT - tick.p_WC)
-        if self._feedforward:
-            rhs = rhs + tick.v_WC
-        self._evaluator.UpdateCoefficients(self._A, rhs)
-
-    def report(self, x, tolerance):
-        if self._nu_index is None:
-            return (0.0,)
-        nu = x[self._nu_index]
-        return (float(np.sqrt(nu @ nu)),)
+            a, b = m.gamma_x_gradient, m.gamma_z_gradient
+        return (sign * self.w_alpha) * a + (sign * self.w_beta(m.cos_phi)) * b
 
 
-class JointLimitBounds(QpTerm):
-    """Hard bounds on qdot: ``|qdot| <= v_max`` and ``q + dt qdot`` within the position
-    limits shrunk by ``margin`` [rad]. Both are clipped to [-v_max, v_max], so that a q
-    already outside a limit asks for the fastest allowed return and the box is never empty.
+@dataclass
+class QpSolution:
+    """One solve of a StackedQp: ``x`` = [qdot, slacks], success, OSQP's iterations."""
+
+    success: bool
+    x: np.ndarray | None
+    iterations: int
+
+
+class StackedQp:
+    """The one program: variables ``x = [qdot (n), the slacks of the slacked pieces]``,
+    one LinearConstraint of every piece's rows, one QuadraticCost with Hessian
+    ``diag(2 Q, 2 w ...)`` and this tick's linear term on qdot.
+
+    ``update(state, dt)`` fills and writes the coefficients in place; ``solve()`` runs
+    OSQP through Drake with the options held here, from the previous solution (Drake
+    1.51's OsqpSolver warm-starts from the initial guess: measured in ``redres bench``);
+    ``report(x)`` gives every piece's status entries in one pass.
     """
 
-    report_names = ("joint_limits_active",)
+    def __init__(
+        self,
+        num_joints: int,
+        rows: Sequence[RowPiece],
+        joint_velocity_weight,
+        linear_costs: Sequence = (),
+        solver_options: SolverOptions | None = None,
+        solver=None,
+        warm_start: bool = True,
+    ) -> None:
+        """``warm_start``: start each solve from the last solution (else from zero)."""
+        n = num_joints
+        self._warm_start = warm_start
+        self._n = n
+        self._pieces = list(rows)
+        self._costs = list(linear_costs)
+        slack_sizes = [p.size if p.slack_weight is not None else 0 for p in self._pieces]
+        nx = n + sum(slack_sizes)
+        m = sum(p.size for p in self._pieces)
+        self.num_vars = nx
+        self._A = np.zeros((m, nx))
+        self._lower = np.zeros(m)
+        self._upper = np.zeros(m)
+        hessian = np.zeros(nx)
+        hessian[:n] = 2.0 * np.broadcast_to(np.asarray(joint_velocity_weight, float), (n,))
+        # Views of each piece's rows; its slacks' columns are the identity, set once.
+        self._views = []
+        self._slacks: list[slice | None] = []
+        row, col = 0, n
+        for piece, k in zip(self._pieces, slack_sizes, strict=True):
+            rows_ = slice(row, row + piece.size)
+            self._views.append((self._A[rows_, :n], self._lower[rows_], self._upper[rows_]))
+            if k:
+                cols = slice(col, col + k)
+                self._A[rows_, cols] = np.eye(k)
+                hessian[cols] = 2.0 * piece.slack_weight
+                self._slacks.append(cols)
+                col += k
+            else:
+                self._slacks.append(None)
+            row += piece.size
+        prog = MathematicalProgram()
+        x = prog.NewContinuousVariables(nx, "x")
+        self.prog = prog
+        self._H = np.diag(hessian)
+        self._b = np.zeros(nx)
+        self._cost = prog.AddQuadraticCost(self._H, self._b, x, is_convex=True).evaluator()
+        self._constraint = prog.AddLinearConstraint(self._A, self._lower, self._upper, x)
+        self._constraint_evaluator = self._constraint.evaluator()
+        self._solver = OsqpSolver() if solver is None else solver
+        self._options = SolverOptions() if solver_options is None else solver_options
+        self._result = MathematicalProgramResult()
+        self._guess = np.zeros(nx)
+        self._equality = np.concatenate([np.full(p.size, p.equality) for p in self._pieces])
+        # What report() reads: each reported slack's columns (hard rows: none, reported
+        # as 0) and, for each row, the reporting piece it belongs to (-1: none).
+        slack_reports = [
+            (p.slack_status, cols)
+            for p, cols in zip(self._pieces, self._slacks, strict=True)
+            if p.slack_status is not None
+        ]
+        reporting = [p for p in self._pieces if p.active_status is not None]
+        self._report_names = [name for name, _ in slack_reports]
+        self._report_names += [p.active_status for p in reporting]
+        self._slack_start = np.array(
+            [c.start if c else 0 for _, c in slack_reports], dtype=np.int64
+        )
+        self._slack_size = np.array(
+            [c.stop - c.start if c else 0 for _, c in slack_reports], dtype=np.int64
+        )
+        self._row_group = np.concatenate(
+            [
+                np.full(p.size, reporting.index(p) if p in reporting else -1, dtype=np.int64)
+                for p in self._pieces
+            ]
+        )
+        self._report = np.zeros(len(self._report_names))
 
-    def __init__(self, prog, qdot, lower, upper, velocity_limits, margin: float) -> None:
-        self._lower = np.asarray(lower, float) + margin
-        self._upper = np.asarray(upper, float) - margin
-        self._vmax = np.asarray(velocity_limits, float)
-        self._neg_vmax = -self._vmax
-        self._binding = prog.AddBoundingBoxConstraint(-self._vmax, self._vmax, qdot)
-        self._index = np.asarray(prog.FindDecisionVariableIndices(qdot))
-        self._scale = np.maximum(1.0, self._vmax)
-        self.lb = -self._vmax.copy()
-        self.ub = self._vmax.copy()
+    @property
+    def pieces(self) -> list[RowPiece]:
+        return list(self._pieces)
 
-    def update(self, tick: Tick) -> None:
-        # (limit - q) / dt, clipped to [-v_max, v_max]; -inf limits give -v_max.
-        lb = (self._lower - tick.q) / tick.dt
-        ub = (self._upper - tick.q) / tick.dt
-        np.minimum(np.maximum(lb, self._neg_vmax, out=lb), self._vmax, out=lb)
-        np.minimum(np.maximum(ub, self._neg_vmax, out=ub), self._vmax, out=ub)
-        crossed = lb > ub  # only when the margins leave no room: stand still between them
-        if crossed.any():
-            mid = 0.5 * (lb + ub)
-            lb = np.where(crossed, mid, lb)
-            ub = np.where(crossed, mid, ub)
-        self.lb, self.ub = lb, ub
-        self._binding.evaluator().set_bounds(lb, ub)
+    @property
+    def A(self) -> np.ndarray:
+        """This tick's stacked rows (m, num_vars); read only."""
+        return self._A
 
-    def report(self, x, tolerance):
-        qdot = x[self._index]
-        scale = tolerance * self._scale
-        active = (qdot - self.lb <= scale) | (self.ub - qdot <= scale)
-        return (float(np.count_nonzero(active)),)
+    @property
+    def lower(self) -> np.ndarray:
+        return self._lower
+
+    @property
+    def upper(self) -> np.ndarray:
+        return self._upper
+
+    def update(self, state: TaskState, dt: float) -> None:
+        """Every piece writes this tick's rows and linear term; the program gets them."""
+        for piece, (A, lower, upper) in zip(self._pieces, self._views, strict=True):
+            piece.fill(state, dt, A, lower, upper)
+        self._constraint_evaluator.UpdateCoefficients(self._A, self._lower, self._upper)
+        if self._costs:
+            b = self._b
+            b[: self._n] = self._costs[0].linear_term(state)
+            for cost in self._costs[1:]:
+                b[: self._n] += cost.linear_term(state)
+            self._cost.UpdateCoefficients(self._H, b, 0.0, True)
+
+    def solve(self) -> QpSolution:
+        """Solves from the last solution; a solver that throws is a failed solve."""
+        result = self._result
+        try:
+            self._solver.Solve(self.prog, self._guess, self._options, result)
+        except Exception:
+            self.reset()
+            return QpSolution(False, None, 0)
+        if not result.is_success():
+            self.reset()
+            return QpSolution(False, None, 0)
+        x = result.get_x_val()
+        if not math.isfinite(x @ x):
+            self.reset()
+            return QpSolution(False, None, 0)
+        if self._warm_start:
+            self._guess = x
+        return QpSolution(True, x, int(result.get_solver_details().iter))
+
+    def reset(self) -> None:
+        """Forgets the last solution (the next solve starts from zero)."""
+        self._guess = np.zeros(self.num_vars)
+
+    def qdot_bounds(self, piece: RowPiece) -> tuple[np.ndarray, np.ndarray]:
+        """This tick's (lower, upper) of ``piece`` (e.g. the joint limits)."""
+        i = self._pieces.index(piece)
+        _, lower, upper = self._views[i]
+        return lower, upper
+
+    @property
+    def report_names(self) -> list[str]:
+        """The names of :meth:`report`'s entries, in order."""
+        return list(self._report_names)
+
+    def report(self, x: np.ndarray, tolerance: float) -> np.ndarray:
+        """Each piece's status entries at the solution ``x`` (named by
+        ``report_names``): its slack (value, or norm for several rows), then how many of
+        its inequality rows are at a bound (within ``tolerance``, relative to
+        max(1, |bound|)), in one compiled pass over the rows."""
+        _fast_kernels.qp_report(
+            self._A, x, self._lower, self._upper, tolerance, self._equality, self._row_group,
+            self._slack_start, self._slack_size, self._report,
+        )  # fmt: skip
+        return self._report

@@ -2,7 +2,7 @@
 
 import json
 
-from tests.cli_helpers import redres
+from helpers import redres
 
 
 def test_bench_quick_writes_a_valid_bench_json(tmp_path):
@@ -14,15 +14,26 @@ def test_bench_quick_writes_a_valid_bench_json(tmp_path):
         stats = data["jacobian_derivative_us"][key]
         assert set(stats) >= {"median", "p10", "p90"}
         assert 0 < stats["p10"] <= stats["median"] <= stats["p90"]
-    for key in ("controller_tick_us", "diffik_tick_us"):
+    for key in ("controller_tick_us", "diffik_tick_us", "simulation_tick_us"):
         assert data[key]["median"] > 0
-    assert {"eta0_gradient", "alpha_x_gradient", "all_of_one_tick_numba"} <= set(
+    assert {"eta0_gradient", "alpha_x_gradient", "all_of_one_tick_dispatcher", "task_state"} <= set(
         data["measures_us"]
     )
     assert data["ratio_tick_vs_diffik"] > 0 and data["speedup_analytic_vs_autodiff"] > 0
+    assert data["ratio_simulation_tick_vs_diffik"] == (
+        data["simulation_tick_us"]["median"] / data["diffik_tick_us"]["median"]
+    )
+    # Iterations with and without the previous solution, both measured.
+    ws = data["warm_start"]
+    for scaling in (1, 10):
+        for start in ("previous_solution", "zero"):
+            assert ws[f"scaling_{scaling}_from_{start}"]["mean_iterations"] > 0
+    p = data["provenance"]
+    assert {"commit", "dirty", "date", "versions", "machine"} <= set(p)
+    assert p["versions"]["drake"].startswith("1.51")
     assert data["analytic_vs_autodiff_max_abs_error"] < 1e-12  # what was timed is right
     assert data["diffik_status"].endswith("kSolutionFound")
     for mode in ("kinematic", "dynamic"):
         assert data["simulation"][f"real_time_factor_{mode}"]["real_time_factor"] > 0
-    assert len(data["osqp_settings"]) == 6
+    assert len(data["osqp_settings"]) == 7
     assert "controller tick / DiffIK" in (out / "bench.md").read_text()

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import redres
 from PIL import Image
 
-from diagrams.config import Config
-from diagrams.tracing import simulate
-from tests.cli_helpers import redres
+from redres.diagrams.config import Config
+from redres.diagrams.tracing import simulate
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 if CHROMIUM is None:

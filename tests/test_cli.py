@@ -4,8 +4,9 @@ import json
 
 import numpy as np
 import pytest
+from helpers import redres
 
-from tests.cli_helpers import redres
+from redres.diagrams.logs import RunLogs
 
 REQUIRED_SUMMARY_KEYS = {
     "method": None,
@@ -72,7 +73,6 @@ def test_logs_hold_every_signal_with_names(trace_dir):
         "commanded_velocity",
         "velocity",
         "reference",
-        "p_WT",
         "measures",
         "status",
     ):
@@ -80,7 +80,12 @@ def test_logs_hold_every_signal_with_names(trace_dir):
         assert logs[name].shape[1] == logs[f"{name}_columns"].size
         assert np.all(np.isfinite(logs[name]))
     assert "eta0" in list(logs["measures_columns"])
+    assert "p_WT_x" in list(logs["measures_columns"])
     assert "controller:" in str(logs["config_yaml"])
+    # The loader gives named access to the same arrays.
+    named = RunLogs.load(trace_dir / "logs.npz")
+    np.testing.assert_array_equal(named.column("measures", "eta0"), logs["measures"][:, 0])
+    assert named.p_WT.shape == (n, 3)
 
 
 def test_config_prints_yaml_that_config_accepts_back(tmp_path):

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from diagrams.config import (
+from redres.diagrams.config import (
     Config,
     ConfigError,
     dump_config,
@@ -67,11 +67,11 @@ def test_empty_file_gives_the_defaults(tmp_path):
         ("plate: {xyz: [1, 2]}", "plate.xyz = [1.0, 2.0]: must have 3 entries"),
         ("lissajous: {a: -0.1}", "lissajous.a = -0.1: must be > 0"),
         ("lissajous: {omega_x: .inf}", "lissajous.omega_x = inf: must be a finite number"),
-        ("controller: {method: 3}", "controller.method = 3: must be 0, 1 or 2"),
+        ("controller: {method: 3}", "controller.method = 3: must be one of 0, 1, 2"),
         ("controller: {b2: 1.5}", "controller.b2 = 1.5: must be in (0, 1]"),
         ("controller: {b2: 0}", "controller.b2 = 0.0: must be in (0, 1]"),
         ("controller: {b0: -1}", "controller.b0 = -1.0: must be >= 0"),
-        ("controller: {w1: -5}", "controller.w1 = -5.0: must be >= 0"),
+        ("controller: {w1: -5}", "controller.w1 = -5.0: must be > 0"),
         ("controller: {control_rate: 0}", "controller.control_rate = 0.0: must be > 0"),
         ("controller: {formulation: torque}", "controller.formulation = 'torque'"),
         ("simulation: {duration: 0}", "simulation.duration = 0.0: must be > 0"),
@@ -104,3 +104,31 @@ def test_validate_catches_programmatic_changes():
     c.controller.k1 = float("nan")
     with pytest.raises(ConfigError, match="controller.k1 = nan: must be a finite number"):
         validate_config(c)
+
+
+@pytest.mark.parametrize(
+    "text, value",
+    [("1e8", 1e8), ("1.0e-4", 1e-4), (".5", 0.5), ("-3", -3.0), ("+2.5E3", 2.5e3), ("7", 7.0)],
+)
+def test_every_float_syntax_a_user_writes_is_a_number(text, value):
+    """YAML 1.2 numbers (PyYAML's YAML 1.1 would read ``1e8`` as a string)."""
+    c = parse_config(f"lissajous: {{delta_y: {text}}}", "t.yaml")
+    assert c.lissajous.delta_y == value
+    assert isinstance(c.lissajous.delta_y, float)
+
+
+def test_the_readme_example_w0_1e8_is_accepted():
+    assert parse_config("controller: {w0: 1e8, w1: 1e7}", "t.yaml").controller.w0 == 1e8
+
+
+def test_integers_stay_integers_and_strings_stay_strings():
+    c = parse_config("controller: {method: 1, formulation: force}", "t.yaml")
+    assert c.controller.method == 1 and isinstance(c.controller.method, int)
+    with pytest.raises(ConfigError, match="controller.method = 1.0: must be an integer"):
+        parse_config("controller: {method: 1e0}", "t.yaml")
+
+
+def test_the_loader_refuses_python_tags():
+    """A configuration is data: the safe loader builds no Python object from a tag."""
+    with pytest.raises(ConfigError, match="malformed YAML"):
+        parse_config("arm: !!python/object/apply:os.system ['echo hacked']", "t.yaml")

@@ -5,12 +5,13 @@ import json
 
 import numpy as np
 import pytest
+from helpers import redres
 
-from diagrams.config import Config
-from diagrams.optimize import MEASURES, climb, task_directions
-from diagrams.reproduce import FAILS, HOLDS, evaluate_claims
-from diagrams.tracing import arm_kinematics
-from tests.cli_helpers import redres
+from redres.diagrams.arm import arm_kinematics
+from redres.diagrams.config import Config
+from redres.diagrams.experiments.claims import FAILS, HOLDS, Results, evaluate_claims
+from redres.diagrams.experiments.optimize import MEASURES, climb, task_directions
+from redres.diagrams.summary import RunSummary
 
 
 @pytest.fixture(scope="module")
@@ -119,15 +120,17 @@ def test_numeric_gradient_climb_and_the_cli(tmp_path):
 
 
 def _summary(e_rms, alpha, beta, ratio=0.15, eta0_min=0.1, eta2_min=0.95):
-    return {
-        "tracking_error_m": {"rms": e_rms},
-        "eta0": {"min": eta0_min, "bound_b0": 0.03},
-        "eta2": {"min": eta2_min, "bound_b2": 0.866},
-        "alpha_x": {"mean": alpha},
-        "beta_z": {"mean": beta},
-        "w_beta_over_w_alpha": {"mean": ratio},
-        "cos_phi": {"mean": 1 - ratio},
-    }
+    return RunSummary.from_json(
+        {
+            "tracking_error_m": {"rms": e_rms},
+            "eta0": {"min": eta0_min, "bound": 0.03},
+            "eta2": {"min": eta2_min, "bound": 0.866},
+            "alpha_x": {"mean": alpha},
+            "beta_z": {"mean": beta},
+            "w_beta_over_w_alpha": {"mean": ratio},
+            "cos_phi": {"mean": 1 - ratio},
+        }
+    )
 
 
 def _optimize(eta0_a, eta0_n, direct, at_eta0):
@@ -143,31 +146,31 @@ def _optimize(eta0_a, eta0_n, direct, at_eta0):
 
 
 def test_verdicts_hold_when_the_numbers_say_so():
-    results = {
-        "compare": {
+    results = Results(
+        compare={
             "0": _summary(1.0e-3, 0.30, 1.8),
             "1": _summary(0.9e-3, 0.33, 1.8),
             "2": _summary(0.9e-3, 0.35, 1.7),
         },
-        "optimize": _optimize(0.09, 0.06, 0.33, 0.28),
-    }
+        optimize=_optimize(0.09, 0.06, 0.33, 0.28),
+    )
     verdicts = {c.key: c.verdict for c in evaluate_claims(results)}
     assert set(verdicts.values()) == {HOLDS}, verdicts
 
 
 def test_a_failing_claim_is_reported_as_failed():
     """Constructed numbers where each claim fails: every verdict says so."""
-    results = {
+    results = Results(
         # method 1 tracks worse than method 0; method 2 has the smaller alpha_x and the
         # bigger beta_z; the weight ratio is far from 0.15; method 0 crosses b0.
-        "compare": {
+        compare={
             "0": _summary(1.0e-3, 0.30, 1.8, eta0_min=0.01),
             "1": _summary(1.2e-3, 0.35, 1.7),
             "2": _summary(0.9e-3, 0.33, 1.9, 0.6),
         },
         # the numeric gradient wins; the direct climbs end below the eta0 optimum's values
-        "optimize": _optimize(0.06, 0.09, 0.25, 0.28),
-    }
+        optimize=_optimize(0.06, 0.09, 0.25, 0.28),
+    )
     claims = {c.key: c for c in evaluate_claims(results)}
     for key in (
         "fig4_analytic_beats_numeric",

@@ -1,20 +1,20 @@
 """ArmKinematics against exact oracles: Drake's Jacobian and its AutoDiffXd plant."""
 
 import numpy as np
+import oracles
 import pytest
-from pydrake.math import RigidTransform
-from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
-
-from models import PR2_LEFT_ARM
-from systems.kinematics import ArmKinematics, KinematicsError, load_arm_plant
-from tests import oracles
-from tests.conftest import (
+from helpers import (
     NUM_RANDOM_CONFIGURATIONS,
     ORACLE_TOLERANCE,
     PRISMATIC_URDF,
     random_configurations,
 )
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from redres.models import PR2_LEFT_ARM
+from redres.systems.kinematics import ArmKinematics, KinematicsError, load_arm_plant
 
 
 def test_jacobian_matches_drake_spatial_velocity_jacobian(arm, record_error):
@@ -66,9 +66,11 @@ def test_evaluate_returns_everything_consistently(arm):
     np.testing.assert_array_equal(r.J_t, r.J[:3])
     np.testing.assert_array_equal(r.H_w, r.H[:, 3:])
     np.testing.assert_array_equal(r.p_WT, kin.tool_pose(q).translation())
-    # The cache returns the same object for the same q, a new one for another q.
-    assert kin.evaluate(q.copy()) is r
-    assert kin.evaluate(q + 1e-3) is not r
+    # No memo: a pure function of q, whose result does not alias the caller's q.
+    again = kin.evaluate(q.copy())
+    np.testing.assert_array_equal(again.J, r.J)
+    q[0] += 1.0
+    assert r.q[0] != q[0]
 
 
 def test_constructed_from_an_existing_plant_with_more_bodies():
@@ -78,7 +80,7 @@ def test_constructed_from_an_existing_plant_with_more_bodies():
 
     plant = MultibodyPlant(0.0)
     box = plant.AddRigidBody("box", SpatialInertia(1.0, np.zeros(3), UnitInertia(1, 1, 1)))
-    from systems.kinematics import add_arm_model
+    from redres.systems.kinematics import add_arm_model
 
     add_arm_model(plant, PR2_LEFT_ARM)
     plant.Finalize()

@@ -2,11 +2,11 @@
 the paper's own formulas (determinants and inverses), on both arms; plus properties."""
 
 import numpy as np
+import oracles
 import pytest
+from helpers import NUM_RANDOM_CONFIGURATIONS, ORACLE_TOLERANCE, random_configurations
 
-from systems import measures as m
-from tests import oracles
-from tests.conftest import NUM_RANDOM_CONFIGURATIONS, ORACLE_TOLERANCE, random_configurations
+from redres.systems import measures as m
 
 
 def _random_unit(rng) -> np.ndarray:
@@ -181,7 +181,7 @@ def test_evaluate_task_measures_equals_the_single_functions(samples):
 
 def test_fast_path_and_svd_path_agree_with_the_oracle(samples, record_error):
     """Both implementations of evaluate_task_measures against the AutoDiffXd oracle."""
-    from systems import _fast_kernels
+    from redres.systems import _fast_kernels
 
     case, _, data = samples
     for _, r, ad, x_C, z_C in data:
@@ -216,9 +216,9 @@ def test_fast_path_and_svd_path_agree_with_the_oracle(samples, record_error):
 
 
 def test_singular_configurations_take_the_svd_path():
-    from models import PR2_LEFT_ARM
-    from systems import _fast_kernels
-    from systems.kinematics import ArmKinematics
+    from redres.models import PR2_LEFT_ARM
+    from redres.systems import _fast_kernels
+    from redres.systems.kinematics import ArmKinematics
 
     kin = ArmKinematics.from_file(PR2_LEFT_ARM, "l_gripper_tool_frame")
     r = kin.evaluate(np.zeros(7))  # stretched out: singular
@@ -297,8 +297,8 @@ def test_principal_angle_of_a_known_angle():
 
 def test_singular_configurations_are_finite():
     """A Jacobian with a lost direction: eta0 = 0 exactly, alpha -> 0, everything finite."""
-    from models import PR2_LEFT_ARM
-    from systems.kinematics import ArmKinematics
+    from redres.models import PR2_LEFT_ARM
+    from redres.systems.kinematics import ArmKinematics
 
     kin = ArmKinematics.from_file(PR2_LEFT_ARM, "l_gripper_tool_frame")
     # The PR2 stretched out straight (elbow and wrist at 0) is singular.

@@ -5,8 +5,8 @@ import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from models import IIWA14_LIKE, PR2_LEFT_ARM
-from systems.kinematics import ArmKinematics
+from redres.models import IIWA14_LIKE, PR2_LEFT_ARM
+from redres.systems.kinematics import ArmKinematics
 
 PR2_JOINTS = [
     # name, lower [rad], upper [rad], velocity limit [rad/s] (method.md table)

@@ -7,16 +7,18 @@ import numpy as np
 import pytest
 from pydrake.solvers import MathematicalProgramResult, SolutionResult
 
-from diagrams.config import Config
-from systems import measures as m
-from systems.kinematics import ArmKinematics
-from systems.qp_controller import (
+from redres.diagrams.config import Config
+from redres.systems import measures as m
+from redres.systems.kinematics import ArmKinematics
+from redres.systems.qp_controller import (
     STATUS_NAMES,
+    OsqpSettings,
+    TaskQp,
     TaskQpController,
     TaskQpParameters,
-    TaskQpSolver,
     status_index,
 )
+from redres.systems.task_state import ContactReference, evaluate_task_state
 
 CONFIG = Config()
 Q0 = np.array(CONFIG.arm.initial_positions)
@@ -32,15 +34,25 @@ def _params(**kw) -> TaskQpParameters:
     return dataclasses.replace(TaskQpParameters(), **kw)
 
 
+#: OSQP solved tightly, for the tests that compare with a closed-form answer (they test
+#: the formulation; the default tolerance 1e-4 leaves ~1e-9 rad/s on a command of 1e-2).
+TIGHT = OsqpSettings(eps_abs=1e-10, eps_rel=1e-10, polishing=True)
+
+
+def _state(kin, q, p_WC, v_WC=np.zeros(3), R_WC=R_WC):  # noqa: B008
+    """The evaluator's task state for q [rad] and the reference (p_WC [m], v_WC [m/s])."""
+    return evaluate_task_state(kin.chain, q, ContactReference(p_WC, v_WC, R_WC))
+
+
 def test_tracking_only_has_the_damped_least_squares_answer(kin):
     """Method 0 with the inequality rows inactive: eliminating nu1 = r - J_t qdot,
     qdot = argmin q |qdot|^2 + w1 |r - J_t qdot|^2 = (q I + w1 J_t^T J_t)^-1 w1 J_t^T r."""
-    p = _params(method=0, k1=5.0, w1=1e4, joint_velocity_weight=2.0)
-    qp = TaskQpSolver(kin, p)
+    p = _params(method=0, k1=5.0, w1=1e4, joint_velocity_weight=2.0, solver=TIGHT)
+    qp = TaskQp(kin, p)
     r = kin.evaluate(Q0)
     e = np.array([0.004, -0.002, 0.003])  # [m] the tool is off the reference by e
     p_WC = r.p_WT - e
-    qdot, status = qp.solve(Q0, p_WC, np.zeros(3), R_WC)
+    qdot, status = qp.solve(_state(kin, Q0, p_WC, np.zeros(3), R_WC))
     J = r.J_t
     rhs = -p.k1 * e
     expected = np.linalg.solve(2.0 * np.eye(7) + p.w1 * J.T @ J, p.w1 * J.T @ rhs)
@@ -58,15 +70,15 @@ def test_feedforward_adds_the_reference_velocity(kin):
     above) with feed-forward, and not at all without."""
     r = kin.evaluate(Q0)
     v_WC = np.array([0.002, 0.001, 0.0])  # [m/s]
-    p = _params(method=0)
+    p = _params(method=0, solver=TIGHT)
     J = r.J_t
     damped = J @ np.linalg.solve(
         p.joint_velocity_weight * np.eye(7) + p.w1 * J.T @ J, p.w1 * J.T @ v_WC
     )
     assert np.linalg.norm(damped - v_WC) < 0.02 * np.linalg.norm(v_WC)  # ~1 % damping
     for feedforward, expected in ((True, damped), (False, np.zeros(3))):
-        qp = TaskQpSolver(kin, dataclasses.replace(p, feedforward=feedforward))
-        qdot, _ = qp.solve(Q0, r.p_WT, v_WC, R_WC)
+        qp = TaskQp(kin, dataclasses.replace(p, feedforward=feedforward))
+        qdot, _ = qp.solve(_state(kin, Q0, r.p_WT, v_WC, R_WC))
         np.testing.assert_allclose(J @ qdot, expected, rtol=1e-5, atol=1e-9)
 
 
@@ -74,12 +86,12 @@ def _climb(kin, params, steps=40):
     """Ticks with the reference kept at the tool tip: only the posture terms move q."""
     q = Q0.copy()
     values = []
-    qp = TaskQpSolver(kin, params)
+    qp = TaskQp(kin, params)
     for _ in range(steps):
         r = kin.evaluate(q)
         tm = m.evaluate_task_measures(r.J, r.H, R_WC[:, 0], R_WC[:, 2], r.R_WT[:, 2], False)
         values.append((tm.alpha_x, tm.gamma_x, r.p_WT.copy()))
-        qdot, status = qp.solve(q, r.p_WT, np.zeros(3), R_WC)
+        qdot, status = qp.solve(_state(kin, q, r.p_WT, np.zeros(3), R_WC))
         assert status[status_index("solver_success")] == 1
         q = q + params.control_period * qdot
     return values
@@ -104,17 +116,17 @@ def test_force_formulation_decreases_gamma_x_and_still_increases_alpha_x(kin, me
 
 
 def test_method_0_holds_still_on_the_reference(kin):
-    qp = TaskQpSolver(kin, _params(method=0))
+    qp = TaskQp(kin, _params(method=0))
     r = kin.evaluate(Q0)
-    qdot, _ = qp.solve(Q0, r.p_WT, np.zeros(3), R_WC)
+    qdot, _ = qp.solve(_state(kin, Q0, r.p_WT, np.zeros(3), R_WC))
     np.testing.assert_allclose(qdot, 0.0, atol=1e-8)
 
 
 def test_singularity_row_pushes_eta0_up_when_the_bound_is_above(kin):
     r = kin.evaluate(Q0)
     eta0 = m.manipulability(r.J)
-    qp = TaskQpSolver(kin, _params(method=0, b0=eta0 + 0.01, k0=1.0))
-    qdot, status = qp.solve(Q0, r.p_WT, np.zeros(3), R_WC)
+    qp = TaskQp(kin, _params(method=0, b0=eta0 + 0.01, k0=1.0, solver=TIGHT))
+    qdot, status = qp.solve(_state(kin, Q0, r.p_WT, np.zeros(3), R_WC))
     grad = m.manipulability_gradient(r.J, r.H)
     # The row asks for d eta0/dt >= k0 (b0 - eta0) = d = 0.01 /s. Active, with the slacks
     # eliminated (nu1 = -J_t qdot, nu0 = d - g^T qdot), the QP is unconstrained:
@@ -139,9 +151,9 @@ def test_joint_limits_are_hard(kin):
     q = Q0.copy()
     q[3] = lower[3] + 0.02  # the elbow exactly at the margin
     p = _params(method=2, velocity_limit_scale=0.1)
-    qp = TaskQpSolver(kin, p)
+    qp = TaskQp(kin, p)
     r = kin.evaluate(q)
-    qdot, status = qp.solve(q, r.p_WT + np.array([0.3, -0.3, 0.3]), np.zeros(3), R_WC)
+    qdot, status = qp.solve(_state(kin, q, r.p_WT + np.array([0.3, -0.3, 0.3])))
     vmax = 0.1 * kin.velocity_limits
     assert np.all(np.abs(qdot) <= vmax + 1e-12)
     assert q[3] + p.control_period * qdot[3] >= lower[3] + 0.02 - 1e-12
@@ -152,9 +164,9 @@ def test_outside_a_limit_the_box_asks_for_a_return(kin):
     lower = kin.position_lower_limits
     q = Q0.copy()
     q[1] = lower[1] - 0.05  # beyond the limit
-    qp = TaskQpSolver(kin, _params(method=0))
+    qp = TaskQp(kin, _params(method=0))
     r = kin.evaluate(q)
-    qdot, status = qp.solve(q, r.p_WT, np.zeros(3), R_WC)
+    qdot, status = qp.solve(_state(kin, q, r.p_WT, np.zeros(3), R_WC))
     assert qdot[1] > 0 and status[status_index("solver_success")] == 1
 
 
@@ -174,9 +186,9 @@ class _FailingSolver:
 
 @pytest.mark.parametrize("raise_error", [False, True])
 def test_injected_solver_failure_falls_back_to_zero_velocity(kin, raise_error):
-    qp = TaskQpSolver(kin, _params(), solver=_FailingSolver(raise_error))
+    qp = TaskQp(kin, _params(), solver=_FailingSolver(raise_error))
     r = kin.evaluate(Q0)
-    qdot, status = qp.solve(Q0, r.p_WT + 0.01, np.zeros(3), R_WC, previous_fallbacks=3)
+    qdot, status = qp.solve(_state(kin, Q0, r.p_WT + 0.01), previous_fallbacks=3)
     np.testing.assert_array_equal(qdot, np.zeros(7))
     assert status[status_index("fallback")] == 1
     assert status[status_index("solver_success")] == 0
@@ -185,21 +197,23 @@ def test_injected_solver_failure_falls_back_to_zero_velocity(kin, raise_error):
 
 
 def test_real_osqp_failure_with_one_iteration_falls_back(kin):
-    qp = TaskQpSolver(kin, _params(max_iter=1, polishing=False))
+    qp = TaskQp(kin, _params(solver=OsqpSettings(max_iter=1, polishing=False)))
     r = kin.evaluate(Q0)
-    qdot, status = qp.solve(Q0, r.p_WT + 0.01, np.zeros(3), R_WC)
+    qdot, status = qp.solve(_state(kin, Q0, r.p_WT + 0.01, np.zeros(3), R_WC))
     assert status[status_index("fallback")] == 1
     np.testing.assert_array_equal(qdot, 0.0)
 
 
 @pytest.mark.parametrize("bad", ["q", "p_WC", "v_WC", "R_WC"])
 def test_non_finite_inputs_fall_back(kin, bad):
-    qp = TaskQpSolver(kin, _params())
+    qp = TaskQp(kin, _params())
     r = kin.evaluate(Q0)
     inputs = {"q": Q0.copy(), "p_WC": r.p_WT.copy(), "v_WC": np.zeros(3), "R_WC": np.eye(3)}
     inputs[bad] = inputs[bad].astype(float)
     inputs[bad].flat[0] = np.nan if bad != "v_WC" else np.inf
-    qdot, status = qp.solve(inputs["q"], inputs["p_WC"], inputs["v_WC"], inputs["R_WC"])
+    state = _state(kin, inputs["q"], inputs["p_WC"], inputs["v_WC"], inputs["R_WC"])
+    assert not state.valid
+    qdot, status = qp.solve(state)
     np.testing.assert_array_equal(qdot, 0.0)
     assert status[status_index("fallback")] == 1
     assert np.all(np.isfinite(status))
@@ -212,14 +226,12 @@ def test_system_in_isolation_matches_the_solver(kin):
     r = kin.evaluate(Q0)
     p_WC = r.p_WT + np.array([0.001, 0.0, -0.002])
     v_WC = np.array([0.002, 0.0, 0.0])
-    dut.GetInputPort("position").FixValue(context, Q0)
-    dut.GetInputPort("p_WC").FixValue(context, p_WC)
-    dut.GetInputPort("v_WC").FixValue(context, v_WC)
-    dut.GetInputPort("R_WC").FixValue(context, np.eye(3).flatten(order="F"))
+    state = _state(kin, Q0, p_WC, v_WC, np.eye(3))
+    dut.GetInputPort("task_state").FixValue(context, state)
     # Before any tick the command is zero.
     np.testing.assert_array_equal(dut.GetOutputPort("commanded_velocity").Eval(context), 0.0)
     update = dut.EvalUniquePeriodicDiscreteUpdate(context)
-    qdot_expected, status_expected = TaskQpSolver(kin, params).solve(Q0, p_WC, v_WC, np.eye(3))
+    qdot_expected, status_expected = TaskQp(kin, params).solve(state)
     np.testing.assert_allclose(update.get_vector(0).CopyToVector(), qdot_expected, atol=1e-12)
     status = update.get_vector(1).CopyToVector()
     assert status.shape == (len(STATUS_NAMES),)
@@ -234,10 +246,7 @@ def test_system_in_isolation_matches_the_solver(kin):
 def test_fallbacks_accumulate_in_the_system_state(kin):
     dut = TaskQpController(kin, _params(), solver=_FailingSolver())
     context = dut.CreateDefaultContext()
-    dut.GetInputPort("position").FixValue(context, Q0)
-    dut.GetInputPort("p_WC").FixValue(context, np.zeros(3))
-    dut.GetInputPort("v_WC").FixValue(context, np.zeros(3))
-    dut.GetInputPort("R_WC").FixValue(context, np.eye(3).flatten(order="F"))
+    dut.GetInputPort("task_state").FixValue(context, _state(kin, Q0, np.zeros(3)))
     for _ in range(3):
         context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
     status = dut.GetOutputPort("status").Eval(context)

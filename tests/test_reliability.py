@@ -12,16 +12,15 @@ import time
 
 import numpy as np
 import pytest
+from helpers import PRISMATIC_URDF, REDRES, ROOT, redres
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from diagrams.config import Config
-from diagrams.tracing import simulate
-from models import PR2_LEFT_ARM
-from systems import measures as m
-from systems.kinematics import ArmKinematics
-from tests.cli_helpers import ROOT, redres
-from tests.conftest import PRISMATIC_URDF
+from redres.diagrams.config import Config
+from redres.diagrams.tracing import simulate
+from redres.models import PR2_LEFT_ARM
+from redres.systems import measures as m
+from redres.systems.kinematics import ArmKinematics
 
 # ------------------------------------------------------------ bad input, exit 2
 
@@ -37,8 +36,8 @@ def _bad_inputs(tmp):
         ("controller: {control_rate: -200}", "controller.control_rate = -200.0: must be > 0"),
         ("controller: {b2: 1.2}", "controller.b2 = 1.2: must be in (0, 1]"),
         ("controller: {b0: -0.1}", "controller.b0 = -0.1: must be >= 0"),
-        ("controller: {w2: -1}", "controller.w2 = -1.0: must be >= 0"),
-        ("controller: {method: 5}", "controller.method = 5: must be 0, 1 or 2"),
+        ("controller: {w2: -1}", "controller.w2 = -1.0: must be > 0"),
+        ("controller: {method: 5}", "controller.method = 5: must be one of 0, 1, 2"),
         ("simulation: {duration: -3}", "simulation.duration = -3.0: must be > 0"),
         (
             "simulation: {mode: dynamic, time_step: 0.0007}",
@@ -134,15 +133,15 @@ def test_hard_tasks_complete_with_warnings_and_nothing_non_finite(name):
     changes, expected = HARD_TASKS[name]
     run = simulate(_hard(**changes))
     s = run.summary
-    assert run.complete and s["complete"]
+    assert run.complete and s.complete
     for key, value in run.logs.items():
         assert np.all(np.isfinite(value)), key
-    json.dumps(s, allow_nan=False)  # no NaN or inf anywhere in the summary
-    text = " ".join(s["warnings"])
+    json.dumps(s.to_json(), allow_nan=False)  # no NaN or inf anywhere in the summary
+    text = " ".join(s.warnings)
     for phrase in expected:
-        assert phrase in text, s["warnings"]
+        assert phrase in text, s.warnings
     # the slacks took what could not be done, and no tick needed the fallback
-    assert s["solver"]["fallback_ticks"] == 0
+    assert s.solver.fallback_ticks == 0
 
 
 def test_hard_task_through_the_cli_exits_0(tmp_path):
@@ -177,43 +176,41 @@ class _FlakySolver:
 
 
 def test_injected_solver_failures_in_the_loop_are_counted_and_safe(monkeypatch):
-    import systems.qp_controller as qc
+    import redres.systems.qp_controller as qc
 
     solver = _FlakySolver()
-    original = qc.TaskQpSolver.__init__
+    original = qc.TaskQp.__init__
 
-    def init(self, kin, params, solver_arg=None, measure_cache=None):
-        original(self, kin, params, solver, measure_cache)
+    def init(self, kin, params, solver_arg=None):
+        original(self, kin, params, solver)
 
-    monkeypatch.setattr(qc.TaskQpSolver, "__init__", init)
+    monkeypatch.setattr(qc.TaskQp, "__init__", init)
     run = simulate(_hard(simulation__duration=2.0))
     s = run.summary
-    assert s["solver"]["fallback_ticks"] == s["solver"]["failures"] == 400 // 5
-    assert any("fell back to zero velocity" in w for w in s["warnings"])
-    status = run.logs["status"]
-    assert status[-1, run.column_names["status"].index("fallback_count")] == 80
+    assert s.solver.fallback_ticks == s.solver.failures == 400 // 5
+    assert any("fell back to zero velocity" in w for w in s.warnings)
+    assert run.logs.column("status", "fallback_count")[-1] == 80
     # a fallback tick commands exactly zero
-    fallback = status[1:, run.column_names["status"].index("fallback")] == 1
+    fallback = run.logs.column("status", "fallback")[1:] == 1
     np.testing.assert_array_equal(run.logs["commanded_velocity"][1:][fallback], 0.0)
     assert np.all(np.isfinite(run.logs["commanded_velocity"]))
 
 
 def test_non_finite_reference_in_the_loop_falls_back(monkeypatch):
     """A reference that turns NaN for a while: zero commands, counted, then recovery."""
-    import systems.lissajous_reference as lr
+    import redres.systems.lissajous_reference as lr
 
-    original = lr._lissajous_point
+    original = lr._lissajous_vector
 
-    def flaky(t, params, R_WP, p_WP):
-        p, v, R = original(t, params, R_WP, p_WP)
+    def flaky(t, params, R_WP, p_WP, w_WP, v_WP, out):
+        original(t, params, R_WP, p_WP, w_WP, v_WP, out)
         if 0.5 <= t < 0.6:
-            p = p * np.nan
-        return p, v, R
+            out[0:3] = np.nan
 
-    monkeypatch.setattr(lr, "_lissajous_point", flaky)
+    monkeypatch.setattr(lr, "_lissajous_vector", flaky)
     run = simulate(_hard(simulation__duration=1.5))
     s = run.summary
-    assert s["solver"]["fallback_ticks"] == 20  # 0.1 s at 200 Hz
+    assert s.solver.fallback_ticks == 20  # 0.1 s at 200 Hz
     assert np.all(np.isfinite(run.logs["commanded_velocity"]))
     assert np.all(np.isfinite(run.logs["position"]))
 
@@ -221,7 +218,7 @@ def test_non_finite_reference_in_the_loop_falls_back(monkeypatch):
 def test_ctrl_c_stops_cleanly_and_writes_what_ran(tmp_path):
     out = tmp_path / "interrupted"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "diagrams.cli", "trace", "--duration", "300", "--out", str(out)],
+        [*REDRES, "trace", "--duration", "300", "--out", str(out)],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -294,7 +291,7 @@ def test_parallel_runs_into_different_directories_do_not_interfere(tmp_path):
 
 
 def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
-    from diagrams.outputs import atomic_write
+    from redres.diagrams.experiments.outputs import atomic_write
 
     target = tmp_path / "x.json"
     target.write_text("old")

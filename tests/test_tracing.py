@@ -2,15 +2,17 @@
 both modes, both arms."""
 
 import copy
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from diagrams.config import Config, load_config
-from diagrams.tracing import MakeTracingDiagram, simulate
-from models import MODELS_DIR
+from redres.diagrams.config import Config, load_config
+from redres.diagrams.tracing import MakeTracingDiagram, simulate
+from redres.models import model_path
 
 DURATION = 8.0  # [s] 1600 ticks; settle time 5 s = 25 tracking time constants
+DATA = Path(__file__).parent / "data"
 
 
 def _config(**sections) -> Config:
@@ -38,12 +40,12 @@ def test_each_method_tracks_within_the_lag_and_keeps_its_bounds(runs, method):
     run = runs[method]
     s = run.summary
     c = run.config
-    assert s["complete"] and s["ticks"] == round(DURATION * c.controller.control_rate)
-    assert s["solver"]["failures"] == 0 and s["solver"]["fallback_ticks"] == 0
-    assert s["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
-    assert s["eta0"]["min"] >= c.controller.b0
-    assert s["eta2"]["min"] >= c.controller.b2
-    assert s["warnings"] == []
+    assert s.complete and s.ticks == round(DURATION * c.controller.control_rate)
+    assert s.solver.failures == 0 and s.solver.fallback_ticks == 0
+    assert s.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
+    assert s.eta0.min >= c.controller.b0
+    assert s.eta2.min >= c.controller.b2
+    assert s.warnings == []
     for name, value in run.logs.items():
         assert np.all(np.isfinite(value)), name
 
@@ -63,7 +65,7 @@ def test_tracking_converges_from_an_offset_start():
     run = simulate(c)
     e = run.logs["measures"][:, 1]
     assert e[0] > 0.02  # [m] starts centimetres off the curve
-    assert run.summary["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
+    assert run.summary.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
 
 
 @pytest.mark.parametrize(
@@ -85,15 +87,14 @@ def test_a_bound_above_the_start_is_restored_and_held(column, key, bound, tolera
     assert m[0, column] < bound
     late = t >= 5.0  # five time constants 1 / k
     assert np.all(m[late, column] >= bound - tolerance)
-    assert run.summary["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
+    assert run.summary.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
 
 
 def test_two_identical_runs_give_identical_summaries():
     a = simulate(_config(controller__method=2)).summary
     b = simulate(_config(controller__method=2)).summary
     for s in (a, b):
-        s.pop("wall_time_s")
-        s.pop("real_time_factor")
+        s.wall_time_s = s.real_time_factor = None
     assert a == b
 
 
@@ -101,22 +102,22 @@ def test_dynamic_mode_tracks_like_the_kinematic_mode(runs):
     c = _config(controller__method=2, simulation__mode="dynamic")
     dyn = simulate(c)
     s = dyn.summary
-    assert s["mode"] == "dynamic" and s["solver"]["fallback_ticks"] == 0
-    assert s["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
+    assert s.mode == "dynamic" and s.solver.fallback_ticks == 0
+    assert s.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
     # The joint controller follows the command closely: same task, nearly the same path.
-    kin_path = runs[2].logs["p_WT"]
-    assert np.max(np.linalg.norm(dyn.logs["p_WT"] - kin_path, axis=1)) < 2e-4  # [m]
+    kin_path = runs[2].logs.p_WT
+    assert np.max(np.linalg.norm(dyn.logs.p_WT - kin_path, axis=1)) < 2e-4  # [m]
     assert np.all(np.isfinite(dyn.logs["velocity"]))
 
 
 def test_the_iiwa_runs_by_configuration_alone():
-    c = load_config(MODELS_DIR / "iiwa14_like.yaml")
+    c = load_config(model_path("iiwa14_like.yaml"))
     c.simulation.duration = DURATION
     run = simulate(c)
     s = run.summary
-    assert s["solver"]["fallback_ticks"] == 0
-    assert s["tracking_error_after_settle_m"]["max"] <= 1.05 * _lag_bound(c)
-    assert s["eta0"]["min"] >= c.controller.b0 and s["eta2"]["min"] >= c.controller.b2
+    assert s.solver.fallback_ticks == 0
+    assert s.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
+    assert s.eta0.min >= c.controller.b0 and s.eta2.min >= c.controller.b2
 
 
 def test_diagram_names_its_systems():
@@ -133,3 +134,20 @@ def test_config_is_not_mutated_by_a_run():
     before = copy.deepcopy(c)
     simulate(c)
     assert c == before
+
+
+@pytest.mark.parametrize("method", [0, 1, 2])
+def test_commands_are_those_of_the_controller_before_the_stacked_qp(method):
+    """The stacked QP (one constraint, one cost, warm-started, no polishing) commands what
+    the earlier one (five bindings, polished) did. ``tests/data/commands_before_stacking
+    .npz`` was recorded with the code of commit 74a968e (``simulate`` of the default
+    config, 10 s, each method). Measured: at most 2.2e-8 rad/s apart. Bound: OSQP's
+    relative tolerance (1e-4) times the largest command (about 0.04 rad/s)."""
+    before = np.load(DATA / "commands_before_stacking.npz")
+    c = _config(controller__method=method)
+    c.simulation.duration = 10.0
+    run = simulate(c)
+    old = before[f"method_{method}"]
+    np.testing.assert_array_equal(run.logs.time, before["time"])
+    bound = c.controller.solver.eps_rel * np.max(np.abs(old))
+    assert np.max(np.abs(run.logs["commanded_velocity"] - old)) <= bound

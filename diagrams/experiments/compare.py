@@ -30,8 +30,24 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.config import Config, ConfigError
-from diagrams.outputs import atomic_write_text, prepare_output_directory, write_json
+from redres.diagrams.arm import arm_kinematics
+from redres.diagrams.config import Config, ConfigError
+from redres.diagrams.experiments.outputs import (
+    atomic_write_text,
+    prepare_output_directory,
+    write_json,
+)
+from redres.diagrams.experiments.plots import (
+    plot_constraints,
+    plot_ratios,
+    plot_tool_path,
+    save_figure,
+)
+from redres.diagrams.experiments.trace_job import ProgressBar, run_trace
+from redres.diagrams.initial import random_start_configurations
+from redres.diagrams.logs import RunLogs
+from redres.diagrams.summary import RunSummary
+from redres.systems.lissajous_reference import lissajous_point
 
 __all__ = ["ComparisonResult", "run_compare", "run_starts"]
 
@@ -52,10 +68,8 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
-def _run_job(job: _Job) -> dict:
+def _run_job(job: _Job) -> RunSummary:
     """In a worker process: one trace into ``job.out``; returns its summary."""
-    from diagrams.trace_job import ProgressBar, run_trace
-
     job.out.mkdir(parents=True, exist_ok=True)
     # Several processes share the terminal: a line every 10 % per run.
     progress = ProgressBar(job.label, stream=sys.stderr, lines=True)
@@ -63,10 +77,10 @@ def _run_job(job: _Job) -> dict:
     return run.summary
 
 
-def _run_parallel(jobs: list[_Job], num_jobs: int) -> tuple[list[dict | None], bool]:
+def _run_parallel(jobs: list[_Job], num_jobs: int) -> tuple[list[RunSummary | None], bool]:
     """Runs the jobs in ``num_jobs`` processes; returns their summaries (None for a job
     that failed) and whether everything completed (False after Ctrl-C)."""
-    results: list[dict | None] = [None] * len(jobs)
+    results: list[RunSummary | None] = [None] * len(jobs)
     complete = True
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(
@@ -94,7 +108,7 @@ def _run_parallel(jobs: list[_Job], num_jobs: int) -> tuple[list[dict | None], b
                 except Exception as e:  # a failed run is reported, the others go on
                     print(f"{jobs[i].label}: failed: {e}", file=sys.stderr)
                     results[i] = None
-                if results[i] is not None and not results[i].get("complete", True):
+                if results[i] is not None and not results[i].complete:
                     complete = False
     signal.signal(signal.SIGINT, signal.default_int_handler)
     return results, complete
@@ -108,7 +122,7 @@ def default_jobs() -> int:
 @dataclass
 class ComparisonResult:
     out: Path
-    summaries: dict[int, dict | None]
+    summaries: dict[int, RunSummary | None]
     complete: bool
 
 
@@ -116,11 +130,6 @@ def _method_config(config: Config, method: int) -> Config:
     c = copy.deepcopy(config)
     c.controller.method = method
     return c
-
-
-def _load_logs(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path) as data:
-        return {k: data[k] for k in ("time", "measures", "p_WT", "reference")}
 
 
 def run_compare(
@@ -137,16 +146,15 @@ def run_compare(
     return ComparisonResult(out, summaries, complete)
 
 
-def write_comparison(out: Path, config: Config, summaries: dict[int, dict | None]) -> None:
-    from diagrams.plots import plot_constraints, plot_ratios, plot_tool_path
-
-    write_json(out / "comparison.json", {"methods": {str(k): s for k, s in summaries.items()}})
+def write_comparison(out: Path, config: Config, summaries: dict[int, RunSummary | None]) -> None:
+    methods = {str(k): None if s is None else s.to_json() for k, s in summaries.items()}
+    write_json(out / "comparison.json", {"methods": methods})
     atomic_write_text(out / "comparison.md", comparison_table(summaries))
     runs = {}
     for k in METHODS:
         logs_path = out / f"method_{k}" / "logs.npz"
         if summaries.get(k) is not None and logs_path.is_file():
-            runs[k] = (f"method {k}", _load_logs(logs_path), _method_config(config, k))
+            runs[k] = (f"method {k}", RunLogs.load(logs_path), _method_config(config, k))
     if not runs:
         return
     all_runs = [runs[k] for k in sorted(runs)]
@@ -161,30 +169,27 @@ def _fmt(x, scale=1.0, digits=4) -> str:
     return "n/a" if x is None else f"{scale * x:.{digits}f}"
 
 
-def comparison_table(summaries: dict[int, dict | None]) -> str:
+def comparison_table(summaries: dict[int, RunSummary | None]) -> str:
     """A markdown table of the methods' summaries."""
     rows = [
-        ("tracking error max [mm]", lambda s: _fmt(s["tracking_error_m"]["max"], 1e3)),
-        ("tracking error rms [mm]", lambda s: _fmt(s["tracking_error_m"]["rms"], 1e3)),
+        ("tracking error max [mm]", lambda s: _fmt(s.tracking_error_m.max, 1e3)),
+        ("tracking error rms [mm]", lambda s: _fmt(s.tracking_error_m.rms, 1e3)),
         (
             "tracking error rms after settle [mm]",
-            lambda s: _fmt(s["tracking_error_after_settle_m"]["rms"], 1e3),
+            lambda s: _fmt(s.tracking_error_after_settle_m.rms, 1e3),
         ),
-        ("eta0 min (bound b0)", lambda s: f"{_fmt(s['eta0']['min'])} ({s['eta0']['bound_b0']:g})"),
-        ("eta0 mean", lambda s: _fmt(s["eta0"]["mean"])),
-        (
-            "eta2 min (bound b2)",
-            lambda s: f"{_fmt(s['eta2']['min'])} ({s['eta2']['bound_b2']:.4f})",
-        ),
-        ("alpha_x mean [m/rad]", lambda s: _fmt(s["alpha_x"]["mean"])),
-        ("beta_z mean", lambda s: _fmt(s["beta_z"]["mean"])),
-        ("cos(phi) mean", lambda s: _fmt(s["cos_phi"]["mean"])),
-        ("w_beta / w_alpha mean (computed)", lambda s: _fmt(s["w_beta_over_w_alpha"]["mean"])),
+        ("eta0 min (bound b0)", lambda s: f"{_fmt(s.eta0.min)} ({s.eta0.bound:g})"),
+        ("eta0 mean", lambda s: _fmt(s.eta0.mean)),
+        ("eta2 min (bound b2)", lambda s: f"{_fmt(s.eta2.min)} ({s.eta2.bound:.4f})"),
+        ("alpha_x mean [m/rad]", lambda s: _fmt(s.alpha_x.mean)),
+        ("beta_z mean", lambda s: _fmt(s.beta_z.mean)),
+        ("cos(phi) mean", lambda s: _fmt(s.cos_phi.mean)),
+        ("w_beta / w_alpha mean (computed)", lambda s: _fmt(s.w_beta_over_w_alpha.mean)),
         (
             "solver failures / fallback ticks",
-            lambda s: f"{s['solver']['failures']} / {s['solver']['fallback_ticks']}",
+            lambda s: f"{s.solver.failures} / {s.solver.fallback_ticks}",
         ),
-        ("simulated [s] / wall [s]", lambda s: f"{s['duration_s']:.1f} / {s['wall_time_s']:.1f}"),
+        ("simulated [s] / wall [s]", lambda s: f"{s.duration_s:.1f} / {s.wall_time_s:.1f}"),
     ]
     header = "| | " + " | ".join(f"method {k}" for k in summaries) + " |"
     lines = [header, "|---" * (len(summaries) + 1) + "|"]
@@ -200,30 +205,27 @@ def _mm(x: float | None) -> float | None:
 
 
 STARTS_METRICS = {
-    "tracking_error_rms_mm": lambda s: _mm(s["tracking_error_m"]["rms"]),
-    "tracking_error_max_mm": lambda s: _mm(s["tracking_error_m"]["max"]),
+    "tracking_error_rms_mm": lambda s: _mm(s.tracking_error_m.rms),
+    "tracking_error_max_mm": lambda s: _mm(s.tracking_error_m.max),
     # None when the run is shorter than the settle time
-    "tracking_error_after_settle_rms_mm": lambda s: _mm(s["tracking_error_after_settle_m"]["rms"]),
-    "eta0_initial": lambda s: s["eta0"]["initial"],
-    "eta0_min": lambda s: s["eta0"]["min"],
-    "eta2_min": lambda s: s["eta2"]["min"],
-    "alpha_x_mean": lambda s: s["alpha_x"]["mean"],
-    "beta_z_mean": lambda s: s["beta_z"]["mean"],
-    "cos_phi_mean": lambda s: s["cos_phi"]["mean"],
-    "fallback_ticks": lambda s: s["solver"]["fallback_ticks"],
+    "tracking_error_after_settle_rms_mm": lambda s: _mm(s.tracking_error_after_settle_m.rms),
+    "eta0_initial": lambda s: s.eta0.initial,
+    "eta0_min": lambda s: s.eta0.min,
+    "eta2_min": lambda s: s.eta2.min,
+    "alpha_x_mean": lambda s: s.alpha_x.mean,
+    "beta_z_mean": lambda s: s.beta_z.mean,
+    "cos_phi_mean": lambda s: s.cos_phi.mean,
+    "fallback_ticks": lambda s: s.solver.fallback_ticks,
 }
 
 
 def start_configurations(config: Config, count: int, seed: int) -> list[np.ndarray]:
     """``count`` IK solutions with the tool on the curve's start, from random seeds."""
-    from diagrams.initial import random_start_configurations
-    from diagrams.tracing import arm_kinematics, lissajous_parameters
-    from systems.lissajous_reference import lissajous_point
-
     kin = arm_kinematics(config)
-    p_WC, _, R_WC = lissajous_point(0.0, lissajous_parameters(config), config.X_WP)
+    reference = lissajous_point(0.0, config.lissajous, config.X_WP)
+    p_WC = reference.p_WC
     try:
-        return random_start_configurations(kin, p_WC, R_WC[:, 2], count, seed)
+        return random_start_configurations(kin, p_WC, reference.z_C, count, seed)
     except RuntimeError as e:
         raise ConfigError(
             f"plate.xyz = {config.plate.xyz}: no start configuration puts the tool on the "
@@ -340,12 +342,7 @@ def starts_table(data: dict) -> str:
 
 
 def plot_starts(data: dict, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from diagrams.plots import _save
 
     fig, axes = plt.subplots(1, 3, figsize=(12, 4.2))
     panels = [
@@ -372,4 +369,4 @@ def plot_starts(data: dict, path: Path) -> Path:
     axes[0].legend(fontsize=8)
     fig.suptitle(f"{data['count']} random starts: each grey line is one start")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -1,7 +1,7 @@
 """PNG plots of one or several runs (matplotlib, no display needed).
 
-Each function takes a list of ``(label, logs, config)``: ``logs`` as in ``logs.npz``
-(``time``, ``measures``, ``p_WT``, ``reference``, ...). Units on every axis.
+Each function takes a list of ``(label, logs, config)``: ``logs`` a ``RunLogs``
+(``diagrams.logs``). Units on every axis.
 """
 
 from __future__ import annotations
@@ -14,16 +14,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from diagrams.outputs import atomic_write  # noqa: E402
-from systems.measure_evaluator import MEASURE_NAMES  # noqa: E402
+from redres.diagrams.experiments.outputs import atomic_write  # noqa: E402
+from redres.systems.measure_evaluator import MEASURE_NAMES  # noqa: E402
 
-__all__ = ["plot_constraints", "plot_ratios", "plot_tool_path"]
+__all__ = ["plot_constraints", "plot_ratios", "plot_tool_path", "save_figure"]
 
 _M = {name: i for i, name in enumerate(MEASURE_NAMES)}
 _COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 
 
-def _save(fig, path: str | Path) -> Path:
+def save_figure(fig, path: str | Path) -> Path:
+    """Writes ``fig`` as a PNG (atomically) and closes it."""
+
     def write(tmp: Path) -> None:
         fig.savefig(tmp, format="png", dpi=110)
 
@@ -41,16 +43,16 @@ def _in_plate(points_W: np.ndarray, config) -> np.ndarray:
 
 def plot_tool_path(runs, path: str | Path, title: str = "Tool path on the plate") -> Path:
     """The reference and each run's tool tip in the plate's x-y plane [mm]."""
-    from diagrams.tracing import reference_polyline
+    from redres.diagrams.tracing import reference_polyline
 
     fig, ax = plt.subplots(figsize=(6.4, 6.8))
     config0 = runs[0][2]
     curve = _in_plate(reference_polyline(config0).T, config0) * 1e3
     ax.plot(curve[:, 0], curve[:, 1], color="0.75", lw=4, label="reference (closed curve)")
-    ref = _in_plate(runs[0][1]["reference"][:, :3], config0) * 1e3
+    ref = _in_plate(runs[0][1].p_WC, config0) * 1e3
     ax.plot(ref[:, 0], ref[:, 1], color="k", lw=1.2, ls="--", label="reference (this run)")
     for i, (label, logs, config) in enumerate(runs):
-        tool = _in_plate(logs["p_WT"], config) * 1e3
+        tool = _in_plate(logs.p_WT, config) * 1e3
         ax.plot(tool[:, 0], tool[:, 1], color=_COLORS[i % len(_COLORS)], lw=1.0, label=label)
         ax.plot(tool[0, 0], tool[0, 1], "o", color=_COLORS[i % len(_COLORS)], ms=4)
     ax.set_xlabel("x_P [mm]")
@@ -60,7 +62,7 @@ def plot_tool_path(runs, path: str | Path, title: str = "Tool path on the plate"
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _panels(runs, path, title, panels, bounds=None) -> Path:
@@ -70,7 +72,7 @@ def _panels(runs, path, title, panels, bounds=None) -> Path:
         color = _COLORS[i % len(_COLORS)]
         for ax, (name, _, scale) in zip(axes, panels, strict=True):
             ax.plot(
-                logs["time"],
+                logs.time,
                 scale * logs["measures"][:, _M[name]],
                 color=color,
                 lw=1.0,
@@ -86,7 +88,7 @@ def _panels(runs, path, title, panels, bounds=None) -> Path:
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(title)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_constraints(runs, path: str | Path, title: str = "Constraints") -> Path:

@@ -25,13 +25,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram, MathematicalProgramResult, OsqpSolver
 
-from diagrams.config import Config
-from diagrams.outputs import write_json
-from systems import measures as m
-from systems.kinematics import ArmKinematics
-from systems.qp_terms import GradientCost, JointLimitBounds, JointVelocityCost, Tick, TrackingRow
+from redres.diagrams.arm import arm_kinematics, check_initial_positions
+from redres.diagrams.config import Config
+from redres.diagrams.experiments.outputs import write_json
+from redres.diagrams.experiments.plots import save_figure
+from redres.systems import measures as m
+from redres.systems.kinematics import ArmKinematics
+from redres.systems.lissajous_reference import lissajous_point
+from redres.systems.qp_terms import GradientCost, JointLimitRows, StackedQp, TrackingRows
+from redres.systems.task_state import ContactReference, TaskState
 
 __all__ = ["MEASURES", "OptimizeResult", "climb", "measure_values", "run_optimize"]
 
@@ -138,23 +141,16 @@ def climb(
         raise ValueError(f"gradient = {gradient!r}: must be 'analytic' or 'numeric'")
     if not step > 0:
         raise ValueError(f"step = {step}: must be > 0")
-    n = kin.num_joints
-    prog = MathematicalProgram()
-    qdot = prog.NewContinuousVariables(n, "qdot")
-    JointVelocityCost(prog, qdot, 1.0)
-    ascent = GradientCost(prog, qdot)
-    hold = TrackingRow(prog, qdot, k1=1.0, w1=None, feedforward=False)
-    bounds = JointLimitBounds(
-        prog,
-        qdot,
+    ascent = GradientCost()
+    hold = TrackingRows(gain=1.0, slack_weight=None, feedforward=False)
+    limits = JointLimitRows(
         kin.position_lower_limits,
         kin.position_upper_limits,
         kin.velocity_limits,
         position_limit_margin,
     )
-    index = np.asarray(prog.FindDecisionVariableIndices(qdot))
-    solver = OsqpSolver()
-    result = MathematicalProgramResult()
+    # Drake's default OSQP options, each step solved from zero (as the climbs always were).
+    program = StackedQp(kin.num_joints, [hold, limits], 1.0, [ascent], warm_start=False)
 
     def grad(q):
         if gradient == "analytic":
@@ -181,15 +177,14 @@ def climb(
             break
         # The hold row asks the tool back by hold_gain of its drift within this step.
         hold.gain = hold_gain / h
-        tick = Tick(q, kin.evaluate(q), None, p0, np.zeros(3), np.eye(3), 0.0, h)
-        ascent.set_gradient(g / norm)
-        hold.update(tick)
-        bounds.update(tick)
-        solver.Solve(prog, None, None, result)
-        if not result.is_success():
+        ascent.gradient = g / norm
+        state = TaskState(kin.evaluate(q), None, ContactReference(p0, np.zeros(3), np.eye(3)))
+        program.update(state, h)
+        solution = program.solve()
+        if not solution.success:
             stopped = "solver_failure"
             break
-        q_new = q + h * result.get_x_val()[index]
+        q_new = q + h * solution.x[: kin.num_joints]
         new = _value(kin, q_new, measure, x_C, z_C)
         if new > value:
             q, value = q_new, new
@@ -216,19 +211,14 @@ def climb(
 
 def task_directions(config: Config) -> tuple[np.ndarray, np.ndarray]:
     """x_C and z_C of the contact frame at the curve's start."""
-    from diagrams.tracing import lissajous_parameters
-    from systems.lissajous_reference import lissajous_point
-
-    _, _, R_WC = lissajous_point(0.0, lissajous_parameters(config), config.X_WP)
-    return R_WC[:, 0].copy(), R_WC[:, 2].copy()
+    reference = lissajous_point(0.0, config.lissajous, config.X_WP)
+    return reference.x_C.copy(), reference.z_C.copy()
 
 
 def run_optimize(
     config: Config, measure: str, gradient: str, step: float, out: Path, **kw
 ) -> OptimizeResult:
     """Climbs from the config's initial positions; writes optimize.json and posture.png."""
-    from diagrams.tracing import arm_kinematics, check_initial_positions
-
     kin = arm_kinematics(config)
     q0 = check_initial_positions(config, kin)
     x_C, z_C = task_directions(config)
@@ -246,24 +236,14 @@ def _chain_points(kin: ArmKinematics, q: np.ndarray) -> np.ndarray:
     q_full = plant.GetPositions(context)
     q_full[kin.position_indices] = q
     plant.SetPositions(context, q_full)
-    from systems.kinematics import _chain_joints
-
-    points = [
-        joint.frame_on_child().CalcPoseInWorld(context).translation()
-        for joint in _chain_joints(plant, kin.end_effector_frame)
-    ]
+    points = [joint.frame_on_child().CalcPoseInWorld(context).translation() for joint in kin.joints]
     points.append(kin.evaluate(q).p_WT)
     return np.array(points)
 
 
 def plot_postures(kin: ArmKinematics, config: Config, result: OptimizeResult, path: Path) -> Path:
     """The initial (grey) and final (coloured) postures, seen from two sides."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from diagrams.plots import _save
 
     a = _chain_points(kin, result.initial_positions)
     b = _chain_points(kin, result.final_positions)
@@ -292,4 +272,4 @@ def plot_postures(kin: ArmKinematics, config: Config, result: OptimizeResult, pa
         f"{result.final[name]:.4g}, tool held within {1e3 * result.tool_displacement_m:.3f} mm"
     )
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -1,0 +1,622 @@
+"""``redres bench``: how fast, measured against baselines in the same process and run.
+
+Every per-call timing is the time of one benchmark over a batch of the same random PR2
+configurations; batches of all benchmarks are interleaved over rounds, so that the
+machine's noise hits them alike, and each figure is {median, p10, p90} over the
+batches, in microseconds. Ratios are ratios of medians measured in the same run.
+
+Baselines: Drake's own ``DoDifferentialInverseKinematics`` (C++; it builds and solves a
+small OSQP problem per call) on the same plant, frame and configurations, and Drake's
+``AutoDiffXd`` plant for dJ/dq. The closed-loop simulation's time per control tick is
+measured in the same interleaved rounds as DiffIK.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
+from pydrake.math import RigidTransform
+from pydrake.multibody.inverse_kinematics import (
+    DifferentialInverseKinematicsParameters,
+    DoDifferentialInverseKinematics,
+)
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.solvers import OsqpSolver
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from redres.diagrams.config import Config
+from redres.diagrams.experiments.outputs import atomic_write_text, write_json
+from redres.diagrams.experiments.provenance import provenance
+from redres.diagrams.tracing import MakeTracingDiagram
+from redres.systems import _fast_kernels
+from redres.systems import measures as m
+from redres.systems.kinematics import ArmKinematics
+from redres.systems.lissajous_reference import lissajous_point
+from redres.systems.qp_controller import TaskQp, status_index
+from redres.systems.task_state import ContactReference, evaluate_task_state
+
+__all__ = ["run_bench"]
+
+
+def _stats(samples: list[float]) -> dict:
+    a = np.asarray(samples, dtype=float)
+    return {
+        "median": float(np.median(a)),
+        "p10": float(np.percentile(a, 10)),
+        "p90": float(np.percentile(a, 90)),
+        "samples": int(a.size),
+    }
+
+
+def _interleaved(benchmarks: dict[str, Callable[[int], object]], count: int, rounds: int):
+    """``{name: stats}``: per-call microseconds over ``count`` configurations, batches of
+    all benchmarks interleaved over ``rounds``. A benchmark may return the number of
+    calls it stands for (the simulation: its ticks); by default a batch is ``count``."""
+    for f in benchmarks.values():  # warm up (compilation, caches)
+        for i in range(min(count, 5)):
+            f(i)
+    samples: dict[str, list[float]] = {name: [] for name in benchmarks}
+    for _ in range(rounds):
+        for name, f in benchmarks.items():
+            calls = 0
+            start = time.perf_counter()
+            for i in range(count):
+                n = f(i)
+                calls += n if isinstance(n, int) else 1
+            samples[name].append((time.perf_counter() - start) / calls * 1e6)
+    return {name: _stats(s) for name, s in samples.items()}
+
+
+@dataclass
+class _Setup:
+    """The PR2 of the default configuration and the configurations the benchmarks use."""
+
+    config: Config
+    kin: ArmKinematics
+    qs: np.ndarray  # (count, n) [rad]
+    references: list[ContactReference]
+
+
+def _trajectory(count: int) -> _Setup:
+    """Consecutive ticks of the closed loop (the default task from its start, the
+    command integrated): the configurations and references the controller meets."""
+    config = Config()
+    kin = ArmKinematics.from_file(config.model_path, config.arm.end_effector_frame, config.X_ET)
+    qp = TaskQp(kin, config.controller)
+    q = np.asarray(config.arm.initial_positions, dtype=float)
+    qs, references = [], []
+    h = config.control_period
+    for k in range(count):
+        reference = lissajous_point(k * h, config.lissajous, config.X_WP)
+        qs.append(q.copy())
+        references.append(reference)
+        q = q + h * qp.solve(evaluate_task_state(kin.chain, q, reference))[0]
+    return _Setup(config, kin, np.array(qs), references)
+
+
+def _setup(count: int, seed: int = 0) -> _Setup:
+    """Random configurations around the start posture, each with a reference 1.2 mm
+    off the tool tip (no two calls alike: a warm start gains nothing)."""
+    config = Config()
+    kin = ArmKinematics.from_file(config.model_path, config.arm.end_effector_frame, config.X_ET)
+    rng = np.random.default_rng(seed)
+    q0 = np.asarray(config.arm.initial_positions)
+    # Configurations the controller meets: around the start posture, within the limits.
+    qs = np.clip(
+        q0 + 0.3 * rng.normal(size=(count, kin.num_joints)),
+        np.maximum(kin.position_lower_limits, -np.pi) + 0.05,
+        np.minimum(kin.position_upper_limits, np.pi) - 0.05,
+    )
+    start = lissajous_point(0.0, config.lissajous, config.X_WP)
+    references = [
+        ContactReference(
+            kin.evaluate(q).p_WT + np.array([1e-3, -5e-4, 2e-4]), start.v_WC, start.R_WC
+        )
+        for q in qs
+    ]
+    return _Setup(config, kin, qs, references)
+
+
+def jacobian_derivative_benchmarks(s: _Setup) -> dict[str, Callable[[int], object]]:
+    """dJ/dq four ways: the compiled closed form (with the forward kinematics), the
+    vectorised numpy closed form, Drake's AutoDiffXd plant, central differences."""
+    chain = s.kin.chain
+    plant = s.kin.plant
+    frame = s.config.arm.end_effector_frame
+    ad_plant = plant.ToAutoDiffXd()
+    ad_context = ad_plant.CreateDefaultContext()
+    ad_frame = ad_plant.GetFrameByName(frame)
+    p_ET_ad = np.array([AutoDiffXd(float(x)) for x in s.config.X_ET.translation()])
+    context = plant.CreateDefaultContext()
+    frame_E = s.kin.end_effector_frame
+    p_ET = s.config.X_ET.translation()
+    W = plant.world_frame()
+    h = 1e-6
+
+    def analytic(i):
+        return _fast_kernels.kinematics(chain.fixed, chain.axes, chain.precedes, s.qs[i])[2]
+
+    def autodiff(i):
+        ad_plant.SetPositions(ad_context, InitializeAutoDiff(s.qs[i]).reshape(-1))
+        Jv = ad_plant.CalcJacobianSpatialVelocity(
+            ad_context, JacobianWrtVariable.kV, ad_frame, p_ET_ad, ad_plant.world_frame(),
+            ad_plant.world_frame(),
+        )  # fmt: skip
+        return ExtractGradient(Jv.reshape(-1, 1))
+
+    def jac(q):
+        plant.SetPositions(context, q)
+        return plant.CalcJacobianSpatialVelocity(
+            context, JacobianWrtVariable.kV, frame_E, p_ET, W, W
+        )
+
+    def central(i):
+        q = s.qs[i]
+        H = np.empty((q.size, 6, q.size))
+        for k in range(q.size):
+            dq = np.zeros(q.size)
+            dq[k] = h
+            H[k] = (jac(q + dq) - jac(q - dq)) / (2 * h)
+        return H
+
+    Js = [s.kin.evaluate(q).J for q in s.qs]
+    return {
+        "jacobian_derivative/analytic": analytic,
+        "jacobian_derivative/analytic_numpy_vectorised": lambda i: _numpy_jacobian_derivative(
+            Js[i], chain.precedes
+        ),
+        "jacobian_derivative/autodiff": autodiff,
+        "jacobian_derivative/central_difference": central,
+    }
+
+
+def _numpy_jacobian_derivative(J: np.ndarray, precedes: np.ndarray) -> np.ndarray:
+    """The vectorised-numpy version of the closed form (tried, kept only as this
+    benchmark's baseline): one batched product of the axes' skew matrices."""
+    n = J.shape[1]
+    z = J[3:]
+    S = np.zeros((n, 3, 3))
+    S[:, 0, 1], S[:, 0, 2] = -z[2], z[1]
+    S[:, 1, 0], S[:, 1, 2] = z[2], -z[0]
+    S[:, 2, 0], S[:, 2, 1] = -z[1], z[0]
+    X = S @ np.concatenate((J[:3], J[3:]), axis=1)
+    X_zv = X[:, :, :n]
+    upper = precedes[:, None, :]
+    H = np.empty((n, 6, n))
+    H[:, :3, :] = np.where(upper, X_zv, X_zv.transpose(2, 1, 0))
+    np.multiply(X[:, :, n:], upper, out=H[:, 3:, :])
+    return H
+
+
+def measure_benchmarks(s: _Setup) -> dict[str, Callable[[int], object]]:
+    """The single measures (the SVD reference functions) and all of a tick's measures at
+    once: the dispatcher (compiled fast path), the SVD path, and the task state
+    (kinematics and every measure, what the evaluator computes per tick)."""
+    results = [s.kin.evaluate(q) for q in s.qs]
+    Js = [r.J for r in results]
+    Hs = [r.H for r in results]
+    z_Ts = [r.R_WT[:, 2].copy() for r in results]
+    x_C, z_C = s.references[0].x_C.copy(), s.references[0].z_C.copy()
+    chain = s.kin.chain
+    b = {
+        "eta0": lambda i: m.manipulability(Js[i]),
+        "eta0_gradient": lambda i: m.manipulability_gradient(Js[i], Hs[i]),
+        "alpha_x": lambda i: m.velocity_transmission_ratio(Js[i][:3], x_C),
+        "alpha_x_gradient": lambda i: m.velocity_transmission_ratio_gradient(
+            Js[i][:3], Hs[i][:, :3], x_C
+        ),
+        "beta_z_gradient": lambda i: m.velocity_transmission_ratio_gradient(
+            Js[i][3:], Hs[i][:, 3:], z_C
+        ),
+        "gamma_x_gradient": lambda i: m.force_transmission_ratio_gradient(
+            Js[i][:3], Hs[i][:, :3], x_C
+        ),
+        "cos_phi": lambda i: m.principal_angle_cosine(Js[i][:3], Js[i][3:]),
+        "eta2_gradient": lambda i: m.orientation_measure_gradient(z_Ts[i], z_C, Js[i][3:]),
+        "all_of_one_tick_dispatcher": lambda i: m.evaluate_task_measures(
+            Js[i], Hs[i], x_C, z_C, z_Ts[i]
+        ),
+        "all_of_one_tick_svd": lambda i: m.evaluate_task_measures_svd(
+            Js[i], Hs[i], x_C, z_C, z_Ts[i]
+        ),
+        "task_state": lambda i: evaluate_task_state(chain, s.qs[i], s.references[i]),
+    }
+    return {f"measures/{k}": f for k, f in b.items()}
+
+
+def _diffik(s: _Setup) -> Callable[[int], object]:
+    """Drake's differential IK on the same plant, frame and configurations: track the
+    same tool-tip displacement (as a pose of E), with the same limits and time step."""
+    plant = s.kin.plant
+    params = DifferentialInverseKinematicsParameters(plant.num_positions(), plant.num_velocities())
+    params.set_time_step(s.config.control_period)
+    params.set_joint_position_limits((s.kin.position_lower_limits, s.kin.position_upper_limits))
+    params.set_joint_velocity_limits((-s.kin.velocity_limits, s.kin.velocity_limits))
+    context = plant.CreateDefaultContext()
+    X_ET_inv = s.config.X_ET.inverse()
+    frame_E = s.kin.end_effector_frame
+    targets = []
+    for q, ref in zip(s.qs, s.references, strict=True):
+        X_WT = s.kin.evaluate(q).X_WT
+        targets.append(RigidTransform(X_WT.rotation(), ref.p_WC) @ X_ET_inv)
+
+    def diffik(i):
+        plant.SetPositions(context, s.qs[i])
+        return DoDifferentialInverseKinematics(plant, context, targets[i], frame_E, params)
+
+    return diffik
+
+
+def _controller_tick(s: _Setup, qp: TaskQp | None = None) -> Callable[[int], object]:
+    """One control tick as the diagram computes it, inputs given, a new q every call:
+    the evaluator's task state (kinematics, measures, gradients) and the QP (update,
+    OSQP, command)."""
+    qp = qp or TaskQp(s.kin, s.config.controller)
+    chain = s.kin.chain
+
+    def tick(i):
+        return qp.solve(evaluate_task_state(chain, s.qs[i], s.references[i]))
+
+    return tick
+
+
+class _ClosedLoop:
+    """The closed-loop kinematic simulation of the default task, without recording,
+    advanced by ``ticks`` control periods per call (the benchmark's unit: one tick)."""
+
+    def __init__(self, ticks: int) -> None:
+        self._ticks = ticks
+        self._config = Config()
+        self._restart()
+
+    def _restart(self) -> None:
+        self._diagram = MakeTracingDiagram(self._config)
+        self._simulator = Simulator(self._diagram)
+        ApplySimulatorConfig(self._config.simulation.simulator, self._simulator)
+        self._simulator.Initialize()
+        self._context = self._simulator.get_context()
+        self._logs = [
+            s.FindMutableLog(self._context)
+            for s in self._diagram.GetSystems()
+            if s.get_name().endswith("_logger")
+        ]
+
+    def __call__(self, i: int) -> int:
+        t = self._context.get_time()
+        if t > 0.9 * self._config.simulation.duration:
+            self._restart()
+            t = 0.0
+        self._simulator.AdvanceTo(t + self._ticks * self._config.control_period)
+        for log in self._logs:  # as simulate() drains them between chunks
+            log.Clear()
+        return self._ticks
+
+
+def tick_benchmarks(
+    trajectory: _Setup, random: _Setup, simulation_ticks: int
+) -> dict[str, Callable[[int], object]]:
+    """The controller tick and Drake's DiffIK on the same configurations: consecutive
+    ticks of the closed loop (the controller warm-starts OSQP from the previous tick, as
+    in a run) and random ones; and the closed-loop simulation per tick."""
+    return {
+        "controller_tick": _controller_tick(trajectory),
+        "diffik_tick": _diffik(trajectory),
+        "controller_tick_random": _controller_tick(random),
+        "diffik_tick_random": _diffik(random),
+        "simulation_tick": _ClosedLoop(simulation_ticks),
+    }
+
+
+#: The OSQP settings compared (eps_abs = eps_rel, polishing, scaling passes).
+OSQP_SETTINGS = (
+    (1e-4, False, 1),
+    (1e-4, False, 10),
+    (1e-4, True, 1),
+    (1e-4, True, 10),
+    (1e-6, False, 1),
+    (1e-6, True, 10),
+    (1e-8, False, 1),
+)
+
+
+def osqp_settings(count: int, rounds: int) -> list[dict]:
+    """The controller tick under OSQP settings along consecutive closed-loop ticks (warm
+    started, as in a run), and how far its command moves from a tightly solved QP."""
+    s = _trajectory(count)
+    base = s.config.controller
+    chain = s.kin.chain
+    states = [evaluate_task_state(chain, q, r) for q, r in zip(s.qs, s.references, strict=True)]
+
+    def solver(eps, polishing, scaling):
+        settings = dataclasses.replace(
+            base.solver, eps_abs=eps, eps_rel=eps, polishing=polishing, scaling=scaling
+        )
+        return TaskQp(s.kin, dataclasses.replace(base, solver=settings))
+
+    tight = solver(1e-10, True, 10)
+    exact = [tight.solve(st)[0] for st in states]
+    solvers = {st: solver(*st) for st in OSQP_SETTINGS}
+    stats = _interleaved({st: _controller_tick(s, qp) for st, qp in solvers.items()}, count, rounds)
+    out = []
+    for (eps, polishing, scaling), qp in solvers.items():
+        solved = [qp.solve(st) for st in states]
+        deviation = max(
+            float(np.max(np.abs(qd - e))) for (qd, _), e in zip(solved, exact, strict=True)
+        )
+        out.append(
+            {
+                "eps_abs": eps,
+                "eps_rel": eps,
+                "polishing": polishing,
+                "scaling": scaling,
+                "controller_tick_us": stats[(eps, polishing, scaling)],
+                "max_command_deviation_rad_s": deviation,
+                "mean_iterations": float(
+                    np.mean([st[status_index("solver_iterations")] for _, st in solved])
+                ),
+            }
+        )
+    return out
+
+
+def warm_start_experiment(ticks: int = 400) -> dict:
+    """Does Drake's OsqpSolver use the initial guess? OSQP iterations per tick along a
+    closed-loop run, the QP solved from the previous tick's solution (the controller's
+    way) and from zero, with OSQP checking termination at every iteration (its default
+    checks every 25, which rounds the counts up), for both scalings."""
+    config = Config()
+    kin = ArmKinematics.from_file(config.model_path, config.arm.end_effector_frame, config.X_ET)
+    out = {}
+    for scaling in (1, 10):
+        for warm in (True, False):
+            solver = dataclasses.replace(config.controller.solver, scaling=scaling)
+            qp = TaskQp(kin, dataclasses.replace(config.controller, solver=solver))
+            qp.program._warm_start = warm
+            qp.program._options.SetOption(OsqpSolver.id(), "check_termination", 1)
+            q = np.asarray(config.arm.initial_positions, dtype=float)
+            iterations = []
+            for k in range(ticks):
+                ref = lissajous_point(k * config.control_period, config.lissajous, config.X_WP)
+                qdot, status = qp.solve(evaluate_task_state(kin.chain, q, ref))
+                iterations.append(status[status_index("solver_iterations")])
+                q = q + config.control_period * qdot
+            key = f"scaling_{scaling}_from_{'previous_solution' if warm else 'zero'}"
+            out[key] = {"mean_iterations": float(np.mean(iterations)), "ticks": ticks}
+    return out
+
+
+def _trace_in_subprocess(args: list[str], out: Path) -> dict:
+    """Runs ``redres trace`` in a child process; returns its summary, wall time, peak
+    resident memory and the recording's size."""
+    start = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "redres.diagrams.cli", "trace", "--out", str(out), "--force", *args],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RuntimeError(f"redres trace {' '.join(args)} failed: {proc.stderr[-2000:]}")
+    # ru_maxrss of the children: the largest over every child so far [KiB]
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    summary = json.loads((out / "summary.json").read_text())
+    html = out / "recording.html"
+    return {
+        "summary": summary,
+        "wall_time_s": wall,
+        "peak_rss_mb": peak,
+        "recording_html_mb": html.stat().st_size / 1e6 if html.exists() else None,
+    }
+
+
+def simulation_benchmarks(quick: bool, jobs: int) -> dict:
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        duration = "10" if quick else "60"
+        for mode in ("kinematic", "dynamic"):
+            r = _trace_in_subprocess(
+                ["--duration", duration, "--mode", mode, "--no-record"], tmp / mode
+            )
+            s = r["summary"]
+            out[f"real_time_factor_{mode}"] = {
+                "simulated_s": s["duration_s"],
+                "wall_s": s["wall_time_s"],
+                "real_time_factor": s["real_time_factor"],
+            }
+        if quick:
+            return out
+        r = _trace_in_subprocess([], tmp / "full")
+        s = r["summary"]
+        out["full_length_run"] = {
+            "simulated_s": s["duration_s"],
+            "wall_s": r["wall_time_s"],
+            "simulate_wall_s": s["wall_time_s"],
+            "real_time_factor": s["real_time_factor"],
+            "peak_rss_mb": r["peak_rss_mb"],
+            "recording_html_mb": r["recording_html_mb"],
+            "tracking_error_rms_m": s["tracking_error_m"]["rms"],
+        }
+        start = time.perf_counter()
+        proc = subprocess.run(
+            [
+                sys.executable, "-m", "redres.diagrams.cli", "compare", "--jobs", str(jobs),
+                "--out", str(tmp / "compare"), "--force",
+            ],
+            capture_output=True,
+            text=True,
+            env={**os.environ, "MPLBACKEND": "Agg"},
+        )  # fmt: skip
+        if proc.returncode != 0:
+            raise RuntimeError(f"redres compare failed: {proc.stderr[-2000:]}")
+        out["full_comparison"] = {
+            "methods": 3,
+            "simulated_s_each": Config().simulation.duration,
+            "jobs": jobs,
+            "wall_s": time.perf_counter() - start,
+        }
+    return out
+
+
+def run_bench(out: Path, quick: bool) -> dict:
+    """Runs every benchmark; writes ``bench.json`` and ``bench.md`` into ``out``."""
+    count, rounds = (40, 8) if quick else (100, 15)
+    started = time.perf_counter()
+    s = _setup(count)
+    benchmarks = {
+        **jacobian_derivative_benchmarks(s),
+        **measure_benchmarks(s),
+        # 20 ticks of simulation per call: a batch is 20 * count ticks (10 s simulated).
+        **tick_benchmarks(_trajectory(count), s, simulation_ticks=20),
+    }
+    stats = _interleaved(benchmarks, count, rounds)
+    jd = {k.split("/", 1)[1]: v for k, v in stats.items() if k.startswith("jacobian_derivative/")}
+    analytic = jacobian_derivative_benchmarks(s)
+    ad = analytic["jacobian_derivative/autodiff"]
+    an = analytic["jacobian_derivative/analytic"]
+    n = s.kin.num_joints
+    # Correctness of what was timed: the analytic H equals the autodiff one.
+    err = max(
+        float(
+            np.max(np.abs(an(i) - np.moveaxis(ad(i).reshape(6, -1, n)[[3, 4, 5, 0, 1, 2]], -1, 0)))
+        )
+        for i in range(min(count, 5))
+    )
+    diffik = stats["diffik_tick"]["median"]
+    data = {
+        "provenance": provenance(),
+        "quick": quick,
+        "configurations": count,
+        "rounds": rounds,
+        "jacobian_derivative_us": jd,
+        "measures_us": {
+            k.split("/", 1)[1]: v for k, v in stats.items() if k.startswith("measures/")
+        },
+        "controller_tick_us": stats["controller_tick"],
+        "diffik_tick_us": stats["diffik_tick"],
+        "controller_tick_random_us": stats["controller_tick_random"],
+        "diffik_tick_random_us": stats["diffik_tick_random"],
+        "simulation_tick_us": stats["simulation_tick"],
+        "ratio_tick_vs_diffik": stats["controller_tick"]["median"] / diffik,
+        "ratio_tick_vs_diffik_random": stats["controller_tick_random"]["median"]
+        / stats["diffik_tick_random"]["median"],
+        "ratio_simulation_tick_vs_diffik": stats["simulation_tick"]["median"] / diffik,
+        "speedup_analytic_vs_autodiff": jd["autodiff"]["median"] / jd["analytic"]["median"],
+        "speedup_analytic_vs_central_difference": jd["central_difference"]["median"]
+        / jd["analytic"]["median"],
+        "analytic_vs_autodiff_max_abs_error": err,
+        "diffik_status": str(_diffik(s)(0).status),
+        "warm_start": warm_start_experiment(200 if quick else 400),
+    }
+    data["osqp_settings"] = osqp_settings(20 if quick else 60, 3 if quick else 6)
+    data["simulation"] = simulation_benchmarks(quick, jobs=2)
+    data["bench_wall_s"] = time.perf_counter() - started
+    write_json(out / "bench.json", data)
+    atomic_write_text(out / "bench.md", bench_table(data))
+    return data
+
+
+def _row(name: str, st: dict) -> str:
+    return f"| {name} | {st['median']:.1f} | {st['p10']:.1f} | {st['p90']:.1f} |"
+
+
+def bench_table(data: dict) -> str:
+    """bench.md: every figure of bench.json as tables."""
+    p = data["provenance"]
+    v = p["versions"]
+    lines = [
+        f"Measured {p['date']} at commit {p['commit'][:10]}{' (dirty)' if p['dirty'] else ''} "
+        f"on {p['machine']['cpu_count']} cores ({p['machine']['processor']}), Python "
+        f"{v['python']}, Drake {v['drake']}, numpy {v['numpy']}, numba {v['numba']}; "
+        f"{data['configurations']} PR2 configurations x {data['rounds']} interleaved rounds"
+        + (" (--quick)" if data["quick"] else "")
+        + ".",
+        "",
+        "| per call [us] | median | p10 | p90 |",
+        "|---|---|---|---|",
+    ]
+    for k, val in data["jacobian_derivative_us"].items():
+        lines.append(_row(f"dJ/dq: {k}", val))
+    for k, val in data["measures_us"].items():
+        lines.append(_row(f"measures: {k}", val))
+    lines += [
+        _row("controller tick, closed-loop configurations", data["controller_tick_us"]),
+        _row("Drake DoDifferentialInverseKinematics, same configurations", data["diffik_tick_us"]),
+        _row("controller tick, random configurations", data["controller_tick_random_us"]),
+        _row("Drake DoDifferentialInverseKinematics, same", data["diffik_tick_random_us"]),
+    ]
+    lines.append(
+        _row("closed-loop kinematic simulation, per control tick", data["simulation_tick_us"])
+    )
+    ws = data["warm_start"]
+    lines += [
+        "",
+        f"* controller tick / DiffIK: **{data['ratio_tick_vs_diffik']:.2f}x** on consecutive "
+        f"ticks of the closed loop, {data['ratio_tick_vs_diffik_random']:.2f}x on random "
+        "configurations (a tick: the evaluator's task state -- kinematics, measures, "
+        "gradients -- and the QP's update, OSQP and the command)",
+        f"* simulation tick / DiffIK: **{data['ratio_simulation_tick_vs_diffik']:.2f}x**",
+        f"* analytic dJ/dq vs AutoDiffXd: **{data['speedup_analytic_vs_autodiff']:.1f}x** "
+        "faster; vs central differences "
+        f"{data['speedup_analytic_vs_central_difference']:.1f}x; max |analytic - autodiff| = "
+        f"{data['analytic_vs_autodiff_max_abs_error']:.1e}",
+        "* OSQP warm start (closed loop, "
+        f"{ws['scaling_1_from_zero']['ticks']} ticks, termination checked every iteration): "
+        + "; ".join(
+            f"scaling {sc}: {ws[f'scaling_{sc}_from_previous_solution']['mean_iterations']:.1f}"
+            f" iterations per tick from the previous solution, "
+            f"{ws[f'scaling_{sc}_from_zero']['mean_iterations']:.1f} from zero"
+            for sc in (1, 10)
+        ),
+        "",
+        "OSQP settings along consecutive closed-loop ticks (warm-started), the command "
+        "against a QP solved to 1e-10:",
+        "",
+        "| OSQP eps | polishing | scaling | tick median [us] | mean iterations "
+        "| max command deviation [rad/s] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for o in data["osqp_settings"]:
+        lines.append(
+            f"| {o['eps_abs']:g} | {o['polishing']} | {o['scaling']} | "
+            f"{o['controller_tick_us']['median']:.1f} | {o['mean_iterations']:.1f} | "
+            f"{o['max_command_deviation_rad_s']:.1e} |"
+        )
+    sim = data["simulation"]
+    lines += ["", "| simulation | figure |", "|---|---|"]
+    for mode in ("kinematic", "dynamic"):
+        r = sim[f"real_time_factor_{mode}"]
+        lines.append(
+            f"| real-time factor, {mode} ({r['simulated_s']:g} s trace) | "
+            f"{r['real_time_factor']:.1f}x |"
+        )
+    if "full_length_run" in sim:
+        f = sim["full_length_run"]
+        lines += [
+            f"| full-length run ({f['simulated_s']:g} s, recorded): wall of the command [s] "
+            f"| {f['wall_s']:.1f} |",
+            f"| full-length run: real-time factor of the simulation "
+            f"| {f['real_time_factor']:.1f}x |",
+            f"| full-length run: peak resident memory [MB] | {f['peak_rss_mb']:.0f} |",
+            f"| full-length run: recording.html [MB] | {f['recording_html_mb']:.1f} |",
+        ]
+    if "full_comparison" in sim:
+        c = sim["full_comparison"]
+        lines.append(
+            f"| full comparison, 3 methods x {c['simulated_s_each']:g} s, {c['jobs']} jobs: "
+            f"wall [s] | {c['wall_s']:.1f} |"
+        )
+    return "\n".join(lines) + "\n"

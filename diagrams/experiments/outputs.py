@@ -1,0 +1,135 @@
+"""Writing outputs safely: output directories checked before anything runs, every file
+written to a temporary name and renamed into place, so that an interrupted or failed
+write never leaves a half-written file.
+
+An output path that cannot be created or written -- a missing parent that cannot be
+created, a file in the way, no permission, a read-only filesystem, a full disk -- is an
+``OutputError`` with one line naming the path and the reason (exit status 2).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+__all__ = [
+    "MARKER",
+    "OutputError",
+    "atomic_write",
+    "atomic_write_text",
+    "check_free_space",
+    "prepare_output_directory",
+    "write_json",
+]
+
+#: A marker file: its presence says the directory was written by redres.
+MARKER = ".redres-output"
+
+
+class OutputError(ValueError):
+    """An output path that cannot be used; the message names the path and the reason."""
+
+
+def _reason(e: OSError) -> str:
+    """The reason of an OSError in words (``ENOSPC`` -> 'no space left on device')."""
+    if e.errno is not None:
+        return os.strerror(e.errno).lower()
+    return str(e)
+
+
+def _error(path: Path, e: OSError) -> OutputError:
+    where = Path(e.filename) if getattr(e, "filename", None) else path
+    return OutputError(f"{where}: cannot write: {_reason(e)}")
+
+
+def prepare_output_directory(path: str | Path, force: bool) -> Path:
+    """Creates ``path`` (and its parents) and checks it can be written in.
+
+    Raises OutputError: a file is in the way, the directory cannot be created or
+    written in, or it exists, is not empty, and ``force`` is not given.
+    """
+    path = Path(path)
+    for parent in [path, *path.parents]:
+        if parent.exists() and not parent.is_dir():
+            raise OutputError(f"--out {path}: {parent} exists and is not a directory")
+        if parent.exists():
+            break
+    if path.is_dir() and any(p.name != MARKER for p in path.iterdir()) and not force:
+        raise OutputError(
+            f"--out {path}: the directory exists and is not empty (from another run?); "
+            "choose another directory or pass --force to overwrite its files"
+        )
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        # A real write, so that a read-only filesystem or a missing permission shows now.
+        (path / MARKER).touch()
+    except OSError as e:
+        raise OutputError(f"--out {path}: cannot create or write: {_reason(e)}") from None
+    return path
+
+
+def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
+    """Calls ``write(tmp)`` on a temporary file beside ``path``, then renames it.
+
+    An OSError (no space, no permission, ...) removes the temporary file and becomes an
+    OutputError naming the path; the previous file at ``path``, if any, is untouched.
+    """
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+    except OSError as e:
+        raise _error(path, e) from None
+    tmp_path = Path(tmp)
+    try:
+        write(tmp_path)
+        os.chmod(tmp_path, 0o666 & ~_umask())
+        os.replace(tmp_path, path)
+    except OSError as e:
+        tmp_path.unlink(missing_ok=True)
+        raise _error(path, e) from None
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    return atomic_write(path, lambda tmp: tmp.write_text(text))
+
+
+def write_json(path: str | Path, data: dict) -> Path:
+    """JSON with no NaN (``allow_nan=False`` makes a stray NaN an error, not garbage)."""
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    return atomic_write_text(path, text)
+
+
+def check_free_space(path: str | Path, needed_bytes: float, what: str) -> None:
+    """Raises OutputError when the filesystem of ``path`` has less room than needed."""
+    path = Path(path)
+    probe = path if path.exists() else next(p for p in path.parents if p.exists())
+    free = shutil.disk_usage(probe).free
+    if needed_bytes > free:
+        raise OutputError(
+            f"{path}: {what} would need about {_size(needed_bytes)} but only {_size(free)} "
+            "is free there"
+        )
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.3g} {unit}"
+        n /= 1000.0
+    return f"{n:.3g} TB"

@@ -1,0 +1,62 @@
+"""Where a figure comes from: the commit (and whether the tree was dirty), the date, the
+machine and the package versions, recorded under ``"provenance"`` in every JSON result
+(``bench.json``, ``reproduce.json``, ``comparison.json``, ``sweep.json``)."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+__all__ = ["provenance"]
+
+_PACKAGES = ("redres", "drake", "numpy", "numba", "matplotlib", "dask", "distributed")
+
+
+def _git(*args: str) -> str | None:
+    """``git args`` in the folder of this source file (None outside a checkout)."""
+    here = Path(__file__).resolve().parent
+    try:
+        proc = subprocess.run(["git", *args], cwd=here, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return proc.stdout.strip() if proc.returncode == 0 else None
+
+
+def _version(name: str) -> str | None:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def _memory_gb() -> float | None:
+    try:
+        pages = os.sysconf("SC_PHYS_PAGES")
+        size = os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+    return round(pages * size / 1e9, 1)
+
+
+def provenance() -> dict:
+    """``{"commit", "dirty", "date", "versions", "machine"}`` of this process."""
+    commit = _git("rev-parse", "HEAD")
+    status = _git("status", "--porcelain", "--untracked-files=no") if commit else None
+    versions = {"python": platform.python_version()}
+    versions |= {name: _version(name) for name in _PACKAGES}
+    return {
+        "commit": commit or "unknown (not run from a git checkout)",
+        "dirty": bool(status) if status is not None else None,
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "versions": {k: v for k, v in versions.items() if v is not None},
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "processor": platform.processor() or platform.machine(),
+            "memory_gb": _memory_gb(),
+            "platform": platform.platform(),
+        },
+    }

@@ -1,0 +1,197 @@
+"""One ``redres trace`` run written to its output directory (also what each job of
+``redres compare``, ``sweep`` and ``reproduce`` does).
+
+Files of ``--out DIR``:
+  * ``logs.npz`` -- every logged signal over time, streamed to disk as the run goes
+    (``diagrams.logs``), with column names and the config;
+  * ``recording.html`` -- the Meshcat recording (self-contained, opens in a browser);
+  * ``tool_path.png``, ``constraints.png``, ``ratios.png`` -- the plots (from a
+    decimated copy of the logs of at most ``PLOT_SAMPLES`` samples);
+  * ``summary.json`` -- written last: its presence says the other files are complete.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from redres.diagrams.config import Config, dump_config
+from redres.diagrams.experiments.outputs import (
+    OutputError,
+    atomic_write_text,
+    check_free_space,
+    write_json,
+)
+from redres.diagrams.experiments.plots import plot_constraints, plot_ratios, plot_tool_path
+from redres.diagrams.logs import LogChunk, NpzLogWriter, RunLogs
+from redres.diagrams.tracing import TracingRun, column_names, simulate
+
+__all__ = ["DecimatedLogSink", "ProgressBar", "estimate_output_bytes", "run_trace"]
+
+#: The plots are drawn from at most this many samples per signal.
+PLOT_SAMPLES = 20_000
+#: Bytes of a recording per frame (measured: 11.3 MB for the 5027 frames of a
+#: full-length PR2 run at 8 frames/s), with a margin for arms with more bodies.
+RECORDING_BYTES_PER_FRAME = 4000
+
+
+class ProgressBar:
+    """Progress on stderr: a redrawn bar on a terminal, else a line at least every
+    ``interval`` seconds of wall time (and at the end)."""
+
+    def __init__(
+        self,
+        label: str = "trace",
+        stream=None,
+        width: int = 30,
+        lines: bool | None = None,
+        interval: float = 2.0,
+    ) -> None:
+        """``lines``: steady lines (True), or one redrawn bar (False); by default, the
+        bar when ``stream`` is a terminal."""
+        self._label = label
+        self._stream = stream or sys.stderr
+        self._width = width
+        self._start = time.perf_counter()
+        tty = getattr(self._stream, "isatty", lambda: False)()
+        self._tty = tty if lines is None else not lines
+        self._interval = interval
+        self._last = -float("inf")
+
+    def __call__(self, t: float, duration: float) -> None:
+        now = time.perf_counter()
+        frac = min(1.0, t / duration) if duration > 0 else 1.0
+        done = frac >= 1.0
+        if not done and now - self._last < (0.1 if self._tty else self._interval):
+            return
+        self._last = now
+        elapsed = now - self._start
+        eta = elapsed * (1 - frac) / frac if frac > 0 else 0.0
+        filled = int(round(frac * self._width))
+        bar = "#" * filled + "-" * (self._width - filled)
+        line = (
+            f"{self._label} [{bar}] {100 * frac:5.1f}%  t = {t:7.1f} / {duration:.1f} s  "
+            f"wall {elapsed:6.1f} s  eta {eta:6.1f} s"
+        )
+        if self._tty:
+            self._stream.write("\r" + line + ("\n" if done else ""))
+        else:
+            self._stream.write(line + "\n")
+        self._stream.flush()
+
+
+class DecimatedLogSink:
+    """Keeps every k-th sample of the logs, k doubling whenever more than
+    ``max_samples`` would be kept: bounded memory, uniform in time."""
+
+    def __init__(self, columns: dict[str, list[str]], max_samples: int = PLOT_SAMPLES) -> None:
+        self._columns = columns
+        self._max = max_samples
+        self._every = 1
+        self._seen = 0
+        self._time: list[np.ndarray] = []
+        self._signals: dict[str, list[np.ndarray]] = {name: [] for name in columns}
+
+    def add(self, chunk: LogChunk) -> None:
+        first = (-self._seen) % self._every
+        self._seen += chunk.time.size
+        self._time.append(chunk.time[first :: self._every])
+        for name in self._columns:
+            self._signals[name].append(chunk.signals[name][first :: self._every])
+        if sum(a.size for a in self._time) > self._max:
+            self._compact()
+
+    def _compact(self) -> None:
+        time_ = np.concatenate(self._time)
+        signals = {n: np.concatenate(v) for n, v in self._signals.items()}
+        # Samples kept so far sit at indices 0, k, 2k, ...: keep the even ones.
+        self._time = [time_[::2]]
+        self._signals = {n: [a[::2]] for n, a in signals.items()}
+        self._every *= 2
+
+    def logs(self) -> RunLogs:
+        time_ = np.concatenate(self._time) if self._time else np.zeros(0)
+        signals = {
+            n: np.concatenate(v) if v else np.zeros((0, len(self._columns[n])))
+            for n, v in self._signals.items()
+        }
+        return RunLogs(time_, signals, self._columns)
+
+
+class _Tee:
+    def __init__(self, *sinks) -> None:
+        self._sinks = sinks
+
+    def add(self, chunk: LogChunk) -> None:
+        for sink in self._sinks:
+            sink.add(chunk)
+
+
+def estimate_output_bytes(config: Config, num_joints: int, record: bool) -> float:
+    """A generous estimate of what a run writes [bytes]: the raw log parts and the
+    compressed logs.npz (at most as large) at the control rate, and the recording."""
+    columns = sum(len(c) for c in column_names(num_joints).values()) + 1
+    samples = config.simulation.duration * config.controller.control_rate + 1
+    total = 2.0 * samples * columns * 8
+    if record:
+        total += (
+            config.simulation.duration
+            * config.recording.frames_per_second
+            * (RECORDING_BYTES_PER_FRAME)
+        )
+    return total + 5e6  # plots, summary
+
+
+def write_plots(logs: RunLogs, config: Config, out: Path) -> list[Path]:
+    runs = [(f"method {config.controller.method}", logs, config)]
+    return [
+        plot_tool_path(runs, out / "tool_path.png"),
+        plot_constraints(runs, out / "constraints.png"),
+        plot_ratios(runs, out / "ratios.png"),
+    ]
+
+
+def run_trace(
+    config: Config,
+    out: Path,
+    record: bool = True,
+    progress: Callable[[float, float], None] | None = None,
+    meshcat=None,
+) -> TracingRun:
+    """Simulates ``config`` (recorded in a headless Meshcat bound to the loopback
+    interface when ``record``, or in ``meshcat`` when given) and writes every output
+    into ``out``, which must exist. Raises OutputError when the outputs would not fit on
+    the disk (checked before the run) or cannot be written."""
+    from redres.diagrams.arm import arm_kinematics
+
+    n = arm_kinematics(config).num_joints
+    check_free_space(out, estimate_output_bytes(config, n, record), "this run's outputs")
+    if record and meshcat is None:
+        from pydrake.geometry import Meshcat, MeshcatParams
+
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+    columns = column_names(n)
+    try:
+        writer = NpzLogWriter(out / "logs.npz", columns, dump_config(config))
+    except OSError as e:
+        raise OutputError(f"{out / 'logs.npz'}: cannot write: {e.strerror}") from None
+    plots = DecimatedLogSink(columns)
+    try:
+        run = simulate(config, meshcat=meshcat, progress=progress, log_sink=_Tee(writer, plots))
+        writer.close()
+    except OSError as e:
+        writer.abort()
+        raise OutputError(f"{out / 'logs.npz'}: cannot write: {e.strerror}") from None
+    except BaseException:
+        writer.abort()
+        raise
+    write_plots(plots.logs(), config, out)
+    if run.recording_html is not None:
+        atomic_write_text(out / "recording.html", run.recording_html)
+    # The summary last: its presence says the other files are complete.
+    write_json(out / "summary.json", run.summary.to_json())
+    return run

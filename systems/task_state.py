@@ -1,0 +1,158 @@
+"""The values that flow through the tracing diagram's ports, and the pure function that
+evaluates one tick's task state.
+
+Notation (Drake monogram notation, SI units):
+
+  * ``W`` -- the world frame (the robot base).
+  * ``T`` -- the tool tip.
+  * ``C`` -- the contact frame on the reference curve: origin ``p_WC``, x = the curve
+    tangent ``x_C``, z = the plate normal ``z_C``, y = z x x.
+
+``ContactReference`` is what the reference publishes (a 15-vector on its ``reference``
+port); ``TaskState`` is what the measure evaluator publishes once per tick (an abstract
+value on its ``task_state`` port): the arm's kinematics at q, every measure and gradient
+the QP needs, and the reference they were evaluated against. The QP controller reads
+nothing else, so each tick's kinematics and measures are computed once, by the
+evaluator, and cached by Drake for every reader of the port.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from redres.systems import _fast_kernels
+from redres.systems.kinematics import ArmKinematicsResult, KinematicChain
+from redres.systems.measures import TaskMeasures, choose_task_measures
+
+__all__ = ["REFERENCE_SIZE", "ContactReference", "TaskState", "evaluate_task_state"]
+
+#: Size of the reference vector: p_WC (3), v_WC (3), the columns of R_WC (9).
+REFERENCE_SIZE = 15
+
+
+class ContactReference:
+    """The contact reference at one instant, held as the 15-vector of the ``reference``
+    port: ``[p_WC, v_WC, x_C, y_C, z_C]``.
+
+    Attributes (views of that vector):
+      p_WC: position of C in W [m], shape (3,).
+      v_WC: its velocity in W [m/s], shape (3,) (the total derivative).
+      R_WC: orientation of C in W, shape (3, 3): columns x_C, y_C, z_C.
+    """
+
+    __slots__ = ("_v",)
+
+    def __init__(self, p_WC: np.ndarray, v_WC: np.ndarray, R_WC: np.ndarray) -> None:
+        v = np.empty(REFERENCE_SIZE)
+        v[0:3] = p_WC
+        v[3:6] = v_WC
+        v[6:15] = np.asarray(R_WC, dtype=float).ravel(order="F")
+        self._v = v
+
+    @classmethod
+    def from_vector(cls, v: np.ndarray) -> ContactReference:
+        """The reference whose vector is (a copy of) ``v``."""
+        v = np.array(v, dtype=float)
+        if v.shape != (REFERENCE_SIZE,):
+            raise ValueError(f"a reference vector has {REFERENCE_SIZE} entries, got {v.shape}")
+        reference = cls.__new__(cls)
+        reference._v = v
+        return reference
+
+    def to_vector(self) -> np.ndarray:
+        """``[p_WC, v_WC, x_C, y_C, z_C]`` (15,), the layout of the ``reference`` port."""
+        return self._v.copy()
+
+    @property
+    def p_WC(self) -> np.ndarray:
+        return self._v[0:3]
+
+    @property
+    def v_WC(self) -> np.ndarray:
+        return self._v[3:6]
+
+    @property
+    def R_WC(self) -> np.ndarray:
+        return self._v[6:15].reshape(3, 3, order="F")
+
+    @property
+    def x_C(self) -> np.ndarray:
+        """The curve tangent (unit, in W)."""
+        return self._v[6:9]
+
+    @property
+    def z_C(self) -> np.ndarray:
+        """The plate normal (unit, in W)."""
+        return self._v[12:15]
+
+    def __repr__(self) -> str:
+        return f"ContactReference(p_WC={self.p_WC}, v_WC={self.v_WC}, R_WC={self.R_WC})"
+
+
+@dataclass(slots=True)
+class TaskState:
+    """Everything the QP needs at one tick, evaluated once.
+
+    Attributes:
+      kinematics: tool pose, J and dJ/dq at the arm's q.
+      measures: every measure with its gradient, for the directions x_C and z_C of
+        ``reference`` (``TaskMeasures``).
+      reference: the contact reference of this tick.
+      valid: False when an input was not finite; the kinematics and measures are then
+        NaN and a controller must not use them (it falls back safely).
+    """
+
+    kinematics: ArmKinematicsResult
+    measures: TaskMeasures
+    reference: ContactReference
+    valid: bool = True
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint positions [rad]."""
+        return self.kinematics.q
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """``eta1 = p_WT - p_WC`` [m]."""
+        return self.kinematics.p_WT - self.reference.p_WC
+
+
+def _invalid(n: int, q: np.ndarray, reference: ContactReference) -> TaskState:
+    nan = np.full
+    kin = ArmKinematicsResult(
+        q=np.array(q, dtype=float),
+        p_WT=nan(3, np.nan),
+        R_WT=nan((3, 3), np.nan),
+        J=nan((6, n), np.nan),
+        H=nan((n, 6, n), np.nan),
+    )
+    g = nan(n, np.nan)
+    measures = TaskMeasures(*([np.nan] * 7), g, g, g, g, g, g)
+    return TaskState(kin, measures, reference, valid=False)
+
+
+def evaluate_task_state(
+    chain: KinematicChain, q: np.ndarray, reference: ContactReference
+) -> TaskState:
+    """The tick's kinematics and every measure with its gradient at joint positions q
+    [rad], in one compiled call (``_fast_kernels.task_state``), the measures through the
+    one dispatcher between that fast path and the SVD reference
+    (``measures.choose_task_measures``)."""
+    q = np.ascontiguousarray(q, dtype=float)
+    n = chain.num_joints
+    if q.shape != (n,):
+        raise ValueError(f"q must have shape ({n},), got {q.shape}")
+    finite, X, J, H, ok, values, grads = _fast_kernels.task_state(
+        chain.fixed, chain.axes, chain.precedes, q, reference._v
+    )
+    if not finite:
+        return _invalid(n, q, reference)
+    R_WT = X[:3, :3]
+    kin = ArmKinematicsResult(q.copy(), X[:3, 3], R_WT, J, H)
+    measures = choose_task_measures(
+        ok, values, grads, J, H, reference.x_C, reference.z_C, R_WT[:, 2]
+    )
+    return TaskState(kin, measures, reference)

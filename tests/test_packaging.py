@@ -1,0 +1,55 @@
+"""One import name: the code is reached as ``redres.*`` only, never through the
+checkout's folders, and its data files through ``importlib.resources``."""
+
+import ast
+import importlib.util
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FOLDERS = ("systems", "diagrams", "models")
+
+
+@pytest.mark.parametrize("name", FOLDERS)
+def test_the_bare_folder_names_are_not_importable(name):
+    """Neither the checkout nor the installed wheel puts ``systems`` (etc.) on sys.path."""
+    assert importlib.util.find_spec(name) is None, (
+        f"'{name}' is importable from {importlib.util.find_spec(name).origin}: run the suite "
+        "as the README does (.venv/bin/pytest), which puts no checkout folder on sys.path"
+    )
+
+
+@pytest.mark.parametrize("name", FOLDERS)
+def test_the_packages_are_the_repository_folders(name):
+    spec = importlib.util.find_spec(f"redres.{name}")
+    assert spec is not None and Path(spec.origin).parent.name == name
+
+
+def _python_files():
+    for folder in (*FOLDERS, "tests"):
+        yield from sorted((ROOT / folder).rglob("*.py"))
+
+
+def test_no_file_imports_a_bare_folder_name():
+    offenders = []
+    for path in _python_files():
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            if any(n.split(".")[0] in FOLDERS for n in names):
+                offenders.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert offenders == []
+
+
+def test_the_shipped_models_are_package_resources():
+    files = {p.name for p in resources.files("redres.models").iterdir()}
+    assert {"pr2_left_arm.urdf", "iiwa14_like.urdf", "iiwa14_like.yaml"} <= files
+    from redres.diagrams.config import resolve_model_path
+
+    assert resolve_model_path("pr2_left_arm.urdf").is_file()
