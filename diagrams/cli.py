@@ -8,6 +8,7 @@ Ctrl-C (what was simulated is written, ``summary.json`` says ``"complete": false
 from __future__ import annotations
 
 import argparse
+import copy
 import signal
 import sys
 from pathlib import Path
@@ -17,15 +18,17 @@ from redres.diagrams.config import Config, ConfigError, dump_config, load_config
 from redres.diagrams.experiments.bench import run_bench
 from redres.diagrams.experiments.compare import (
     comparison_table,
-    default_jobs,
+    parse_methods,
     run_compare,
     run_starts,
     starts_table,
 )
+from redres.diagrams.experiments.engine import Engine, EngineError
 from redres.diagrams.experiments.optimize import run_optimize
 from redres.diagrams.experiments.outputs import OutputError, prepare_output_directory
-from redres.diagrams.experiments.reproduce import rebuild_report, run_reproduce
-from redres.diagrams.experiments.trace_job import ProgressBar, run_trace
+from redres.diagrams.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
+from redres.diagrams.experiments.sweep import SweepSpec, parse_grid, parse_random, plan, run_sweep
+from redres.diagrams.experiments.trace_job import ProgressBar, run_trace, trace_output_bytes
 from redres.diagrams.summary import RunSummary
 
 EXIT_OK = 0
@@ -84,6 +87,29 @@ def _load(args) -> Config:
     return config
 
 
+def _add_engine_arguments(p: argparse.ArgumentParser) -> None:
+    group = p.add_mutually_exclusive_group()
+    group.add_argument(
+        "--workers",
+        "--jobs",
+        dest="workers",
+        type=_positive_int,
+        metavar="N",
+        help="worker processes of the embedded Dask cluster on 127.0.0.1 (default: cores)",
+    )
+    group.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786 (redres installed "
+        "on its workers)",
+    )
+    p.add_argument("--dashboard", action="store_true", help="serve Dask's dashboard (loopback)")
+
+
+def _engine(args) -> Engine:
+    return Engine(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="redres",
@@ -102,13 +128,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
     _add_config_arguments(p)
-    p.add_argument("--method", type=int, choices=[0, 1, 2], help="0, 1 or 2 (paper, VI-B)")
+    p.add_argument(
+        "--method", type=_method, metavar="M", help="0, 1, 2 (paper, VI-B) or diffik (Drake's)"
+    )
     p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
-    p = sub.add_parser("compare", help="methods 0, 1 and 2 on the same task, in parallel")
+
+    p = sub.add_parser("compare", help="the methods on the same task, on a Dask cluster")
     _add_config_arguments(p)
-    p.add_argument("--jobs", type=_positive_int, metavar="N", help="processes (default: cores)")
+    p.add_argument(
+        "--methods",
+        default="0,1,2",
+        metavar="LIST",
+        help="comma-separated methods among 0, 1, 2, diffik (default 0,1,2)",
+    )
+    _add_engine_arguments(p)
     p.add_argument("--out", metavar="DIR", default="results/compare", help="output directory")
     p.add_argument(
         "--starts",
@@ -119,6 +154,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
+    p = sub.add_parser("sweep", help="runs over a grid of configuration keys, on a Dask cluster")
+    _add_config_arguments(p)
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a dotted configuration key and its values (repeat: the product of the grids)",
+    )
+    p.add_argument(
+        "--random",
+        action="append",
+        default=[],
+        metavar="KEY=LO:HI",
+        help="a dotted key drawn uniformly in [LO, HI] (--samples draws per grid point)",
+    )
+    p.add_argument("--samples", type=_positive_int, default=1, metavar="N")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random draws")
+    p.add_argument("--no-record", action="store_true", help="keep only each run's summary")
+    _add_engine_arguments(p)
+    p.add_argument("--out", metavar="DIR", default="results/sweep", help="output directory")
+    p.add_argument("--resume", action="store_true", help="run only what --out lacks")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
     p = sub.add_parser("optimize", help="climb one measure with the tool held (Figs. 4-5)")
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
     p.add_argument("--measure", required=True, choices=["eta0", "alpha_x", "alpha_z", "beta_z"])
@@ -138,42 +198,50 @@ def build_parser() -> argparse.ArgumentParser:
         help="output directory (default results/optimize_MEASURE_GRADIENT)",
     )
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
     p = sub.add_parser("reproduce", help="every experiment of the paper, and REPORT.md")
     _add_config_arguments(p)
     p.add_argument("--out", metavar="DIR", default="results/reproduce", help="output directory")
-    p.add_argument("--jobs", type=_positive_int, metavar="N", help="processes (default: cores)")
+    _add_engine_arguments(p)
     p.add_argument(
         "--starts",
-        type=int,
-        default=20,
+        type=_positive_int,
         metavar="K",
-        help="random starts for the many-starts comparison (0: none; default 20)",
+        help="random starts of the verdicts (default 20)",
     )
     p.add_argument(
         "--starts-duration",
         type=_positive_float,
-        default=None,
         metavar="S",
         help="simulated time of each start's run [s] (default 60; with --full, the whole curve)",
     )
     p.add_argument(
         "--full",
         action="store_true",
-        help="run the random starts over the whole curve too (about 25 minutes)",
+        help="whole-curve runs from the starts, more climbs and a finer conditions grid",
     )
     p.add_argument(
         "--report-only",
         action="store_true",
-        help="rebuild REPORT.md from the outputs already in --out (runs nothing)",
+        help="rebuild REPORT.md from the reproduce.json already in --out (runs nothing)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
     p = sub.add_parser("bench", help="benchmarks against Drake's DiffIK and AutoDiffXd")
-    p.add_argument("--quick", action="store_true", help="about two minutes")
+    p.add_argument("--quick", action="store_true", help="about half a minute")
     p.add_argument("--out", metavar="DIR", default="results/bench", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
     return parser
+
+
+def _method(text: str):
+    if text in ("0", "1", "2"):
+        return int(text)
+    if text == "diffik":
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r}: must be 0, 1, 2 or diffik")
 
 
 # ------------------------------------------------------------------- commands
@@ -217,8 +285,10 @@ def _summary_table(s: RunSummary) -> str:
 
 def _cmd_trace(args) -> int:
     config = _load(args)
-    out = prepare_output_directory(args.out, args.force)
-    run = run_trace(config, out, record=not args.no_record, progress=ProgressBar("trace"))
+    record = not args.no_record
+    needed = trace_output_bytes(config, record)
+    out = prepare_output_directory(args.out, args.force, needed, "this run's outputs")
+    run = run_trace(config, out, record=record, progress=ProgressBar("trace"))
     print(_summary_table(run.summary))
     print(f"outputs in {out}/")
     return EXIT_OK if run.complete else EXIT_INTERRUPTED
@@ -226,18 +296,48 @@ def _cmd_trace(args) -> int:
 
 def _cmd_compare(args) -> int:
     config = _load(args)
-    jobs = args.jobs or default_jobs()
-    if args.starts:
-        data = run_starts(config, args.out, args.starts, args.seed, jobs, force=args.force)
-        print(starts_table(data))
-        print(f"outputs in {args.out}/")
-        return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
-    result = run_compare(config, args.out, jobs, record=not args.no_record, force=args.force)
+    try:
+        methods = parse_methods(args.methods)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    with _engine(args) as engine:
+        if args.starts:
+            data = run_starts(
+                config, args.out, engine, args.starts, args.seed, methods, force=args.force
+            )
+            print(starts_table(data))
+            print(f"outputs in {args.out}/")
+            return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
+        result = run_compare(
+            config, args.out, engine, methods, record=not args.no_record, force=args.force
+        )
     print(comparison_table(result.summaries))
     print(f"outputs in {result.out}/")
-    if any(s is None for s in result.summaries.values()):
+    if result.errors:
         return 1
     return EXIT_OK if result.complete else EXIT_INTERRUPTED
+
+
+def _cmd_sweep(args) -> int:
+    config = _load(args)
+    spec = SweepSpec(
+        grid=dict(parse_grid(g) for g in args.grid),
+        random=dict(parse_random(r) for r in args.random),
+        samples=args.samples,
+        seed=args.seed,
+    )
+    points = plan(config, spec)  # every run checked before the engine starts
+    with _engine(args) as engine:
+        result = run_sweep(
+            config, spec, args.out, engine, record=not args.no_record, resume=args.resume,
+            force=args.force, points=points,
+        )  # fmt: skip
+    done = sum(1 for r in result.data["runs"] if r["status"] == "done")
+    print(f"{done} of {len(result.data['runs'])} runs done, {result.failed} failed")
+    print(f"outputs in {result.out}/")
+    if not result.complete:
+        return EXIT_INTERRUPTED
+    return 1 if result.failed else EXIT_OK
 
 
 def _cmd_optimize(args) -> int:
@@ -257,34 +357,32 @@ def _cmd_optimize(args) -> int:
     return EXIT_OK
 
 
+def _print_claims(data: dict, out) -> None:
+    for c in data["claims"]:
+        print(f"{c['figure']:8s} {c['verdict']:15s} {c['claim']}")
+    print(f"report: {out}/REPORT.md")
+
+
 def _cmd_reproduce(args) -> int:
     config = _load(args)
     if args.report_only:
         if not (Path(args.out) / "reproduce.json").is_file():
             raise UsageError(f"--out {args.out}: no reproduce.json from an earlier run there")
-        data = rebuild_report(config, Path(args.out))
-        for c in data["claims"]:
-            print(f"{c['figure']:8s} {c['verdict']:15s} {c['claim']}")
-        print(f"report: {args.out}/REPORT.md")
+        _print_claims(rebuild_report(config, Path(args.out)), args.out)
         return EXIT_OK
-    if args.starts < 0:
-        raise UsageError(f"--starts {args.starts}: must be >= 0")
-    starts_duration = args.starts_duration
-    if starts_duration is None and not args.full:
-        starts_duration = min(60.0, config.simulation.duration)
-    data = run_reproduce(
-        config,
-        args.out,
-        args.jobs or default_jobs(),
-        starts=args.starts,
-        starts_duration=starts_duration,
-        seed=args.seed,
-        record=not args.no_record,
-        force=args.force,
-    )
-    for c in data["claims"]:
-        print(f"{c['figure']:8s} {c['verdict']:15s} {c['claim']}")
-    print(f"report: {args.out}/REPORT.md")
+    settings = copy.deepcopy(FULL if args.full else DEFAULT)
+    if args.starts is not None:
+        settings.starts = args.starts
+        settings.climb_starts = min(settings.climb_starts, args.starts)
+        settings.condition_starts = min(settings.condition_starts, args.starts)
+    if args.starts_duration is not None:
+        settings.starts_duration = args.starts_duration
+    with _engine(args) as engine:
+        data = run_reproduce(
+            config, args.out, engine, settings, seed=args.seed, record=not args.no_record,
+            force=args.force,
+        )  # fmt: skip
+    _print_claims(data, args.out)
     return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
 
 
@@ -297,6 +395,7 @@ def _cmd_bench(args) -> int:
 
 
 COMMANDS = {
+    "sweep": _cmd_sweep,
     "bench": _cmd_bench,
     "reproduce": _cmd_reproduce,
     "config": _cmd_config,
@@ -317,7 +416,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return COMMANDS[args.command](args)
-    except (ConfigError, UsageError, OutputError) as e:
+    except (ConfigError, UsageError, OutputError, EngineError) as e:
         if args.debug:
             raise
         print(f"redres {args.command}: error: {e}", file=sys.stderr)

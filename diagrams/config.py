@@ -38,6 +38,7 @@ from redres.systems.checks import (
     check_vector,
 )
 from redres.systems.lissajous_reference import LissajousParameters
+from redres.systems.plate_motion import PlateMotionParameters
 from redres.systems.qp_controller import TaskQpParameters
 
 __all__ = [
@@ -75,6 +76,8 @@ class PlateConfig:
     xyz: list[float] = field(default_factory=lambda: [0.62, 0.3, 0.65])
     rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad] normal = z_W
     size: list[float] = field(default_factory=lambda: [0.4, 0.4, 0.01])  # [m] drawn box
+    # The plate oscillating about the pose above (systems.plate_motion); zero: at rest.
+    motion: PlateMotionParameters = field(default_factory=PlateMotionParameters)
 
     def validate(self, prefix: str = "plate") -> None:
         check_vector(self.xyz, 3, f"{prefix}.xyz")
@@ -82,9 +85,11 @@ class PlateConfig:
         check_vector(self.size, 3, f"{prefix}.size")
         for i, s in enumerate(self.size):
             check_positive(s, f"{prefix}.size[{i}]")
+        self.motion.validate(f"{prefix}.motion")
 
     @property
     def X_WP(self) -> RigidTransform:
+        """The plate's pose in W (at rest; its rest pose when it moves)."""
         return RigidTransform(RollPitchYaw(self.rpy), np.asarray(self.xyz, float))
 
 
@@ -219,9 +224,14 @@ class RecordingConfig:
     # The curve moves at ~3 mm/s: 8 frames/s are smooth and keep a full-length (628.3 s)
     # recording small.
     frames_per_second: float = 8.0
+    # [s] The recording covers at most the first max_duration seconds of a run: its frames
+    # are kept in memory until the end (a full-length run's recording is about 10 MB), so a
+    # longer run stops recording there and its memory stays flat.
+    max_duration: float = 1800.0
 
     def validate(self, prefix: str = "recording") -> None:
         check_positive(self.frames_per_second, f"{prefix}.frames_per_second")
+        check_positive(self.max_duration, f"{prefix}.max_duration")
 
 
 @dataclass

@@ -55,6 +55,7 @@ class BoundStats(SampleStats):
 
     bound: float = 0.0
     time_below_bound_s: float = 0.0
+    min_after_settle: float | None = None  # the minimum from the settle time on
 
 
 @dataclass
@@ -200,11 +201,19 @@ class SummaryAccumulator:
         self._h = config.control_period
         self._settle = config.simulation.settle_time
         li = config.lissajous
-        lag = math.hypot(li.a * li.omega_x, li.b * li.omega_y) / ct.k1 if ct.k1 > 0 else math.inf
+        # The fastest the reference moves [m/s]: along the curve, plus the plate's motion
+        # (its translation, and its rotation about its origin times the curve's reach).
+        motion = config.plate.motion
+        speed = math.hypot(li.a * li.omega_x, li.b * li.omega_y)
+        if motion.moving:
+            reach = math.hypot(li.a, li.b)
+            speed += abs(motion.omega) * (math.hypot(*motion.xyz) + reach * math.hypot(*motion.rpy))
+        lag = speed / ct.k1 if ct.k1 > 0 else math.inf
         #: after the settle time, the tool counts as "off the curve" beyond this [m]
         self.off_threshold = max(2.0 * (0.0 if ct.feedforward else lag), 1e-3)
         self._m = {name: _Running() for name in self._MEASURES}
         self._after = _Running()
+        self._after_min = {"eta0": _Running(), "eta2": _Running()}
         self._s = {name: _Running() for name in self._STATUS}
         self._abs_slack = {"nu0": _Running(), "nu2": _Running()}
         self._samples = 0
@@ -217,6 +226,12 @@ class SummaryAccumulator:
         self._off = 0
         self._off_worst = 0.0
         self._non_finite = 0
+        self._notes: list[str] = []
+
+    def warn(self, text: str) -> None:
+        """A warning of the run's own (e.g. from loading the model) for the summary."""
+        if text not in self._notes:
+            self._notes.append(text)
 
     def add(self, time: np.ndarray, measures: np.ndarray, status: np.ndarray) -> None:
         """One chunk: sample times (N,) [s], the measures (N, len(MEASURE_NAMES)) and the
@@ -234,6 +249,8 @@ class SummaryAccumulator:
         e = measures[:, _M["eta1_norm"]]
         after = (time >= self._settle) & finite
         self._after.add(e[after])
+        for name, acc in self._after_min.items():
+            acc.add(measures[after, _M[name]])
         ct = self._config.controller
         self._below["eta0"] += int(np.count_nonzero(measures[finite, _M["eta0"]] < ct.b0))
         self._below["eta2"] += int(np.count_nonzero(measures[finite, _M["eta2"]] < ct.b2))
@@ -274,10 +291,16 @@ class SummaryAccumulator:
             tracking_error_m=m["eta1_norm"].stats(),
             tracking_error_after_settle_m=self._after.stats(),
             eta0=m["eta0"].stats(
-                BoundStats, bound=ct.b0, time_below_bound_s=self._below["eta0"] * h
+                BoundStats,
+                bound=ct.b0,
+                time_below_bound_s=self._below["eta0"] * h,
+                min_after_settle=self._after_min["eta0"].stats().min,
             ),
             eta2=m["eta2"].stats(
-                BoundStats, bound=ct.b2, time_below_bound_s=self._below["eta2"] * h
+                BoundStats,
+                bound=ct.b2,
+                time_below_bound_s=self._below["eta2"] * h,
+                min_after_settle=self._after_min["eta2"].stats().min,
             ),
             alpha_x=m["alpha_x"].stats(),
             beta_z=m["beta_z"].stats(),
@@ -312,7 +335,7 @@ class SummaryAccumulator:
     def _warnings(self) -> list[str]:
         """What the run violated, in words: time outside each bound, worst values,
         fallbacks, active limits."""
-        out = []
+        out = list(self._notes)
         ct = self._config.controller
         h = self._h
         for name, bound, what in (

@@ -53,15 +53,18 @@ from redres.diagrams.arm import AddArmModel, arm_kinematics, check_initial_posit
 from redres.diagrams.config import Config, validate_config
 from redres.diagrams.logs import LogChunk, MemoryLogSink, RunLogs
 from redres.diagrams.summary import RunSummary, SummaryAccumulator
+from redres.systems.diffik_controller import DiffIkController
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.lissajous_reference import LissajousReference, lissajous_point
 from redres.systems.measure_evaluator import MEASURE_NAMES, MeasureEvaluator
-from redres.systems.qp_controller import STATUS_NAMES, TaskQpController
+from redres.systems.plate_motion import PLATE_FRAME, PlateMotion
+from redres.systems.qp_controller import STATUS_NAMES, TaskQpController, VelocityController
 
 __all__ = [
     "LOG_NAMES",
     "AddArm",
     "AddLoggers",
+    "AddPlateMotion",
     "AddReferenceAndController",
     "AddVisualization",
     "MakeTracingDiagram",
@@ -104,14 +107,16 @@ class ArmPorts:
 
 
 def _add_task_geometry(plant: MultibodyPlant, config: Config) -> None:
-    """Draws the plate and the tool tip (visual only)."""
-    size = np.asarray(config.plate.size, float)
-    # The plate's top face is its x-y plane (z_P = 0), the box hangs below it.
-    X_PB = RigidTransform([0.0, 0.0, -size[2] / 2])
-    plant.RegisterVisualGeometry(
-        plant.world_body(), config.X_WP @ X_PB, Box(*size), "working_plate",
-        np.array([0.80, 0.75, 0.62, 1.0]),
-    )  # fmt: skip
+    """Draws the plate (at rest; a moving plate is drawn by ``AddPlateMotion``) and the
+    tool tip (visual only)."""
+    if not config.plate.motion.moving:
+        size = np.asarray(config.plate.size, float)
+        # The plate's top face is its x-y plane (z_P = 0), the box hangs below it.
+        X_PB = RigidTransform([0.0, 0.0, -size[2] / 2])
+        plant.RegisterVisualGeometry(
+            plant.world_body(), config.X_WP @ X_PB, Box(*size), "working_plate",
+            np.array([0.80, 0.75, 0.62, 1.0]),
+        )  # fmt: skip
     frame_E = plant.GetFrameByName(config.arm.end_effector_frame)
     plant.RegisterVisualGeometry(
         frame_E.body(), frame_E.GetFixedPoseInBodyFrame() @ config.X_ET, Sphere(0.008),
@@ -189,7 +194,7 @@ def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
 class TaskSystems:
     reference: LissajousReference
     evaluator: MeasureEvaluator
-    controller: TaskQpController
+    controller: VelocityController  # TaskQpController, or DiffIkController for "diffik"
 
 
 def AddReferenceAndController(
@@ -205,10 +210,33 @@ def AddReferenceAndController(
         "measure_evaluator",
         MeasureEvaluator(kin, c.w_alpha, c.w_beta if c.method == 1 else None, c.formulation),
     )
-    controller = builder.AddNamedSystem("task_qp_controller", TaskQpController(kin, c))
+    if c.method == "diffik":
+        controller = builder.AddNamedSystem("diffik_controller", DiffIkController(kin, c))
+    else:
+        controller = builder.AddNamedSystem("task_qp_controller", TaskQpController(kin, c))
     builder.Connect(reference.GetOutputPort("reference"), evaluator.GetInputPort("reference"))
     builder.Connect(evaluator.GetOutputPort("task_state"), controller.GetInputPort("task_state"))
     return TaskSystems(reference, evaluator, controller)
+
+
+def AddPlateMotion(
+    builder: DiagramBuilder, config: Config, scene_graph: SceneGraph, reference
+) -> PlateMotion | None:
+    """A moving plate (``plate.motion``): its pose and velocity drive the reference, its
+    box is drawn where it is. None for a plate at rest (the reference's plate inputs are
+    left unconnected: it uses the rest pose)."""
+    motion = config.plate.motion
+    if not motion.moving:
+        return None
+    plate = builder.AddNamedSystem(
+        "plate_motion", PlateMotion(config.X_WP, motion, scene_graph, config.plate.size)
+    )
+    builder.Connect(plate.GetOutputPort("X_WP"), reference.GetInputPort("X_WP"))
+    builder.Connect(plate.GetOutputPort("V_WP"), reference.GetInputPort("V_WP"))
+    builder.Connect(
+        plate.GetOutputPort("geometry_pose"), scene_graph.get_source_pose_port(plate.source_id)
+    )
+    return plate
 
 
 def AddLoggers(builder: DiagramBuilder, sources: dict[str, OutputPort], period: float) -> dict:
@@ -231,9 +259,8 @@ def AddVisualization(
     params.role = Role.kIllustration
     visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
     visualizer.set_name("meshcat_visualizer")
-    meshcat.SetLine(
-        "/task/reference_curve", reference_polyline(config), 3.0, Rgba(0.1, 0.3, 0.9, 1.0)
-    )
+    if not config.plate.motion.moving:  # (a moving plate's curve: DrawMovingCurve)
+        meshcat.SetLine("/task/reference_curve", reference_polyline(config), 3.0, CURVE_COLOR)
     p_WP = config.X_WP.translation()
     # The base of the arm (W's origin), its tool and the plate in view: look at their
     # middle from the front-left and above, from 1.6 times their spread.
@@ -249,7 +276,8 @@ def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagra
     """Builds the closed-loop tracing diagram for ``config`` (validated first).
 
     Named subsystems: ``plant`` (dynamic mode), ``scene_graph``, ``lissajous_reference``,
-    ``measure_evaluator``, ``task_qp_controller``, ``kinematic_arm`` or the dynamic
+    ``measure_evaluator``, ``task_qp_controller`` (or ``diffik_controller`` for the method
+    "diffik"), ``kinematic_arm`` or the dynamic
     mode's ``joint_controller``, the loggers ``<name>_logger`` for LOG_NAMES, and
     ``meshcat_visualizer`` when ``meshcat`` is given.
     """
@@ -257,6 +285,7 @@ def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagra
     builder = DiagramBuilder()
     arm = AddArm(builder, config)
     task = AddReferenceAndController(builder, config, arm.kin)
+    AddPlateMotion(builder, config, arm.scene_graph, task.reference)
     command = task.controller.GetOutputPort("commanded_velocity")
     builder.Connect(command, arm.command)
     builder.Connect(arm.position, task.evaluator.GetInputPort("position"))
@@ -276,19 +305,32 @@ def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagra
     return diagram
 
 
+#: The reference curve is drawn in blue, the tool's path in red.
+CURVE_COLOR = Rgba(0.1, 0.3, 0.9, 1.0)
+TOOL_PATH_COLOR = Rgba(0.9, 0.1, 0.1, 1.0)
+
+
+def DrawMovingCurve(meshcat: Meshcat, config: Config) -> None:
+    """A moving plate's curve, drawn in the plate's frame under the visualizer's path of
+    that frame, so that it moves with the plate (live and in the recording). Call it
+    after the simulator's initialization (the visualizer clears its path then)."""
+    X_PW = config.X_WP.inverse()
+    curve_P = X_PW.multiply(reference_polyline(config))
+    meshcat.SetLine(f"/drake/visualizer/{PLATE_FRAME}/reference_curve", curve_P, 3.0, CURVE_COLOR)
+
+
 def FinishRecording(meshcat: Meshcat, diagram: Diagram, p_WT: np.ndarray) -> str:
     """Draws the tool's path in red, publishes the recording; returns the self-contained
     HTML."""
     if p_WT.shape[0] >= 2:
-        meshcat.SetLine(
-            "/task/tool_path", np.ascontiguousarray(p_WT.T), 2.0, Rgba(0.9, 0.1, 0.1, 1)
-        )
+        meshcat.SetLine("/task/tool_path", np.ascontiguousarray(p_WT.T), 2.0, TOOL_PATH_COLOR)
     diagram.GetSubsystemByName("meshcat_visualizer").PublishRecording()
     return meshcat.StaticHtml()
 
 
 def reference_polyline(config: Config, num_points: int = 2000) -> np.ndarray:
-    """Points (3, N) [m] of one closed period of the reference curve (or of the run)."""
+    """Points (3, N) [m] in W of one closed period of the reference curve (or of the
+    run) on the plate at rest."""
     params = config.lissajous
     period = params.period()
     span = period if math.isfinite(period) else config.simulation.duration
@@ -406,7 +448,7 @@ def simulate(
     visualizer = diagram.GetSubsystemByName("meshcat_visualizer") if meshcat else None
     if visualizer is not None:
         visualizer.StartRecording(set_transforms_while_recording=False)
-    n = diagram.GetSubsystemByName("task_qp_controller").qp.num_joints
+    n = diagram.GetSubsystemByName("measure_evaluator").num_joints
     memory = None
     if log_sink is None:
         memory = log_sink = MemoryLogSink(column_names(n))
@@ -424,18 +466,31 @@ def simulate(
 
     duration = config.simulation.duration
     period = config.control_period
+    recording_ends = config.recording.max_duration
     start = time.perf_counter()
     simulator.Initialize()
+    if meshcat is not None and config.plate.motion.moving:
+        DrawMovingCurve(meshcat, config)
     with _StopOnInterrupt() as stop:
         step = 20 * period  # simulated time per chunk [s], adapted to CHUNK_WALL_TIME
         t = 0.0
         try:
             while t < duration - 1e-12 and not stop.requested:
+                # Each chunk ends at the recording's end too (once), so that it ends there.
                 t = min(duration, t + step)
+                if visualizer is not None and t > recording_ends:
+                    t = max(min(t, recording_ends), context.get_time())
                 began = time.perf_counter()
                 simulator.AdvanceTo(t)
                 spent = time.perf_counter() - began
                 hand_over()
+                if visualizer is not None and t >= recording_ends:
+                    visualizer.StopRecording()
+                    recording_ends = math.inf
+                    summary.warn(
+                        f"the recording covers the first {t:g} s of the run "
+                        "(recording.max_duration)"
+                    )
                 if progress is not None:
                     progress(t, duration)
                 step = min(max(step * CHUNK_WALL_TIME / max(spent, 1e-6), period), 4 * step)
@@ -448,7 +503,7 @@ def simulate(
         diagram.ForcedPublish(context)
         hand_over()
     wall = time.perf_counter() - start
-    if visualizer is not None:
+    if visualizer is not None and math.isfinite(recording_ends):
         visualizer.StopRecording()
     run = TracingRun(
         config=config,

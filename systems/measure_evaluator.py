@@ -102,6 +102,7 @@ class MeasureEvaluator(LeafSystem):
         self._w_beta = w_beta
         self._formulation = formulation
         n = kin.num_joints
+        self.num_joints = n
         self._position_port = self.DeclareVectorInputPort("position", n)
         self._reference_port = self.DeclareVectorInputPort("reference", REFERENCE_SIZE)
         reference = ContactReference(np.zeros(3), np.zeros(3), np.eye(3))

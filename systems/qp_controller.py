@@ -57,8 +57,9 @@ __all__ = [
     "status_index",
 ]
 
-#: The paper's three methods.
-METHODS = (0, 1, 2)
+#: The paper's three methods, and Drake's own differential IK as a peer
+#: (``systems.diffik_controller``).
+METHODS = (0, 1, 2, "diffik")
 
 
 @dataclass
@@ -105,7 +106,11 @@ class TaskQpParameters:
     default; where it gives none (gains, bounds, slack and joint weights), the comment
     says why we chose ours."""
 
-    method: int = 2  # 0: constraints only; 1: + eta3, w_beta fixed; 2: + eta3, w_beta computed
+    # 0: constraints only; 1: + eta3, w_beta fixed; 2: + eta3, w_beta computed; "diffik":
+    # Drake's DoDifferentialInverseKinematics on the same task (systems.diffik_controller:
+    # z_T held on z_C with the rotation about z_C free; it uses k1, feedforward, the
+    # control rate and the joint limits of this section, nothing else).
+    method: int | str = 2
     feedforward: bool = False  # add v_WC to the tracking row (off in the paper)
     formulation: str = "velocity"  # eta3 as velocity ratios (maximised) or force (minimised)
     control_rate: float = 200.0  # [Hz] the paper's rate
@@ -258,7 +263,38 @@ class TaskQp:
         return np.zeros(self._n), status
 
 
-class TaskQpController(LeafSystem):
+class VelocityController(LeafSystem):
+    """A joint-velocity controller of the tracing diagram: a periodic discrete update at
+    the control rate that reads the ``task_state`` port and holds its command.
+
+    ``tick.solve(state, previous_fallback_count)`` returns ``(qdot, status)``; the
+    status vector (STATUS_NAMES) is part of the discrete state, so that the fallback
+    count lives in the Context.
+    """
+
+    def __init__(self, tick, num_joints: int, control_period: float) -> None:
+        super().__init__()
+        self._tick = tick
+        self._state_port = self.DeclareAbstractInputPort(
+            "task_state", AbstractValue.Make(TaskState.placeholder(num_joints))
+        )
+        self._command_index = self.DeclareDiscreteState(num_joints)
+        self._status_index = self.DeclareDiscreteState(len(STATUS_NAMES))
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=control_period, offset_sec=0.0, update=self._update
+        )
+        self.DeclareStateOutputPort("commanded_velocity", self._command_index)
+        self.DeclareStateOutputPort("status", self._status_index)
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        state = self._state_port.Eval(context)
+        previous = context.get_discrete_state(self._status_index).GetAtIndex(_S["fallback_count"])
+        qdot, status = self._tick.solve(state, previous)
+        discrete_state.get_mutable_vector(self._command_index).SetFromVector(qdot)
+        discrete_state.get_mutable_vector(self._status_index).SetFromVector(status)
+
+
+class TaskQpController(VelocityController):
     """The QP velocity controller: a periodic discrete update at the control rate.
 
     .. pydrake_system::
@@ -277,34 +313,8 @@ class TaskQpController(LeafSystem):
     """
 
     def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
-        super().__init__()
-        self._qp = TaskQp(kin, params, solver)
-        n = kin.num_joints
-        self._state_port = self.DeclareAbstractInputPort(
-            "task_state", AbstractValue.Make(_PLACEHOLDER)
-        )
-        self._command_index = self.DeclareDiscreteState(n)
-        self._status_index = self.DeclareDiscreteState(len(STATUS_NAMES))
-        self.DeclarePeriodicDiscreteUpdateEvent(
-            period_sec=params.control_period, offset_sec=0.0, update=self._update
-        )
-        self.DeclareStateOutputPort("commanded_velocity", self._command_index)
-        self.DeclareStateOutputPort("status", self._status_index)
+        super().__init__(TaskQp(kin, params, solver), kin.num_joints, params.control_period)
 
     @property
     def qp(self) -> TaskQp:
-        return self._qp
-
-    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        state = self._state_port.Eval(context)
-        previous = context.get_discrete_state(self._status_index).GetAtIndex(_S["fallback_count"])
-        qdot, status = self._qp.solve(state, previous)
-        discrete_state.get_mutable_vector(self._command_index).SetFromVector(qdot)
-        discrete_state.get_mutable_vector(self._status_index).SetFromVector(status)
-
-
-class _Placeholder:
-    """The model value of the abstract ``task_state`` input (a TaskState is expected)."""
-
-
-_PLACEHOLDER = _Placeholder()
+        return self._tick

@@ -102,12 +102,21 @@ class TaskState:
       reference: the contact reference of this tick.
       valid: False when an input was not finite; the kinematics and measures are then
         NaN and a controller must not use them (it falls back safely).
+
+    (The static climbs of ``redres optimize`` build states with ``measures`` None: their
+    QP pieces read only the kinematics and the reference.)
     """
 
     kinematics: ArmKinematicsResult
     measures: TaskMeasures
     reference: ContactReference
     valid: bool = True
+
+    @classmethod
+    def placeholder(cls, num_joints: int) -> TaskState:
+        """An invalid state of an n-joint arm (the model value of ``task_state`` ports)."""
+        zero = ContactReference(np.zeros(3), np.zeros(3), np.eye(3))
+        return _invalid(num_joints, np.zeros(num_joints), zero)
 
     @property
     def q(self) -> np.ndarray:

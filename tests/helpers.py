@@ -90,3 +90,23 @@ def redres(
         cwd=ROOT,
         env=full_env,
     )
+
+
+def listening_addresses(process) -> set[tuple[str, int]]:
+    """``(ip, port)`` of every listening TCP socket of ``process`` (a psutil.Process)
+    and of its descendants, at this instant (processes that end meanwhile are skipped)."""
+    import psutil
+
+    try:
+        procs = [process, *process.children(recursive=True)]
+    except psutil.Error:
+        return set()
+    out = set()
+    for p in procs:
+        try:
+            for c in p.net_connections(kind="inet"):
+                if c.status == psutil.CONN_LISTEN:
+                    out.add((c.laddr.ip, c.laddr.port))
+        except psutil.Error:
+            continue
+    return out

@@ -9,15 +9,16 @@ from helpers import redres
 
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config
-from redres.diagrams.experiments.claims import FAILS, HOLDS, Results, evaluate_claims
+from redres.diagrams.experiments.claims import VERDICTS
+from redres.diagrams.experiments.engine import Engine
 from redres.diagrams.experiments.optimize import MEASURES, climb, task_directions
-from redres.diagrams.summary import RunSummary
+from redres.diagrams.experiments.reproduce import ReproduceSettings, run_reproduce
 
 
 @pytest.fixture(scope="module")
 def compare_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("compare") / "run"
-    proc = redres("compare", "--duration", "3", "--jobs", "2", "--out", out)
+    proc = redres("compare", "--duration", "3", "--workers", "2", "--out", out)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out
 
@@ -119,101 +120,49 @@ def test_numeric_gradient_climb_and_the_cli(tmp_path):
     assert (out / "posture.png").read_bytes()[:4] == b"\x89PNG"
 
 
-def _summary(e_rms, alpha, beta, ratio=0.15, eta0_min=0.1, eta2_min=0.95):
-    return RunSummary.from_json(
-        {
-            "tracking_error_m": {"rms": e_rms},
-            "eta0": {"min": eta0_min, "bound": 0.03},
-            "eta2": {"min": eta2_min, "bound": 0.866},
-            "alpha_x": {"mean": alpha},
-            "beta_z": {"mean": beta},
-            "w_beta_over_w_alpha": {"mean": ratio},
-            "cos_phi": {"mean": 1 - ratio},
-        }
+def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
+    """A small reproduction end to end (the default's structure, few short runs): every
+    claim judged by the rule, the conditions study, the report and its figures; then the
+    report rebuilt from reproduce.json alone."""
+    config = Config()
+    config.simulation.duration = 3.0
+    settings = ReproduceSettings(
+        starts=3,
+        starts_duration=3.0,
+        climb_starts=3,
+        climb_iterations=200,
+        condition_starts=3,
+        grid={"controller.w1": [1e3]},
+        paper_start=False,
     )
-
-
-def _optimize(eta0_a, eta0_n, direct, at_eta0):
-    def climb_json(measure, final):
-        values = {"eta0": eta0_a, "alpha_x": at_eta0, "alpha_z": at_eta0, "beta_z": at_eta0}
-        values[measure] = final
-        return {"initial": {"eta0": 0.05}, "final": values}
-
-    out = {"eta0_analytic": climb_json("eta0", eta0_a), "eta0_numeric": climb_json("eta0", eta0_n)}
-    for name in ("alpha_x", "alpha_z", "beta_z"):
-        out[f"{name}_analytic"] = climb_json(name, direct)
-    return out
-
-
-def test_verdicts_hold_when_the_numbers_say_so():
-    results = Results(
-        compare={
-            "0": _summary(1.0e-3, 0.30, 1.8),
-            "1": _summary(0.9e-3, 0.33, 1.8),
-            "2": _summary(0.9e-3, 0.35, 1.7),
-        },
-        optimize=_optimize(0.09, 0.06, 0.33, 0.28),
-    )
-    verdicts = {c.key: c.verdict for c in evaluate_claims(results)}
-    assert set(verdicts.values()) == {HOLDS}, verdicts
-
-
-def test_a_failing_claim_is_reported_as_failed():
-    """Constructed numbers where each claim fails: every verdict says so."""
-    results = Results(
-        # method 1 tracks worse than method 0; method 2 has the smaller alpha_x and the
-        # bigger beta_z; the weight ratio is far from 0.15; method 0 crosses b0.
-        compare={
-            "0": _summary(1.0e-3, 0.30, 1.8, eta0_min=0.01),
-            "1": _summary(1.2e-3, 0.35, 1.7),
-            "2": _summary(0.9e-3, 0.33, 1.9, 0.6),
-        },
-        # the numeric gradient wins; the direct climbs end below the eta0 optimum's values
-        optimize=_optimize(0.06, 0.09, 0.25, 0.28),
-    )
-    claims = {c.key: c for c in evaluate_claims(results)}
-    for key in (
-        "fig4_analytic_beats_numeric",
-        "fig5_alpha_x",
-        "fig5_alpha_z",
-        "fig5_beta_z",
-        "fig7_bounds_hold",
-        "fig7_tracking",
-        "fig8_weight_ratio",
-        "fig8_alpha_x",
-        "fig8_beta_z",
-    ):
-        assert claims[key].verdict == FAILS, key
-
-
-def test_reproduce_writes_the_report(tmp_path):
     out = tmp_path / "rep"
-    proc = redres(
-        "reproduce",
-        "--duration",
-        "2",
-        "--starts",
-        "2",
-        "--starts-duration",
-        "1",
-        "--no-record",
-        "--out",
-        out,
-        timeout=900,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    report = (out / "REPORT.md").read_text()
-    data = json.loads((out / "reproduce.json").read_text())
-    assert len(data["claims"]) >= 9
+    with Engine(workers=2) as engine:
+        data = run_reproduce(config, out, engine, settings, record=False)
+    assert data["complete"]
+    keys = [c["key"] for c in data["claims"]]
+    assert len(keys) == 11 and "fig7_tracking_method_2" in keys
     for c in data["claims"]:
-        assert c["verdict"] in (HOLDS, FAILS, "not comparable")
+        assert c["verdict"] in VERDICTS
+        if c["key"] != "fig7_bounds_hold":
+            assert set(c["effect"]) >= {"mean", "ci95", "n", "agree"}
+    study = data["conditions"]
+    assert study["parameters"] == {"controller.w1": [1e3]}
+    assert study["runs"] == 4 * 3 + 3 * 3
+    for key, s in study["claims"].items():
+        assert set(s["verdicts"]) <= {"base", "w1=1000"}, key
+        assert 0 <= s["holds"] <= s["of"]
+    report = (out / "REPORT.md").read_text()
+    assert "## Under which conditions" in report and "**The verdict rule.**" in report
+    for c in data["claims"]:
         assert c["claim"] in report.replace("\\|", "|")
-    for fig in (
-        "compare/fig6_trajectory.png",
-        "compare/fig7_constraints.png",
-        "compare/fig8_ratios.png",
-        "starts/starts.png",
-        "optimize_eta0_analytic/posture.png",
-    ):
+        assert (out / "conditions" / f"{c['key']}.png").is_file()
+    for fig in ("compare/fig6_trajectory.png", "starts/starts.png"):
         assert f"]({fig})" in report and (out / fig).is_file()
-    assert "```yaml" in report and "lissajous:" in report
+    assert "provenance" in data and data["provenance"]["versions"]["drake"].startswith("1.51")
+    # The report again from reproduce.json alone: the same verdicts.
+    (out / "REPORT.md").unlink()
+    proc = redres("reproduce", "--report-only", "--out", out)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    again = json.loads((out / "reproduce.json").read_text())
+    assert [c["verdict"] for c in again["claims"]] == [c["verdict"] for c in data["claims"]]
+    assert (out / "REPORT.md").is_file()

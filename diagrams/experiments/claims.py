@@ -1,24 +1,61 @@
-"""The paper's claims, one function each, judged on what ``redres reproduce`` measured.
+"""The paper's claims, one function each, judged by one rule on runs from random starts.
 
-A verdict is one of ``holds``, ``does not hold`` or ``not comparable``. Each claim
-function takes the collected ``Results`` and returns its ``Claim`` (or None when its
-experiment did not run), with the paper's number, ours, and the reason. No parameter is
-tuned to reach a number of the paper.
+**The rule.** A comparative claim is judged on its paired effect over the random start
+postures: for each start, the difference d of the two quantities the claim compares
+(e.g. the rms tracking error of method 1 minus that of method 0, from the same start).
+With n usable starts, mean(d) and the 95 % interval mean(d) +- t(0.975, n - 1) s / sqrt(n)
+(Student's t, s the sample standard deviation with ddof = 1); ``agree`` counts the
+starts that go the paper's way. The claim **holds** when the interval excludes zero in
+the paper's direction, **does not hold** when it excludes zero the other way, and is
+**inconclusive** otherwise; it is **not comparable** when fewer than ``MIN_STARTS``
+starts are usable or our model cannot say. A run that did not complete, or in which any
+tick fell back to zero velocity, is never used: its pair is left out and counted.
+
+Claims of another shape use the same interval: the weight ratio of Fig. 8 (the paper's
+0.15, read as 0.15 +- 0.05) holds when the 95 % interval of its mean lies inside
+[0.10, 0.20] and does not hold when it lies outside. The bounds of Fig. 7 hold when every
+usable run stays above each bound minus a tolerance derived from the solver's (OSQP's
+``eps_abs`` on the row's rate [1/s], over the row's time constant 1/k [s]); a run that
+starts inside the singular region can only approach b0 from below (the row asks for
+d(eta0)/dt >= k0 (b0 - eta0)), so it is judged on its final value: has it recovered?
+
+Each claim function takes a condition's ``ConditionData`` and returns its ``Claim``.
+No parameter is tuned to reach a number of the paper.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
 
-from redres.diagrams.summary import RunSummary
+import numpy as np
+from scipy import stats
 
-__all__ = ["CLAIMS", "PAPER", "Claim", "Results", "evaluate_claims"]
+__all__ = [
+    "CLAIMS",
+    "FAILS",
+    "HOLDS",
+    "INCONCLUSIVE",
+    "MIN_STARTS",
+    "NOT_COMPARABLE",
+    "PAPER",
+    "Claim",
+    "ConditionData",
+    "Effect",
+    "evaluate_claims",
+    "paired_effect",
+    "verdict_of",
+]
 
 HOLDS = "holds"
 FAILS = "does not hold"
+INCONCLUSIVE = "inconclusive"
 NOT_COMPARABLE = "not comparable"
+VERDICTS = (HOLDS, FAILS, INCONCLUSIVE, NOT_COMPARABLE)
+
+#: Fewer usable starts than this: not comparable (no interval worth the name).
+MIN_STARTS = 3
 
 #: The paper's numbers (method.md, "what it reports").
 PAPER = {
@@ -31,11 +68,19 @@ PAPER = {
     "fig5_beta_z": (1.8684, 1.7033),
     "fig8_w_beta_over_w_alpha": 0.15,
 }
+#: The reading of "w_beta is about 0.15 w_alpha".
+WEIGHT_RATIO_RANGE = (0.10, 0.20)
 
-#: A difference smaller than this, relative, is reported as no difference.
-RELATIVE_RESOLUTION = 1e-3
 
-_SAME_SCALE = "Values on our model's scale; the comparison is between our two optima."
+@dataclass
+class Effect:
+    """A paired effect over the starts (or a mean, for the weight ratio)."""
+
+    mean: float | None
+    ci95: tuple[float, float] | None
+    n: int
+    agree: int
+    excluded: int = 0  # starts left out: a run incomplete or with fallback ticks
 
 
 @dataclass
@@ -47,91 +92,173 @@ class Claim:
     ours: str
     verdict: str
     reason: str
+    effect: Effect | None = None
+
+    def to_json(self) -> dict:
+        return asdict(self)
 
 
 @dataclass
-class Results:
-    """What the claims are judged on.
+class ConditionData:
+    """What a condition's claims are judged on.
 
     Attributes:
-      compare: ``{"0": RunSummary, "1": ..., "2": ...}`` (None for a failed run).
-      optimize: ``{"eta0_analytic": <optimize.json>, ...}``.
-      starts: the data of starts.json, or None.
+      runs: per start, per method ("0", "1", "2", "diffik"), the run's metrics (see
+        ``compare.STARTS_METRICS``), or None when the run failed.
+      climbs: per start, per climb ("eta0_analytic", "eta0_numeric", "alpha_x_analytic",
+        ...), the climb's optimize.json, or None; empty when the condition has no climbs.
+      bounds: ``{"b0", "b2", "tolerance_eta0", "tolerance_eta2"}``.
     """
 
-    compare: dict[str, RunSummary | None]
-    optimize: dict[str, dict]
-    starts: dict | None = None
+    runs: list[dict] = field(default_factory=list)
+    climbs: list[dict] = field(default_factory=list)
+    bounds: dict = field(default_factory=dict)
 
 
-def _rel(a: float, b: float) -> float:
-    return (a - b) / max(abs(b), 1e-300)
+def paired_effect(differences: Sequence[float | None], direction: float, excluded: int = 0):
+    """The effect of the rule: mean, 95 % Student-t interval, n, and how many
+    differences go the paper's way (``direction`` +1: positive, -1: negative)."""
+    d = np.asarray([x for x in differences if x is not None], dtype=float)
+    n = int(d.size)
+    agree = int(np.count_nonzero(direction * d > 0))
+    if n == 0:
+        return Effect(None, None, 0, 0, excluded)
+    mean = float(d.mean())
+    if n < 2:
+        return Effect(mean, None, n, agree, excluded)
+    half = float(stats.t.ppf(0.975, n - 1) * d.std(ddof=1) / math.sqrt(n))
+    return Effect(mean, (mean - half, mean + half), n, agree, excluded)
 
 
-def _larger(a: float, b: float) -> str:
-    return HOLDS if _rel(a, b) > RELATIVE_RESOLUTION else FAILS
+def verdict_of(effect: Effect, direction: float) -> str:
+    """holds / does not hold / inconclusive / not comparable, by the rule."""
+    if effect.n < MIN_STARTS or effect.ci95 is None:
+        return NOT_COMPARABLE
+    lo, hi = effect.ci95
+    if direction > 0:
+        return HOLDS if lo > 0 else (FAILS if hi < 0 else INCONCLUSIVE)
+    return HOLDS if hi < 0 else (FAILS if lo > 0 else INCONCLUSIVE)
+
+
+def _fmt_effect(e: Effect, scale: float = 1.0, unit: str = "") -> str:
+    if e.mean is None:
+        return "no usable start"
+    text = f"mean {scale * e.mean:+.4g}{unit}"
+    if e.ci95 is not None:
+        text += f" (95 % CI {scale * e.ci95[0]:+.3g} … {scale * e.ci95[1]:+.3g})"
+    text += f", {e.agree} of {e.n} starts the paper's way"
+    if e.excluded:
+        text += f", {e.excluded} left out (incomplete or fell back)"
+    return text
+
+
+def _usable(run: dict | None) -> bool:
+    return run is not None and bool(run.get("complete", True)) and not run["fallback_ticks"]
+
+
+def _pairs(data: ConditionData, a: str, b: str, metric: str) -> tuple[list, int]:
+    """``run[b][metric] - run[a][metric]`` per start where both runs are usable."""
+    out, excluded = [], 0
+    for start in data.runs:
+        ra, rb = start.get(a), start.get(b)
+        if _usable(ra) and _usable(rb) and ra[metric] is not None and rb[metric] is not None:
+            out.append(rb[metric] - ra[metric])
+        else:
+            excluded += 1
+    return out, excluded
+
+
+def _climb_pairs(data: ConditionData, value: Callable[[dict], float | None]):
+    """``value(climbs of a start)`` per start whose climbs all ran."""
+    out, excluded, capped = [], 0, 0
+    for climbs in data.climbs:
+        if not climbs or any(c is None for c in climbs.values()):
+            excluded += 1
+            continue
+        capped += sum(1 for c in climbs.values() if c["stopped_because"] == "max_iterations")
+        out.append(value(climbs))
+    return out, excluded, capped
+
+
+def _capped_note(capped: int) -> str:
+    if not capped:
+        return ""
+    return (
+        f" {capped} of the climbs stopped at their iteration cap (their value is a lower "
+        "bound of the maximum they climbed to)."
+    )
+
+
+def _comparative(key, figure, claim, paper, effect, direction, reason, scale=1.0, unit=""):
+    return Claim(
+        key, figure, claim, paper, _fmt_effect(effect, scale, unit),
+        verdict_of(effect, direction), reason, effect,
+    )  # fmt: skip
 
 
 # ---------------------------------------------------------------- static climbs
-def claim_fig2_eta0_rises(r: Results) -> Claim | None:
-    e_a = r.optimize.get("eta0_analytic")
-    if not e_a:
+def claim_fig2_eta0_rises(data: ConditionData) -> Claim | None:
+    if not data.climbs:
         return None
-    i, f = e_a["initial"]["eta0"], e_a["final"]["eta0"]
-    return Claim(
+    diffs, excluded, capped = _climb_pairs(
+        data, lambda c: c["eta0_analytic"]["final"]["eta0"] - c["eta0_analytic"]["initial"]["eta0"]
+    )
+    return _comparative(
         "fig2_eta0_rises",
         "Fig. 2",
         "Maximising eta0 alone raises it well above the start (0.023 -> 0.062).",
         f"{PAPER['fig2_eta0_initial']} -> {PAPER['fig2_eta0_maximised']} "
-        f"(x{PAPER['fig2_eta0_maximised'] / PAPER['fig2_eta0_initial']:.2f})",
-        f"{i:.4f} -> {f:.4f} (x{f / i:.3f})",
-        _larger(f, i),
-        "Absolute values are not comparable: our arm model (primitive links, torso "
-        "down) and start posture differ from the paper's PR2 simulation, so eta0 is on "
-        "another scale. Only the rise is compared. Here the tool is held fixed while "
-        f"eta0 is climbed (as in Fig. 4); the climb ends {100 * _rel(f, i):.1f} % above "
-        "the start.",
+        f"(+{PAPER['fig2_eta0_maximised'] - PAPER['fig2_eta0_initial']:.3f})",
+        paired_effect(diffs, +1, excluded),
+        +1,
+        "The difference is final minus initial eta0 of the analytic climb (the tool held, as "
+        "in Fig. 4), from each start. Absolute values are on our model's scale (primitive "
+        "links, torso down), not the paper's." + _capped_note(capped),
     )
 
 
-def claim_fig4_analytic_beats_numeric(r: Results) -> Claim | None:
-    e_a, e_n = r.optimize.get("eta0_analytic"), r.optimize.get("eta0_numeric")
-    if not (e_a and e_n):
+def claim_fig4_analytic_beats_numeric(data: ConditionData) -> Claim | None:
+    if not data.climbs:
         return None
-    a, n_ = e_a["final"]["eta0"], e_n["final"]["eta0"]
-    return Claim(
+    diffs, excluded, capped = _climb_pairs(
+        data,
+        lambda c: c["eta0_analytic"]["final"]["eta0"] - c["eta0_numeric"]["final"]["eta0"],
+    )
+    return _comparative(
         "fig4_analytic_beats_numeric",
         "Fig. 4",
         "With the tool held, the analytic gradient reaches a larger eta0 than forward "
         "differences with a fixed step of 0.01 rad.",
         f"{PAPER['fig4_eta0_analytic']} vs {PAPER['fig4_eta0_numeric']}",
-        f"{a:.6f} vs {n_:.6f} ({100 * _rel(a, n_):+.3f} %)",
-        _larger(a, n_),
-        "Both climbs use the same QP steps with backtracking and stop when no step "
-        "along their gradient improves eta0. The forward-difference error (O(0.01) "
-        "rad) does not stop the numeric climb early here: both end at the same "
-        "optimum. We think the paper's gap comes from details of its numerical "
-        "scheme that it does not give (how steps were taken and when the climb "
-        "stopped), not from the gradient as such.",
+        paired_effect(diffs, +1, excluded),
+        +1,
+        "The difference is the analytic climb's final eta0 minus the numeric climb's, from "
+        "each start. Both climbs take the same QP steps with backtracking and stop when no "
+        "step along their gradient improves eta0; the forward-difference error (O(0.01) "
+        "rad) shows only as the small gap between the two optima." + _capped_note(capped),
     )
 
 
-def _fig5(name: str) -> Callable[[Results], Claim | None]:
-    def claim(r: Results) -> Claim | None:
-        direct, e_a = r.optimize.get(f"{name}_analytic"), r.optimize.get("eta0_analytic")
-        if not (direct and e_a):
+def _fig5(name: str) -> Callable[[ConditionData], Claim | None]:
+    def claim(data: ConditionData) -> Claim | None:
+        if not data.climbs:
             return None
-        d, at_eta0 = direct["final"][name], e_a["final"][name]
+        diffs, excluded, capped = _climb_pairs(
+            data,
+            lambda c: c[f"{name}_analytic"]["final"][name] - c["eta0_analytic"]["final"][name],
+        )
         pd, pe = PAPER[f"fig5_{name}"]
-        return Claim(
+        return _comparative(
             f"fig5_{name}",
             "Fig. 5",
-            f"Maximising {name} directly (tool held) gives a larger {name} than the "
-            "eta0 optimum does.",
-            f"{pd} vs {pe} ({100 * _rel(pd, pe):+.1f} %)",
-            f"{d:.4f} vs {at_eta0:.4f} ({100 * _rel(d, at_eta0):+.2f} %)",
-            _larger(d, at_eta0),
-            _SAME_SCALE,
+            f"Maximising {name} directly (tool held) gives a larger {name} than the eta0 "
+            "optimum does.",
+            f"{pd} vs {pe} ({pd - pe:+.4f})",
+            paired_effect(diffs, +1, excluded),
+            +1,
+            f"The difference is {name} at the end of its own climb minus {name} at the end "
+            "of the eta0 climb, from each start (values on our model's scale)."
+            + _capped_note(capped),
         )
 
     claim.__name__ = f"claim_fig5_{name}"
@@ -139,164 +266,130 @@ def _fig5(name: str) -> Callable[[Results], Claim | None]:
 
 
 # ---------------------------------------------------------------- the tracing task
-def claim_fig7_bounds_hold(r: Results) -> Claim | None:
-    runs = {k: s for k, s in r.compare.items() if s is not None}
-    if not runs:
+def claim_fig7_bounds_hold(data: ConditionData) -> Claim | None:
+    if not data.runs:
         return None
-    ok = [s.eta0.min >= s.eta0.bound and s.eta2.min >= s.eta2.bound for s in runs.values()]
-    mins = ", ".join(
-        f"m{k}: eta0 {s.eta0.min:.4f}, eta2 {s.eta2.min:.4f}" for k, s in sorted(runs.items())
+    b = data.bounds
+    tol0, tol2 = b["tolerance_eta0"], b["tolerance_eta2"]
+    counted = excluded = inside = violated = 0
+    worst0 = worst2 = 0.0
+    for start in data.runs:
+        for k in ("0", "1", "2"):
+            r = start.get(k)
+            if not _usable(r):
+                excluded += 1
+                continue
+            counted += 1
+            started_inside = r["eta0_initial"] < b["b0"]
+            inside += started_inside
+            eta0_min = r["eta0_final"] if started_inside else r["eta0_min"]
+            eta2_min = r["eta2_final"] if started_inside else r["eta2_min"]
+            if eta0_min is None or eta2_min is None:
+                excluded += 1
+                counted -= 1
+                continue
+            worst0 = max(worst0, b["b0"] - eta0_min)
+            worst2 = max(worst2, b["b2"] - eta2_min)
+            violated += eta0_min < b["b0"] - tol0 or eta2_min < b["b2"] - tol2
+    if counted < MIN_STARTS:
+        verdict = NOT_COMPARABLE
+    else:
+        verdict = FAILS if violated else HOLDS
+    ours = (
+        f"{counted - violated} of {counted} runs within the bounds (largest undershoots: eta0 "
+        f"{max(worst0, 0.0):.2e}, eta2 {max(worst2, 0.0):.2e}; tolerances {tol0:.0e}, "
+        f"{tol2:.0e})"
     )
-    s0 = next(iter(runs.values()))
-    b0, b2 = s0.eta0.bound, s0.eta2.bound
-    reason = f"Bounds b0 = {b0:g}, b2 = {b2:.4f} (cos 30 deg)."
-    if r.starts:
-        starts_runs = [
-            st["methods"][k]
-            for st in r.starts["starts"]
-            for k in ("0", "1", "2")
-            if st["methods"][k]
-        ]
-        inside = [x for x in starts_runs if x["eta0_initial"] >= b0]
-        held = sum(1 for x in inside if x["eta0_min"] >= b0 and x["eta2_min"] >= b2)
-        under0 = max([b0 - x["eta0_min"] for x in inside] + [0.0])
-        under2 = max([b2 - x["eta2_min"] for x in inside] + [0.0])
-        reason += (
-            f" Over the random starts, in the {len(inside)} runs that started outside the "
-            f"singular region ({len(starts_runs) - len(inside)} started inside it, eta0 < b0): "
-            f"{held} never went below either bound; the largest undershoots were "
-            f"{under0:.1e} for eta0 and {under2:.1e} for eta2 -- the rows are soft "
-            "(slack-relaxed), so where the eta3 term presses a measure against its bound "
-            "it settles that little below it."
-        )
     return Claim(
         "fig7_bounds_hold",
         "Fig. 7",
         "The eta0 and eta2 bounds hold for all three methods.",
         "all three methods within the bounds",
-        mins,
-        HOLDS if ok and all(ok) else FAILS,
-        reason,
-    )
-
-
-def claim_fig7_tracking(r: Results) -> Claim | None:
-    if not r.compare:
-        return None
-    s0, s1, s2 = (r.compare.get(k) for k in ("0", "1", "2"))
-    if not (s0 and s1 and s2):
-        return Claim(
-            "fig7_tracking",
-            "Fig. 7",
-            "Methods 1 and 2 track better than method 0.",
-            "",
-            "a run failed",
-            NOT_COMPARABLE,
-            "not all three runs completed",
-        )
-    e = {k: s.tracking_error_m.rms for k, s in (("0", s0), ("1", s1), ("2", s2))}
-    ours = (
-        f"rms |eta1|: m0 {1e3 * e['0']:.4f}, m1 {1e3 * e['1']:.4f}, m2 {1e3 * e['2']:.4f} mm "
-        f"(m1 {100 * _rel(e['1'], e['0']):+.2f} %, m2 {100 * _rel(e['2'], e['0']):+.2f} %)"
-    )
-    single = all(_rel(e[k], e["0"]) < -RELATIVE_RESOLUTION for k in ("1", "2"))
-    reason = (
-        "Without feed-forward the tool lags the curve by about |v_C| / k1 in every method; "
-        "the methods differ only by how the joint-velocity cost damps the tracking row, "
-        "which depends on alpha_x."
-    )
-    verdict = HOLDS if single else FAILS
-    if r.starts:
-        parts = []
-        significant = True
-        for k in ("1", "2"):
-            p = r.starts["paired_tracking_rms"][f"method_{k}_minus_method_0_mm"]
-            if not p["starts"]:
-                significant = False
-                continue
-            se = (p["std"] or 0.0) / math.sqrt(p["starts"])
-            lower = p["mean"] < -2 * se and p["mean"] < 0
-            significant = significant and lower
-            parts.append(
-                f"method {k} lower in {p['better_in']} of {p['starts']} starts, mean "
-                f"difference {p['mean']:+.5f} mm (2 standard errors {2 * se:.5f})"
-            )
-        ours += "; over random starts: " + "; ".join(parts)
-        verdict = HOLDS if single and significant else FAILS
-        reason += (
-            " Verdict: holds only if both methods are lower in the single run and, over the "
-            "random starts, lower on average by more than two standard errors."
-        )
-    else:
-        reason += " Verdict from the single run (a difference below 0.1 % counts as none)."
-    return Claim(
-        "fig7_tracking",
-        "Fig. 7",
-        "Methods 1 and 2 have a smaller tracking error |eta1| than method 0.",
-        "methods 1 and 2 below method 0",
         ours,
         verdict,
-        reason,
+        f"Every usable run of methods 0, 1 and 2 is counted ({excluded} left out: "
+        f"incomplete or fell back); {inside} started inside the singular region (eta0 < b0 = "
+        f"{b['b0']:g}) and are judged on their final value (the row lifts eta0 towards b0 "
+        "exponentially, from below). The rows are slack-relaxed and solved to OSQP's "
+        "tolerance, hence the stated tolerances.",
     )
 
 
-def claim_fig8_weight_ratio(r: Results) -> Claim | None:
-    s2 = r.compare.get("2")
-    if not s2:
+def _fig7_tracking(method: str) -> Callable[[ConditionData], Claim | None]:
+    def claim(data: ConditionData) -> Claim | None:
+        if not data.runs:
+            return None
+        diffs, excluded = _pairs(data, "0", method, "tracking_error_rms_mm")
+        return _comparative(
+            f"fig7_tracking_method_{method}",
+            "Fig. 7",
+            f"Method {method} has a smaller tracking error |eta1| than method 0.",
+            f"method {method} below method 0",
+            paired_effect(diffs, -1, excluded),
+            -1,
+            f"The difference is the rms tracking error of method {method} minus that of "
+            "method 0 from the same start [mm]. Without feed-forward the tool lags the curve "
+            "by about |v_C| / k1 in every method; the methods differ by how the posture terms "
+            "interact with the tracking row.",
+            unit=" mm",
+        )
+
+    claim.__name__ = f"claim_fig7_tracking_method_{method}"
+    return claim
+
+
+def claim_fig8_weight_ratio(data: ConditionData) -> Claim | None:
+    if not data.runs:
         return None
-    ratio = s2.w_beta_over_w_alpha.mean
-    p = PAPER["fig8_w_beta_over_w_alpha"]
+    values, excluded = [], 0
+    for start in data.runs:
+        r = start.get("2")
+        if _usable(r) and r["w_beta_over_w_alpha_mean"] is not None:
+            values.append(r["w_beta_over_w_alpha_mean"])
+        else:
+            excluded += 1
+    lo_ok, hi_ok = WEIGHT_RATIO_RANGE
+    e = paired_effect(values, +1, excluded)
+    e.agree = sum(1 for v in values if lo_ok <= v <= hi_ok)
+    if e.n < MIN_STARTS or e.ci95 is None:
+        verdict = NOT_COMPARABLE
+    elif lo_ok <= e.ci95[0] and e.ci95[1] <= hi_ok:
+        verdict = HOLDS
+    elif e.ci95[1] < lo_ok or e.ci95[0] > hi_ok:
+        verdict = FAILS
+    else:
+        verdict = INCONCLUSIVE
+    ours = "no usable start" if e.mean is None else f"mean {e.mean:.4f}"
+    if e.ci95 is not None:
+        ours += f" (95 % CI {e.ci95[0]:.4f} … {e.ci95[1]:.4f}), {e.agree} of {e.n} in range"
     return Claim(
         "fig8_weight_ratio",
         "Fig. 8",
         "With method 2, w_beta is about 0.15 w_alpha (cos(phi) about 0.85).",
-        f"{p}",
-        f"{ratio:.4f} (cos(phi) mean {s2.cos_phi.mean:.4f})",
-        HOLDS if abs(ratio - p) <= 0.05 else FAILS,
-        "Read as 0.15 +- 0.05. cos(phi) depends on the arm's geometry along the "
-        "run; on our PR2 model the translational and rotational row spaces are "
-        "closer (the minimal principal angle is smaller) than in the paper's run.",
+        f"{PAPER['fig8_w_beta_over_w_alpha']}",
+        ours,
+        verdict,
+        f"The run's mean of w_beta / w_alpha = 1 - cos(phi) for method 2 from each start, read "
+        f"against [{lo_ok}, {hi_ok}]. cos(phi) depends on the arm's geometry along the run.",
+        e,
     )
 
 
-def _paired_starts(starts: dict | None, metric: str, above: bool) -> str:
-    """'; over N random starts: method 2 above (below) method 1 in K, mean +x %'."""
-    if not starts:
-        return ""
-    rel = []
-    for st in starts["starts"]:
-        m1, m2 = st["methods"]["1"], st["methods"]["2"]
-        if m1 and m2 and m1[metric] is not None and m2[metric] is not None:
-            rel.append(_rel(m2[metric], m1[metric]))
-    if not rel:
-        return ""
-    better = sum(1 for x in rel if (x > 0) == above and x != 0)
-    word = "above" if above else "below"
-    return (
-        f"; over {len(rel)} random starts: method 2 {word} method 1 in {better}, mean "
-        f"{100 * sum(rel) / len(rel):+.2f} %"
-    )
-
-
-def _fig8_ratio(name: str, above: bool) -> Callable[[Results], Claim | None]:
-    def claim(r: Results) -> Claim | None:
-        s2, s1 = r.compare.get("2"), r.compare.get("1")
-        if not (s2 and s1):
+def _fig8_ratio(name: str, direction: float) -> Callable[[ConditionData], Claim | None]:
+    def claim(data: ConditionData) -> Claim | None:
+        if not data.runs:
             return None
-        a2, a1 = getattr(s2, name).mean, getattr(s1, name).mean
-        rel = _rel(a2, a1)
-        word = "bigger" if above else "smaller"
-        holds = rel > RELATIVE_RESOLUTION if above else rel < -RELATIVE_RESOLUTION
-        return Claim(
+        diffs, excluded = _pairs(data, "1", "2", f"{name}_mean")
+        word = "bigger" if direction > 0 else "smaller"
+        return _comparative(
             f"fig8_{name}",
             "Fig. 8",
             f"Method 2 gives a {word} {name} than method 1.",
-            f"method 2 {'above' if above else 'below'} method 1",
-            f"mean {a2:.4f} vs {a1:.4f} ({100 * rel:+.2f} %)"
-            + _paired_starts(r.starts, f"{name}_mean", above=above),
-            HOLDS if holds else FAILS,
-            "Means over the run. The verdict is the paper's single run from the "
-            "default start; the random starts are reported beside it.",
+            f"method 2 {'above' if direction > 0 else 'below'} method 1",
+            paired_effect(diffs, direction, excluded),
+            direction,
+            f"The difference is the run's mean {name} of method 2 minus that of method 1 from "
+            "the same start.",
         )
 
     claim.__name__ = f"claim_fig8_{name}"
@@ -304,20 +397,21 @@ def _fig8_ratio(name: str, above: bool) -> Callable[[Results], Claim | None]:
 
 
 #: Every claim, in the report's order.
-CLAIMS: tuple[Callable[[Results], Claim | None], ...] = (
+CLAIMS: tuple[Callable[[ConditionData], Claim | None], ...] = (
     claim_fig2_eta0_rises,
     claim_fig4_analytic_beats_numeric,
     _fig5("alpha_x"),
     _fig5("alpha_z"),
     _fig5("beta_z"),
     claim_fig7_bounds_hold,
-    claim_fig7_tracking,
+    _fig7_tracking("1"),
+    _fig7_tracking("2"),
     claim_fig8_weight_ratio,
-    _fig8_ratio("alpha_x", above=True),
-    _fig8_ratio("beta_z", above=False),
+    _fig8_ratio("alpha_x", +1),
+    _fig8_ratio("beta_z", -1),
 )
 
 
-def evaluate_claims(results: Results) -> list[Claim]:
-    """Every claim whose experiment ran, in the report's order."""
-    return [c for c in (claim(results) for claim in CLAIMS) if c is not None]
+def evaluate_claims(data: ConditionData) -> list[Claim]:
+    """Every claim whose experiment ran in this condition, in the report's order."""
+    return [c for c in (claim(data) for claim in CLAIMS) if c is not None]

@@ -1,18 +1,21 @@
-"""``redres compare``: methods 0, 1 and 2 on the same task, in parallel processes; and,
-with ``--starts K``, from K random start configurations (Drake IK), with statistics.
+"""``redres compare``: the methods on the same task, run on the Dask engine; and, with
+``--starts K``, from K random start configurations (Drake IK), with statistics.
+
+Methods: the paper's 0, 1 and 2 (the default) and ``diffik``, Drake's own differential
+IK (``systems.diffik_controller``), e.g. ``--methods 0,1,2,diffik``.
 
 Layout of ``--out DIR``::
 
     DIR/method_K/...             one trace per method (summary.json, logs.npz, plots, ...)
-    DIR/comparison.json          {"methods": {"0": <summary>, "1": ..., "2": ...}}
+    DIR/comparison.json          {"methods": {"0": <summary>, ...}, "provenance": ...}
     DIR/comparison.md            the comparison table
-    DIR/fig6_trajectory.png      reference and the three tool paths on the plate
+    DIR/fig6_trajectory.png      reference and the tool paths on the plate
     DIR/fig7_constraints.png     |eta1|, eta0, eta2 against time, bounds drawn
-    DIR/fig8_ratios.png          alpha_x, beta_z, cos(phi) for methods 1 and 2
+    DIR/fig8_ratios.png          alpha_x, beta_z, cos(phi) (methods 1, 2 and diffik)
 
 With ``--starts K`` instead::
 
-    DIR/start_SS/method_K/...    one trace per start and method (no recording)
+    DIR/start_SS/method_K/summary.json   one run per start and method
     DIR/starts.json              per start and method, and mean / std / min / max
     DIR/starts.md, DIR/starts.png
 """
@@ -20,11 +23,7 @@ With ``--starts K`` instead::
 from __future__ import annotations
 
 import copy
-import multiprocessing
-import os
-import signal
-import sys
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +31,7 @@ import numpy as np
 
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config, ConfigError
+from redres.diagrams.experiments.engine import Engine, JobProgress, TraceJob, report_failure
 from redres.diagrams.experiments.outputs import (
     atomic_write_text,
     prepare_output_directory,
@@ -43,124 +43,98 @@ from redres.diagrams.experiments.plots import (
     plot_tool_path,
     save_figure,
 )
-from redres.diagrams.experiments.trace_job import ProgressBar, run_trace
+from redres.diagrams.experiments.provenance import provenance
+from redres.diagrams.experiments.trace_job import trace_output_bytes
 from redres.diagrams.initial import random_start_configurations
 from redres.diagrams.logs import RunLogs
 from redres.diagrams.summary import RunSummary
 from redres.systems.lissajous_reference import lissajous_point
 
-__all__ = ["ComparisonResult", "run_compare", "run_starts"]
+__all__ = [
+    "DEFAULT_METHODS",
+    "ComparisonResult",
+    "comparison_table",
+    "parse_methods",
+    "run_compare",
+    "run_starts",
+    "starts_table",
+]
 
-METHODS = (0, 1, 2)
-
-
-@dataclass
-class _Job:
-    label: str
-    config: Config
-    out: Path
-    record: bool
-
-
-def _worker_init() -> None:
-    # Workers finish their run and write its partial outputs on Ctrl-C; the parent
-    # process decides when to stop.
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+#: The paper's methods. Drake's DiffIK is a peer to compare with, not one of the
+#: paper's claims: it runs when asked (``--methods 0,1,2,diffik``; reproduce runs it).
+DEFAULT_METHODS = (0, 1, 2)
 
 
-def _run_job(job: _Job) -> RunSummary:
-    """In a worker process: one trace into ``job.out``; returns its summary."""
-    job.out.mkdir(parents=True, exist_ok=True)
-    # Several processes share the terminal: a line every 10 % per run.
-    progress = ProgressBar(job.label, stream=sys.stderr, lines=True)
-    run = run_trace(job.config, job.out, record=job.record, progress=progress)
-    return run.summary
+def parse_methods(text: str) -> tuple:
+    """``"0,1,2,diffik"`` -> ``(0, 1, 2, "diffik")``; ValueError naming a bad entry."""
+    methods = []
+    for item in (t.strip() for t in text.split(",")):
+        value = int(item) if item.isdigit() else item
+        if value not in (0, 1, 2, "diffik"):
+            raise ValueError(f"--methods {text}: {item!r} is not a method (0, 1, 2, diffik)")
+        if value not in methods:
+            methods.append(value)
+    if not methods:
+        raise ValueError(f"--methods {text!r}: name at least one method")
+    return tuple(methods)
 
 
-def _run_parallel(jobs: list[_Job], num_jobs: int) -> tuple[list[RunSummary | None], bool]:
-    """Runs the jobs in ``num_jobs`` processes; returns their summaries (None for a job
-    that failed) and whether everything completed (False after Ctrl-C)."""
-    results: list[RunSummary | None] = [None] * len(jobs)
-    complete = True
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(
-        max_workers=num_jobs, mp_context=context, initializer=_worker_init
-    ) as pool:
-        futures = {pool.submit(_run_job, job): i for i, job in enumerate(jobs)}
-        pending = set(futures)
-        while pending:
-            try:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            except KeyboardInterrupt:
-                # The workers got the same Ctrl-C: they stop, write what they ran and
-                # return. Jobs not started yet are cancelled.
-                complete = False
-                for f in pending:
-                    f.cancel()
-                signal.signal(signal.SIGINT, signal.SIG_IGN)
-                continue
-            for f in done:
-                i = futures[f]
-                if f.cancelled():
-                    continue
-                try:
-                    results[i] = f.result()
-                except Exception as e:  # a failed run is reported, the others go on
-                    print(f"{jobs[i].label}: failed: {e}", file=sys.stderr)
-                    results[i] = None
-                if results[i] is not None and not results[i].complete:
-                    complete = False
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    return results, complete
+def label(method) -> str:
+    return "DiffIK" if method == "diffik" else f"method {method}"
 
 
-def default_jobs() -> int:
-    return max(1, os.cpu_count() or 1)
+def method_config(config: Config, method) -> Config:
+    c = copy.deepcopy(config)
+    c.controller.method = method
+    return c
 
 
 # ------------------------------------------------------------------- compare
 @dataclass
 class ComparisonResult:
     out: Path
-    summaries: dict[int, RunSummary | None]
+    summaries: dict  # method -> RunSummary | None
     complete: bool
-
-
-def _method_config(config: Config, method: int) -> Config:
-    c = copy.deepcopy(config)
-    c.controller.method = method
-    return c
+    errors: dict  # method -> error text
 
 
 def run_compare(
-    config: Config, out: Path, num_jobs: int, record: bool = True, force: bool = False
+    config: Config,
+    out: Path,
+    engine: Engine,
+    methods: Sequence = DEFAULT_METHODS,
+    record: bool = True,
+    force: bool = False,
 ) -> ComparisonResult:
-    """Methods 0, 1 and 2 on ``config``, in parallel; writes the comparison outputs."""
-    out = prepare_output_directory(out, force)
+    """Each method on ``config`` on the engine; writes the comparison outputs."""
+    needed = trace_output_bytes(config, record, runs=len(methods))
+    out = prepare_output_directory(out, force, needed, f"the outputs of {len(methods)} runs")
     jobs = [
-        _Job(f"method {k}", _method_config(config, k), out / f"method_{k}", record) for k in METHODS
+        TraceJob(label(k), method_config(config, k), out / f"method_{k}", record) for k in methods
     ]
-    results, complete = _run_parallel(jobs, num_jobs)
-    summaries = dict(zip(METHODS, results, strict=True))
+    outcomes, complete = engine.run(jobs, report_failure, JobProgress("compare"))
+    summaries = {k: o.summary for k, o in zip(methods, outcomes, strict=True)}
+    errors = {k: o.error for k, o in zip(methods, outcomes, strict=True) if o.error}
+    complete = complete and all(s is not None and s.complete for s in summaries.values())
     write_comparison(out, config, summaries)
-    return ComparisonResult(out, summaries, complete)
+    return ComparisonResult(out, summaries, complete, errors)
 
 
-def write_comparison(out: Path, config: Config, summaries: dict[int, RunSummary | None]) -> None:
+def write_comparison(out: Path, config: Config, summaries: dict) -> None:
     methods = {str(k): None if s is None else s.to_json() for k, s in summaries.items()}
-    write_json(out / "comparison.json", {"methods": methods})
+    write_json(out / "comparison.json", {"methods": methods, "provenance": provenance()})
     atomic_write_text(out / "comparison.md", comparison_table(summaries))
     runs = {}
-    for k in METHODS:
+    for k, s in summaries.items():
         logs_path = out / f"method_{k}" / "logs.npz"
-        if summaries.get(k) is not None and logs_path.is_file():
-            runs[k] = (f"method {k}", RunLogs.load(logs_path), _method_config(config, k))
+        if s is not None and logs_path.is_file():
+            runs[k] = (label(k), RunLogs.load(logs_path), method_config(config, k))
     if not runs:
         return
-    all_runs = [runs[k] for k in sorted(runs)]
+    all_runs = list(runs.values())
     plot_tool_path(all_runs, out / "fig6_trajectory.png", "Fig. 6: reference and tool paths")
     plot_constraints(all_runs, out / "fig7_constraints.png", "Fig. 7: the constraints")
-    ratio_runs = [runs[k] for k in (1, 2) if k in runs]
+    ratio_runs = [runs[k] for k in runs if k != 0]
     if ratio_runs:
         plot_ratios(ratio_runs, out / "fig8_ratios.png", "Fig. 8: transmission ratios")
 
@@ -169,7 +143,7 @@ def _fmt(x, scale=1.0, digits=4) -> str:
     return "n/a" if x is None else f"{scale * x:.{digits}f}"
 
 
-def comparison_table(summaries: dict[int, RunSummary | None]) -> str:
+def comparison_table(summaries: dict) -> str:
     """A markdown table of the methods' summaries."""
     rows = [
         ("tracking error max [mm]", lambda s: _fmt(s.tracking_error_m.max, 1e3)),
@@ -189,9 +163,13 @@ def comparison_table(summaries: dict[int, RunSummary | None]) -> str:
             "solver failures / fallback ticks",
             lambda s: f"{s.solver.failures} / {s.solver.fallback_ticks}",
         ),
+        (
+            "wall per tick [us]",
+            lambda s: "n/a" if not s.ticks else f"{1e6 * s.wall_time_s / s.ticks:.0f}",
+        ),
         ("simulated [s] / wall [s]", lambda s: f"{s.duration_s:.1f} / {s.wall_time_s:.1f}"),
     ]
-    header = "| | " + " | ".join(f"method {k}" for k in summaries) + " |"
+    header = "| | " + " | ".join(label(k) for k in summaries) + " |"
     lines = [header, "|---" * (len(summaries) + 1) + "|"]
     for name, f in rows:
         cells = [("failed" if s is None else f(s)) for s in summaries.values()]
@@ -204,6 +182,7 @@ def _mm(x: float | None) -> float | None:
     return None if x is None else 1e3 * x
 
 
+#: What starts.json keeps of each run, by name.
 STARTS_METRICS = {
     "tracking_error_rms_mm": lambda s: _mm(s.tracking_error_m.rms),
     "tracking_error_max_mm": lambda s: _mm(s.tracking_error_m.max),
@@ -212,10 +191,17 @@ STARTS_METRICS = {
     "eta0_initial": lambda s: s.eta0.initial,
     "eta0_min": lambda s: s.eta0.min,
     "eta2_min": lambda s: s.eta2.min,
+    "eta0_final": lambda s: s.eta0.final,
+    "eta2_final": lambda s: s.eta2.final,
+    "nu1_norm_max": lambda s: s.slack.nu1_norm_max,
     "alpha_x_mean": lambda s: s.alpha_x.mean,
     "beta_z_mean": lambda s: s.beta_z.mean,
+    "gamma_x_mean": lambda s: s.gamma_x.mean,
+    "gamma_z_mean": lambda s: s.gamma_z.mean,
     "cos_phi_mean": lambda s: s.cos_phi.mean,
+    "w_beta_over_w_alpha_mean": lambda s: s.w_beta_over_w_alpha.mean,
     "fallback_ticks": lambda s: s.solver.fallback_ticks,
+    "complete": lambda s: s.complete,
 }
 
 
@@ -223,148 +209,161 @@ def start_configurations(config: Config, count: int, seed: int) -> list[np.ndarr
     """``count`` IK solutions with the tool on the curve's start, from random seeds."""
     kin = arm_kinematics(config)
     reference = lissajous_point(0.0, config.lissajous, config.X_WP)
-    p_WC = reference.p_WC
     try:
-        return random_start_configurations(kin, p_WC, reference.z_C, count, seed)
+        return random_start_configurations(kin, reference.p_WC, reference.z_C, count, seed)
     except RuntimeError as e:
         raise ConfigError(
             f"plate.xyz = {config.plate.xyz}: no start configuration puts the tool on the "
-            f"curve's start p_WC(0) = {np.round(p_WC, 4).tolist()} m with z_T within 10 deg "
-            f"of the plate normal ({e})"
+            f"curve's start p_WC(0) = {np.round(reference.p_WC, 4).tolist()} m with z_T "
+            f"within 10 deg of the plate normal ({e})"
         ) from None
 
 
-def run_starts(
-    config: Config, out: Path, count: int, seed: int, num_jobs: int, force: bool = False
-) -> dict:
-    """Every method from ``count`` random start configurations; writes the statistics."""
-    out = prepare_output_directory(out, force)
-    starts = start_configurations(config, count, seed)
+def starts_jobs(config: Config, out: Path, starts: list[np.ndarray], methods) -> list[TraceJob]:
     jobs = []
     for i, q0 in enumerate(starts):
-        for k in METHODS:
-            c = _method_config(config, k)
+        for k in methods:
+            c = method_config(config, k)
             c.arm.initial_positions = [float(x) for x in np.round(q0, 9)]
             jobs.append(
-                _Job(f"start {i:02d} method {k}", c, out / f"start_{i:02d}" / f"method_{k}", False)
+                TraceJob(
+                    f"start {i:02d} {label(k)}",
+                    c,
+                    out / f"start_{i:02d}" / f"method_{k}",
+                    record=False,
+                    summary_only=True,
+                )
             )
-    results, complete = _run_parallel(jobs, num_jobs)
+    return jobs
+
+
+def run_metrics(summary: RunSummary | None) -> dict | None:
+    """What starts.json keeps of a run (STARTS_METRICS), None for a run that failed."""
+    return None if summary is None else {name: f(summary) for name, f in STARTS_METRICS.items()}
+
+
+def starts_data(config: Config, seed: int, starts, methods, metrics, complete) -> dict:
+    """starts.json: per start and method the STARTS_METRICS (``metrics[i][j]`` for start i
+    and method j; None: the run failed or did not finish), and their spread per method."""
     per_start = []
     for i, q0 in enumerate(starts):
         entry = {"start": i, "initial_positions": [float(x) for x in q0], "methods": {}}
-        for j, k in enumerate(METHODS):
-            s = results[3 * i + j]
-            entry["methods"][str(k)] = (
-                None if s is None else {name: f(s) for name, f in STARTS_METRICS.items()}
-            )
+        for j, k in enumerate(methods):
+            entry["methods"][str(k)] = metrics[i][j]
         per_start.append(entry)
     stats = {}
-    for k in METHODS:
+    for k in methods:
         rows = [e["methods"][str(k)] for e in per_start if e["methods"][str(k)] is not None]
-        stats[str(k)] = {name: _spread([r[name] for r in rows]) for name in STARTS_METRICS} | {
-            "runs": len(rows)
-        }
-    paired = _paired_tracking(per_start)
-    data = {
+        stats[str(k)] = {
+            name: _spread([r[name] for r in rows]) for name in STARTS_METRICS if name != "complete"
+        } | {"runs": len(rows)}
+    return {
         "seed": seed,
-        "count": count,
+        "count": len(starts),
+        "methods": [str(k) for k in methods],
         "duration_s": config.simulation.duration,
         "complete": complete,
         "statistics": stats,
-        "paired_tracking_rms": paired,
         "starts": per_start,
+        "provenance": provenance(),
     }
+
+
+def run_starts(
+    config: Config,
+    out: Path,
+    engine: Engine,
+    count: int,
+    seed: int,
+    methods: Sequence = DEFAULT_METHODS,
+    force: bool = False,
+) -> dict:
+    """Every method from ``count`` random start configurations; writes the statistics."""
+    needed = trace_output_bytes(config, False, runs=count * len(methods))
+    out = prepare_output_directory(out, force, needed, f"the outputs of {count} starts")
+    starts = start_configurations(config, count, seed)
+    jobs = starts_jobs(config, out, starts, methods)
+    outcomes, complete = engine.run(jobs, report_failure, JobProgress("starts"))
+    complete = complete and all(o.summary is not None and o.summary.complete for o in outcomes)
+    m = len(methods)
+    metrics = [
+        [run_metrics(o.summary) for o in outcomes[m * i : m * (i + 1)]] for i in range(count)
+    ]
+    data = starts_data(config, seed, starts, methods, metrics, complete)
     write_json(out / "starts.json", data)
     atomic_write_text(out / "starts.md", starts_table(data))
     plot_starts(data, out / "starts.png")
     return data
 
 
-def _spread(values: list[float | None]) -> dict:
+def _spread(values: list) -> dict:
     values = [v for v in values if v is not None]
     if not values:
         return {"mean": None, "std": None, "min": None, "max": None}
     a = np.asarray(values, dtype=float)
     return {
         "mean": float(a.mean()),
-        "std": float(a.std()),
+        "std": float(a.std(ddof=1)) if a.size > 1 else 0.0,
         "min": float(a.min()),
         "max": float(a.max()),
     }
 
 
-def _paired_tracking(per_start: list[dict]) -> dict:
-    """Per start, is method 1 / 2's rms tracking error below method 0's?"""
-    out = {}
-    for k in (1, 2):
-        diffs = []
-        for e in per_start:
-            a, b = e["methods"]["0"], e["methods"][str(k)]
-            if a is not None and b is not None:
-                diffs.append(b["tracking_error_rms_mm"] - a["tracking_error_rms_mm"])
-        d = np.asarray(diffs, dtype=float)
-        out[f"method_{k}_minus_method_0_mm"] = {
-            "starts": int(d.size),
-            "better_in": int(np.count_nonzero(d < 0)),
-            "mean": float(d.mean()) if d.size else None,
-            "std": float(d.std()) if d.size else None,
-        }
-    return out
-
-
 def starts_table(data: dict) -> str:
     stats = data["statistics"]
+    methods = data["methods"]
     lines = [
         f"{data['count']} random starts (seed {data['seed']}), {data['duration_s']:g} s each;"
-        " mean ± std (min … max) over the starts",
+        " mean ± sample std (min … max) over the starts",
         "",
-        "| | " + " | ".join(f"method {k}" for k in METHODS) + " |",
-        "|---" * 4 + "|",
+        "| | " + " | ".join(label(_method(k)) for k in methods) + " |",
+        "|---" * (len(methods) + 1) + "|",
     ]
     for name in STARTS_METRICS:
+        if name == "complete":
+            continue
         cells = []
-        for k in METHODS:
-            s = stats[str(k)][name]
+        for k in methods:
+            s = stats[k][name]
             cells.append(
                 "n/a"
                 if s["mean"] is None
                 else f"{s['mean']:.4g} ± {s['std']:.2g} ({s['min']:.4g} … {s['max']:.4g})"
             )
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    lines.append("")
-    for key, p in data["paired_tracking_rms"].items():
-        if p["starts"]:
-            lines.append(
-                f"* {key}: lower in {p['better_in']} of {p['starts']} starts; "
-                f"mean difference {p['mean']:.4g} ± {p['std']:.2g} mm"
-            )
     return "\n".join(lines) + "\n"
+
+
+def _method(k: str):
+    return int(k) if k.isdigit() else k
 
 
 def plot_starts(data: dict, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
+    methods = data["methods"]
+    xs = np.arange(len(methods))
     fig, axes = plt.subplots(1, 3, figsize=(12, 4.2))
     panels = [
         ("tracking_error_rms_mm", "tracking error rms [mm]"),
         ("alpha_x_mean", "alpha_x mean [m/rad]"),
         ("beta_z_mean", "beta_z mean [1]"),
     ]
-    for ax, (name, label) in zip(axes, panels, strict=True):
+    for ax, (name, ylabel) in zip(axes, panels, strict=True):
         for e in data["starts"]:
-            ys = [e["methods"][str(k)][name] if e["methods"][str(k)] else np.nan for k in METHODS]
-            ax.plot(METHODS, ys, color="0.7", lw=0.8, marker="o", ms=3)
-        means = [data["statistics"][str(k)][name]["mean"] for k in METHODS]
+            ys = [e["methods"][k][name] if e["methods"][k] else np.nan for k in methods]
+            ax.plot(xs, ys, color="0.7", lw=0.8, marker="o", ms=3)
+        means = [data["statistics"][k][name]["mean"] for k in methods]
         ax.plot(
-            METHODS,
+            xs,
             [np.nan if m is None else m for m in means],
             color="tab:red",
             lw=2,
             marker="s",
             label="mean over starts",
         )
-        ax.set_xticks(METHODS, [f"method {k}" for k in METHODS])
-        ax.set_ylabel(label)
+        ax.set_xticks(xs, [label(_method(k)) for k in methods])
+        ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(f"{data['count']} random starts: each grey line is one start")

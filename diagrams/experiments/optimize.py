@@ -42,30 +42,39 @@ MEASURES = ("eta0", "alpha_x", "alpha_z", "beta_z")
 GRADIENTS = ("analytic", "numeric")
 
 
+#: Which field of ``TaskMeasures`` each measure is, and along which pair of directions
+#: (alpha_z is the translational ratio along z_C: the "alpha_x" of the pair (z_C, z_C)).
+_FIELDS = {
+    "eta0": ("eta0", False),
+    "alpha_x": ("alpha_x", False),
+    "alpha_z": ("alpha_x", True),
+    "beta_z": ("beta_z", False),
+}
+
+
+def _task_measures(kin: ArmKinematics, q: np.ndarray, x_C, z_C, along_z: bool, gradients: bool):
+    """The tick's measures at q (``measures.evaluate_task_measures``, the compiled path
+    with its SVD fallback), for the directions (x_C, z_C), or (z_C, z_C)."""
+    r = kin.evaluate(q)
+    u = z_C if along_z else x_C
+    return m.evaluate_task_measures(r.J, r.H, u, z_C, r.R_WT[:, 2], gradients)
+
+
 def measure_values(kin: ArmKinematics, q: np.ndarray, x_C, z_C) -> dict[str, float]:
     """The four measures at q."""
-    r = kin.evaluate(q)
-    return {
-        "eta0": m.manipulability(r.J),
-        "alpha_x": m.velocity_transmission_ratio(r.J_t, x_C),
-        "alpha_z": m.velocity_transmission_ratio(r.J_t, z_C),
-        "beta_z": m.velocity_transmission_ratio(r.J_w, z_C),
-    }
+    tm = _task_measures(kin, q, x_C, z_C, False, False)
+    tz = _task_measures(kin, q, x_C, z_C, True, False)
+    return {"eta0": tm.eta0, "alpha_x": tm.alpha_x, "alpha_z": tz.alpha_x, "beta_z": tm.beta_z}
 
 
 def _value(kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C) -> float:
-    return measure_values(kin, q, x_C, z_C)[name]
+    name_, along_z = _FIELDS[name]
+    return getattr(_task_measures(kin, q, x_C, z_C, along_z, False), name_)
 
 
 def analytic_gradient(kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C) -> np.ndarray:
-    r = kin.evaluate(q)
-    if name == "eta0":
-        return m.manipulability_gradient(r.J, r.H)
-    if name == "alpha_x":
-        return m.velocity_transmission_ratio_gradient(r.J_t, r.H_t, x_C)
-    if name == "alpha_z":
-        return m.velocity_transmission_ratio_gradient(r.J_t, r.H_t, z_C)
-    return m.velocity_transmission_ratio_gradient(r.J_w, r.H_w, z_C)
+    name_, along_z = _FIELDS[name]
+    return getattr(_task_measures(kin, q, x_C, z_C, along_z, True), f"{name_}_gradient")
 
 
 def numeric_gradient(

@@ -46,11 +46,15 @@ def _error(path: Path, e: OSError) -> OutputError:
     return OutputError(f"{where}: cannot write: {_reason(e)}")
 
 
-def prepare_output_directory(path: str | Path, force: bool) -> Path:
-    """Creates ``path`` (and its parents) and checks it can be written in.
+def prepare_output_directory(
+    path: str | Path, force: bool, needed_bytes: float = 0.0, what: str = "the outputs"
+) -> Path:
+    """Creates ``path`` (and its parents), checks it can be written in and that
+    ``needed_bytes`` fit on its filesystem.
 
     Raises OutputError: a file is in the way, the directory cannot be created or
-    written in, or it exists, is not empty, and ``force`` is not given.
+    written in, it exists, is not empty and ``force`` is not given, or the outputs would
+    not fit (then the folders this call created are removed again).
     """
     path = Path(path)
     for parent in [path, *path.parents]:
@@ -63,12 +67,21 @@ def prepare_output_directory(path: str | Path, force: bool) -> Path:
             f"--out {path}: the directory exists and is not empty (from another run?); "
             "choose another directory or pass --force to overwrite its files"
         )
+    created = [p for p in [path, *path.parents] if not p.exists()]
     try:
         path.mkdir(parents=True, exist_ok=True)
         # A real write, so that a read-only filesystem or a missing permission shows now.
         (path / MARKER).touch()
     except OSError as e:
         raise OutputError(f"--out {path}: cannot create or write: {_reason(e)}") from None
+    try:
+        check_free_space(path, needed_bytes, what)
+    except OutputError:
+        if created:
+            (path / MARKER).unlink(missing_ok=True)
+            for folder in created:  # deepest first
+                folder.rmdir()
+        raise
     return path
 
 

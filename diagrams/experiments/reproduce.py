@@ -1,52 +1,72 @@
-"""``redres reproduce``: the paper's experiments, its numbers beside ours, a verdict each.
+"""``redres reproduce``: the paper's experiments, its numbers beside ours, a verdict per
+claim by one rule (``diagrams.experiments.claims``), and the conditions under which each
+claim holds.
 
-Runs, into ``--out DIR``:
+Runs, on the Dask engine, into ``--out DIR``:
 
-  * ``compare/`` -- methods 0, 1, 2 on the paper's Lissajous task (Figs. 6-8);
-  * ``optimize_<measure>_<gradient>/`` -- the static climbs of Figs. 2, 4 and 5;
-  * ``starts/`` -- the comparison from K random start configurations (beyond the paper);
+  * ``compare/`` -- the methods 0, 1, 2 and Drake's DiffIK on the paper's task from the
+    default start, recorded (the pictures of Figs. 6-8);
+  * ``optimize_<measure>_<gradient>/`` -- the static climbs of Figs. 2, 4, 5 from the
+    default start (their pictures);
+  * ``starts/`` -- the tracing task from K random start postures, every method: the
+    paired effects the verdicts of Figs. 7-8 rest on;
+  * ``climbs/start_SS/`` -- the static climbs from the first random starts: the paired
+    effects of Figs. 2, 4, 5;
+  * ``conditions/<condition>/`` -- the same (fewer starts) with one parameter the paper
+    does not give changed (the tracking slack weight w1, the joint-velocity weight Q,
+    w_alpha, the start posture at the paper's eta0 = 0.023, the force formulation);
 
-then writes ``REPORT.md`` (each claim and number of the paper beside ours, the figures,
-a verdict per claim with its reason, the configuration) and ``reproduce.json``.
-
-A verdict is one of ``holds``, ``does not hold`` or ``not comparable``; the rules are in
-``diagrams.experiments.claims`` (one function per claim) and stated in the report next
-to each claim. No parameter is tuned to reach a number of the paper.
+then writes ``REPORT.md`` and ``reproduce.json`` (every claim with its verdict and
+effect, the conditions study, the data to rebuild the report with ``--report-only``,
+the provenance). No parameter is tuned to reach a number of the paper.
 """
 
 from __future__ import annotations
 
 import copy
 import json
-import shutil
 import time
-from dataclasses import asdict
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from redres.diagrams.config import Config, dump_config
 from redres.diagrams.experiments.claims import (
     FAILS,
     HOLDS,
+    INCONCLUSIVE,
     NOT_COMPARABLE,
     PAPER,
-    Results,
+    VERDICTS,
+    ConditionData,
     evaluate_claims,
 )
 from redres.diagrams.experiments.compare import (
     comparison_table,
-    run_compare,
-    run_starts,
+    label,
+    method_config,
+    plot_starts,
+    run_metrics,
+    start_configurations,
+    starts_data,
+    starts_jobs,
     starts_table,
+    write_comparison,
 )
-from redres.diagrams.experiments.optimize import run_optimize
+from redres.diagrams.experiments.engine import ClimbJob, Engine, JobProgress, TraceJob
 from redres.diagrams.experiments.outputs import (
     atomic_write_text,
     prepare_output_directory,
     write_json,
 )
+from redres.diagrams.experiments.plots import save_figure
+from redres.diagrams.experiments.provenance import provenance
+from redres.diagrams.experiments.sweep import apply_overrides
+from redres.diagrams.experiments.trace_job import trace_output_bytes
 from redres.diagrams.summary import RunSummary
 
-__all__ = ["CLIMBS", "export_report", "rebuild_report", "run_reproduce"]
+__all__ = ["CLIMBS", "DEFAULT", "FULL", "ReproduceSettings", "rebuild_report", "run_reproduce"]
 
 #: The static climbs: (measure, gradient).
 CLIMBS = (
@@ -56,87 +76,327 @@ CLIMBS = (
     ("alpha_z", "analytic"),
     ("beta_z", "analytic"),
 )
+#: The methods of the tracing runs: the paper's three and Drake's DiffIK beside them.
+METHODS = (0, 1, 2, "diffik")
+CONDITION_METHODS = (0, 1, 2)
+#: The paper's start posture (Fig. 2) as a condition.
+PAPER_START = {"arm.start_eta0": 0.023}
 
 
-# ------------------------------------------------------------------------ run
+@dataclass
+class ReproduceSettings:
+    """How much runs: the default (minutes on 2 cores) or ``--full`` (the whole curve,
+    more starts and a finer grid; where a cluster pays off)."""
+
+    starts: int = 20  # random start postures of the main verdicts
+    starts_duration: float | None = 60.0  # [s] each; None: the config's (a whole curve)
+    climb_starts: int = 10  # the first of them also climb (Figs. 2, 4, 5)
+    climb_iterations: int = 20000  # a climb's cap (reported when reached)
+    condition_starts: int = 6  # starts per condition of the conditions study
+    #: One parameter changed at a time around the defaults: key -> values.
+    grid: dict = field(
+        default_factory=lambda: {
+            "controller.w1": [1e3, 1e5],
+            "controller.joint_velocity_weight": [100.0, 1e4],
+            "controller.w_alpha": [20.0, 2000.0],
+            "controller.formulation": ["force"],
+        }
+    )
+    paper_start: bool = True  # the condition "start posture at the paper's eta0 = 0.023"
+
+
+DEFAULT = ReproduceSettings()
+FULL = ReproduceSettings(
+    starts=20,
+    starts_duration=None,
+    climb_starts=20,
+    climb_iterations=50000,
+    condition_starts=10,
+    grid={
+        "controller.w1": [1e3, 1e4, 1e5, 1e6],
+        "controller.joint_velocity_weight": [10.0, 100.0, 1e4, 1e5],
+        "controller.w_alpha": [2.0, 20.0, 2000.0, 20000.0],
+        "controller.formulation": ["force"],
+    },
+)
+
+
+def _climb_key(measure: str, gradient: str) -> str:
+    return f"{measure}_{gradient}"
+
+
+def _bounds(config: Config) -> dict:
+    """The bounds and their tolerances: OSQP's eps_abs on the row's rate [1/s], over the
+    row's time constant 1/k [s] (see claims)."""
+    c = config.controller
+    eps = c.solver.eps_abs
+    return {
+        "b0": c.b0,
+        "b2": c.b2,
+        "tolerance_eta0": eps / max(c.k0, 1e-12),
+        "tolerance_eta2": eps / max(c.k2, 1e-12),
+    }
+
+
+def _condition_name(params: dict) -> str:
+    if not params:
+        return "base"
+    return ", ".join(f"{k.split('.')[-1]}={v:g}" if isinstance(v, float) else
+                     f"{k.split('.')[-1]}={v}" for k, v in params.items())  # fmt: skip
+
+
+def _folder(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "._-" else "_" for ch in name)
+
+
+@dataclass
+class _Plan:
+    """The jobs, and where each one's result goes once it has run."""
+
+    jobs: list = field(default_factory=list)
+    slots: list = field(default_factory=list)  # (kind, condition, start, key) per job
+
+    def add(self, job, kind: str, condition: str, start: int | None, key: str) -> None:
+        self.jobs.append(job)
+        self.slots.append((kind, condition, start, key))
+
+
+def _climb_jobs(plan: _Plan, config: Config, out: Path, name: str, start: int | None,
+                iterations: int) -> None:  # fmt: skip
+    for measure, gradient in CLIMBS:
+        key = _climb_key(measure, gradient)
+        plan.add(
+            ClimbJob(f"{name} start {start} climb {key}", config, out / key, measure, gradient,
+                     max_iterations=iterations),
+            "climb", name, start, key,
+        )  # fmt: skip
+
+
+def _conditions(config: Config, settings: ReproduceSettings) -> dict[str, dict]:
+    """condition name -> its overrides (the base first)."""
+    out = {"base": {}}
+    for key, values in settings.grid.items():
+        for v in values:
+            out[_condition_name({key: v})] = {key: v}
+    if settings.paper_start:
+        out[_condition_name(PAPER_START)] = dict(PAPER_START)
+    return out
+
+
+def _start_config(config: Config, q0) -> Config:
+    c = copy.deepcopy(config)
+    c.arm.initial_positions = [float(x) for x in np.round(q0, 9)]
+    return c
+
+
 def run_reproduce(
     config: Config,
     out: Path,
-    jobs: int,
-    starts: int = 20,
-    starts_duration: float | None = None,
+    engine: Engine,
+    settings: ReproduceSettings = DEFAULT,
     seed: int = 0,
     record: bool = True,
     force: bool = False,
 ) -> dict:
     """Every experiment, then REPORT.md and reproduce.json in ``out``."""
-    out = prepare_output_directory(out, force)
     started = time.perf_counter()
-    timings = {}
+    runs_config = copy.deepcopy(config)
+    if settings.starts_duration is not None:
+        runs_config.simulation.duration = min(settings.starts_duration, config.simulation.duration)
+    conditions = _conditions(runs_config, settings)
+    condition_configs = {
+        name: apply_overrides(runs_config, params, f"condition {name}")
+        for name, params in conditions.items()
+    }
+    n_runs = len(METHODS) * (1 + settings.starts) + len(CONDITION_METHODS) * (
+        settings.condition_starts * (len(conditions) - 1)
+    )
+    needed = trace_output_bytes(config, record, len(METHODS)) + trace_output_bytes(
+        runs_config, False, n_runs
+    )
+    out = prepare_output_directory(out, force, needed, f"the outputs of {n_runs} runs")
+    starts = start_configurations(runs_config, settings.starts, seed)
 
-    t = time.perf_counter()
-    comparison = run_compare(config, out / "compare", jobs, record=record, force=True)
-    timings["compare_s"] = time.perf_counter() - t
-    optimize = {}
-    t = time.perf_counter()
+    plan = _Plan()
+    for k in METHODS:
+        plan.add(
+            TraceJob(f"compare {label(k)}", method_config(config, k), out / "compare" /
+                     f"method_{k}", record),
+            "compare", "base", None, str(k),
+        )  # fmt: skip
     for measure, gradient in CLIMBS:
-        d = out / f"optimize_{measure}_{gradient}"
-        d.mkdir(parents=True, exist_ok=True)
-        r = run_optimize(config, measure, gradient, 0.01, d)
-        optimize[f"{measure}_{gradient}"] = r.to_json()
-    timings["optimize_s"] = time.perf_counter() - t
-    starts_data = None
-    if starts > 0:
-        t = time.perf_counter()
-        c = copy.deepcopy(config)
-        if starts_duration is not None:
-            c.simulation.duration = starts_duration
-        starts_data = run_starts(c, out / "starts", starts, seed, jobs, force=True)
-        timings["starts_s"] = time.perf_counter() - t
-    timings["total_s"] = time.perf_counter() - started
-    compare = {str(k): s for k, s in comparison.summaries.items()}
-    claims = evaluate_claims(Results(compare, optimize, starts_data))
+        key = _climb_key(measure, gradient)
+        plan.add(
+            ClimbJob(f"default start climb {key}", config, out / f"optimize_{key}", measure,
+                     gradient, max_iterations=settings.climb_iterations),
+            "default_climb", "base", None, key,
+        )  # fmt: skip
+    for job in starts_jobs(runs_config, out / "starts", starts, METHODS):
+        i = int(job.out.parent.name.split("_")[1])
+        plan.add(job, "run", "base", i, job.out.name.split("_", 1)[1])
+    for i, q0 in enumerate(starts[: settings.climb_starts]):
+        _climb_jobs(plan, _start_config(runs_config, q0), out / "climbs" / f"start_{i:02d}",
+                    "base", i, settings.climb_iterations)  # fmt: skip
+    for name, c in condition_configs.items():
+        if name == "base":
+            continue
+        folder = out / "conditions" / _folder(name)
+        for job in starts_jobs(c, folder, starts[: settings.condition_starts], CONDITION_METHODS):
+            i = int(job.out.parent.name.split("_")[1])
+            plan.add(job, "run", name, i, job.out.name.split("_", 1)[1])
+        if "arm.start_eta0" in conditions[name]:  # the start posture changes the climbs
+            for i, q0 in enumerate(starts[: settings.condition_starts]):
+                _climb_jobs(plan, _start_config(c, q0), folder / "climbs" / f"start_{i:02d}",
+                            name, i, settings.climb_iterations)  # fmt: skip
+
+    outcomes, complete = engine.run(plan.jobs, None, JobProgress("reproduce"))
+    results = _collect(plan, outcomes, conditions, settings, len(starts))
+    timings = {"total_s": time.perf_counter() - started}
+
+    compare = {k: results["compare"].get(str(k)) for k in METHODS}
+    write_comparison(out / "compare", config, compare)
+    metrics = [[runs.get(str(k)) for k in METHODS] for runs in results["runs"]["base"]]
+    main = starts_data(runs_config, seed, starts, METHODS, metrics, complete)
+    write_json(out / "starts" / "starts.json", main)
+    atomic_write_text(out / "starts" / "starts.md", starts_table(main))
+    plot_starts(main, out / "starts" / "starts.png")
     data = {
-        "claims": [asdict(c) for c in claims],
+        "provenance": provenance(),
+        "complete": complete,
+        "settings": {
+            "starts": settings.starts,
+            "starts_duration_s": runs_config.simulation.duration,
+            "climb_starts": settings.climb_starts,
+            "climb_iterations": settings.climb_iterations,
+            "condition_starts": settings.condition_starts,
+            "seed": seed,
+            "compare_duration_s": config.simulation.duration,
+        },
         "paper": PAPER,
-        "compare": {k: None if s is None else s.to_json() for k, s in compare.items()},
-        "optimize": {k: {kk: v[kk] for kk in v if kk != "history"} for k, v in optimize.items()},
-        "starts": None
-        if starts_data is None
-        else {
-            k: starts_data[k]
-            for k in ("count", "seed", "duration_s", "statistics", "paired_tracking_rms")
+        "compare": {str(k): None if s is None else s.to_json() for k, s in compare.items()},
+        "optimize": results["default_climbs"],
+        "starts": {k: main[k] for k in ("count", "seed", "methods", "duration_s", "statistics")},
+        "data": {
+            "conditions": conditions,
+            "bounds": {name: _bounds(c) for name, c in condition_configs.items()},
+            "runs": results["runs"],
+            "climbs": results["climbs"],
         },
         "timings_s": timings,
-        "complete": comparison.complete and (starts_data is None or starts_data["complete"]),
     }
+    data |= judge(data)
     write_json(out / "reproduce.json", data)
-    atomic_write_text(out / "REPORT.md", report_markdown(config, data, out))
+    write_condition_figures(out, data)
+    atomic_write_text(out / "REPORT.md", report_markdown(config, data))
     return data
 
 
-def rebuild_report(config: Config, out: Path) -> dict:
-    """REPORT.md and reproduce.json again from the outputs of an earlier run in ``out``
-    (e.g. after the claims' wording changed), without running anything."""
-    out = Path(out)
-    previous = json.loads((out / "reproduce.json").read_text())
-    methods = json.loads((out / "compare" / "comparison.json").read_text())["methods"]
-    compare = {k: None if s is None else RunSummary.from_json(s) for k, s in methods.items()}
-    optimize = {
-        f"{m}_{g}": json.loads((out / f"optimize_{m}_{g}" / "optimize.json").read_text())
-        for m, g in CLIMBS
+def _collect(plan: _Plan, outcomes, conditions, settings, n_starts) -> dict:
+    """The results of the plan's jobs, sorted into place (None where a job failed)."""
+    runs = {name: [{} for _ in range(n_starts)] for name in conditions}
+    climbs = {name: [{} for _ in range(n_starts)] for name in conditions}
+    compare, default_climbs = {}, {}
+    for (kind, condition, start, key), outcome in zip(plan.slots, outcomes, strict=True):
+        result = outcome.summary
+        if kind == "compare":
+            compare[key] = result
+        elif kind == "default_climb":
+            default_climbs[key] = None if result is None else _climb_record(result)
+        elif kind == "run":
+            runs[condition][start][key] = run_metrics(result)
+        else:
+            climbs[condition][start][key] = None if result is None else _climb_record(result)
+    # Trim to the starts each condition ran.
+    for name in conditions:
+        k = settings.starts if name == "base" else settings.condition_starts
+        runs[name] = runs[name][:k]
+        kc = settings.climb_starts if name == "base" else settings.condition_starts
+        climbs[name] = [c for c in climbs[name][:kc] if c]
+    return {"compare": compare, "default_climbs": default_climbs, "runs": runs, "climbs": climbs}
+
+
+def _climb_record(result: dict) -> dict:
+    keep = ("measure", "gradient", "initial", "final", "iterations", "stopped_because",
+            "tool_displacement_m", "initial_positions")  # fmt: skip
+    return {k: result[k] for k in keep if k in result}
+
+
+# ------------------------------------------------------------------ judging
+def judge(data: dict) -> dict:
+    """The claims (from the base condition) and the conditions study, from ``data``."""
+    d = data["data"]
+    verdicts: dict[str, dict] = {}
+    base_claims = None
+    for name in d["conditions"]:
+        claims = evaluate_claims(
+            ConditionData(d["runs"][name], d["climbs"].get(name, []), d["bounds"][name])
+        )
+        if name == "base":
+            base_claims = claims
+        for c in claims:
+            verdicts.setdefault(c.key, {})[name] = (c.verdict, c.effect)
+    study = {}
+    for key, by_condition in verdicts.items():
+        holds = [n for n, (v, _) in by_condition.items() if v == HOLDS]
+        study[key] = {
+            "holds": len(holds),
+            "of": len(by_condition),
+            "where": holds,
+            "verdicts": {n: v for n, (v, _) in by_condition.items()},
+            "effects": {
+                n: None
+                if e is None
+                else {"mean": e.mean, "ci95": e.ci95, "n": e.n, "agree": e.agree}
+                for n, (_, e) in by_condition.items()
+            },  # fmt: skip
+        }
+    n_runs = sum(
+        1 for runs in d["runs"].values() for start in runs for r in start.values() if r is not None
+    )
+    parameters: dict[str, list] = {}
+    for params in d["conditions"].values():
+        for k, v in params.items():
+            parameters.setdefault(k, []).append(v)
+    return {
+        "claims": [c.to_json() for c in base_claims or []],
+        "conditions": {"parameters": parameters, "runs": n_runs, "claims": study},
     }
-    starts_path = out / "starts" / "starts.json"
-    starts = json.loads(starts_path.read_text()) if starts_path.is_file() else None
-    claims = evaluate_claims(Results(compare, optimize, starts))
-    data = {**previous, "claims": [asdict(c) for c in claims]}
-    write_json(out / "reproduce.json", data)
-    atomic_write_text(out / "REPORT.md", report_markdown(config, data, out))
-    return data
 
 
-def _cell(text: str) -> str:
-    """Table cell text: a '|' would end the cell."""
+# ------------------------------------------------------------------ report
+_COLOURS = {HOLDS: "tab:green", FAILS: "tab:red", INCONCLUSIVE: "0.55", NOT_COMPARABLE: "0.8"}
+
+
+def write_condition_figures(out: Path, data: dict) -> None:
+    """conditions/<claim>.png: the claim's effect (95 % interval) in each condition,
+    coloured by its verdict."""
+    import matplotlib.pyplot as plt
+
+    for key, study in data["conditions"]["claims"].items():
+        names = list(study["verdicts"])
+        fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(names) + 2), 3.4))
+        for x, name in enumerate(names):
+            e = study["effects"][name]
+            colour = _COLOURS[study["verdicts"][name]]
+            if e is None or e["mean"] is None:
+                continue
+            if e["ci95"] is not None:
+                ax.plot([x, x], e["ci95"], color=colour, lw=3)
+            ax.plot(x, e["mean"], "o", color=colour, ms=6)
+        ax.axhline(0.0 if key != "fig8_weight_ratio" else 0.15, color="k", lw=0.8, ls="--")
+        ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
+        ax.set_title(f"{key}: effect and 95 % interval per condition", fontsize=10)
+        handles = [
+            plt.Line2D([], [], color=c, marker="o", lw=3, label=v) for v, c in _COLOURS.items()
+        ]
+        ax.legend(handles=handles, fontsize=7, loc="best")
+        ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        (out / "conditions").mkdir(parents=True, exist_ok=True)
+        save_figure(fig, out / "conditions" / f"{key}.png")
+
+
+def _cell(text) -> str:
     return str(text).replace("|", "\\|")
 
 
@@ -148,35 +408,172 @@ def _claims_table(claims: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _full(data: dict, config: Config) -> bool:
-    starts = data.get("starts")
-    return bool(starts) and starts["duration_s"] >= config.simulation.duration
+def _conditions_section(data: dict) -> list[str]:
+    study = data["conditions"]["claims"]
+    names = list(data["data"]["conditions"])
+    short = {HOLDS: "holds", FAILS: "no", INCONCLUSIVE: "?", NOT_COMPARABLE: "n/c"}
+    lines = [
+        "## Under which conditions",
+        "",
+        f"Each condition changes one parameter the paper does not give (or the start "
+        f"posture) and runs the tracing task from the first {data['settings']['condition_starts']}"
+        " random starts, methods 0, 1 and 2, judged by the same rule (the static climbs only "
+        "where the start posture changes). Cells: holds / no (does not hold) / ? "
+        "(inconclusive) / n/c (not comparable).",
+        "",
+        "| claim | " + " | ".join(_cell(n) for n in names) + " | holds in |",
+        "|---" * (len(names) + 2) + "|",
+    ]
+    for key, s in study.items():
+        cells = [short[s["verdicts"][n]] if n in s["verdicts"] else "-" for n in names]
+        lines.append(f"| {key} | " + " | ".join(cells) + f" | {s['holds']} of {s['of']} |")
+    lines.append("")
+    all_hold = [
+        n for n in names if all(s["verdicts"].get(n, HOLDS) == HOLDS for s in study.values())
+    ]
+    if all_hold:
+        lines.append(
+            "**A setting in which every claim holds at once:** " + ", ".join(all_hold) + "."
+        )
+    else:
+        counts = {n: sum(1 for s in study.values() if s["verdicts"].get(n) == HOLDS)
+                  for n in names}  # fmt: skip
+        best = max(counts.values())
+        lines.append(
+            "**No setting of this grid makes every claim hold at once.** The most claims "
+            f"hold ({best} of {len(study)}) in: "
+            + ", ".join(n for n, c in counts.items() if c == best)
+            + "."
+        )
+    lines += ["", *_mechanism(data), ""]
+    for key in study:
+        lines += [f"![{key}](conditions/{key}.png)", ""]
+    return lines
 
 
-def report_markdown(config: Config, data: dict, out: Path) -> str:
+def _mechanism(data: dict) -> list[str]:
+    """What the runs say about why tracking changes with the tracking slack weight w1:
+    the effect of methods 1 and 2 on the rms tracking error, and the largest tracking
+    slack, per w1."""
+    d = data["data"]
+    rows = []
+    for name, params in d["conditions"].items():
+        w1 = params.get("controller.w1")
+        if name != "base" and w1 is None:
+            continue
+        runs = d["runs"][name]
+        eff = data["conditions"]["claims"].get("fig7_tracking_method_1", {}).get("effects", {})
+        e = eff.get(name)
+        slack = [r["0"]["nu1_norm_max"] for r in runs if r.get("0")]
+        slack1 = [r["1"]["nu1_norm_max"] for r in runs if r.get("1")]
+        rms0 = [r["0"]["tracking_error_rms_mm"] for r in runs if r.get("0")]
+        rows.append((w1 if w1 is not None else 1e7, name, e, slack, slack1, rms0))
+    if len(rows) < 2:
+        return []
+    rows.sort(key=lambda r: r[0])
+    lines = [
+        "**Mechanism (the tracking slack).** The tracking row is an equality relaxed by a "
+        "slack nu1 with the cost w1 |nu1|^2. The eta3 term of methods 1 and 2 pushes qdot "
+        "along the task measure's gradient; where that push has a component the tracking row "
+        "resists, the optimum trades w1 |nu1|^2 against it, so the softer the row (small w1), "
+        "the more of the push ends up as tracking error. The runs:",
+        "",
+        "| w1 | method 1 - method 0, rms [mm] (95 % CI) | max |nu1| method 0 / 1 [m/s] | "
+        "rms method 0 [mm] |",
+        "|---|---|---|---|",
+    ]
+    for w1, _, e, slack, slack1, rms0 in rows:
+        ci = "n/a" if not e or e["ci95"] is None else f"{e['ci95'][0]:+.3g} … {e['ci95'][1]:+.3g}"
+        mean = "n/a" if not e or e["mean"] is None else f"{e['mean']:+.4g}"
+        lines.append(
+            f"| {w1:g} | {mean} ({ci}) | {max(slack, default=0):.2e} / "
+            f"{max(slack1, default=0):.2e} | {np.mean(rms0) if rms0 else float('nan'):.4f} |"
+        )
+    return lines
+
+
+def _diffik_reading(data: dict) -> list[str]:
+    """DiffIK beside the paper's controller, on the random starts."""
+    stats = data["starts"]["statistics"]
+    if "diffik" not in stats:
+        return []
+
+    def m(k, name):
+        s = stats[k][name]
+        return "n/a" if s["mean"] is None else f"{s['mean']:.4g}"
+
+    cmp_ = {k: v for k, v in data["compare"].items() if v is not None}
+    tick = {k: 1e6 * s["wall_time_s"] / s["ticks"] for k, s in cmp_.items() if s.get("ticks")}
+    lines = [
+        "**DiffIK beside the paper's controller** (means over the random starts; wall time per "
+        "tick from the single runs above):",
+        "",
+        "| | method 2 | DiffIK |",
+        "|---|---|---|",
+    ]
+    for name, what in (
+        ("tracking_error_rms_mm", "tracking error rms [mm]"),
+        ("eta0_min", "eta0 min (singular region: b0)"),
+        ("eta2_min", "eta2 min (cone: b2)"),
+        ("alpha_x_mean", "alpha_x mean [m/rad]"),
+        ("beta_z_mean", "beta_z mean"),
+        ("fallback_ticks", "fallback ticks"),
+    ):
+        lines.append(f"| {what} | {m('2', name)} | {m('diffik', name)} |")
+    if "2" in tick and "diffik" in tick:
+        lines.append(f"| wall per tick [us] | {tick['2']:.0f} | {tick['diffik']:.0f} |")
+    b0 = data["data"]["bounds"]["base"]["b0"]
+    below = sum(
+        1 for s in data["data"]["runs"]["base"] if s.get("diffik") and s["diffik"]["eta0_min"] < b0
+    )
+    lines += [
+        "",
+        f"DiffIK has no singular-region row: in {below} of the {data['starts']['count']} starts "
+        f"its eta0 went below b0 = {b0:g} (the QP's rows keep the paper's methods above it). It "
+        "holds z_T on the cone's axis (an equality) where the paper's rows allow 30 degrees, "
+        "and it has no task measure, so its ratios are where the posture drifts.",
+    ]
+    return lines
+
+
+def report_markdown(config: Config, data: dict) -> str:
     claims = data["claims"]
-    counts = {
-        v: sum(1 for c in claims if c["verdict"] == v) for v in (HOLDS, FAILS, NOT_COMPARABLE)
-    }
-    cmp_ = {
-        int(k): None if v is None else RunSummary.from_json(v) for k, v in data["compare"].items()
-    }
+    counts = {v: sum(1 for c in claims if c["verdict"] == v) for v in VERDICTS}
+    p = data["provenance"]
+    st = data["settings"]
+    cmp_ = {k: None if v is None else RunSummary.from_json(v) for k, v in data["compare"].items()}
+    cmp_ = {(int(k) if k.isdigit() else k): v for k, v in cmp_.items()}
     lines = [
         "# Reproducing *Reactive Task-oriented Redundancy Resolution using Constraint-Based "
         "Programming*",
         "",
-        f"Generated by `redres reproduce{' --full' if _full(data, config) else ''}`. "
-        f"{counts[HOLDS]} claims hold, {counts[FAILS]} do "
-        f"not, {counts[NOT_COMPARABLE]} are not comparable. Wall time "
-        f"{data['timings_s']['total_s']:.0f} s on this machine.",
+        f"Generated by `redres reproduce` at commit {p['commit'][:10]}"
+        f"{' (dirty tree)' if p['dirty'] else ''} on {p['date']} ({p['machine']['cpu_count']} "
+        f"cores, Drake {p['versions'].get('drake')}), from `reproduce.json`. "
+        f"{counts[HOLDS]} claims hold, {counts[FAILS]} do not, {counts[INCONCLUSIVE]} are "
+        f"inconclusive, {counts[NOT_COMPARABLE]} are not comparable. Wall time "
+        f"{data['timings_s']['total_s']:.0f} s.",
         "",
         "What differs from the paper, by construction: the arm is our PR2 left-arm model "
         "(public kinematics, primitive links, torso fixed at 0.0 m), simulated in Drake in "
         f"`{config.simulation.mode}` mode; the gains, bounds, slack and joint weights the "
-        "paper does not give are ours (reasons in `diagrams/config.py`); the QP is solved "
-        "by OSQP, not Gurobi. Absolute values of eta0 and the ratios are on our model's "
-        "scale, so the claims are compared as the paper states them (which is larger, "
-        "which holds), with both numbers shown.",
+        "paper does not give are ours (reasons in `systems/qp_controller.py`); the QP is "
+        "solved by OSQP, not Gurobi. Absolute values of eta0 and the ratios are on our "
+        "model's scale, so the claims are compared as the paper states them (which is "
+        "larger, which holds).",
+        "",
+        "**The verdict rule.** Each comparative claim is judged on its paired effect over "
+        f"{st['starts']} random start postures (the static claims over the first "
+        f"{st['climb_starts']}): the per-start difference of the two quantities compared, its "
+        "mean with a 95 % Student-t interval (sample std, ddof = 1) and how many starts go "
+        "the paper's way. **holds**: the interval excludes zero in the paper's direction; "
+        "**does not hold**: it excludes zero the other way; **inconclusive** otherwise; "
+        "**not comparable**: fewer than 3 usable starts. Runs that did not complete or fell "
+        "back are never used (counted where left out). The weight ratio of Fig. 8 holds when "
+        "the 95 % interval of its mean lies in [0.10, 0.20]; the bounds of Fig. 7 hold when "
+        "every run stays above them within the solver's tolerance. Tracing runs from the "
+        f"starts last {st['starts_duration_s']:g} s; climbs stop at {st['climb_iterations']} "
+        "steps at most (reported where reached).",
         "",
         "## The claims",
         "",
@@ -186,13 +583,15 @@ def report_markdown(config: Config, data: dict, out: Path) -> str:
         "",
     ]
     for c in claims:
-        lines.append(f"* **{c['figure']} — {c['verdict']}.** {c['claim']} {c['reason']}")
+        lines.append(
+            f"* **{c['figure']} ({c['key']}) — {c['verdict']}.** {c['claim']} {c['reason']}"
+        )
+    lines += ["", *_conditions_section(data)]
     lines += [
+        "## The tracing task (Figs. 6-8), from the default start",
         "",
-        "## The tracing task (Figs. 6-8)",
-        "",
-        f"One closed Lissajous curve ({config.simulation.duration:g} s) per method, from the "
-        "same start, in parallel processes.",
+        f"One run of {config.simulation.duration:g} s per method, the paper's three and "
+        "Drake's DiffIK (illustration; the verdicts above rest on the random starts).",
         "",
         comparison_table(cmp_),
         "![Fig. 6](compare/fig6_trajectory.png)",
@@ -201,16 +600,18 @@ def report_markdown(config: Config, data: dict, out: Path) -> str:
         "",
         "![Fig. 8](compare/fig8_ratios.png)",
         "",
-        "## The static experiments (Figs. 2, 4, 5)",
+        *_diffik_reading(data),
         "",
-        "From the start posture, with the tool tip held (hard equality row), QP steps climb "
-        "one measure until no step improves it (`redres optimize`).",
+        "## The static experiments (Figs. 2, 4, 5), from the default start",
         "",
         "| climb | gradient | start | final | eta0 | alpha_x | alpha_z | beta_z | steps | "
         "tool held within [mm] |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in data["optimize"].values():
+    for key, r in data["optimize"].items():
+        if r is None:
+            lines.append(f"| {key} | failed | | | | | | | | |")
+            continue
         f = r["final"]
         lines.append(
             f"| {r['measure']} | {r['gradient']} | {r['initial'][r['measure']]:.5f} | "
@@ -221,45 +622,33 @@ def report_markdown(config: Config, data: dict, out: Path) -> str:
     lines.append("")
     for key in data["optimize"]:
         lines += [f"![{key}](optimize_{key}/posture.png)", ""]
-    if data.get("starts"):
-        s = data["starts"]
-        lines += [
-            "## Beyond the paper: many starts",
-            "",
-            f"The comparison from {s['count']} random start configurations (Drake IK puts "
-            f"the tool on the curve's start with z_T within 10 deg of the normal; seed "
-            f"{s['seed']}), {s['duration_s']:g} s each.",
-            "",
-            starts_table({**s, "starts": []}),
-            "![starts](starts/starts.png)",
-            "",
-        ]
+    s = data["starts"]
     lines += [
+        "## The random starts",
+        "",
+        f"{s['count']} start postures from Drake IK (the tool on the curve's start, z_T within "
+        f"10 deg of the normal; seed {s['seed']}), {s['duration_s']:g} s each.",
+        "",
+        starts_table({**s, "starts": []}),
+        "![starts](starts/starts.png)",
+        "",
         "## Configuration",
         "",
         "```yaml",
         dump_config(config).rstrip(),
         "```",
         "",
-        "Timings [s]: " + ", ".join(f"{k} {v:.0f}" for k, v in data["timings_s"].items()),
-        "",
     ]
     return "\n".join(lines)
 
 
-def export_report(src: Path, dst: Path) -> list[Path]:
-    """Copies REPORT.md, the JSON summaries and the figures (not the logs or recordings)
-    of a reproduce run from ``src`` to ``dst``, keeping the relative paths."""
-    src, dst = Path(src), Path(dst)
-    copied = []
-    for path in sorted(src.rglob("*")):
-        if (
-            path.is_file()
-            and path.suffix in (".md", ".png", ".json")
-            and "start_" not in str(path.relative_to(src))
-        ):
-            target = dst / path.relative_to(src)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(path, target)
-            copied.append(target)
-    return copied
+def rebuild_report(config: Config, out: Path) -> dict:
+    """REPORT.md, the verdicts and the figures again from the reproduce.json of an
+    earlier run in ``out`` (e.g. after the claims' wording changed), running nothing."""
+    out = Path(out)
+    data = json.loads((out / "reproduce.json").read_text())
+    data |= judge(data)
+    write_json(out / "reproduce.json", data)
+    write_condition_figures(out, data)
+    atomic_write_text(out / "REPORT.md", report_markdown(config, data))
+    return data

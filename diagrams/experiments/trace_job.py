@@ -30,7 +30,13 @@ from redres.diagrams.experiments.plots import plot_constraints, plot_ratios, plo
 from redres.diagrams.logs import LogChunk, NpzLogWriter, RunLogs
 from redres.diagrams.tracing import TracingRun, column_names, simulate
 
-__all__ = ["DecimatedLogSink", "ProgressBar", "estimate_output_bytes", "run_trace"]
+__all__ = [
+    "DecimatedLogSink",
+    "ProgressBar",
+    "trace_output_bytes",
+    "estimate_output_bytes",
+    "run_trace",
+]
 
 #: The plots are drawn from at most this many samples per signal.
 PLOT_SAMPLES = 20_000
@@ -129,6 +135,14 @@ class _Tee:
     def add(self, chunk: LogChunk) -> None:
         for sink in self._sinks:
             sink.add(chunk)
+
+
+def trace_output_bytes(config: Config, record: bool, runs: int = 1) -> float:
+    """The estimate of ``estimate_output_bytes`` for ``runs`` runs of ``config``."""
+    from redres.diagrams.arm import arm_kinematics
+
+    n = arm_kinematics(config).num_joints
+    return runs * estimate_output_bytes(config, n, record)
 
 
 def estimate_output_bytes(config: Config, num_joints: int, record: bool) -> float:

@@ -1,0 +1,287 @@
+"""Running many traces on Dask distributed: an embedded ``LocalCluster`` (one
+single-threaded worker process per core, bound to 127.0.0.1), or an existing cluster at
+``--scheduler tcp://HOST:PORT`` (``dask scheduler`` / ``dask worker``, redres installed
+on the workers).
+
+Each job is one run of the ``redres trace`` job in a worker process, into a temporary
+directory of the worker; the worker returns the run's files (bytes), and the client
+writes them into the job's output directory as soon as the job finishes (temporary
+name, then rename) -- so the workers need no filesystem shared with the client. A
+worker that dies mid-run (killed, out of memory) has its job retried on another worker
+by Dask; a job that raises is reported failed with its error, the others go on; Ctrl-C
+cancels what has not finished and keeps what has.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from redres.diagrams.config import Config
+from redres.diagrams.experiments.outputs import OutputError, atomic_write
+from redres.diagrams.summary import RunSummary
+
+__all__ = [
+    "ClimbJob",
+    "Engine",
+    "EngineError",
+    "JobOutcome",
+    "JobProgress",
+    "TraceJob",
+    "report_failure",
+]
+
+#: How many times Dask reruns a job whose worker died before it reports it failed.
+ALLOWED_FAILURES = 3
+
+
+class EngineError(ValueError):
+    """The engine cannot start (e.g. an unreachable scheduler); the message says why."""
+
+
+@dataclass
+class TraceJob:
+    """One trace: ``config`` run into ``out`` (recorded when ``record``; with
+    ``summary_only`` only summary.json is kept)."""
+
+    label: str
+    config: Config
+    out: Path
+    record: bool = False
+    summary_only: bool = False
+
+    #: The file whose content is the job's result (RunSummary).
+    result_file = "summary.json"
+
+    def run(self, tmp: Path) -> None:
+        from redres.diagrams.experiments.trace_job import run_trace
+
+        run_trace(self.config, tmp, record=self.record)
+
+    def keep(self, name: str) -> bool:
+        return not self.summary_only or name == self.result_file
+
+    @staticmethod
+    def result(data: bytes) -> RunSummary:
+        return RunSummary.from_json(json.loads(data))
+
+
+@dataclass
+class ClimbJob:
+    """One static climb (``redres optimize``) of ``measure`` from ``config``'s start."""
+
+    label: str
+    config: Config
+    out: Path
+    measure: str
+    gradient: str = "analytic"
+    step: float = 0.01
+    max_iterations: int = 50000
+
+    result_file = "optimize.json"
+
+    def run(self, tmp: Path) -> None:
+        from redres.diagrams.experiments.optimize import run_optimize
+
+        run_optimize(
+            self.config, self.measure, self.gradient, self.step, tmp,
+            max_iterations=self.max_iterations,
+        )  # fmt: skip
+
+    def keep(self, name: str) -> bool:
+        return True
+
+    @staticmethod
+    def result(data: bytes) -> dict:
+        return json.loads(data)
+
+
+@dataclass
+class JobOutcome:
+    """What became of a job: ``summary`` (its result: a RunSummary, or the climb's
+    optimize.json) when it ran, ``error`` when it failed."""
+
+    job: TraceJob | ClimbJob
+    summary: object | None = None
+    error: str | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.summary is not None
+
+
+def run_job(job) -> dict[str, bytes]:
+    """In a worker: ``job`` in a temporary directory; returns the files it keeps."""
+    with tempfile.TemporaryDirectory(prefix="redres-job-") as tmp:
+        job.run(Path(tmp))
+        return {
+            path.name: path.read_bytes()
+            for path in sorted(Path(tmp).iterdir())
+            if path.is_file() and not path.name.startswith(".") and job.keep(path.name)
+        }
+
+
+def write_job_files(out: Path, files: dict[str, bytes], last: str) -> None:
+    """The files of a finished job into ``out``, each atomically, ``last`` (its result,
+    whose presence says the others are complete) last."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"{out}: cannot create: {os.strerror(e.errno or 0).lower()}") from None
+    for name in sorted(files, key=lambda n: n == last):
+        data = files[name]
+        atomic_write(out / name, lambda tmp, data=data: tmp.write_bytes(data))
+
+
+@dataclass
+class Engine:
+    """A Dask client: ``Engine(workers=N)`` starts an embedded LocalCluster on
+    127.0.0.1 (no dashboard unless ``dashboard``), ``Engine(scheduler=ADDRESS)`` joins
+    an existing cluster. Use it as a context manager."""
+
+    workers: int | None = None
+    scheduler: str | None = None
+    dashboard: bool = False
+    _client: object = field(default=None, repr=False)
+    _cluster: object = field(default=None, repr=False)
+
+    def __enter__(self) -> Engine:
+        from distributed import Client, LocalCluster
+
+        _quiet_dask()
+        if self.scheduler is not None:
+            try:
+                self._client = Client(self.scheduler, timeout="5s")
+            except (OSError, TimeoutError) as e:
+                raise EngineError(f"--scheduler {self.scheduler}: cannot connect: {e}") from None
+            return self
+        n = self.workers or max(1, os.cpu_count() or 1)
+        self._cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0" if self.dashboard else None,
+            worker_dashboard_address=None,
+        )
+        self._client = Client(self._cluster)
+        if self.dashboard:
+            print(f"Dask dashboard: {self._client.dashboard_link}", file=sys.stderr)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for closable in (self._client, self._cluster):
+            if closable is not None:
+                try:
+                    closable.close()
+                except Exception:  # closing after Ctrl-C may race with the workers
+                    pass
+
+    @property
+    def description(self) -> dict:
+        """``{"scheduler": ADDRESS or "local", "workers": N}``."""
+        info = self._client.scheduler_info()
+        return {
+            "scheduler": self.scheduler or "local",
+            "workers": len(info.get("workers", {})),
+        }
+
+    def run(
+        self,
+        jobs: Sequence[TraceJob | ClimbJob],
+        on_done: Callable[[JobOutcome], None] | None = None,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> tuple[list[JobOutcome], bool]:
+        """Runs ``jobs``; writes each finished job's files into its ``out`` at once and
+        calls ``on_done``. Returns the outcomes (in the jobs' order) and whether all of
+        them finished (False after Ctrl-C: the unfinished ones have neither summary nor
+        error)."""
+        from distributed import as_completed
+
+        client = self._client
+        futures = {
+            client.submit(run_job, job, pure=False, retries=0, key=f"{job.label}-{id(job)}"): i
+            for i, job in enumerate(jobs)
+        }
+        outcomes = [JobOutcome(job) for job in jobs]
+        finished = 0
+        complete = True
+        if progress is not None:
+            progress(0, len(jobs))
+        try:
+            for future in as_completed(futures):
+                i = futures[future]
+                outcome = outcomes[i]
+                try:
+                    files = future.result()
+                    write_job_files(outcome.job.out, files, outcome.job.result_file)
+                    outcome.summary = outcome.job.result(files[outcome.job.result_file])
+                except OutputError:
+                    raise
+                except Exception as e:  # a run that raised: reported, the others go on
+                    outcome.error = f"{type(e).__name__}: {e}".strip()
+                finished += 1
+                if on_done is not None:
+                    on_done(outcome)
+                if progress is not None:
+                    progress(finished, len(jobs))
+        except KeyboardInterrupt:
+            complete = False
+            for future in futures:
+                future.cancel()
+        return outcomes, complete
+
+
+def _quiet_dask() -> None:
+    """Dask's own log lines (worker restarts, cancelled tasks when closing, a failed
+    run's traceback, which the engine reports itself in one line) off the terminal, in
+    this process and in the workers it starts."""
+    import dask
+
+    dask.config.set({"distributed.logging.distributed": "critical"})
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+
+def report_failure(outcome: JobOutcome) -> None:
+    """One line on stderr for a job that failed."""
+    if outcome.error is not None:
+        print(f"{outcome.job.label}: failed: {outcome.error}", file=sys.stderr)
+
+
+class JobProgress:
+    """``done / total`` runs and an ETA on stderr: redrawn on a terminal, else a line
+    at least every ``interval`` seconds and at the end."""
+
+    def __init__(self, label: str, stream=None, interval: float = 2.0) -> None:
+        self._label = label
+        self._stream = stream or sys.stderr
+        self._tty = getattr(self._stream, "isatty", lambda: False)()
+        self._interval = interval
+        self._start = time.perf_counter()
+        self._last = -float("inf")
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if done < total and now - self._last < (0.1 if self._tty else self._interval):
+            return
+        self._last = now
+        elapsed = now - self._start
+        eta = elapsed * (total - done) / done if done else float("nan")
+        width = 30
+        filled = int(round(width * done / total)) if total else width
+        line = (
+            f"{self._label} [{'#' * filled}{'-' * (width - filled)}] {done}/{total} runs  "
+            f"wall {elapsed:6.1f} s  eta {eta:6.1f} s"
+        )
+        if self._tty:
+            self._stream.write("\r" + line + ("\n" if done >= total else ""))
+        else:
+            self._stream.write(line + "\n")
+        self._stream.flush()

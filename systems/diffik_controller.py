@@ -1,0 +1,141 @@
+"""Drake's own differential IK on the paper's task, as a peer of the QP controller.
+
+Notation: W world, T tool tip, C contact frame (x_C curve tangent, z_C plate normal).
+
+Each tick, the desired spatial velocity of T, expressed in C, is
+
+    v_CT = R_CW (k1 (p_WC - p_WT) [+ v_WC])      the tool on the curve, the QP's gain k1
+    w_CT = R_CW (k1 (z_T x z_C))                 z_T turned onto z_C at the same rate
+
+and Drake's ``DoDifferentialInverseKinematics(q, v, V, J, parameters)`` (the overload
+that takes the Jacobian, here ``J`` rotated into C) finds the joint velocities, with the
+rotation about z_C left free through the end-effector velocity flag
+``[1, 1, 0, 1, 1, 1]``, and the joint position and velocity limits of the arm.
+
+Why this orientation choice: DiffIK tracks a spatial velocity with equality rows; it
+cannot express the paper's 30-degree cone (an inequality). Holding z_T on z_C is the
+nearest task DiffIK can state (the cone's axis); the tangential tool rotation, which
+the paper's task does not constrain either, is left free. A Drake user would write the
+same. DiffIK has no singular-region row and no task measure: the comparison with the
+QP shows what they buy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.inverse_kinematics import (
+    DifferentialInverseKinematicsParameters,
+    DifferentialInverseKinematicsStatus,
+    DoDifferentialInverseKinematics,
+)
+
+from redres.systems.kinematics import ArmKinematics
+from redres.systems.qp_controller import (
+    STATUS_NAMES,
+    TaskQpParameters,
+    VelocityController,
+    status_index,
+)
+from redres.systems.task_state import TaskState
+
+__all__ = ["DiffIkController", "DiffIkTick", "desired_spatial_velocity"]
+
+_FALLBACK = status_index("fallback")
+_COUNT = status_index("fallback_count")
+_SUCCESS = status_index("solver_success")
+_LIMITS = status_index("joint_limits_active")
+
+
+def desired_spatial_velocity(state: TaskState, k1: float, feedforward: bool) -> np.ndarray:
+    """``V_CT = [w_CT; v_CT]`` (6,) [rad/s; m/s], Drake's order, expressed in C (see the
+    module docstring)."""
+    kin = state.kinematics
+    ref = state.reference
+    v = k1 * (ref.p_WC - kin.p_WT)
+    if feedforward:
+        v = v + ref.v_WC
+    w = k1 * np.cross(kin.R_WT[:, 2], ref.z_C)
+    R_CW = ref.R_WC.T
+    return np.concatenate((R_CW @ w, R_CW @ v))
+
+
+class DiffIkTick:
+    """One DiffIK tick without a Drake context (tests, benchmarks): ``solve(state)``
+    returns ``(qdot [rad/s], status)`` with the controller's STATUS_NAMES (slacks and
+    iterations are 0: DiffIK has none it reports)."""
+
+    def __init__(self, kin: ArmKinematics, params: TaskQpParameters) -> None:
+        n = kin.num_joints
+        self._n = n
+        self._k1 = params.k1
+        self._feedforward = params.feedforward
+        p = DifferentialInverseKinematicsParameters(n, n)
+        p.set_time_step(params.control_period)
+        margin = params.position_limit_margin
+        self._lower = kin.position_lower_limits + margin
+        self._upper = kin.position_upper_limits - margin
+        p.set_joint_position_limits((self._lower, self._upper))
+        self._vmax = params.velocity_limit_scale * kin.velocity_limits
+        p.set_joint_velocity_limits((-self._vmax, self._vmax))
+        # The rotation about z_C (the third angular component in C) is left free.
+        p.set_end_effector_velocity_flag([True, True, False, True, True, True])
+        self._params = p
+        self._dt = params.control_period
+        self._zero = np.zeros(n)
+
+    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
+        status = np.zeros(len(STATUS_NAMES))
+        status[_COUNT] = previous_fallbacks
+        if not state.valid:
+            return self._fallback(status)
+        R_CW = state.reference.R_WC.T
+        J = state.kinematics.J
+        # Drake's spatial-velocity rows are [w; v]; ours [J_t; J_w]. Both rotated into C.
+        J_C = np.vstack((R_CW @ J[3:], R_CW @ J[:3]))
+        V_C = desired_spatial_velocity(state, self._k1, self._feedforward)
+        try:
+            result = DoDifferentialInverseKinematics(state.q, self._zero, V_C, J_C, self._params)
+        except Exception:  # a solver that throws is a failed tick, never a crash
+            return self._fallback(status)
+        if result.status != DifferentialInverseKinematicsStatus.kSolutionFound:
+            return self._fallback(status)
+        qdot = np.asarray(result.joint_velocities, dtype=float).reshape(-1)
+        if qdot.shape != (self._n,) or not np.all(np.isfinite(qdot)):
+            return self._fallback(status)
+        q = state.q
+        at_limit = (np.abs(np.abs(qdot) - self._vmax) <= 1e-9 * np.maximum(1.0, self._vmax)) | (
+            (q + self._dt * qdot <= self._lower + 1e-9)
+            | (q + self._dt * qdot >= self._upper - 1e-9)
+        )
+        status[_SUCCESS] = 1.0
+        status[_LIMITS] = float(np.count_nonzero(at_limit))
+        return qdot, status
+
+    def _fallback(self, status: np.ndarray):
+        status[_FALLBACK] = 1.0
+        status[_COUNT] += 1.0
+        return np.zeros(self._n), status
+
+
+class DiffIkController(VelocityController):
+    """Drake's differential IK on the paper's task: the QP controller's ports, so that
+    it drops into the same diagram (``controller.method: diffik``).
+
+    .. pydrake_system::
+
+        name: DiffIkController
+        input_ports:
+        - task_state
+        output_ports:
+        - commanded_velocity
+        - status
+
+    ``task_state``: the MeasureEvaluator's ``TaskState`` (J, the tool pose, the
+    reference). ``commanded_velocity``: qdot [rad/s] (n), held between ticks.
+    ``status``: STATUS_NAMES (DiffIK reports success, fallbacks and active joint limits).
+    When DiffIK finds no solution (or is stuck), the command is zero joint velocity and
+    the tick is counted, as for the QP.
+    """
+
+    def __init__(self, kin: ArmKinematics, params: TaskQpParameters) -> None:
+        super().__init__(DiffIkTick(kin, params), kin.num_joints, params.control_period)

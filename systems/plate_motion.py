@@ -1,0 +1,138 @@
+"""A moving workpiece: the plate's pose and spatial velocity as signals of the diagram.
+
+Notation (SI units): ``W`` world, ``P`` the plate, ``P0`` its rest pose. The plate
+oscillates about its rest pose::
+
+    X_WP(t) = X_WP0 X_P0P(t),   X_P0P(t) = (RollPitchYaw(rpy s), xyz s),   s = sin(omega t)
+
+with the amplitudes ``xyz`` [m] and ``rpy`` [rad] and the angular frequency ``omega``
+[rad/s]. Its spatial velocity in W, ``V_WP = (w_WP, v_WP)``, is the exact derivative:
+``w_WP = R_WP0 E(rpy s) rpy s'`` (E maps roll-pitch-yaw rates to the angular velocity
+in the parent frame) and ``v_WP = R_WP0 xyz s'``, ``s' = omega cos(omega t)``.
+
+``PlateMotion`` publishes them on ports that the ``LissajousReference`` reads, and the
+pose of the plate's geometry for SceneGraph, so that the plate is drawn where it is.
+Any other source of a plate pose (a perception pipeline, say) can drive the reference
+the same way.
+"""
+
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    Box,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryInstance,
+    MakePhongIllustrationProperties,
+    SceneGraph,
+)
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.systems.framework import Context, LeafSystem
+
+from redres.systems.checks import check_finite, check_vector
+
+__all__ = ["PlateMotion", "PlateMotionParameters", "plate_pose"]
+
+#: The name of the plate's frame in SceneGraph (and of its path in Meshcat).
+PLATE_FRAME = "plate"
+
+
+@dataclass
+class PlateMotionParameters:
+    """The plate's oscillation about its rest pose (the ``plate.motion`` section); all
+    zero (the default): a plate at rest."""
+
+    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [m] amplitude
+    rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad] amplitude
+    omega: float = 0.0  # [rad/s]
+
+    @property
+    def moving(self) -> bool:
+        return self.omega != 0.0 and any(v != 0.0 for v in (*self.xyz, *self.rpy))
+
+    def validate(self, prefix: str = "plate.motion") -> None:
+        check_vector(self.xyz, 3, f"{prefix}.xyz")
+        check_vector(self.rpy, 3, f"{prefix}.rpy")
+        check_finite(self.omega, f"{prefix}.omega")
+
+
+def plate_pose(
+    t: float, X_WP0: RigidTransform, motion: PlateMotionParameters
+) -> tuple[RigidTransform, SpatialVelocity]:
+    """``(X_WP, V_WP)`` at time ``t`` [s] (the formulas of the module docstring)."""
+    s = math.sin(motion.omega * t)
+    ds = motion.omega * math.cos(motion.omega * t)
+    rpy = np.asarray(motion.rpy, dtype=float)
+    xyz = np.asarray(motion.xyz, dtype=float)
+    angles = RollPitchYaw(rpy * s)
+    X_P0P = RigidTransform(angles, xyz * s)
+    R_WP0 = X_WP0.rotation().matrix()
+    w_P0P = angles.CalcAngularVelocityInParentFromRpyDt(rpy * ds)
+    V_WP = SpatialVelocity(R_WP0 @ w_P0P, R_WP0 @ (xyz * ds))
+    return X_WP0 @ X_P0P, V_WP
+
+
+class PlateMotion(LeafSystem):
+    """The plate's pose and spatial velocity over time, and its geometry's pose.
+
+    .. pydrake_system::
+
+        name: PlateMotion
+        output_ports:
+        - X_WP
+        - V_WP
+        - geometry_pose
+
+    ``X_WP`` (RigidTransform) and ``V_WP`` (SpatialVelocity, in W) for the reference;
+    ``geometry_pose`` (FramePoseVector) for ``scene_graph``'s source port of this
+    system (``source_id``), where the constructor registered the plate's box (its top
+    face the plate's x-y plane) on a frame named "plate".
+    """
+
+    def __init__(
+        self,
+        X_WP0: RigidTransform,
+        motion: PlateMotionParameters,
+        scene_graph: SceneGraph | None = None,
+        size=(0.4, 0.4, 0.01),
+    ) -> None:
+        super().__init__()
+        self._X_WP0 = RigidTransform(X_WP0)
+        self._motion = motion
+        self._frame_id = None
+        self.source_id = None
+        if scene_graph is not None:
+            self.source_id = scene_graph.RegisterSource("plate_motion")
+            self._frame_id = scene_graph.RegisterFrame(self.source_id, GeometryFrame(PLATE_FRAME))
+            size = np.asarray(size, dtype=float)
+            box = GeometryInstance(RigidTransform([0.0, 0.0, -size[2] / 2]), Box(*size), "box")
+            box.set_illustration_properties(
+                MakePhongIllustrationProperties(np.array([0.80, 0.75, 0.62, 1.0]))
+            )
+            scene_graph.RegisterGeometry(self.source_id, self._frame_id, box)
+        self.DeclareAbstractOutputPort(
+            "X_WP", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose
+        )
+        self.DeclareAbstractOutputPort(
+            "V_WP", lambda: AbstractValue.Make(SpatialVelocity.Zero()), self._calc_velocity
+        )
+        self.DeclareAbstractOutputPort(
+            "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_geometry
+        )
+
+    def _calc_pose(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(plate_pose(context.get_time(), self._X_WP0, self._motion)[0])
+
+    def _calc_velocity(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(plate_pose(context.get_time(), self._X_WP0, self._motion)[1])
+
+    def _calc_geometry(self, context: Context, output: AbstractValue) -> None:
+        poses = FramePoseVector()
+        if self._frame_id is not None:
+            poses.set_value(self._frame_id, self.get_output_port(0).Eval(context))
+        output.set_value(poses)
