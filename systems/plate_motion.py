@@ -16,7 +16,6 @@ Any other source of a plate pose (a perception pipeline, say) can drive the refe
 the same way.
 """
 
-
 import math
 from dataclasses import dataclass, field
 
