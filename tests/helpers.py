@@ -110,3 +110,30 @@ def listening_addresses(process) -> set[tuple[str, int]]:
         except psutil.Error:
             continue
     return out
+
+
+def recording_objects(html: str) -> dict[str, dict]:
+    """The objects a Meshcat recording (``meshcat.StaticHtml()``) sets, by path: each a
+    dict with its ``type`` and, for lines, its ``color`` as (r, g, b) in 0..255. (The
+    recording embeds Meshcat's commands as base64 msgpack.)"""
+    import base64
+    import re
+
+    import msgpack
+
+    out: dict[str, dict] = {}
+    for chunk in re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html):
+        try:
+            message = msgpack.unpackb(base64.b64decode(chunk), raw=False, strict_map_key=False)
+        except (ValueError, msgpack.UnpackException):
+            continue
+        if not isinstance(message, dict) or message.get("type") != "set_object":
+            continue
+        obj = message.get("object") or {}
+        entry = {"type": (obj.get("object") or {}).get("type")}
+        for material in obj.get("materials") or []:
+            if "color" in material:
+                c = int(material["color"])
+                entry["color"] = ((c >> 16) & 255, (c >> 8) & 255, c & 255)
+        out[message["path"]] = entry
+    return out

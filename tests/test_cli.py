@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import redres
+from helpers import recording_objects, redres
 
 from redres.diagrams.logs import RunLogs
 
@@ -51,6 +51,15 @@ def test_trace_writes_every_output(trace_dir):
     for png in trace_dir.glob("*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(trace_dir.glob(".*.tmp"))  # no temporary file left behind
+
+
+def test_the_recording_draws_the_reference_blue_and_the_tool_path_red(trace_dir):
+    """As the README says: the reference curve in blue, the tool's path in red."""
+    objects = recording_objects((trace_dir / "recording.html").read_text())
+    r, g, b = objects["/task/reference_curve"]["color"]
+    assert b > 200 and r < 60 and g < 100
+    r, g, b = objects["/task/tool_path"]["color"]
+    assert r > 200 and g < 60 and b < 60
 
 
 def test_summary_has_the_promised_keys(trace_dir):
@@ -102,7 +111,8 @@ def test_config_prints_yaml_that_config_accepts_back(tmp_path):
     [
         (["trace", "--config", "nope.yaml"], "configuration file not found: nope.yaml"),
         (["trace", "--duration", "-1"], "must be a finite number > 0"),
-        (["trace", "--method", "7"], "invalid choice"),
+        (["trace", "--method", "7"], "must be 0, 1, 2 or diffik"),
+        (["compare", "--methods", "0,9"], "'9' is not a method"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(args, message, tmp_path):
