@@ -107,7 +107,11 @@ def _add_engine_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _engine(args) -> Engine:
-    return Engine(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
+    """The engine of the command: an existing cluster is joined at once (an unreachable
+    scheduler is an error before anything is written); a local one starts at the first
+    run, after the outputs are checked."""
+    engine = Engine(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
+    return engine.connect() if args.scheduler else engine
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -414,7 +414,7 @@ class _ToolPath:
 
     def add(self, p_WT: np.ndarray) -> None:
         first = (-self._seen) % self._every
-        self._points.append(p_WT[first :: self._every])
+        self._points.append(p_WT[first :: self._every].copy())  # not a view of the chunk
         self._seen += p_WT.shape[0]
 
     def points(self) -> np.ndarray:

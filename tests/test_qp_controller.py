@@ -83,36 +83,92 @@ def test_feedforward_adds_the_reference_velocity(kin):
 
 
 def _climb(kin, params, steps=40):
-    """Ticks with the reference kept at the tool tip: only the posture terms move q."""
+    """Ticks with the reference kept at the tool tip: only the posture terms move q.
+    Returns per tick the measures (TaskMeasures), the tool position and the status."""
     q = Q0.copy()
     values = []
     qp = TaskQp(kin, params)
     for _ in range(steps):
         r = kin.evaluate(q)
         tm = m.evaluate_task_measures(r.J, r.H, R_WC[:, 0], R_WC[:, 2], r.R_WT[:, 2], False)
-        values.append((tm.alpha_x, tm.gamma_x, r.p_WT.copy()))
         qdot, status = qp.solve(_state(kin, q, r.p_WT, np.zeros(3), R_WC))
+        values.append((tm, r.p_WT.copy(), status))
         assert status[status_index("solver_success")] == 1
         q = q + params.control_period * qdot
     return values
 
 
+def _series(values, name):
+    return np.array([getattr(v[0], name) for v in values])
+
+
 @pytest.mark.parametrize("method", [1, 2])
-def test_velocity_formulation_increases_alpha_x(kin, method):
+def test_velocity_formulation_increases_alpha_x_and_beta_z(kin, method):
+    """Both terms of eta3 = w_alpha alpha_x + w_beta beta_z move the posture their way
+    (a beta term dropped or with its sign flipped fails the beta_z half)."""
     values = _climb(kin, _params(method=method, formulation="velocity"))
-    alphas = np.array([v[0] for v in values])
-    assert np.all(np.diff(alphas) > 0), "alpha_x must increase at every tick"
-    tool = np.array([v[2] for v in values])
+    assert np.all(np.diff(_series(values, "alpha_x")) > 0), "alpha_x must increase at every tick"
+    assert np.all(np.diff(_series(values, "beta_z")) > 0), "beta_z must increase at every tick"
+    tool = np.array([v[1] for v in values])
     assert np.max(np.linalg.norm(tool - tool[0], axis=1)) < 1e-4  # [m] while the tool stays
 
 
 @pytest.mark.parametrize("method", [1, 2])
-def test_force_formulation_decreases_gamma_x_and_still_increases_alpha_x(kin, method):
+def test_force_formulation_decreases_gamma_x_and_gamma_z_and_still_increases_alpha_x(kin, method):
     values = _climb(kin, _params(method=method, formulation="force"))
-    gammas = np.array([v[1] for v in values])
-    alphas = np.array([v[0] for v in values])
-    assert np.all(np.diff(gammas) < 0), "gamma_x must decrease at every tick"
+    assert np.all(np.diff(_series(values, "gamma_x")) < 0), "gamma_x must decrease at every tick"
+    assert np.all(np.diff(_series(values, "gamma_z")) < 0), "gamma_z must decrease at every tick"
+    alphas = _series(values, "alpha_x")
     assert alphas[-1] > alphas[0]  # the surrogate moves alpha_x the right way here
+
+
+@pytest.mark.parametrize(
+    "formulation, name, rises", [("velocity", "beta_z", True), ("force", "gamma_z", False)]
+)
+def test_the_beta_term_alone_moves_its_ratio_its_way(kin, formulation, name, rises):
+    """w_alpha = 0: only the w_beta term moves the posture; beta_z rises (gamma_z falls).
+    A dropped beta term leaves the posture still, a flipped one moves it the other way."""
+    values = _climb(kin, _params(method=1, w_alpha=0.0, w_beta=200.0, formulation=formulation))
+    d = np.diff(_series(values, name))
+    assert np.all(d > 0) if rises else np.all(d < 0), name
+
+
+@pytest.mark.parametrize("formulation", ["velocity", "force"])
+@pytest.mark.parametrize("method", [1, 2])
+def test_the_linear_term_is_minus_or_plus_the_gradient_of_eta3(kin, method, formulation):
+    """c of the QP against the gradient of eta3 from the single (SVD reference)
+    functions: c = -grad(eta3) for velocity (maximised), +grad for force (minimised)."""
+    p = _params(method=method, w_beta=77.0, formulation=formulation)
+    qp = TaskQp(kin, p)
+    r = kin.evaluate(Q0)
+    state = _state(kin, Q0, r.p_WT)
+    c = qp.program._costs[0].linear_term(state)
+    cos_phi = m.principal_angle_cosine(r.J_t, r.J_w)
+    w_beta = 77.0 if method == 1 else m.computed_weight(p.w_alpha, cos_phi)
+    g = m.task_measure_gradient(r.J, r.H, R_WC[:, 0], R_WC[:, 2], p.w_alpha, w_beta, formulation)
+    expected = -g if formulation == "velocity" else g
+    np.testing.assert_allclose(c, expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", [0, 1, 2])
+def test_the_status_reports_the_weight_of_beta_z_each_method_uses(kin, method):
+    """0 (no eta3 term), the fixed w_beta (method 1), (1 - cos phi) w_alpha (method 2)."""
+    p = _params(method=method, w_alpha=200.0, w_beta=123.0)
+    values = _climb(kin, p, steps=3)
+    for tm, _, status in values:
+        expected = {0: 0.0, 1: 123.0, 2: 200.0 * (1.0 - tm.cos_phi)}[method]
+        assert status[status_index("w_beta")] == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def test_method_2_is_not_method_1(kin):
+    """The computed weight (1 - cos phi) w_alpha ~ 6 here, not w_beta = 200: the posture
+    moves differently, beta_z less."""
+    one = _climb(kin, _params(method=1), steps=20)
+    two = _climb(kin, _params(method=2), steps=20)
+    assert _series(two, "beta_z")[-1] < _series(one, "beta_z")[-1]
+    gain_one = _series(one, "beta_z")[-1] - _series(one, "beta_z")[0]
+    gain_two = _series(two, "beta_z")[-1] - _series(two, "beta_z")[0]
+    assert gain_two < 0.5 * gain_one
 
 
 def test_method_0_holds_still_on_the_reference(kin):
@@ -142,6 +198,27 @@ def test_singularity_row_pushes_eta0_up_when_the_bound_is_above(kin):
     assert status[status_index("singularity_row_active")] == 1
     # w0 > w1: keeping out of the singular region wins over tracking, which yields a little.
     assert np.linalg.norm(r.J_t @ qdot) < 5e-4  # [m/s]
+
+
+def test_position_limits_are_hard(kin):
+    """A joint a hair inside its position limit (minus margin), the tracking asking it
+    to move past: the velocity limit would let it go 0.53 rad/s x 5 ms = 2.6 mm past, the
+    position limit stops it at the margin. (The command lands exactly on it.)"""
+    lower = kin.position_lower_limits
+    q = Q0.copy()
+    q[3] = lower[3] + 0.02 + 1e-4  # [rad] 0.1 mrad inside the margin
+    p = _params(method=0)
+    qp = TaskQp(kin, p)
+    r = kin.evaluate(q)
+    # The elbow flexes towards its lower limit when the tool is pulled back along -x.
+    pull = -np.array([0.05, 0.0, 0.0])
+    unlimited = TaskQp(kin, _params(method=0, position_limit_margin=-10.0))
+    free, _ = unlimited.solve(_state(kin, q, r.p_WT + pull))
+    assert q[3] + p.control_period * free[3] < lower[3] + 0.02  # the tracking would cross
+    qdot, status = qp.solve(_state(kin, q, r.p_WT + pull))
+    assert q[3] + p.control_period * qdot[3] >= lower[3] + 0.02 - 1e-12
+    assert q[3] + p.control_period * qdot[3] == pytest.approx(lower[3] + 0.02, abs=1e-9)
+    assert status[status_index("joint_limits_active")] >= 1
 
 
 def test_joint_limits_are_hard(kin):

@@ -11,9 +11,10 @@ import sys
 import time
 
 import numpy as np
+import psutil
 import pytest
 from helpers import PRISMATIC_URDF, REDRES, ROOT, redres
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from redres.diagrams.config import Config
@@ -307,26 +308,78 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
 
 
 # ------------------------------------------------------------------- long runs
-def _child_peak_rss_mb(args):
-    code = (
-        "import resource, sys; from diagrams.cli import main; rc = main(sys.argv[1:]); "
-        "print('RSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(rc)"
-    )
-    proc = subprocess.run(
-        [sys.executable, "-c", code, *args], cwd=ROOT, capture_output=True, text=True, timeout=600
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    kib = int(next(line for line in proc.stdout.splitlines() if line.startswith("RSS")).split()[1])
-    return kib / 1024.0
+def test_memory_stays_flat_over_a_long_run(tmp_path):
+    """A run far longer than its recording: the resident memory of the process, sampled
+    twice 10 s of wall time apart (some 450 s of simulated time, 90 000 log samples:
+    13 MB of logs at the control rate), grows by less than 8 MB. What is held grows
+    with nothing: the logs go to disk chunk by chunk, the summary is incremental, the
+    plots' copy is decimated to at most 20 000 samples (9.4 MB, halved when full: it
+    swings by up to 4.7 MB), the recording stops at recording.max_duration (here 30 s),
+    and the tool path drawn in it keeps 8 points per simulated second (86 kB here)."""
+    config = tmp_path / "long.yaml"
+    config.write_text("recording: {max_duration: 30}\n")
+    out = tmp_path / "long"
+    proc = subprocess.Popen(
+        [*REDRES, "trace", "--config", str(config), "--duration", "100000", "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        p = psutil.Process(proc.pid)
+        _wait_for_progress(proc, "trace [")
+        time.sleep(4.0)
+        first = p.memory_info().rss
+        time.sleep(10.0)
+        second = p.memory_info().rss
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    growth_mb = (second - first) / 1e6
+    assert growth_mb < 8.0, (first / 1e6, second / 1e6)
+    s = json.loads((out / "summary.json").read_text())
+    assert any("recording covers the first 30 s" in w for w in s["warnings"])
 
 
-def test_memory_grows_only_with_the_logs(tmp_path):
-    """Peak memory of a 120 s run against a 10 s one: the difference is bounded by what
-    110 s of logs and recording frames need (60 doubles x 200 Hz x 110 s = 10.6 MB,
-    plus 8 frames/s of poses), with room to spare -- not by anything per tick."""
-    short = _child_peak_rss_mb(["trace", "--duration", "10", "--out", str(tmp_path / "a")])
-    long = _child_peak_rss_mb(["trace", "--duration", "120", "--out", str(tmp_path / "b")])
-    assert long - short < 60.0, (short, long)
+def _wait_for_progress(proc, text: str, timeout: float = 120.0) -> list[tuple[float, str]]:
+    """Reads the process's stderr until a line with ``text``; returns (time, line)s."""
+    lines = []
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        lines.append((time.time(), line))
+        if text in line:
+            return lines
+    raise AssertionError(f"no progress line with {text!r}: {lines[-5:]}")
+
+
+def test_ctrl_c_stops_a_very_long_run_within_seconds_with_steady_progress(tmp_path):
+    """--duration 3000 (a minute of wall time): the progress, on a pipe, is a line at
+    least every 2 s; Ctrl-C after a few seconds stops the run within a few seconds:
+    the loop checks between chunks of ~0.25 s of wall time, then the outputs of what
+    ran are written (the bound, 10 s, is loose: a loaded machine may be slow)."""
+    out = tmp_path / "long"
+    proc = subprocess.Popen(
+        [*REDRES, "trace", "--duration", "3000", "--no-record", "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    lines = _wait_for_progress(proc, "trace [")
+    started = time.time()
+    while time.time() - started < 7.0:
+        line = proc.stderr.readline()
+        lines.append((time.time(), line))
+    sent = time.time()
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    latency = time.time() - sent
+    assert proc.returncode == 130
+    assert latency < 10.0, latency
+    progress = [t for t, line in lines if line.startswith("trace [")]
+    gaps = np.diff(progress)
+    assert len(progress) >= 3 and np.max(gaps) < 3.5, gaps
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False and 0 < s["duration_s"] < 3000
 
 
 # ---------------------------------------------------- properties of the measures
@@ -375,8 +428,8 @@ def _central(f, q, h=1e-6):
 @given(q=configurations, u=directions)
 def test_gradients_match_central_differences(q, u):
     r = _KIN.evaluate(q)
-    if np.linalg.svd(r.J, compute_uv=False)[-1] < 1e-2:
-        return  # near a singularity, differences are not a fair oracle
+    # Near a singularity, differences are not a fair oracle: such draws are discarded.
+    assume(np.linalg.svd(r.J, compute_uv=False)[-1] >= 1e-2)
     z_C = np.array([0.0, 0.0, 1.0])
     checks = {
         "eta0": (

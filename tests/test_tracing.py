@@ -25,9 +25,18 @@ def _config(**sections) -> Config:
 
 
 def _lag_bound(c: Config) -> float:
-    """Steady-state lag of a first-order tracker without feed-forward: |v_WC|max / k1."""
+    """The largest lag of the tracking row without feed-forward, derived: a first-order
+    tracker e' = v - k1 (1 - d) e of a reference moving at v lags by |v| / (k1 (1 - d)),
+    where d = q / (q + w1 alpha^2) is the share of the demanded velocity the slack leaves
+    undone (q = 1000, w1 = 1e7, alpha^2 >= 0.05 m^2/rad^2 along the curve: d <= 2e-3);
+    the curve's acceleration adds |a| / k1^2. Measured over the full curve: 0.7221 mm,
+    against |v|max / k1 = 0.7211 mm and this bound, 0.7262 mm."""
     li = c.lissajous
-    return np.hypot(li.a * li.omega_x, li.b * li.omega_y) / c.controller.k1
+    ct = c.controller
+    d = ct.joint_velocity_weight / (ct.joint_velocity_weight + ct.w1 * 0.05)
+    v = np.hypot(li.a * li.omega_x, li.b * li.omega_y)
+    a = np.hypot(li.a * li.omega_x**2, li.b * li.omega_y**2)
+    return v / (ct.k1 * (1.0 - d)) + a / ct.k1**2
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +51,7 @@ def test_each_method_tracks_within_the_lag_and_keeps_its_bounds(runs, method):
     c = run.config
     assert s.complete and s.ticks == round(DURATION * c.controller.control_rate)
     assert s.solver.failures == 0 and s.solver.fallback_ticks == 0
-    assert s.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
+    assert s.tracking_error_after_settle_m.max <= _lag_bound(c)
     assert s.eta0.min >= c.controller.b0
     assert s.eta2.min >= c.controller.b2
     assert s.warnings == []
@@ -65,7 +74,7 @@ def test_tracking_converges_from_an_offset_start():
     run = simulate(c)
     e = run.logs["measures"][:, 1]
     assert e[0] > 0.02  # [m] starts centimetres off the curve
-    assert run.summary.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
+    assert run.summary.tracking_error_after_settle_m.max <= _lag_bound(c)
 
 
 @pytest.mark.parametrize(
@@ -87,7 +96,7 @@ def test_a_bound_above_the_start_is_restored_and_held(column, key, bound, tolera
     assert m[0, column] < bound
     late = t >= 5.0  # five time constants 1 / k
     assert np.all(m[late, column] >= bound - tolerance)
-    assert run.summary.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
+    assert run.summary.tracking_error_after_settle_m.max <= _lag_bound(c)
 
 
 def test_two_identical_runs_give_identical_summaries():
@@ -103,7 +112,7 @@ def test_dynamic_mode_tracks_like_the_kinematic_mode(runs):
     dyn = simulate(c)
     s = dyn.summary
     assert s.mode == "dynamic" and s.solver.fallback_ticks == 0
-    assert s.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
+    assert s.tracking_error_after_settle_m.max <= _lag_bound(c)
     # The joint controller follows the command closely: same task, nearly the same path.
     kin_path = runs[2].logs.p_WT
     assert np.max(np.linalg.norm(dyn.logs.p_WT - kin_path, axis=1)) < 2e-4  # [m]
@@ -116,7 +125,7 @@ def test_the_iiwa_runs_by_configuration_alone():
     run = simulate(c)
     s = run.summary
     assert s.solver.fallback_ticks == 0
-    assert s.tracking_error_after_settle_m.max <= 1.05 * _lag_bound(c)
+    assert s.tracking_error_after_settle_m.max <= _lag_bound(c)
     assert s.eta0.min >= c.controller.b0 and s.eta2.min >= c.controller.b2
 
 

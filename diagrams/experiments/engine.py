@@ -153,6 +153,13 @@ class Engine:
     _cluster: object = field(default=None, repr=False)
 
     def __enter__(self) -> Engine:
+        return self
+
+    def _start(self) -> None:
+        """Starts (or joins) the cluster: at the first run, so that bad input found
+        before it (an output path, a configuration) costs no cluster."""
+        if self._client is not None:
+            return
         from distributed import Client, LocalCluster
 
         _quiet_dask()
@@ -161,7 +168,7 @@ class Engine:
                 self._client = Client(self.scheduler, timeout="5s")
             except (OSError, TimeoutError) as e:
                 raise EngineError(f"--scheduler {self.scheduler}: cannot connect: {e}") from None
-            return self
+            return
         n = self.workers or max(1, os.cpu_count() or 1)
         self._cluster = LocalCluster(
             n_workers=n,
@@ -174,6 +181,10 @@ class Engine:
         self._client = Client(self._cluster)
         if self.dashboard:
             print(f"Dask dashboard: {self._client.dashboard_link}", file=sys.stderr)
+
+    def connect(self) -> Engine:
+        """Starts or joins the cluster now (e.g. to check a --scheduler address early)."""
+        self._start()
         return self
 
     def __exit__(self, *exc) -> None:
@@ -187,6 +198,7 @@ class Engine:
     @property
     def description(self) -> dict:
         """``{"scheduler": ADDRESS or "local", "workers": N}``."""
+        self._start()
         info = self._client.scheduler_info()
         return {
             "scheduler": self.scheduler or "local",
@@ -205,6 +217,7 @@ class Engine:
         error)."""
         from distributed import as_completed
 
+        self._start()
         client = self._client
         futures = {
             client.submit(run_job, job, pure=False, retries=0, key=f"{job.label}-{id(job)}"): i

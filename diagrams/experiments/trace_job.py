@@ -105,9 +105,10 @@ class DecimatedLogSink:
     def add(self, chunk: LogChunk) -> None:
         first = (-self._seen) % self._every
         self._seen += chunk.time.size
-        self._time.append(chunk.time[first :: self._every])
+        # Copies, not views: a view would keep the whole chunk alive.
+        self._time.append(chunk.time[first :: self._every].copy())
         for name in self._columns:
-            self._signals[name].append(chunk.signals[name][first :: self._every])
+            self._signals[name].append(chunk.signals[name][first :: self._every].copy())
         if sum(a.size for a in self._time) > self._max:
             self._compact()
 

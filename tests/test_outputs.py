@@ -1,0 +1,103 @@
+"""Every command that writes: an output path that cannot be created or written is
+refused before anything runs (exit 2, one line naming the path and the reason), and a
+write that fails midway (no space, no permission, read-only) leaves nothing
+half-written."""
+
+import errno
+import os
+
+import numpy as np
+import pytest
+from helpers import redres
+
+from redres.diagrams.config import Config
+from redres.diagrams.experiments import outputs
+from redres.diagrams.experiments.outputs import OutputError, atomic_write_text
+from redres.diagrams.experiments.trace_job import run_trace
+
+#: Each command with the arguments of a short run.
+COMMANDS = {
+    "trace": ("trace", "--duration", "0.5", "--no-record"),
+    "compare": ("compare", "--duration", "0.5", "--no-record"),
+    "optimize": ("optimize", "--measure", "eta0", "--max-iterations", "5"),
+    "reproduce": ("reproduce", "--duration", "0.5", "--starts", "3", "--no-record"),
+    "bench": ("bench", "--quick"),
+    "sweep": ("sweep", "--duration", "0.5", "--grid", "controller.w1=1e5", "--no-record"),
+}
+
+
+def _bad_paths(tmp_path):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("in the way")
+    return {
+        # /proc accepts no new folder: the creation fails (no such file or directory)
+        "uncreatable": ("/proc/redres-test/out", "cannot create or write"),
+        "a file in the way": (a_file / "sub", "exists and is not a directory"),
+        "the out path is a file": (a_file, "exists and is not a directory"),
+    }
+
+
+@pytest.mark.parametrize("case", ["uncreatable", "a file in the way", "the out path is a file"])
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_an_unusable_output_path_exits_2_with_one_line(tmp_path, command, case):
+    path, reason = _bad_paths(tmp_path)[case]
+    proc = redres(*COMMANDS[command], "--out", path, timeout=300)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith(f"redres {command}: error: ") and str(path) in lines[0]
+    assert reason in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]  # nothing written
+
+
+@pytest.mark.parametrize(
+    "code, words",
+    [
+        (errno.ENOSPC, "no space left on device"),
+        (errno.EACCES, "permission denied"),
+        (errno.EROFS, "read-only file system"),
+    ],
+)
+def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch, code, words):
+    target = tmp_path / "summary.json"
+    target.write_text("old")
+
+    def failing_replace(src, dst):
+        raise OSError(code, os.strerror(code), str(dst))
+
+    monkeypatch.setattr(outputs.os, "replace", failing_replace)
+    with pytest.raises(OutputError, match=words) as e:
+        atomic_write_text(target, "new")
+    assert str(target) in str(e.value)
+    assert target.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]
+
+
+def test_a_disk_full_while_the_logs_are_written_is_an_error_with_nothing_left(
+    tmp_path, monkeypatch
+):
+    """The logs stream to disk as the run goes: a full disk then is one OutputError
+    naming logs.npz, and neither logs.npz nor the raw parts remain."""
+    import redres.diagrams.logs as logs_module
+
+    original = logs_module.NpzLogWriter.add
+
+    def add(self, chunk):
+        if self._rows > 400:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        original(self, chunk)
+
+    monkeypatch.setattr(logs_module.NpzLogWriter, "add", add)
+    c = Config()
+    c.simulation.duration = 5.0
+    with pytest.raises(OutputError, match="logs.npz: cannot write: No space left on device"):
+        run_trace(c, tmp_path, record=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_outputs_that_would_not_fit_are_refused_up_front(tmp_path):
+    proc = redres("trace", "--duration", "100000000", "--out", tmp_path / "huge")
+    assert proc.returncode == 2
+    assert "would need about" in proc.stderr and "TB" in proc.stderr
+    assert not (tmp_path / "huge").exists()
+    assert np.isfinite(1.0)
