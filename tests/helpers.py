@@ -1,16 +1,25 @@
 """What the tests share: the two arms (the PR2 and a differently built iiwa-like arm),
-random configurations within their limits, small models, and ``redres`` run as a user
-runs it (a subprocess with the installed package)."""
+random configurations within their limits, small models, ``redres`` run as a user
+runs it (a subprocess with the installed package, waited for or watched while it runs),
+and the addresses a running process tree listens on."""
 
 from __future__ import annotations
 
+import ipaddress
 import os
+import queue
+import re
+import signal
+import socket
 import subprocess
 import sys
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import psutil
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from redres.models import IIWA14_LIKE, PR2_LEFT_ARM
@@ -90,3 +99,114 @@ def redres(
         cwd=ROOT,
         env=full_env,
     )
+
+
+class RunningRedres:
+    """``redres ARGS`` started in the background (like ``redres``), its stdout and stderr
+    read line by line by two threads, so that a test can wait for a line with a timeout
+    while the command runs, interrupt it, and collect what it printed."""
+
+    def __init__(self, *args: str, env: dict | None = None) -> None:
+        full_env = {**os.environ, "MPLBACKEND": "Agg", **(env or {})}
+        self.proc = subprocess.Popen(
+            [*REDRES, *map(str, args)],
+            cwd=ROOT,
+            env=full_env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self.lines: dict[str, list[str]] = {"stdout": [], "stderr": []}
+        self._queue: queue.Queue[tuple[str, str | None]] = queue.Queue()
+        self._readers = [
+            threading.Thread(target=self._read, args=(name, stream), daemon=True)
+            for name, stream in (("stdout", self.proc.stdout), ("stderr", self.proc.stderr))
+        ]
+        for reader in self._readers:
+            reader.start()
+
+    def _read(self, name: str, stream) -> None:
+        for line in stream:
+            self._queue.put((name, line))
+        self._queue.put((name, None))
+
+    def wait_for(self, pattern: str, stream: str = "stderr", timeout: float = 120) -> re.Match:
+        """The first match of ``pattern`` (a regular expression) in a line of ``stream``
+        printed from now on; AssertionError after ``timeout`` seconds or when the command
+        ends first."""
+        deadline = time.monotonic() + timeout
+        regex = re.compile(pattern)
+        closed = set()
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise AssertionError(f"no line matching {pattern!r} in {timeout} s: {self}")
+            try:
+                name, line = self._queue.get(timeout=left)
+            except queue.Empty:
+                continue
+            if line is None:
+                closed.add(name)
+                if name == stream or len(closed) == 2:
+                    raise AssertionError(f"{stream} closed before {pattern!r}: {self}")
+                continue
+            self.lines[name].append(line)
+            match = regex.search(line) if name == stream else None
+            if match:
+                return match
+
+    def interrupt(self) -> None:
+        """Ctrl-C."""
+        self.proc.send_signal(signal.SIGINT)
+
+    def finish(self, timeout: float = 120) -> tuple[int, str, str]:
+        """Waits for the command to end (killed after ``timeout``); returns its exit
+        status and everything it printed on stdout and stderr."""
+        try:
+            self.proc.wait(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+        for reader in self._readers:
+            reader.join(timeout=10)
+        while not self._queue.empty():
+            name, line = self._queue.get()
+            if line is not None:
+                self.lines[name].append(line)
+        return self.proc.returncode, "".join(self.lines["stdout"]), "".join(self.lines["stderr"])
+
+    def __str__(self) -> str:
+        return f"stdout: {''.join(self.lines['stdout'])[-1500:]!r}; stderr: " + repr(
+            "".join(self.lines["stderr"])[-1500:]
+        )
+
+
+def listening_addresses(pid: int) -> set[tuple[str, int]]:
+    """The local (address, port) of every socket on which process ``pid`` or any of its
+    descendants accepts traffic from others: TCP sockets in LISTEN, and UDP sockets bound
+    without a peer. IPv4 and IPv6; addresses as psutil gives them (``"::"``, ``"0.0.0.0"``,
+    ``"127.0.0.1"``, ...)."""
+    root = psutil.Process(pid)
+    found = set()
+    for proc in [root, *root.children(recursive=True)]:
+        try:
+            connections = proc.net_connections(kind="inet")
+        except (psutil.NoSuchProcess, psutil.ZombieProcess):
+            continue  # a worker that ended meanwhile listens nowhere
+        for c in connections:
+            tcp_listen = c.type == socket.SOCK_STREAM and c.status == psutil.CONN_LISTEN
+            udp_bound = c.type == socket.SOCK_DGRAM and not c.raddr
+            if tcp_listen or udp_bound:
+                found.add((c.laddr.ip, c.laddr.port))
+    return found
+
+
+def is_loopback(address: str) -> bool:
+    """Whether an IPv4 or IPv6 address (an IPv4-mapped IPv6 one too) is a loopback
+    address: ``127.0.0.0/8``, ``::1``. The wildcards ``0.0.0.0`` and ``::`` are not."""
+    ip = ipaddress.ip_address(address.split("%")[0])
+    if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
+        ip = ip.ipv4_mapped
+    return ip.is_loopback

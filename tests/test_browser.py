@@ -64,10 +64,11 @@ def test_recording_shows_the_arm(tmp_path):
     assert proc.returncode == 0, proc.stderr
     with_arm = screenshot(out / "recording.html", tmp_path / "with_arm.png")
 
-    # The same scene and camera, with the arm's geometry hidden.
-    from pydrake.geometry import Meshcat
+    # The same scene and camera, with the arm's geometry hidden (its server on the
+    # loopback interface only, as every redres command has it).
+    from pydrake.geometry import Meshcat, MeshcatParams
 
-    meshcat = Meshcat()
+    meshcat = Meshcat(MeshcatParams(host="localhost"))
     config = Config()
     config.simulation.duration = 1.0
     run = simulate(config, meshcat=meshcat)
