@@ -1,8 +1,9 @@
 """The ``redres`` command line.
 
-Exit status: 0 success; 2 bad input (configuration, model, arguments, output directory)
-with a one-line message and no traceback (``--debug`` shows one); 130 interrupted by
-Ctrl-C (what was simulated is written, ``summary.json`` says ``"complete": false``).
+Exit status: 0 success; 1 a run or a tool failed (a job of ``compare``, Graphviz's
+``dot``); 2 bad input (configuration, model, arguments, output directory) with a one-line
+message and no traceback (``--debug`` shows one); 130 interrupted by Ctrl-C (what was
+simulated is written, ``summary.json`` says ``"complete": false``).
 """
 
 from __future__ import annotations
@@ -22,6 +23,11 @@ from redres.diagrams.experiments.compare import (
     run_starts,
     starts_table,
 )
+from redres.diagrams.experiments.diagram_picture import (
+    GraphvizError,
+    install_hint,
+    write_diagram_picture,
+)
 from redres.diagrams.experiments.optimize import run_optimize
 from redres.diagrams.experiments.outputs import OutputError, prepare_output_directory
 from redres.diagrams.experiments.reproduce import rebuild_report, run_reproduce
@@ -29,6 +35,7 @@ from redres.diagrams.experiments.trace_job import ProgressBar, run_trace
 from redres.diagrams.summary import RunSummary
 
 EXIT_OK = 0
+EXIT_FAILURE = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
@@ -99,6 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("config", help="print the full effective configuration as YAML")
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+
+    p = sub.add_parser("diagram", help="the tracing diagram as a picture (Graphviz)")
+    p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+    p.add_argument("--mode", choices=["dynamic", "kinematic"], help="joint-level tracking")
+    p.add_argument("--out", metavar="DIR", default="results/diagram", help="output directory")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
     p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
     _add_config_arguments(p)
@@ -215,6 +228,21 @@ def _summary_table(s: RunSummary) -> str:
     return "\n".join(lines)
 
 
+def _cmd_diagram(args) -> int:
+    config = _load(args)
+    out = prepare_output_directory(args.out, args.force)
+    try:
+        picture = write_diagram_picture(config, out)
+    except GraphvizError as e:
+        print(f"redres diagram: error: {e} ({out / 'diagram.dot'} is written)", file=sys.stderr)
+        return EXIT_FAILURE
+    for path in (picture.dot, *picture.pictures):
+        print(path)
+    if not picture.pictures:
+        print(f"redres diagram: {install_hint(picture.dot)}", file=sys.stderr)
+    return EXIT_OK
+
+
 def _cmd_trace(args) -> int:
     config = _load(args)
     out = prepare_output_directory(args.out, args.force)
@@ -300,6 +328,7 @@ COMMANDS = {
     "bench": _cmd_bench,
     "reproduce": _cmd_reproduce,
     "config": _cmd_config,
+    "diagram": _cmd_diagram,
     "trace": _cmd_trace,
     "compare": _cmd_compare,
     "optimize": _cmd_optimize,

@@ -128,6 +128,9 @@ def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
     else:
         scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
         plant = MultibodyPlant(config.simulation.time_step)
+        # Named before it registers, so that the scene graph's ports are plant_pose and
+        # plant_configuration in both modes.
+        plant.set_name("plant")
         plant.RegisterAsSourceForSceneGraph(scene_graph)
     plant.set_name("plant")
     AddArmModel(plant, config)
