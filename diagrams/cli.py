@@ -28,6 +28,13 @@ from redres.diagrams.experiments.diagram_picture import (
     install_hint,
     write_diagram_picture,
 )
+from redres.diagrams.experiments.live import (
+    DEFAULT_HOST,
+    MeshcatError,
+    exposure_warning,
+    start_live_meshcat,
+    wait_until_interrupted,
+)
 from redres.diagrams.experiments.optimize import run_optimize
 from redres.diagrams.experiments.outputs import OutputError, prepare_output_directory
 from redres.diagrams.experiments.reproduce import rebuild_report, run_reproduce
@@ -62,6 +69,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: must be >= 1")
+    return value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be in [1, 65535]")
     return value
 
 
@@ -119,6 +136,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    live = p.add_argument_group("live Meshcat (--live)")
+    live.add_argument(
+        "--live",
+        action="store_true",
+        help="show the run in Meshcat as it goes (prints the URL), at --realtime-rate; "
+        "after the run, keep the server up until Ctrl-C",
+    )
+    live.add_argument(
+        "--realtime-rate",
+        type=_positive_float,
+        metavar="R",
+        help="with --live: run at R times real time (default 1.0)",
+    )
+    live.add_argument(
+        "--port",
+        type=_port,
+        metavar="P",
+        help="with --live: Meshcat's port (default: 7000, or the next free one)",
+    )
+    live.add_argument(
+        "--host",
+        metavar="ADDRESS",
+        help=f"with --live: the address Meshcat listens on (default {DEFAULT_HOST}: this "
+        "machine only; another address exposes the scene to the network)",
+    )
     p = sub.add_parser("compare", help="methods 0, 1 and 2 on the same task, in parallel")
     _add_config_arguments(p)
     p.add_argument("--jobs", type=_positive_int, metavar="N", help="processes (default: cores)")
@@ -243,13 +285,56 @@ def _cmd_diagram(args) -> int:
     return EXIT_OK
 
 
+def _check_live_arguments(args) -> None:
+    if args.live:
+        if args.no_record:
+            raise UsageError("--no-record: not with --live (a live run is recorded too)")
+        return
+    for flag, value in (
+        ("--realtime-rate", args.realtime_rate),
+        ("--port", args.port),
+        ("--host", args.host),
+    ):
+        if value is not None:
+            raise UsageError(f"{flag}: only with --live")
+
+
 def _cmd_trace(args) -> int:
+    _check_live_arguments(args)
     config = _load(args)
+    meshcat = None
+    if args.live:
+        config.simulation.simulator.target_realtime_rate = args.realtime_rate or 1.0
+        host = DEFAULT_HOST if args.host is None else args.host
+        meshcat = start_live_meshcat(host, args.port)
+        warning = exposure_warning(host, meshcat.port())
+        if warning:
+            print(f"redres trace: {warning}", file=sys.stderr, flush=True)
     out = prepare_output_directory(args.out, args.force)
-    run = run_trace(config, out, record=not args.no_record, progress=ProgressBar("trace"))
+    if meshcat is not None:
+        rate = config.simulation.simulator.target_realtime_rate
+        print(f"Meshcat: {meshcat.web_url()}", flush=True)
+        print(f"redres trace: live at {rate:g}x real time; Ctrl-C stops", file=sys.stderr)
+    run = run_trace(
+        config,
+        out,
+        record=not args.no_record,
+        progress=ProgressBar("trace"),
+        meshcat=meshcat,
+        live=args.live,
+    )
     print(_summary_table(run.summary))
-    print(f"outputs in {out}/")
-    return EXIT_OK if run.complete else EXIT_INTERRUPTED
+    print(f"outputs in {out}/", flush=True)
+    if not run.complete:
+        return EXIT_INTERRUPTED
+    if meshcat is not None:
+        print(
+            f"redres trace: the run is over; Meshcat stays up at {meshcat.web_url()} until Ctrl-C",
+            file=sys.stderr,
+            flush=True,
+        )
+        wait_until_interrupted()
+    return EXIT_OK
 
 
 def _cmd_compare(args) -> int:
@@ -346,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return COMMANDS[args.command](args)
-    except (ConfigError, UsageError, OutputError) as e:
+    except (ConfigError, UsageError, OutputError, MeshcatError) as e:
         if args.debug:
             raise
         print(f"redres {args.command}: error: {e}", file=sys.stderr)

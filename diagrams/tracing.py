@@ -64,6 +64,8 @@ __all__ = [
     "AddLoggers",
     "AddReferenceAndController",
     "AddVisualization",
+    "DrawToolPath",
+    "FinishRecording",
     "MakeTracingDiagram",
     "TracingRun",
     "column_names",
@@ -279,13 +281,19 @@ def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagra
     return diagram
 
 
-def FinishRecording(meshcat: Meshcat, diagram: Diagram, p_WT: np.ndarray) -> str:
-    """Draws the tool's path in red, publishes the recording; returns the self-contained
-    HTML."""
+def DrawToolPath(meshcat: Meshcat, p_WT: np.ndarray) -> None:
+    """Draws the tool's path, positions ``p_WT`` (N, 3) [m] in W, as a red line
+    (``/task/tool_path``, replaced on each call); nothing for fewer than two points."""
     if p_WT.shape[0] >= 2:
         meshcat.SetLine(
             "/task/tool_path", np.ascontiguousarray(p_WT.T), 2.0, Rgba(0.9, 0.1, 0.1, 1)
         )
+
+
+def FinishRecording(meshcat: Meshcat, diagram: Diagram, p_WT: np.ndarray) -> str:
+    """Draws the tool's path in red, publishes the recording; returns the self-contained
+    HTML."""
+    DrawToolPath(meshcat, p_WT)
     diagram.GetSubsystemByName("meshcat_visualizer").PublishRecording()
     return meshcat.StaticHtml()
 
@@ -394,21 +402,28 @@ def simulate(
     meshcat: Meshcat | None = None,
     progress: Callable[[float, float], None] | None = None,
     log_sink=None,
+    live: bool = False,
 ) -> TracingRun:
     """Runs ``config`` with Drake's Simulator; returns the summary (and the logs).
 
-    With ``meshcat``, the run is recorded. ``progress(t, duration)`` is called after
-    every chunk of simulated time (each about ``CHUNK_WALL_TIME`` of wall time).
-    ``log_sink`` (``add(chunk)``) receives the logs as they come; by default they are
-    kept in memory and returned in ``TracingRun.logs``. Ctrl-C stops the run cleanly
-    between chunks: what was simulated is returned with ``complete = False``.
+    With ``meshcat``, the run is recorded. With ``live`` too, the scene in ``meshcat``
+    also moves as the run goes and the tool's path is redrawn after every chunk, for a
+    browser that watches it; the pace is the config's
+    ``simulation.simulator.target_realtime_rate`` (Drake's; 0: as fast as it goes).
+    ``progress(t, duration)`` is called after every chunk of simulated time (each about
+    ``CHUNK_WALL_TIME`` of wall time). ``log_sink`` (``add(chunk)``) receives the logs as
+    they come; by default they are kept in memory and returned in ``TracingRun.logs``.
+    Ctrl-C stops the run cleanly between chunks: what was simulated is returned with
+    ``complete = False``.
     """
     diagram = MakeTracingDiagram(config, meshcat)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(config.simulation.simulator, simulator)
+    if live and meshcat is None:
+        raise ValueError("simulate(live=True) needs a meshcat to show the run in")
     visualizer = diagram.GetSubsystemByName("meshcat_visualizer") if meshcat else None
     if visualizer is not None:
-        visualizer.StartRecording(set_transforms_while_recording=False)
+        visualizer.StartRecording(set_transforms_while_recording=live)
     n = diagram.GetSubsystemByName("task_qp_controller").qp.num_joints
     memory = None
     if log_sink is None:
@@ -424,6 +439,8 @@ def simulate(
         m = chunk.signals["measures"]
         summary.add(chunk.time, m, chunk.signals["status"])
         tool_path.add(m[:, _P_WT])
+        if live:
+            DrawToolPath(meshcat, tool_path.points())
 
     duration = config.simulation.duration
     period = config.control_period

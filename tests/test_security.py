@@ -1,6 +1,7 @@
 """Nothing listens beyond the loopback interface unless the user asks: the sockets of a
-running ``redres trace`` (its Meshcat server) are listed with psutil, and every address
-must be a loopback one. The safe YAML loader is tested in ``test_config.py``."""
+running ``redres trace`` and ``redres trace --live`` (their Meshcat server) are listed
+with psutil, and every address must be a loopback one (``--host`` exposes it on purpose:
+``test_live.py``). The safe YAML loader is tested in ``test_config.py``."""
 
 import pytest
 from helpers import RunningRedres, is_loopback, listening_addresses
@@ -23,8 +24,9 @@ def test_is_loopback(address, loopback):
     assert is_loopback(address) is loopback
 
 
-def test_a_running_trace_listens_on_loopback_only(tmp_path):
-    run = RunningRedres("trace", "--duration", "300", "--out", tmp_path / "run")
+@pytest.mark.parametrize("live", [[], ["--live"]], ids=["batch", "live"])
+def test_a_running_trace_listens_on_loopback_only(tmp_path, live):
+    run = RunningRedres("trace", *live, "--duration", "300", "--out", tmp_path / "run")
     try:
         # The Meshcat server of the recording is up before the simulation starts.
         run.wait_for(r"trace \[.*\] +[0-9.]+%")

@@ -161,11 +161,13 @@ def run_trace(
     record: bool = True,
     progress: Callable[[float, float], None] | None = None,
     meshcat=None,
+    live: bool = False,
 ) -> TracingRun:
     """Simulates ``config`` (recorded in a headless Meshcat bound to the loopback
     interface when ``record``, or in ``meshcat`` when given) and writes every output
-    into ``out``, which must exist. Raises OutputError when the outputs would not fit on
-    the disk (checked before the run) or cannot be written."""
+    into ``out``, which must exist. With ``live`` (and ``meshcat``), the run is shown in
+    ``meshcat`` as it goes (``simulate``). Raises OutputError when the outputs would not
+    fit on the disk (checked before the run) or cannot be written."""
     from redres.diagrams.arm import arm_kinematics
 
     n = arm_kinematics(config).num_joints
@@ -181,7 +183,9 @@ def run_trace(
         raise OutputError(f"{out / 'logs.npz'}: cannot write: {e.strerror}") from None
     plots = DecimatedLogSink(columns)
     try:
-        run = simulate(config, meshcat=meshcat, progress=progress, log_sink=_Tee(writer, plots))
+        run = simulate(
+            config, meshcat=meshcat, progress=progress, log_sink=_Tee(writer, plots), live=live
+        )
         writer.close()
     except OSError as e:
         writer.abort()
