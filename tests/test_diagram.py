@@ -118,8 +118,8 @@ def test_a_failing_dot_is_a_one_line_error(dot):
 
 
 def test_the_committed_picture_shows_the_current_diagram():
-    """docs/diagram.svg (the svg of ``redres diagram``, copied) names every subsystem and
-    port of today's default diagram; regenerate it when this fails."""
+    """docs/diagram.svg names every subsystem and port of today's default diagram; when
+    this fails, regenerate it: ``redres diagram --out DIR``, then copy DIR/diagram.svg."""
     svg = (ROOT / "docs" / "diagram.svg").read_text()
     diagram = MakeTracingDiagram(Config())
     for system in diagram.GetSystems():
