@@ -1,8 +1,9 @@
 """The ``redres`` command line.
 
-Exit status: 0 success; 2 bad input (configuration, model, arguments, output directory)
-with a one-line message and no traceback (``--debug`` shows one); 130 interrupted by
-Ctrl-C (what was simulated is written, ``summary.json`` says ``"complete": false``).
+Exit status: 0 success; 1 a run or a tool failed (a job of ``compare``, Graphviz's
+``dot``); 2 bad input (configuration, model, arguments, output directory) with a one-line
+message and no traceback (``--debug`` shows one); 130 interrupted by Ctrl-C (what was
+simulated is written, ``summary.json`` says ``"complete": false``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,19 @@ from redres.diagrams.experiments.compare import (
     run_starts,
     starts_table,
 )
+from redres.diagrams.experiments.diagram_picture import (
+    GraphvizError,
+    install_hint,
+    write_diagram_picture,
+)
 from redres.diagrams.experiments.engine import Engine, EngineError
+from redres.diagrams.experiments.live import (
+    DEFAULT_HOST,
+    MeshcatError,
+    exposure_warning,
+    start_live_meshcat,
+    wait_until_interrupted,
+)
 from redres.diagrams.experiments.optimize import run_optimize
 from redres.diagrams.experiments.outputs import OutputError, prepare_output_directory
 from redres.diagrams.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
@@ -32,6 +45,7 @@ from redres.diagrams.experiments.trace_job import ProgressBar, run_trace, trace_
 from redres.diagrams.summary import RunSummary
 
 EXIT_OK = 0
+EXIT_FAILURE = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
@@ -58,6 +72,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: must be >= 1")
+    return value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be in [1, 65535]")
     return value
 
 
@@ -130,6 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("config", help="print the full effective configuration as YAML")
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
 
+    p = sub.add_parser("diagram", help="the tracing diagram as a picture (Graphviz)")
+    p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+    p.add_argument("--mode", choices=["dynamic", "kinematic"], help="joint-level tracking")
+    p.add_argument("--out", metavar="DIR", default="results/diagram", help="output directory")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
     p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
     _add_config_arguments(p)
     p.add_argument(
@@ -138,6 +168,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    live = p.add_argument_group("live Meshcat (--live)")
+    live.add_argument(
+        "--live",
+        action="store_true",
+        help="show the run in Meshcat as it goes (prints the URL), at --realtime-rate; "
+        "after the run, keep the server up until Ctrl-C",
+    )
+    live.add_argument(
+        "--realtime-rate",
+        type=_positive_float,
+        metavar="R",
+        help="with --live: run at R times real time (default 1.0)",
+    )
+    live.add_argument(
+        "--port",
+        type=_port,
+        metavar="P",
+        help="with --live: Meshcat's port (default: 7000, or the next free one)",
+    )
+    live.add_argument(
+        "--host",
+        metavar="ADDRESS",
+        help=f"with --live: the address Meshcat listens on (default {DEFAULT_HOST}: this "
+        "machine only; another address exposes the scene to the network)",
+    )
 
     p = sub.add_parser("compare", help="the methods on the same task, on a Dask cluster")
     _add_config_arguments(p)
@@ -287,15 +342,69 @@ def _summary_table(s: RunSummary) -> str:
     return "\n".join(lines)
 
 
-def _cmd_trace(args) -> int:
+def _cmd_diagram(args) -> int:
     config = _load(args)
+    out = prepare_output_directory(args.out, args.force)
+    try:
+        picture = write_diagram_picture(config, out)
+    except GraphvizError as e:
+        print(f"redres diagram: error: {e} ({out / 'diagram.dot'} is written)", file=sys.stderr)
+        return EXIT_FAILURE
+    for path in (picture.dot, *picture.pictures):
+        print(path)
+    if not picture.pictures:
+        print(f"redres diagram: {install_hint(picture.dot)}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _check_live_arguments(args) -> None:
+    if args.live:
+        if args.no_record:
+            raise UsageError("--no-record: not with --live (a live run is recorded too)")
+        return
+    for flag, value in (
+        ("--realtime-rate", args.realtime_rate),
+        ("--port", args.port),
+        ("--host", args.host),
+    ):
+        if value is not None:
+            raise UsageError(f"{flag}: only with --live")
+
+
+def _cmd_trace(args) -> int:
+    _check_live_arguments(args)
+    config = _load(args)
+    meshcat = None
+    if args.live:
+        config.simulation.simulator.target_realtime_rate = args.realtime_rate or 1.0
+        host = DEFAULT_HOST if args.host is None else args.host
+        meshcat = start_live_meshcat(host, args.port)
+        warning = exposure_warning(host, meshcat.port())
+        if warning:
+            print(f"redres trace: {warning}", file=sys.stderr, flush=True)
     record = not args.no_record
     needed = trace_output_bytes(config, record)
     out = prepare_output_directory(args.out, args.force, needed, "this run's outputs")
-    run = run_trace(config, out, record=record, progress=ProgressBar("trace"))
+    if meshcat is not None:
+        rate = config.simulation.simulator.target_realtime_rate
+        print(f"Meshcat: {meshcat.web_url()}", flush=True)
+        print(f"redres trace: live at {rate:g}x real time; Ctrl-C stops", file=sys.stderr)
+    run = run_trace(
+        config, out, record=record, progress=ProgressBar("trace"), meshcat=meshcat,
+        live=args.live,
+    )  # fmt: skip
     print(_summary_table(run.summary))
-    print(f"outputs in {out}/")
-    return EXIT_OK if run.complete else EXIT_INTERRUPTED
+    print(f"outputs in {out}/", flush=True)
+    if not run.complete:
+        return EXIT_INTERRUPTED
+    if meshcat is not None:
+        print(
+            f"redres trace: the run is over; Meshcat stays up at {meshcat.web_url()} until Ctrl-C",
+            file=sys.stderr,
+            flush=True,
+        )
+        wait_until_interrupted()
+    return EXIT_OK
 
 
 def _cmd_compare(args) -> int:
@@ -403,6 +512,7 @@ COMMANDS = {
     "bench": _cmd_bench,
     "reproduce": _cmd_reproduce,
     "config": _cmd_config,
+    "diagram": _cmd_diagram,
     "trace": _cmd_trace,
     "compare": _cmd_compare,
     "optimize": _cmd_optimize,
@@ -420,7 +530,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return COMMANDS[args.command](args)
-    except (ConfigError, UsageError, OutputError, EngineError) as e:
+    except (ConfigError, UsageError, OutputError, EngineError, MeshcatError) as e:
         if args.debug:
             raise
         print(f"redres {args.command}: error: {e}", file=sys.stderr)

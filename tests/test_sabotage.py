@@ -4,14 +4,19 @@ Each sabotage below patches the code the way a plausible bug would, then runs th
 tests that must catch it and checks that each of them fails. (Checked by hand once too:
 each sabotage applied in the source, the suite run, the named tests failing, reverted.)
 
-| sabotage | caught by |
-|---|---|
-| the beta term dropped from the eta3 gradient | test_the_beta_term_alone_moves_its_ratio_its_way (both formulations), test_the_linear_term_is_minus_or_plus_the_gradient_of_eta3 (tests/test_qp_controller.py) |
-| the beta term's sign flipped | the same |
-| method 2 using method 1's fixed weight | test_the_status_reports_the_weight_of_beta_z_each_method_uses[2], test_method_2_is_not_method_1 |
-| the position limits removed (only the velocity box kept) | test_position_limits_are_hard |
-| the tool-hold row of the static climbs off by 0.5 mm | test_the_climb_holds_the_tool_and_improves_its_measure (tests/test_experiments.py) |
-| the tracking row without its gain's sign (error grows) | test_tracking_only_has_the_damped_least_squares_answer |
+Sabotage -> the tests that catch it:
+
+* the beta term dropped from the eta3 gradient -> test_the_beta_term_alone_moves_its_
+  ratio_its_way (both formulations), test_the_linear_term_is_minus_or_plus_the_gradient_
+  of_eta3 (tests/test_qp_controller.py);
+* the beta term's sign flipped -> the same;
+* method 2 using method 1's fixed weight -> test_the_status_reports_the_weight_of_beta_z_
+  each_method_uses[2], test_method_2_is_not_method_1;
+* the position limits removed (only the velocity box kept) -> test_position_limits_are_hard;
+* the tool-hold row of the static climbs off by 0.5 mm -> test_the_climb_holds_the_tool_
+  and_improves_its_measure (tests/test_experiments.py);
+* the tracking row's gain with the wrong sign -> test_tracking_only_has_the_damped_least_
+  squares_answer.
 """
 
 import numpy as np

@@ -10,9 +10,8 @@ import sys
 import time
 from pathlib import Path
 
-import psutil
 import pytest
-from helpers import REDRES, ROOT, listening_addresses, redres
+from helpers import REDRES, ROOT, is_loopback, listening_addresses, redres
 
 from redres.diagrams.config import Config
 from redres.diagrams.experiments.sweep import SweepSpec, apply_overrides, parse_grid, plan
@@ -259,7 +258,7 @@ def test_a_sweep_and_its_workers_listen_on_loopback_only(tmp_path):
         deadline = time.time() + 120
         # Sample while the workers run (recorded runs: each opens a Meshcat server).
         while time.time() < deadline and proc.poll() is None:
-            seen |= listening_addresses(psutil.Process(proc.pid))
+            seen |= listening_addresses(proc.pid)
             if len({a for a, _ in seen}) and len(seen) >= 6:
                 time.sleep(0.5)
             time.sleep(0.2)
@@ -268,4 +267,4 @@ def test_a_sweep_and_its_workers_listen_on_loopback_only(tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert seen, "nothing was listening"
-    assert {ip for ip, _ in seen} <= {"127.0.0.1", "::1"}, seen
+    assert all(is_loopback(ip) for ip, _ in seen), seen
