@@ -43,7 +43,8 @@ from redres.diagrams.tracing import MakeTracingDiagram
 from redres.systems import _fast_kernels
 from redres.systems import measures as m
 from redres.systems.kinematics import ArmKinematics
-from redres.systems.lissajous_reference import lissajous_point
+from redres.systems.lissajous_reference import _lissajous_vector, lissajous_point
+from redres.systems.measure_evaluator import measure_vector
 from redres.systems.qp_controller import TaskQp, status_index
 from redres.systems.task_state import ContactReference, evaluate_task_state
 
@@ -316,6 +317,32 @@ def tick_benchmarks(
         "controller_tick_random": _controller_tick(random),
         "diffik_tick_random": _diffik(random),
         "simulation_tick": _ClosedLoop(simulation_ticks),
+        **_pieces(trajectory),
+    }
+
+
+def _pieces(s: _Setup) -> dict[str, Callable[[int], object]]:
+    """The pieces of a closed-loop tick, each alone on the same consecutive ticks: the
+    evaluator's task state, the measures vector it logs, the QP (update, OSQP, status)
+    on a given task state, and the reference."""
+    chain = s.kin.chain
+    states = [evaluate_task_state(chain, q, r) for q, r in zip(s.qs, s.references, strict=True)]
+    qp = TaskQp(s.kin, s.config.controller)
+    c = s.config.controller
+    out = np.empty(15)
+    X_WP = s.config.X_WP
+    R_WP, p_WP = X_WP.rotation().matrix(), np.asarray(X_WP.translation())
+    zero = np.zeros(3)
+    h = s.config.control_period
+    return {
+        "piece/task_state": lambda i: evaluate_task_state(chain, s.qs[i], s.references[i]),
+        "piece/measures_vector": lambda i: measure_vector(
+            states[i], c.w_alpha, None, c.formulation
+        ),
+        "piece/qp": lambda i: qp.solve(states[i]),
+        "piece/reference": lambda i: _lissajous_vector(
+            i * h, s.config.lissajous, R_WP, p_WP, zero, zero, out
+        ),
     }
 
 
@@ -510,6 +537,7 @@ def run_bench(out: Path, quick: bool) -> dict:
         "controller_tick_random_us": stats["controller_tick_random"],
         "diffik_tick_random_us": stats["diffik_tick_random"],
         "simulation_tick_us": stats["simulation_tick"],
+        "pieces_us": {k.split("/", 1)[1]: v for k, v in stats.items() if k.startswith("piece/")},
         "ratio_tick_vs_diffik": stats["controller_tick"]["median"] / diffik,
         "ratio_tick_vs_diffik_random": stats["controller_tick_random"]["median"]
         / stats["diffik_tick_random"]["median"],
@@ -561,6 +589,30 @@ def bench_table(data: dict) -> str:
     lines.append(
         _row("closed-loop kinematic simulation, per control tick", data["simulation_tick_us"])
     )
+    pieces = data["pieces_us"]
+    tick = data["simulation_tick_us"]["median"]
+    named = {
+        "the evaluator's task state (kinematics, measures, gradients; compiled)": "task_state",
+        "the measures vector it logs": "measures_vector",
+        "the QP: pieces' rows, coefficient updates, OSQP through Drake, status": "qp",
+        "the Lissajous reference": "reference",
+    }
+    rest = tick - sum(pieces[k]["median"] for k in named.values())
+    lines += [
+        "",
+        "Where the time of a closed-loop tick goes (medians of each piece alone, same run;"
+        " the rest is the simulation tick minus the pieces: Drake's simulator, the loggers,"
+        " the calls between C++ and the Python systems):",
+        "",
+        "| piece | per tick [us] | share |",
+        "|---|---|---|",
+    ]
+    for what, key in named.items():
+        lines.append(
+            f"| {what} | {pieces[key]['median']:.1f} | {100 * pieces[key]['median'] / tick:.0f} % |"
+        )
+    lines.append(f"| the rest | {rest:.1f} | {100 * rest / tick:.0f} % |")
+    lines.append(f"| **closed-loop simulation tick** | **{tick:.1f}** | 100 % |")
     ws = data["warm_start"]
     lines += [
         "",
