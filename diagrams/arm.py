@@ -1,30 +1,51 @@
-"""The arm of a run's configuration: its model parsed into a plant, checked against the
-configuration, and its kinematics.
+"""The arm of a run's configuration: its description parsed into a plant, checked
+against the configuration, its kinematics and its start posture.
 
 Every error names the configuration field and its value (``ConfigError``), e.g.
 ``arm.end_effector_frame = 'gripper': unknown end-effector frame 'gripper'; ...``.
+
+Notation: W world (robot base), T tool tip, C the contact frame at the curve's start
+(``z_C`` the plate normal). Joint positions [rad].
 """
 
 from __future__ import annotations
 
+import copy
+import math
+
 import numpy as np
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
 
 from redres.diagrams.config import Config, ConfigError
+from redres.diagrams.initial import (
+    EtaStart,
+    solve_least_singular_start,
+    solve_start_with_eta0,
+)
+from redres.systems import measures
+from redres.systems.descriptions import ArmModel
 from redres.systems.kinematics import (
     ArmKinematics,
     KinematicsError,
     add_arm_model,
-    unknown_frame_error,
 )
+from redres.systems.lissajous_reference import lissajous_point
 
 __all__ = [
+    "START_ETA0_TOLERANCE",
     "AddArmModel",
     "arm_config_error",
     "arm_kinematics",
     "check_arm",
     "check_initial_positions",
+    "start_posture",
+    "start_tilt",
+    "with_start_posture",
 ]
+
+#: [1] how near eta0 of the start posture is to ``arm.start_eta0``.
+START_ETA0_TOLERANCE = 1e-3
 
 
 def arm_config_error(config: Config, e: KinematicsError) -> ConfigError:
@@ -33,22 +54,32 @@ def arm_config_error(config: Config, e: KinematicsError) -> ConfigError:
     return ConfigError(f"arm.{e.subject} = {value!r}: {e}")
 
 
-def AddArmModel(plant: MultibodyPlant, config: Config) -> None:
-    """Parses the arm of ``config`` into ``plant`` (not finalized), its base welded to W."""
+def AddArmModel(plant: MultibodyPlant, config: Config) -> ArmModel:
+    """Parses the arm of ``config`` into ``plant`` (not finalized): its base welded to W,
+    every joint off the chain to the end-effector frame held fixed
+    (``redres.systems.descriptions``). Returns what was loaded (warnings included)."""
+    arm = config.arm
     try:
-        add_arm_model(plant, config.model_path, base_frame=config.arm.base_frame or None)
+        return add_arm_model(
+            plant,
+            config.model_path,
+            base_frame=arm.base_frame or None,
+            end_effector_frame=arm.end_effector_frame,
+            locked_positions=arm.locked_positions,
+            packages=arm.packages,
+        )
     except KinematicsError as e:
         raise arm_config_error(config, e) from None
-    if not plant.HasFrameNamed(config.arm.end_effector_frame):
-        raise arm_config_error(config, unknown_frame_error(plant, config.arm.end_effector_frame))
 
 
 def arm_kinematics(config: Config, plant: MultibodyPlant | None = None) -> ArmKinematics:
     """The kinematics of the arm of ``config``: of ``plant`` (finalized, holding the arm)
-    or, by default, of a plant of its own. Model errors are ConfigErrors."""
+    or, by default, of a plant of its own -- registered with a SceneGraph, so that the
+    visuals load (and fail) exactly as in the diagram. Model errors are ConfigErrors."""
     try:
         if plant is None:
-            plant = MultibodyPlant(0.0)
+            # The builder owns the plant and its SceneGraph; the plant keeps it alive.
+            plant, _ = AddMultibodyPlantSceneGraph(DiagramBuilder(), 0.0)
             AddArmModel(plant, config)
             plant.Finalize()
         kin = ArmKinematics(plant, config.arm.end_effector_frame, config.X_ET)
@@ -58,7 +89,8 @@ def arm_kinematics(config: Config, plant: MultibodyPlant | None = None) -> ArmKi
         raise ConfigError(
             f"arm.model = {config.arm.model!r}: the model has {plant.num_positions()} "
             f"positions but only {kin.num_joints} joints lead to "
-            f"{config.arm.end_effector_frame!r}; every moving joint must be on that chain"
+            f"{config.arm.end_effector_frame!r}; a body not welded to the model (a "
+            "floating body) cannot be held fixed"
         )
     return kin
 
@@ -82,9 +114,86 @@ def check_initial_positions(config: Config, kin: ArmKinematics) -> np.ndarray:
     return q0
 
 
-def check_arm(config: Config) -> ArmKinematics:
+def start_tilt(config: Config) -> float:
+    """[rad] the largest angle between z_T and the plate normal a solved start posture
+    may have: half the cone's (``acos(controller.b2) / 2``), so that the cone row
+    starts clear of its bound."""
+    return 0.5 * math.acos(min(1.0, config.controller.b2))
+
+
+def _curve_start(config: Config):
+    return lissajous_point(0.0, config.lissajous, config.X_WP)
+
+
+def _fails(field: str, value, what: str, reference) -> ConfigError:
+    p = np.round(reference.p_WC, 4).tolist()
+    return ConfigError(f"arm.{field} = {value!r}: {what} (curve start p_WC(0) = {p} m)")
+
+
+def start_posture(config: Config, kin: ArmKinematics) -> np.ndarray:
+    """The start posture q(0) [rad] of ``config``:
+
+    * ``arm.initial_positions`` as given (its length and limits checked), or
+    * with ``initial_positions: auto``, the least singular posture found with the tool
+      tip on the curve's start and z_T within :func:`start_tilt` of the plate normal
+      (``initial.solve_least_singular_start``); and then
+    * with ``arm.start_eta0``, the posture nearest that one with eta0 = start_eta0
+      (within START_ETA0_TOLERANCE; ``initial.solve_start_with_eta0``), unless the
+      given posture already is one.
+
+    Raises:
+      ConfigError: no such posture was found; the message says what failed.
+    """
+    arm = config.arm
+    reference = _curve_start(config)
+    tilt = start_tilt(config)
+    if arm.auto_start:
+        found: EtaStart = solve_least_singular_start(kin, reference.p_WC, reference.z_C, tilt)
+        if found.q is None:
+            raise _fails(
+                "initial_positions",
+                arm.initial_positions,
+                f"no start posture found from {found.tried} seeds: {found.failure}",
+                reference,
+            )
+        q0 = found.q
+    else:
+        q0 = check_initial_positions(config, kin)
+    if arm.start_eta0 is None or _is_start_with_eta0(config, kin, q0, reference, tilt):
+        return q0
+    found = solve_start_with_eta0(
+        kin, reference.p_WC, reference.z_C, q0, arm.start_eta0, tilt, START_ETA0_TOLERANCE
+    )
+    if found.q is None:
+        raise _fails("start_eta0", arm.start_eta0, f"not reachable: {found.failure}", reference)
+    return found.q
+
+
+def _is_start_with_eta0(config, kin, q0, reference, tilt) -> bool:
+    """True when ``q0`` already has the tool on the curve's start, in the tilt, and
+    eta0 = start_eta0 (a configuration whose posture was solved before)."""
+    eta0 = measures.manipulability(kin.evaluate(q0).J)
+    if abs(eta0 - config.arm.start_eta0) > START_ETA0_TOLERANCE:
+        return False
+    X_WT = kin.tool_pose(q0)
+    tilt_q0 = np.arccos(np.clip(X_WT.rotation().matrix()[:, 2] @ reference.z_C, -1, 1))
+    return bool(np.linalg.norm(X_WT.translation() - reference.p_WC) <= 1e-5 and tilt_q0 <= tilt)
+
+
+def with_start_posture(config: Config, q0: np.ndarray) -> Config:
+    """``config`` with ``arm.initial_positions`` = ``q0`` [rad] (a copy when it
+    changes): what a run's summary records, so that it reproduces the run."""
+    q0 = [float(x) for x in q0]
+    if not config.arm.auto_start and list(config.arm.initial_positions) == q0:
+        return config
+    resolved = copy.deepcopy(config)
+    resolved.arm.initial_positions = q0
+    return resolved
+
+
+def check_arm(config: Config) -> Config:
     """Loads the arm of ``config`` and checks the fields that need it (frames, joints,
-    initial positions); raises ConfigError naming the field."""
+    packages, locked positions, the start posture); returns ``config`` with its start
+    posture solved (``with_start_posture``). Raises ConfigError naming the field."""
     kin = arm_kinematics(config)
-    check_initial_positions(config, kin)
-    return kin
+    return with_start_posture(config, start_posture(config, kin))

@@ -78,10 +78,11 @@ def _load(args) -> Config:
     validate_config(config, source)
 
     try:
-        check_arm(config)
+        # The start posture is solved here (initial_positions: auto, start_eta0), so
+        # that a posture that cannot be found is an error before anything is written.
+        return check_arm(config)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
-    return config
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -37,10 +37,12 @@ from redres.systems.checks import (
     check_positive,
     check_vector,
 )
+from redres.systems.descriptions import resolve_model_uri
 from redres.systems.lissajous_reference import LissajousParameters
 from redres.systems.qp_controller import TaskQpParameters
 
 __all__ = [
+    "AUTO",
     "MODES",
     "ArmConfig",
     "Config",
@@ -108,18 +110,37 @@ class ToolConfig:
 PR2_INITIAL_POSITIONS = [0.899692, 0.306211, 1.230423, -0.872548, 0.404205, -1.09953, -1.535379]
 
 
+#: ``arm.initial_positions: auto``: the start posture is solved (diagrams.initial).
+AUTO = "auto"
+
+
 @dataclass
 class ArmConfig:
-    """The arm: its model file, end-effector frame, tool and initial positions."""
+    """The arm: its description, frames, joints held fixed, tool and start posture."""
 
-    # A file path; a bare file name is looked up in the installed redres.models package.
+    # A file path or a package:// URI; a bare file name is looked up in the installed
+    # redres.models package.
     model: str = "pr2_left_arm.urdf"
     end_effector_frame: str = "l_gripper_tool_frame"
-    # The frame welded to the world; empty: the model's root body.
+    # The frame welded to the world, at its origin; empty: the model's root body.
     base_frame: str = ""
+    # Package name -> its folder, or "pip:DISTRIBUTION": the folder of the package.xml
+    # that the installed Python distribution ships (e.g. pip:example-robot-data).
+    packages: dict[str, str] = field(default_factory=dict)
+    # Joint name -> position [rad or m] it is held at. Joints that do not lead from the
+    # base to end_effector_frame are held fixed anyway (at 0 clamped into their limits
+    # unless named here); a joint of the chain named here is held fixed too.
+    locked_positions: dict[str, float] = field(default_factory=dict)
     tool: ToolConfig = field(default_factory=ToolConfig)
-    # [rad] q at t = 0, in chain order (base to tip).
-    initial_positions: list[float] = field(default_factory=lambda: list(PR2_INITIAL_POSITIONS))
+    # [rad] q at t = 0, in chain order (base to tip); or "auto": solved with Drake's
+    # InverseKinematics (tool tip on the curve's start, z_T in the cone, within the
+    # limits, the least singular of several seeded solutions).
+    initial_positions: list[float] | str = field(
+        default_factory=lambda: list(PR2_INITIAL_POSITIONS)
+    )
+    # [1] When set: the start posture is solved with eta0 = start_eta0 (within 1e-3),
+    # the nearest to initial_positions (the paper's Fig. 2 starts at 0.023).
+    start_eta0: float | None = None
 
     def validate(self, prefix: str = "arm") -> None:
         check_vector(self.tool.xyz, 3, f"{prefix}.tool.xyz")
@@ -128,12 +149,34 @@ class ArmConfig:
             raise ValueError(f"{prefix}.model is empty: give a URDF/SDF file")
         if not self.end_effector_frame:
             raise ValueError(f"{prefix}.end_effector_frame is empty: name a frame of the model")
-        if not self.initial_positions:
+        for name, value in self.packages.items():
+            if not value:
+                raise ValueError(
+                    f"{prefix}.packages.{name} is empty: give a folder or pip:DISTRIBUTION"
+                )
+        for name, value in self.locked_positions.items():
+            check_finite(value, f"{prefix}.locked_positions.{name}")
+        if isinstance(self.initial_positions, str):
+            if self.initial_positions != AUTO:
+                raise ValueError(
+                    f"{prefix}.initial_positions = {self.initial_positions!r}: must be a "
+                    f"list of joint positions [rad] or '{AUTO}'"
+                )
+        elif not self.initial_positions:
             raise ValueError(
-                f"{prefix}.initial_positions is empty: give one position per joint [rad]"
+                f"{prefix}.initial_positions is empty: give one position per joint [rad] "
+                f"or '{AUTO}'"
             )
-        for i, v in enumerate(self.initial_positions):
-            check_finite(v, f"{prefix}.initial_positions[{i}]")
+        else:
+            for i, v in enumerate(self.initial_positions):
+                check_finite(v, f"{prefix}.initial_positions[{i}]")
+        if self.start_eta0 is not None:
+            check_positive(self.start_eta0, f"{prefix}.start_eta0")
+
+    @property
+    def auto_start(self) -> bool:
+        """True when the start posture is to be solved (``initial_positions: auto``)."""
+        return isinstance(self.initial_positions, str)
 
 
 @dataclass
@@ -251,12 +294,19 @@ class Config:
 
     @property
     def model_path(self) -> Path:
-        return resolve_model_path(self.arm.model)
+        """The model file (raises KinematicsError for an unknown package)."""
+        return resolve_model_path(self.arm.model, self.arm.packages)
 
 
-def resolve_model_path(model: str) -> Path:
-    """A path as given if it exists, else the file of that name shipped in the
-    ``redres.models`` package (found with importlib.resources)."""
+def resolve_model_path(model: str, packages: dict[str, str] | None = None) -> Path:
+    """A ``package://`` URI resolved through ``packages`` and ``ROS_PACKAGE_PATH``; a
+    path as given if it exists, else the file of that name shipped in the
+    ``redres.models`` package (found with importlib.resources).
+
+    Raises:
+      KinematicsError: a package URI whose package is not known."""
+    if model.startswith(("package://", "model://")):
+        return resolve_model_uri(model, packages)
     path = Path(model).expanduser()
     if path.exists() or path.is_absolute():
         return path
@@ -329,6 +379,10 @@ def _describe(tp) -> str:
     origin = typing.get_origin(tp)
     if origin is list:
         return f"a list of {_describe(typing.get_args(tp)[0])}"
+    if origin is dict:
+        return f"a mapping of names to {_describe(typing.get_args(tp)[1])}"
+    if tp is type(None):
+        return "null"
     if origin in (typing.Union, types.UnionType):
         return " or ".join(_describe(a) for a in typing.get_args(tp))
     return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(
@@ -359,6 +413,10 @@ def _matches(value, tp) -> bool:
         return any(_matches(value, a) for a in typing.get_args(tp))
     if origin is list:
         return isinstance(value, list)
+    if origin is dict:
+        return isinstance(value, dict)
+    if tp is type(None):
+        return value is None
     return {
         float: isinstance(value, int | float) and not isinstance(value, bool),
         int: isinstance(value, int) and not isinstance(value, bool),
@@ -370,9 +428,18 @@ def _matches(value, tp) -> bool:
 def _check_value(value, tp, dotted: str) -> None:
     if not _matches(value, tp):
         raise ConfigError(f"{dotted} = {value!r}: must be {_describe(tp)}")
-    if typing.get_origin(tp) is list:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        arm = next(a for a in typing.get_args(tp) if _matches(value, a))
+        _check_value(value, arm, dotted)
+    elif origin is list:
         for i, item in enumerate(value):
             _check_value(item, typing.get_args(tp)[0], f"{dotted}[{i}]")
+    elif origin is dict:
+        for key, item in value.items():
+            if not isinstance(key, str):
+                raise ConfigError(f"{dotted} has the key {key!r}: keys must be names (strings)")
+            _check_value(item, typing.get_args(tp)[1], f"{dotted}.{key}")
 
 
 def parse_data(text: str, source: str = "configuration") -> dict:
@@ -434,7 +501,9 @@ def load_config(path: str | Path | None = None) -> Config:
 
 def dump_config(config: Config) -> str:
     """The full configuration as YAML that :func:`load_config` accepts back."""
-    return yaml_dump_typed(config)
+    # Drake tags a string that is not the first choice of a union (initial_positions:
+    # auto) as !!str; the plain string reads back the same.
+    return yaml_dump_typed(config).replace(": !!str ", ": ")
 
 
 def config_to_dict(config: Config) -> dict:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from redres.diagrams.config import Config, config_to_dict
+from redres.systems.descriptions import ArmModel
 from redres.systems.measure_evaluator import MEASURE_NAMES
 from redres.systems.qp_controller import STATUS_NAMES
 
@@ -112,6 +113,9 @@ class RunSummary:
     wall_time_s: float
     real_time_factor: float | None
     warnings: list[str] = field(default_factory=list)
+    #: the arm's description: file, base frame, joints held fixed [rad or m], meshes
+    #: (converted, from_cache, kept, left_out) and Drake's parser messages.
+    model: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
@@ -194,8 +198,11 @@ class SummaryAccumulator:
     _MEASURES += ("cos_phi", "w_beta_over_w_alpha", "eta3")
     _STATUS = ("nu0", "nu1_norm", "nu2", "solver_iterations")
 
-    def __init__(self, config: Config) -> None:
+    def __init__(self, config: Config, model: ArmModel | None = None) -> None:
+        """``model``: what the arm's description loaded; its warnings (e.g. a mesh
+        left out) are the summary's first warnings."""
         self._config = config
+        self._model = model
         ct = config.controller
         self._h = config.control_period
         self._settle = config.simulation.settle_time
@@ -305,7 +312,8 @@ class SummaryAccumulator:
             non_finite_samples=self._non_finite,
             wall_time_s=float(wall_time_s),
             real_time_factor=duration / wall_time_s if wall_time_s > 0 else None,
-            warnings=self._warnings(),
+            warnings=(self._model.warnings if self._model else []) + self._warnings(),
+            model=_model_json(self._model),
             config=config_to_dict(c),
         )
 
@@ -345,6 +353,18 @@ class SummaryAccumulator:
                 f"joint position or velocity limits were active in {share:.3g} % of the ticks"
             )
         return out
+
+
+def _model_json(model: ArmModel | None) -> dict:
+    if model is None:
+        return {}
+    return {
+        "file": str(model.path),
+        "base_frame": model.base_frame,
+        "locked_positions": dict(model.locked_positions),
+        "meshes": dataclasses.asdict(model.meshes),
+        "parser_messages": list(model.parser_messages),
+    }
 
 
 def _finite_json(obj):

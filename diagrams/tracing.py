@@ -49,10 +49,11 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Integrator, LogVectorOutput, Multiplexer
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
-from redres.diagrams.arm import AddArmModel, arm_kinematics, check_initial_positions
+from redres.diagrams.arm import AddArmModel, arm_kinematics, start_posture, with_start_posture
 from redres.diagrams.config import Config, validate_config
 from redres.diagrams.logs import LogChunk, MemoryLogSink, RunLogs
 from redres.diagrams.summary import RunSummary, SummaryAccumulator
+from redres.systems.descriptions import ArmModel
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.lissajous_reference import LissajousReference, lissajous_point
 from redres.systems.measure_evaluator import MEASURE_NAMES, MeasureEvaluator
@@ -64,7 +65,9 @@ __all__ = [
     "AddLoggers",
     "AddReferenceAndController",
     "AddVisualization",
+    "BuildTracingDiagram",
     "MakeTracingDiagram",
+    "TracingDiagram",
     "TracingRun",
     "column_names",
     "reference_polyline",
@@ -101,6 +104,7 @@ class ArmPorts:
     position: OutputPort  # q [rad]
     velocity: OutputPort  # qdot [rad/s]
     command: object  # the InputPort of the commanded velocity [rad/s]
+    model: ArmModel | None = None  # what the description loaded (warnings, locked joints)
 
 
 def _add_task_geometry(plant: MultibodyPlant, config: Config) -> None:
@@ -130,11 +134,11 @@ def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
         plant = MultibodyPlant(config.simulation.time_step)
         plant.RegisterAsSourceForSceneGraph(scene_graph)
     plant.set_name("plant")
-    AddArmModel(plant, config)
+    model = AddArmModel(plant, config)
     _add_task_geometry(plant, config)
     plant.Finalize()
     kin = arm_kinematics(config, plant)
-    q0 = check_initial_positions(config, kin)
+    q0 = start_posture(config, kin)
     n = kin.num_joints
     if mode == "kinematic":
         # Ideal velocity tracking: q is the integral of the command.
@@ -152,7 +156,7 @@ def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
         builder.Connect(command.get_output_port(0), arm.get_input_port())
         return ArmPorts(
             plant, scene_graph, kin, q0, arm.get_output_port(), command.get_output_port(0),
-            command.get_input_port(),
+            command.get_input_port(), model,
         )  # fmt: skip
     plant.SetDefaultPositions(q0)
     desired = builder.AddNamedSystem("desired_position", Integrator(n))
@@ -181,7 +185,7 @@ def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
     builder.Connect(plant.get_state_output_port(), split.get_input_port())
     return ArmPorts(
         plant, scene_graph, kin, q0, split.GetOutputPort("y0"), split.GetOutputPort("y1"),
-        command.get_input_port(),
+        command.get_input_port(), model,
     )  # fmt: skip
 
 
@@ -253,6 +257,20 @@ def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagra
     mode's ``joint_controller``, the loggers ``<name>_logger`` for LOG_NAMES, and
     ``meshcat_visualizer`` when ``meshcat`` is given.
     """
+    return BuildTracingDiagram(config, meshcat).diagram
+
+
+@dataclass
+class TracingDiagram:
+    """The tracing diagram and what its arm loaded (``ArmPorts``: the start posture
+    ``q0`` and the description's ``model`` report)."""
+
+    diagram: Diagram
+    arm: ArmPorts
+
+
+def BuildTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> TracingDiagram:
+    """:func:`MakeTracingDiagram`, with the arm's start posture and model report."""
     validate_config(config)
     builder = DiagramBuilder()
     arm = AddArm(builder, config)
@@ -273,7 +291,7 @@ def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagra
         AddVisualization(builder, arm.scene_graph, meshcat, config, arm.kin.evaluate(arm.q0).p_WT)
     diagram = builder.Build()
     diagram.set_name("tracing")
-    return diagram
+    return TracingDiagram(diagram, arm)
 
 
 def FinishRecording(meshcat: Meshcat, diagram: Diagram, p_WT: np.ndarray) -> str:
@@ -400,7 +418,10 @@ def simulate(
     kept in memory and returned in ``TracingRun.logs``. Ctrl-C stops the run cleanly
     between chunks: what was simulated is returned with ``complete = False``.
     """
-    diagram = MakeTracingDiagram(config, meshcat)
+    built = BuildTracingDiagram(config, meshcat)
+    diagram = built.diagram
+    # The summary records the start posture the run had (solved for "auto").
+    config = with_start_posture(config, built.arm.q0)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(config.simulation.simulator, simulator)
     visualizer = diagram.GetSubsystemByName("meshcat_visualizer") if meshcat else None
@@ -410,7 +431,7 @@ def simulate(
     memory = None
     if log_sink is None:
         memory = log_sink = MemoryLogSink(column_names(n))
-    summary = SummaryAccumulator(config)
+    summary = SummaryAccumulator(config, built.arm.model)
     tool_path = _ToolPath(config.recording.frames_per_second, config.control_period)
     context = simulator.get_context()
     drain = _LogDrain(diagram, context)

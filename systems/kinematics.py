@@ -38,25 +38,26 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import Frame, FrameIndex, JointIndex
+from pydrake.multibody.tree import Frame, JointIndex
 
 from redres.systems import _fast_kernels
+from redres.systems.descriptions import (
+    KinematicsError,
+    add_arm_model,
+    load_arm_plant,
+    unknown_frame_error,
+)
 
-__all__ = ["ArmKinematics", "ArmKinematicsResult", "KinematicChain", "KinematicsError"]
-
-
-class KinematicsError(ValueError):
-    """A model file, frame or joint that ``ArmKinematics`` cannot work with.
-
-    ``subject`` says what was wrong: "model" (the file or its joints), "base_frame" or
-    "end_effector_frame".
-    """
-
-    def __init__(self, message: str, subject: str = "model") -> None:
-        super().__init__(message)
-        self.subject = subject
+__all__ = [
+    "ArmKinematics",
+    "ArmKinematicsResult",
+    "KinematicChain",
+    "KinematicsError",
+    "add_arm_model",
+    "load_arm_plant",
+    "unknown_frame_error",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -201,17 +202,29 @@ class ArmKinematics:
         end_effector_frame: str,
         X_ET: RigidTransform | None = None,
         base_frame: str | None = None,
+        locked_positions: dict[str, float] | None = None,
+        packages: dict[str, str] | None = None,
     ) -> ArmKinematics:
-        """Builds a plant from a URDF/SDF file and returns the kinematics of its arm.
+        """Builds a plant from a description file (or ``package://`` URI) and returns
+        the kinematics of its arm.
 
-        The model's root body (or ``base_frame``, when given) is welded to the world,
-        unless the file already welds it.
+        The model's root body (or the body of ``base_frame``, when given) is welded to
+        the world, unless the file already welds it. Every joint that does not lead from
+        the base to ``end_effector_frame`` (and every one named in ``locked_positions``,
+        joint -> position [rad or m]) is held fixed (``redres.systems.descriptions``);
+        ``packages`` maps package names to folders.
 
         Raises:
-          KinematicsError: the file is missing or cannot be parsed, a frame is unknown,
-            or a joint on the chain is not revolute.
+          KinematicsError: the file is missing or cannot be parsed, a package, frame or
+            joint is unknown, or a joint on the chain is not revolute.
         """
-        plant = load_arm_plant(path, base_frame=base_frame)
+        plant = load_arm_plant(
+            path,
+            base_frame=base_frame,
+            end_effector_frame=end_effector_frame,
+            locked_positions=locked_positions,
+            packages=packages,
+        )
         return cls(plant, end_effector_frame, X_ET)
 
     @classmethod
@@ -315,24 +328,6 @@ class ArmKinematics:
         )
 
 
-def unknown_frame_error(plant: MultibodyPlant, name: str) -> KinematicsError:
-    return KinematicsError(
-        f"unknown end-effector frame '{name}'; the model has: "
-        + ", ".join(sorted(_frame_names(plant))),
-        "end_effector_frame",
-    )
-
-
-def _frame_names(plant: MultibodyPlant) -> list[str]:
-    """The model's frame names, without the joint frames Drake adds (``*_parent``)."""
-    names = []
-    for i in range(plant.num_frames()):
-        name = plant.get_frame(FrameIndex(i)).name()
-        if name and not name.endswith(("_parent", "_child")):
-            names.append(name)
-    return names
-
-
 def _path_joints(plant: MultibodyPlant, frame: Frame) -> list:
     """Every joint from the world to ``frame``'s body (welds included), base first."""
     joint_of_child = {}
@@ -362,7 +357,8 @@ def _chain_joints(plant: MultibodyPlant, frame: Frame) -> list:
         if joint.type_name() != "revolute":
             raise KinematicsError(
                 f"joint '{joint.name()}' is of type '{joint.type_name()}': "
-                "ArmKinematics supports revolute joints only"
+                "ArmKinematics supports revolute joints only (hold it fixed with "
+                "locked_positions)"
             )
         chain.append(joint)
     return chain
@@ -400,65 +396,3 @@ def _chain_segments(
             )
     fixed.append(T @ _matrix(frame_E.GetFixedPoseInBodyFrame()) @ _matrix(X_ET))
     return np.ascontiguousarray(fixed), np.ascontiguousarray(axes).reshape(-1, 3)
-
-
-def add_arm_model(plant: MultibodyPlant, path: str | Path, base_frame: str | None = None) -> list:
-    """Parses an arm model file into ``plant`` (not finalized) and welds its base to W.
-
-    Returns the model instances added.
-
-    Raises:
-      KinematicsError: the file is missing or cannot be parsed, or ``base_frame`` is
-        unknown, or the model has several unconnected root bodies and no ``base_frame``.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise KinematicsError(f"model file not found: {path}")
-    try:
-        instances = Parser(plant).AddModels(str(path))
-    except Exception as e:  # Drake raises RuntimeError with the parser's message.
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise KinematicsError(f"could not parse model file {path}: {first}") from None
-    if base_frame is not None:
-        if not plant.HasFrameNamed(base_frame):
-            raise KinematicsError(
-                f"unknown base frame '{base_frame}' in model file {path}; the model has: "
-                + ", ".join(sorted(_frame_names(plant))),
-                "base_frame",
-            )
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base_frame))
-        return instances
-    roots = _root_bodies(plant, instances)
-    if len(roots) > 1:
-        raise KinematicsError(
-            f"model file {path} has several root bodies ("
-            + ", ".join(b.name() for b in roots)
-            + "); name the one to weld to the world with base_frame",
-            "base_frame",
-        )
-    if roots:
-        plant.WeldFrames(plant.world_frame(), roots[0].body_frame())
-    return instances
-
-
-def _root_bodies(plant: MultibodyPlant, instances: list) -> list:
-    """Bodies of ``instances`` that no joint has as its child (free, not yet welded)."""
-    children = set()
-    for i in plant.GetJointIndices():
-        children.add(int(plant.get_joint(JointIndex(int(i))).child_body().index()))
-    roots = []
-    for instance in instances:
-        for index in plant.GetBodyIndices(instance):
-            if int(index) not in children:
-                roots.append(plant.get_body(index))
-    return roots
-
-
-def load_arm_plant(
-    path: str | Path, base_frame: str | None = None, time_step: float = 0.0
-) -> MultibodyPlant:
-    """A finalized plant holding only the arm of ``path``, its base welded to W."""
-    plant = MultibodyPlant(time_step)
-    add_arm_model(plant, path, base_frame=base_frame)
-    plant.Finalize()
-    return plant

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from redres.diagrams.arm import arm_kinematics, check_initial_positions
+from redres.diagrams.arm import arm_kinematics, start_posture
 from redres.diagrams.config import Config
 from redres.diagrams.experiments.outputs import write_json
 from redres.diagrams.experiments.plots import save_figure
@@ -220,7 +220,7 @@ def run_optimize(
 ) -> OptimizeResult:
     """Climbs from the config's initial positions; writes optimize.json and posture.png."""
     kin = arm_kinematics(config)
-    q0 = check_initial_positions(config, kin)
+    q0 = start_posture(config, kin)
     x_C, z_C = task_directions(config)
     result = climb(kin, q0, x_C, z_C, measure, gradient, step, **kw)
     write_json(out / "optimize.json", result.to_json())
