@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import DiagramBuilder
 
 from redres.diagrams.config import Config, ConfigError
@@ -39,6 +40,8 @@ __all__ = [
     "arm_kinematics",
     "check_arm",
     "check_initial_positions",
+    "drawn_body_count",
+    "load_arm",
     "start_posture",
     "start_tilt",
     "with_start_posture",
@@ -72,16 +75,33 @@ def AddArmModel(plant: MultibodyPlant, config: Config) -> ArmModel:
         raise arm_config_error(config, e) from None
 
 
+def load_arm(config: Config) -> tuple[ArmKinematics, ArmModel]:
+    """The arm of ``config`` in a plant of its own -- registered with a SceneGraph, so
+    that the visuals load (and fail) exactly as in the diagram: its kinematics and what
+    its description loaded. Model errors are ConfigErrors."""
+    # The builder owns the plant and its SceneGraph; the plant keeps it alive.
+    plant, _ = AddMultibodyPlantSceneGraph(DiagramBuilder(), 0.0)
+    model = AddArmModel(plant, config)
+    plant.Finalize()
+    return arm_kinematics(config, plant), model
+
+
+def drawn_body_count(plant: MultibodyPlant) -> int:
+    """How many bodies of ``plant`` have visual geometry (each is a recording's node)."""
+    return sum(
+        1
+        for i in range(plant.num_bodies())
+        if plant.GetVisualGeometriesForBody(plant.get_body(BodyIndex(i)))
+    )
+
+
 def arm_kinematics(config: Config, plant: MultibodyPlant | None = None) -> ArmKinematics:
     """The kinematics of the arm of ``config``: of ``plant`` (finalized, holding the arm)
-    or, by default, of a plant of its own -- registered with a SceneGraph, so that the
-    visuals load (and fail) exactly as in the diagram. Model errors are ConfigErrors."""
+    or, by default, of a plant of its own (:func:`load_arm`). Model errors are
+    ConfigErrors."""
+    if plant is None:
+        return load_arm(config)[0]
     try:
-        if plant is None:
-            # The builder owns the plant and its SceneGraph; the plant keeps it alive.
-            plant, _ = AddMultibodyPlantSceneGraph(DiagramBuilder(), 0.0)
-            AddArmModel(plant, config)
-            plant.Finalize()
         kin = ArmKinematics(plant, config.arm.end_effector_frame, config.X_ET)
     except KinematicsError as e:
         raise arm_config_error(config, e) from None

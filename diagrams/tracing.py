@@ -43,6 +43,7 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
@@ -226,10 +227,19 @@ def AddLoggers(builder: DiagramBuilder, sources: dict[str, OutputPort], period: 
 
 
 def AddVisualization(
-    builder: DiagramBuilder, scene_graph: SceneGraph, meshcat: Meshcat, config: Config, p_WT0
+    builder: DiagramBuilder,
+    scene_graph: SceneGraph,
+    meshcat: Meshcat,
+    config: Config,
+    p_WT0,
+    p_WB: np.ndarray | None = None,
 ) -> MeshcatVisualizer:
     """The Meshcat visualizer (illustration role, at the recording's frame rate), the
-    reference curve drawn in blue and the camera aimed at the arm and plate."""
+    reference curve drawn in blue and the camera aimed at the arm and plate.
+
+    ``p_WT0``: the tool tip at the start [m]; ``p_WB`` (k, 3): the origins of the robot's
+    drawn bodies at the start [m], kept in view too (a whole robot, not only its arm).
+    """
     params = MeshcatVisualizerParams()
     params.publish_period = 1.0 / config.recording.frames_per_second
     params.role = Role.kIllustration
@@ -243,10 +253,26 @@ def AddVisualization(
     # middle from the front-left and above, from 1.6 times their spread.
     points = np.vstack((np.zeros(3), p_WT0, p_WP))
     target = points.mean(axis=0)
+    if p_WB is not None and len(p_WB):
+        points = np.vstack((points, p_WB))
     spread = max(float(np.max(np.linalg.norm(points - target, axis=1))), 0.3)
     direction = np.array([1.0, 0.8, 0.6]) / np.linalg.norm([1.0, 0.8, 0.6])
     meshcat.SetCameraPose(target + 1.6 * spread * direction + np.array([0, 0, 0.2]), target)
     return visualizer
+
+
+def _drawn_bodies(arm: ArmPorts) -> np.ndarray:
+    """The origins [m] in W of the bodies of the robot that have visual geometry, at q0."""
+    plant = arm.plant
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, arm.q0)
+    world = int(plant.world_body().index())
+    points = [
+        plant.EvalBodyPoseInWorld(context, plant.get_body(i)).translation()
+        for i in (BodyIndex(k) for k in range(plant.num_bodies()))
+        if int(i) != world and plant.GetVisualGeometriesForBody(plant.get_body(i))
+    ]
+    return np.array(points).reshape(-1, 3)
 
 
 def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagram:
@@ -288,7 +314,8 @@ def BuildTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Traci
     }
     AddLoggers(builder, sources, config.control_period)
     if meshcat is not None:
-        AddVisualization(builder, arm.scene_graph, meshcat, config, arm.kin.evaluate(arm.q0).p_WT)
+        p_WT0 = arm.kin.evaluate(arm.q0).p_WT
+        AddVisualization(builder, arm.scene_graph, meshcat, config, p_WT0, _drawn_bodies(arm))
     diagram = builder.Build()
     diagram.set_name("tracing")
     return TracingDiagram(diagram, arm)

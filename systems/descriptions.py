@@ -91,6 +91,7 @@ class MeshReport:
     from_cache: int = 0  # STL/DAE whose earlier conversion was reused
     kept: int = 0  # OBJ/glTF/VTK read by Drake as they are
     left_out: int = 0  # could not be read or converted (see the warnings)
+    bytes: int = 0  # [bytes] size of the mesh files Drake reads (a recording embeds them)
 
 
 @dataclass
@@ -419,6 +420,7 @@ def _mesh_file(
     suffix = source.suffix.lower()
     if suffix in DRAKE_MESH_SUFFIXES:
         report.kept += 1
+        report.bytes += source.stat().st_size
         return source.resolve()
     if suffix not in CONVERTIBLE_SUFFIXES:
         raise MeshConversionError(
@@ -426,6 +428,7 @@ def _mesh_file(
             f"converted ({', '.join(CONVERTIBLE_SUFFIXES)})"
         )
     converted = convert_mesh(source, cache)
+    report.bytes += sum(f.stat().st_size for f in converted.path.parent.iterdir())
     if converted.from_cache:
         report.from_cache += 1
     else:

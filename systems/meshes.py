@@ -40,7 +40,7 @@ DRAKE_MESH_SUFFIXES = (".obj", ".gltf", ".vtk")
 #: Mesh formats converted to OBJ.
 CONVERTIBLE_SUFFIXES = (".stl", ".dae")
 #: Bump when the written files change for the same source.
-_FORMAT_VERSION = "1"
+_FORMAT_VERSION = "2"
 #: Decimals of the OBJ's vertex coordinates: 1e-6 of the file's unit (1 um for metres).
 _DIGITS = 6
 
@@ -123,10 +123,14 @@ def convert_mesh(source: str | Path, cache: str | Path | None = None) -> Convert
         try:
             os.rename(tmp, folder)
         except OSError:
-            # Another process renamed its conversion into place first: use that one.
-            if not obj.is_file():
-                raise
-            shutil.rmtree(tmp, ignore_errors=True)
+            if obj.is_file():
+                # Another process renamed its conversion into place first: use that one.
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                # A folder of that name without the file (left by an interrupted
+                # deletion, say): replace it.
+                shutil.rmtree(folder)
+                os.rename(tmp, folder)
     except OSError as e:
         shutil.rmtree(tmp, ignore_errors=True)
         raise MeshConversionError(f"cannot write the cache {cache}: {e.strerror or e}") from None

@@ -86,6 +86,14 @@ def test_the_cache_converts_each_content_once(stl, tmp_path):
     assert sorted(p.name for p in stl.parent.iterdir()) == ["box.stl"]
 
 
+def test_a_stale_cache_folder_is_replaced(stl, tmp_path):
+    cache = tmp_path / "cache"
+    first = convert_mesh(stl, cache)
+    first.path.unlink()  # the folder stays, without its OBJ
+    again = convert_mesh(stl, cache)
+    assert not again.from_cache and again.path == first.path and again.path.is_file()
+
+
 def test_cache_folder_follows_xdg_cache_home(monkeypatch, tmp_path):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert mesh_cache_dir() == tmp_path / "xdg" / "redres" / "meshes"

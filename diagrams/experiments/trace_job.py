@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from redres.diagrams.arm import drawn_body_count, load_arm
 from redres.diagrams.config import Config, dump_config
 from redres.diagrams.experiments.outputs import (
     OutputError,
@@ -34,9 +35,14 @@ __all__ = ["DecimatedLogSink", "ProgressBar", "estimate_output_bytes", "run_trac
 
 #: The plots are drawn from at most this many samples per signal.
 PLOT_SAMPLES = 20_000
-#: Bytes of a recording per frame (measured: 11.3 MB for the 5027 frames of a
-#: full-length PR2 run at 8 frames/s), with a margin for arms with more bodies.
-RECORDING_BYTES_PER_FRAME = 4000
+#: Bytes of a recording per frame and drawn body, with a margin (measured: 1351 B a
+#: frame for our PR2 model's 10 drawn bodies, 7907 B for the official PR2's 64).
+RECORDING_BYTES_PER_BODY_FRAME = 250
+#: Bytes of a recording besides its frames: Meshcat's page (2.3 MB measured) and the
+#: meshes it embeds (1.33 times their files' size measured: the Panda's 13.9 MB of OBJ
+#: and MTL files made a 20.8 MB recording of 8 frames).
+RECORDING_PAGE_BYTES = 3e6
+RECORDING_BYTES_PER_MESH_BYTE = 1.5
 
 
 class ProgressBar:
@@ -131,18 +137,23 @@ class _Tee:
             sink.add(chunk)
 
 
-def estimate_output_bytes(config: Config, num_joints: int, record: bool) -> float:
+def estimate_output_bytes(
+    config: Config,
+    num_joints: int,
+    record: bool,
+    drawn_bodies: int = 16,
+    mesh_bytes: int = 0,
+) -> float:
     """A generous estimate of what a run writes [bytes]: the raw log parts and the
-    compressed logs.npz (at most as large) at the control rate, and the recording."""
+    compressed logs.npz (at most as large) at the control rate, and the recording of
+    ``drawn_bodies`` bodies whose mesh files hold ``mesh_bytes``."""
     columns = sum(len(c) for c in column_names(num_joints).values()) + 1
     samples = config.simulation.duration * config.controller.control_rate + 1
     total = 2.0 * samples * columns * 8
     if record:
-        total += (
-            config.simulation.duration
-            * config.recording.frames_per_second
-            * (RECORDING_BYTES_PER_FRAME)
-        )
+        frames = config.simulation.duration * config.recording.frames_per_second
+        total += frames * RECORDING_BYTES_PER_BODY_FRAME * max(drawn_bodies, 1)
+        total += RECORDING_PAGE_BYTES + RECORDING_BYTES_PER_MESH_BYTE * mesh_bytes
     return total + 5e6  # plots, summary
 
 
@@ -166,10 +177,11 @@ def run_trace(
     interface when ``record``, or in ``meshcat`` when given) and writes every output
     into ``out``, which must exist. Raises OutputError when the outputs would not fit on
     the disk (checked before the run) or cannot be written."""
-    from redres.diagrams.arm import arm_kinematics
-
-    n = arm_kinematics(config).num_joints
-    check_free_space(out, estimate_output_bytes(config, n, record), "this run's outputs")
+    kin, model = load_arm(config)
+    n = kin.num_joints
+    drawn = drawn_body_count(kin.plant) + 1  # and the plate and tool tip, on W and E
+    needed = estimate_output_bytes(config, n, record, drawn, model.meshes.bytes)
+    check_free_space(out, needed, "this run's outputs")
     if record and meshcat is None:
         from pydrake.geometry import Meshcat, MeshcatParams
 
