@@ -6,6 +6,7 @@ be a sizeable, connected part of the picture, and there the recording's pixels m
 differ from the background.
 """
 
+import json
 import os
 import shutil
 import subprocess
@@ -14,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import redres
+from helpers import ROOT, redres
 from PIL import Image
+from pydrake.geometry import MeshcatParams
 
-from redres.diagrams.config import Config
+from redres.diagrams.config import Config, load_config
 from redres.diagrams.tracing import simulate
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -58,20 +60,30 @@ def screenshot(html: Path, png: Path) -> np.ndarray:
     return np.asarray(Image.open(png).convert("RGB"), dtype=int)
 
 
-def test_recording_shows_the_arm(tmp_path):
+@pytest.mark.parametrize(
+    "config_file, model_name",
+    [
+        (None, "pr2_left_arm"),  # our PR2 model, primitive shapes
+        ("models/pr2_official.yaml", "pr2"),  # the official PR2 description, its meshes
+    ],
+)
+def test_recording_shows_the_arm(tmp_path, config_file, model_name):
     out = tmp_path / "run"
-    proc = redres("trace", "--duration", "1", "--out", out)
+    extra = ["--config", config_file] if config_file else []
+    proc = redres("trace", *extra, "--duration", "1", "--out", out)
     assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["warnings"] == [] and summary["model"]["meshes"]["left_out"] == 0
     with_arm = screenshot(out / "recording.html", tmp_path / "with_arm.png")
 
-    # The same scene and camera, with the arm's geometry hidden.
+    # The same scene and camera, with the robot's geometry hidden.
     from pydrake.geometry import Meshcat
 
-    meshcat = Meshcat()
-    config = Config()
+    meshcat = Meshcat(MeshcatParams(host="localhost"))
+    config = load_config(ROOT / config_file) if config_file else Config()
     config.simulation.duration = 1.0
     run = simulate(config, meshcat=meshcat)
-    meshcat.SetProperty("/drake/visualizer/pr2_left_arm", "visible", False)
+    meshcat.SetProperty(f"/drake/visualizer/{model_name}", "visible", False)
     hidden_html = tmp_path / "hidden.html"
     hidden_html.write_text(meshcat.StaticHtml())
     assert run.recording_html is not None

@@ -50,6 +50,21 @@ def test_dump_is_accepted_back_unchanged(tmp_path):
     assert load_config(f) == c
 
 
+@pytest.mark.parametrize("name", ["pr2_official.yaml", "panda.yaml", "xarm7.yaml"])
+def test_robot_keys_round_trip(tmp_path, name):
+    """packages, locked_positions, initial_positions: auto and start_eta0 dump and load
+    back unchanged (redres config's output is accepted by --config)."""
+    from redres.models import model_path
+
+    c = load_config(model_path(name))
+    c.arm.start_eta0 = 0.05
+    f = tmp_path / "full.yaml"
+    f.write_text(dump_config(c))
+    assert load_config(f) == c
+    assert "!!" not in f.read_text()  # no YAML tags for a user to puzzle over
+    assert c.arm.packages == {"example-robot-data": "pip:example-robot-data"}
+
+
 def test_empty_file_gives_the_defaults(tmp_path):
     f = tmp_path / "empty.yaml"
     f.write_text("")
@@ -81,6 +96,16 @@ def test_empty_file_gives_the_defaults(tmp_path):
             "simulation.time_step = 0.003: the control period",
         ),
         ("arm: {initial_positions: []}", "arm.initial_positions is empty"),
+        ("arm: {initial_positions: [a]}", "arm.initial_positions[0] = 'a': must be a number"),
+        ("arm: {initial_positions: 5}", "arm.initial_positions = 5: must be a list of a number"),
+        ("arm: {initial_positions: any}", "arm.initial_positions = 'any': must be a list of"),
+        ("arm: {packages: {a: 1}}", "arm.packages.a = 1: must be a string"),
+        ("arm: {packages: [a]}", "arm.packages = ['a']: must be a mapping of names to a string"),
+        ("arm: {locked_positions: {j: up}}", "arm.locked_positions.j = 'up': must be a number"),
+        ("arm: {locked_positions: {1: 0.5}}", "arm.locked_positions has the key 1: keys must"),
+        ("arm: {locked_positions: {j: .nan}}", "arm.locked_positions.j = nan: must be a finite"),
+        ("arm: {start_eta0: 0}", "arm.start_eta0 = 0.0: must be > 0"),
+        ("arm: {start_eta0: high}", "arm.start_eta0 = 'high': must be a number or null"),
         ("[1, 2]", "the configuration must be a mapping"),
         ("controller: {method: 0}\ncontroller: {method: 1}", "the key 'controller' is given twice"),
         ("controller: {method: [0", "malformed YAML"),

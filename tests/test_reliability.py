@@ -20,6 +20,7 @@ from redres.diagrams.config import Config
 from redres.diagrams.tracing import simulate
 from redres.models import PR2_LEFT_ARM
 from redres.systems import measures as m
+from redres.systems.descriptions import resolve_package_directory
 from redres.systems.kinematics import ArmKinematics
 
 # ------------------------------------------------------------ bad input, exit 2
@@ -29,6 +30,15 @@ def _bad_inputs(tmp):
     (tmp / "broken.urdf").write_text("<robot name='x'><link name='a'>")
     (tmp / "prismatic.urdf").write_text(PRISMATIC_URDF)
     (tmp / "malformed.yaml").write_text("controller: {method: [0\n")
+    (tmp / "uses_package.urdf").write_text(
+        PRISMATIC_URDF.replace(
+            '<link name="base"/>',
+            '<link name="base"><visual><geometry><mesh filename="package://nowhere/m.stl"/>'
+            "</geometry></visual></link>",
+        )
+    )
+    erd = resolve_package_directory("pip:example-robot-data")
+    pr2 = erd / "robots" / "pr2_description" / "urdf" / "pr2.urdf"
     return [
         # (yaml, expected message)
         ("lissajous: {a: 0}", "lissajous.a = 0.0: must be > 0"),
@@ -64,10 +74,77 @@ def _bad_inputs(tmp):
             "initial_positions: [0.5]}",
             "arm.model = '" + str(tmp / "prismatic.urdf") + "': joint 'slide' is of type",
         ),
+        # ---- published descriptions (issue #10)
+        (  # the issue's own case: the official PR2 file, with no map for its package
+            f"arm: {{model: {pr2}, base_frame: base_link}}",
+            f"arm.packages = {{}}: package 'example-robot-data' of "
+            f"'package://example-robot-data/robots/pr2_description/meshes/base_v0/base.stl' "
+            f"(in {pr2}) is not known: map it to its folder with arm.packages:",
+        ),
+        (
+            f"arm: {{model: {tmp / 'uses_package.urdf'}, end_effector_frame: carriage, "
+            "locked_positions: {slide: 0.5}, initial_positions: [0.5]}",
+            "package 'nowhere' of 'package://nowhere/m.stl' (in " + str(tmp / "uses_package.urdf"),
+        ),
+        ("arm: {model: 'package://nowhere/robot.urdf'}", "arm.packages = {}: package 'nowhere'"),
+        (
+            "arm: {packages: {tools: /no/such/folder}}",
+            "arm.packages = {'tools': '/no/such/folder'}: package 'tools': no such directory",
+        ),
+        (
+            "arm: {packages: {tools: 'pip:no-such-distribution'}}",
+            "the Python distribution 'no-such-distribution' is not installed",
+        ),
+        ("arm: {packages: {tools: ''}}", "arm.packages.tools is empty"),
+        (
+            "arm: {locked_positions: {elbow: 0}}",
+            "arm.locked_positions = {'elbow': 0.0}: unknown joint 'elbow'; the model's moving "
+            "joints: l_elbow_flex_joint",
+        ),
+        (
+            "arm: {locked_positions: {l_elbow_flex_joint: 0.5}}",
+            "joint 'l_elbow_flex_joint' = 0.5: must be within [-2.3213, 0.0] rad",
+        ),
+        ("arm: {locked_positions: [elbow]}", "arm.locked_positions = ['elbow']: must be a mapping"),
+        (  # the official PR2 with its torso free: a prismatic joint on the chain
+            "arm: {model: 'package://example-robot-data/robots/pr2_description/urdf/pr2.urdf', "
+            "packages: {example-robot-data: 'pip:example-robot-data'}, base_frame: base_link}",
+            "joint 'torso_lift_joint' is of type 'prismatic': ArmKinematics supports revolute "
+            "joints only (hold it fixed with locked_positions)",
+        ),
+        (
+            "arm: {initial_positions: automatic}",
+            "arm.initial_positions = 'automatic': must be a list of joint positions [rad] or "
+            "'auto'",
+        ),
+        (
+            "arm: {initial_positions: auto}\nplate: {xyz: [2.0, 0.3, 0.65]}",
+            "arm.initial_positions = 'auto': no start posture found from 17 seeds: the tool tip "
+            "cannot reach p_WC(0)",
+        ),
+        (  # a wrist held straight cannot turn the tool to an upside-down plate
+            "arm: {initial_positions: auto, locked_positions: {l_wrist_flex_joint: 0, "
+            "l_wrist_roll_joint: 0, l_forearm_roll_joint: 0}}\nplate: {rpy: [3.14159, 0, 0]}",
+            "arm.initial_positions = 'auto': no start posture found from 17 seeds: the tool tip "
+            "reaches p_WC(0) but z_T cannot be within 15 deg of the plate normal there",
+        ),
+        (
+            "arm: {start_eta0: 0.5}",
+            "arm.start_eta0 = 0.5: not reachable: no posture with eta0 = 0.5 (within 0.001) was "
+            "found; the largest eta0 found with the tool there is 0.131",
+        ),
+        ("arm: {start_eta0: -1}", "arm.start_eta0 = -1.0: must be > 0"),
     ]
 
 
-@pytest.mark.parametrize("index", range(17))
+BAD_INPUT_COUNT = 32
+
+
+def test_every_bad_input_is_checked(tmp_path):
+    assert len(_bad_inputs(tmp_path)) == BAD_INPUT_COUNT
+
+
+@pytest.mark.parametrize("index", range(BAD_INPUT_COUNT))
 def test_bad_configuration_exits_2_with_one_line(tmp_path, index):
     text, message = _bad_inputs(tmp_path)[index]
     config = tmp_path / "config.yaml"
@@ -80,7 +157,8 @@ def test_bad_configuration_exits_2_with_one_line(tmp_path, index):
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith("redres trace: error: ")
     assert message in lines[0], lines[0]
-    assert not (tmp_path / "out" / "summary.json").exists()
+    # Nothing written: the output directory is made only after the model has loaded.
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_rejected_run_leaves_its_output_directory_usable(tmp_path):

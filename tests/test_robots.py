@@ -1,0 +1,200 @@
+"""Published robots by configuration alone (example-robot-data): the official PR2 is our
+PR2's kinematics, each shipped arm traces the curve with its tool pointing at the plate,
+and start postures are solved (``initial_positions: auto``, ``start_eta0``).
+
+Notation: W world, E end-effector frame, T tool tip, C contact frame at the curve's
+start (z_C the plate normal). Positions [m], angles [rad], eta0 [1].
+"""
+
+import copy
+import json
+
+import numpy as np
+import pytest
+from helpers import random_configurations, redres
+
+from redres.diagrams.arm import (
+    START_ETA0_TOLERANCE,
+    arm_kinematics,
+    load_arm,
+    start_posture,
+    start_tilt,
+)
+from redres.diagrams.config import Config, load_config
+from redres.diagrams.initial import seed_box, solve_start_configuration
+from redres.diagrams.tracing import simulate
+from redres.models import model_path
+from redres.systems import measures
+from redres.systems.lissajous_reference import lissajous_point
+
+ARM_CONFIGS = ["pr2_official.yaml", "panda.yaml", "xarm7.yaml"]
+
+
+def _config(name: str | None) -> Config:
+    return load_config(model_path(name)) if name else Config()
+
+
+def _curve_start(config: Config):
+    return lissajous_point(0.0, config.lissajous, config.X_WP)
+
+
+# ------------------------------------------------------------ the official PR2
+def test_the_official_pr2_has_our_pr2s_kinematics():
+    ours = arm_kinematics(Config())
+    official, model = load_arm(_config("pr2_official.yaml"))
+    assert official.joint_names == ours.joint_names
+    assert model.locked_positions["torso_lift_joint"] == 0.0
+    # 23 joints held fixed: the torso, the head (2), the laser tilt, the right arm (7)
+    # and both grippers (6 each, 4 of them mimics); the casters are fixed in pr2.urdf.
+    assert official.plant.num_positions() == 7 and len(model.locked_positions) == 23
+    np.testing.assert_allclose(official.chain.fixed, ours.chain.fixed, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(official.chain.axes, ours.chain.axes, rtol=0, atol=1e-12)
+    for q in random_configurations(ours, 20, seed=3):
+        a, b = official.evaluate(q), ours.evaluate(q)
+        np.testing.assert_allclose(a.p_WT, b.p_WT, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.J, b.J, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.H, b.H, rtol=0, atol=1e-12)
+    # pr2.urdf's shoulder pan limits are 1.84e-6 rad lower (-0.714601836603 against
+    # -0.7146); the others are the same.
+    np.testing.assert_allclose(
+        official.position_lower_limits, ours.position_lower_limits, atol=2e-6
+    )
+    np.testing.assert_allclose(
+        official.position_upper_limits, ours.position_upper_limits, atol=2e-6
+    )
+
+
+def test_the_official_pr2_traces_the_curve_as_our_pr2():
+    """Same task, same start: the tracking error, eta0, eta2 and the ratios agree."""
+    runs = {}
+    for name in (None, "pr2_official.yaml"):
+        config = _config(name)
+        config.simulation.duration = 3.0
+        runs[name] = simulate(config).summary
+    ours, official = runs[None], runs["pr2_official.yaml"]
+    assert official.model["meshes"]["left_out"] == 0 and official.warnings == ours.warnings
+    for section in ("tracking_error_m", "eta0", "eta2", "alpha_x", "beta_z", "cos_phi"):
+        for stat in ("min", "max", "mean", "initial", "final"):
+            a, b = getattr(getattr(official, section), stat), getattr(getattr(ours, section), stat)
+            assert a == pytest.approx(b, rel=1e-9, abs=1e-15), f"{section}.{stat}"
+
+
+# --------------------------------------------------------------- every arm
+@pytest.fixture(scope="module")
+def traces(tmp_path_factory):
+    """``redres trace`` of each shipped arm config, as a user runs it (3 s, no recording)."""
+    out = {}
+    for name in ARM_CONFIGS:
+        folder = tmp_path_factory.mktemp(name.split(".")[0])
+        proc = redres(
+            "trace", "--config", f"models/{name}", "--duration", "3", "--no-record",
+            "--out", folder / "run",
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        out[name] = json.loads((folder / "run" / "summary.json").read_text())
+    return out
+
+
+@pytest.mark.parametrize("name", ARM_CONFIGS)
+def test_each_shipped_arm_traces_the_curve_within_its_bounds(traces, name):
+    s = traces[name]
+    c = s["config"]["controller"]
+    assert s["complete"] and s["warnings"] == []
+    assert s["solver"]["failures"] == 0 and s["solver"]["fallback_ticks"] == 0
+    assert s["model"]["meshes"]["left_out"] == 0
+    assert s["model"]["meshes"]["converted"] + s["model"]["meshes"]["from_cache"] > 0
+    # The lag of a first-order tracker without feed-forward: |v_WC|max / k1 = 0.36 mm.
+    assert s["tracking_error_m"]["max"] < 0.5e-3
+    assert s["eta0"]["min"] >= c["b0"] and s["eta2"]["min"] >= c["b2"]
+
+
+@pytest.mark.parametrize("name", ["panda.yaml", "xarm7.yaml"])
+def test_the_tool_points_at_the_plate(traces, name):
+    """The hand's (flange's) approach axis z_E points down into the plate: z_T, which
+    the cone keeps along the plate normal, is -z_E; and the posture solved for
+    ``auto`` is in summary.json's config."""
+    config = _config(name)
+    q0 = np.array(traces[name]["config"]["arm"]["initial_positions"], dtype=float)
+    assert config.arm.initial_positions == "auto" and q0.shape == (7,)
+    kin = arm_kinematics(config)
+    R_WT = kin.tool_pose(q0).rotation().matrix()
+    R_WE = R_WT @ config.X_ET.rotation().matrix().T
+    z_C = _curve_start(config).z_C
+    assert R_WE[:, 2] @ z_C <= -np.cos(start_tilt(config) + 1e-6)
+    eta0 = measures.manipulability(kin.evaluate(q0).J)
+    assert traces[name]["eta0"]["initial"] == pytest.approx(eta0, rel=1e-9)
+
+
+# ------------------------------------------------------------- start postures
+def _check_on_the_curve_start(config, kin, q):
+    reference = _curve_start(config)
+    X_WT = kin.tool_pose(q)
+    assert np.linalg.norm(X_WT.translation() - reference.p_WC) <= 1e-5  # [m]
+    tilt = np.arccos(np.clip(X_WT.rotation().matrix()[:, 2] @ reference.z_C, -1.0, 1.0))
+    assert tilt <= start_tilt(config) + 1e-6
+    assert kin.within_limits(q)
+
+
+@pytest.mark.parametrize("name", [None, "panda.yaml", "xarm7.yaml"])
+def test_auto_start_is_the_least_singular_posture_found(name):
+    config = _config(name)
+    config.arm.initial_positions = "auto"
+    kin = arm_kinematics(config)
+    q = start_posture(config, kin)
+    _check_on_the_curve_start(config, kin, q)
+    eta0 = measures.manipulability(kin.evaluate(q).J)
+    # Postures nearest other random seeds, with the same constraints, are more singular.
+    reference = _curve_start(config)
+    rng = np.random.default_rng(12345)
+    lower, upper = seed_box(kin)
+    others = []
+    for _ in range(6):
+        q_other, ok = solve_start_configuration(
+            kin, reference.p_WC, reference.z_C, rng.uniform(lower, upper),
+            max_tilt=start_tilt(config),
+        )  # fmt: skip
+        if ok:
+            others.append(measures.manipulability(kin.evaluate(q_other).J))
+    assert others and eta0 >= max(others)
+
+
+def test_start_at_the_papers_eta0_on_our_pr2():
+    """The paper's Fig. 2 starts at eta0 = 0.023."""
+    config = Config()
+    config.arm.start_eta0 = 0.023
+    kin = arm_kinematics(config)
+    q = start_posture(config, kin)
+    _check_on_the_curve_start(config, kin, q)
+    assert abs(measures.manipulability(kin.evaluate(q).J) - 0.023) <= START_ETA0_TOLERANCE
+    # The nearest to initial_positions: nearer than postures with the same eta0 found
+    # nearest random seeds.
+    q_given = np.array(config.arm.initial_positions)
+    reference = _curve_start(config)
+    rng = np.random.default_rng(7)
+    lower, upper = seed_box(kin)
+    for _ in range(3):
+        q_seed = rng.uniform(lower, upper)
+        q_other, ok = solve_start_configuration(
+            kin, reference.p_WC, reference.z_C, q_seed, max_tilt=start_tilt(config),
+            eta0=0.023,
+        )  # fmt: skip
+        if ok:
+            assert np.linalg.norm(q - q_given) <= np.linalg.norm(q_other - q_given) + 1e-9
+
+
+def test_start_eta0_reaches_summary_json(tmp_path):
+    config = tmp_path / "eta.yaml"
+    config.write_text("arm: {start_eta0: 0.023}\n")
+    proc = redres(
+        "trace", "--config", config, "--duration", "0.5", "--no-record", "--out", tmp_path / "o"
+    )
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert abs(s["eta0"]["initial"] - 0.023) <= START_ETA0_TOLERANCE
+    assert s["config"]["arm"]["start_eta0"] == 0.023
+    # The solved posture is recorded: the summary's config reruns the same start.
+    rerun = copy.deepcopy(Config())
+    rerun.arm.initial_positions = s["config"]["arm"]["initial_positions"]
+    rerun.arm.start_eta0 = 0.023
+    kin = arm_kinematics(rerun)
+    np.testing.assert_array_equal(start_posture(rerun, kin), rerun.arm.initial_positions)
