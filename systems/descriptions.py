@@ -330,9 +330,12 @@ def _blank(data: bytes, element: _Element) -> tuple[int, int, bytes]:
 _FILENAME = re.compile(rb"""(\bfilename\s*=\s*)(["'])(.*?)\2""", re.S)
 
 
-def _prepare_text(path: Path, package_map: PackageMap, mesh_cache: Path | None) -> _Prepared:
-    """The description's text with meshes Drake reads, and no collision, transmission,
-    gazebo or mimic elements (module docstring); every other byte as in the file."""
+def _prepare_text(
+    path: Path, package_map: PackageMap, mesh_cache: Path | None, visuals: bool = True
+) -> _Prepared:
+    """The description's text with meshes Drake reads (when ``visuals``), and no
+    collision, transmission, gazebo or mimic elements (module docstring); every other
+    byte as in the file."""
     file_type = path.suffix.lower().lstrip(".")
     try:
         data = path.read_bytes()
@@ -357,7 +360,7 @@ def _prepare_text(path: Path, package_map: PackageMap, mesh_cache: Path | None) 
                 _number(a.get("offset", ""), 0.0),
             )
             edits.append(_blank(data, element))
-        elif _is_visual_mesh_uri(element, urdf):
+        elif visuals and _is_visual_mesh_uri(element, urdf):
             visual = _inside(element, "visual")
             uri = element.attrs.get("filename", "") if urdf else element.text.strip()
             if not uri:
@@ -528,7 +531,9 @@ def add_arm_model(
     model = ArmModel(path=path)
     prepared = None
     if path.suffix.lower() in (".urdf", ".sdf"):
-        prepared = _prepare_text(path, package_map, mesh_cache)
+        # A plant without a SceneGraph ignores geometry: its meshes need no files then.
+        visuals = plant.geometry_source_is_registered()
+        prepared = _prepare_text(path, package_map, mesh_cache, visuals)
         model.meshes = prepared.meshes
         model.warnings.extend(prepared.warnings)
     parser = Parser(plant)

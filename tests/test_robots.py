@@ -64,6 +64,24 @@ def test_the_official_pr2_has_our_pr2s_kinematics():
     )
 
 
+def test_the_issues_first_call_works():
+    """Kinematics alone (no SceneGraph: meshes not needed), the file as published, the
+    torso as the base: every joint off the left arm held fixed."""
+    from redres.systems.descriptions import resolve_package_directory
+    from redres.systems.kinematics import ArmKinematics
+
+    pr2 = resolve_package_directory("pip:example-robot-data") / "robots/pr2_description/urdf"
+    kin = ArmKinematics.from_file(
+        pr2 / "pr2.urdf", "l_gripper_tool_frame", base_frame="torso_lift_link"
+    )
+    ours = ArmKinematics.from_file(
+        model_path("pr2_left_arm.urdf"), "l_gripper_tool_frame", base_frame="torso_lift_link"
+    )
+    assert kin.plant.num_positions() == 7
+    q = random_configurations(ours, 1, seed=1)[0]
+    np.testing.assert_allclose(kin.evaluate(q).J, ours.evaluate(q).J, rtol=0, atol=1e-12)
+
+
 def test_the_official_pr2_traces_the_curve_as_our_pr2():
     """Same task, same start: the tracking error, eta0, eta2 and the ratios agree."""
     runs = {}
