@@ -633,7 +633,7 @@ def _lock_joints(
         if int(base_body.index()) not in bodies:
             raise KinematicsError(
                 f"base frame '{base_frame}' is not on the path from the model's root to "
-                f"'{end_effector_frame}': weld a body between them",
+                f"'{end_effector_frame}': name a frame between them",
                 "base_frame",
             )
         chain = path[bodies.index(int(base_body.index())) :]

@@ -54,14 +54,17 @@ def test_the_official_pr2_has_our_pr2s_kinematics():
         np.testing.assert_allclose(a.p_WT, b.p_WT, rtol=0, atol=1e-12)
         np.testing.assert_allclose(a.J, b.J, rtol=0, atol=1e-12)
         np.testing.assert_allclose(a.H, b.H, rtol=0, atol=1e-12)
-    # pr2.urdf's shoulder pan limits are 1.84e-6 rad lower (-0.714601836603 against
-    # -0.7146); the others are the same.
-    np.testing.assert_allclose(
-        official.position_lower_limits, ours.position_lower_limits, atol=2e-6
-    )
-    np.testing.assert_allclose(
-        official.position_upper_limits, ours.position_upper_limits, atol=2e-6
-    )
+    # pr2.urdf's shoulder pan limits are both 1.84e-6 rad lower (-0.714601836603 and
+    # 2.285398163397 against -0.7146 and 2.2854); the other position limits are equal.
+    for official_limit, our_limit in (
+        (official.position_lower_limits, ours.position_lower_limits),
+        (official.position_upper_limits, ours.position_upper_limits),
+    ):
+        np.testing.assert_allclose(official_limit, our_limit, rtol=0, atol=2e-6)
+    # Its velocity limits are 0.6 times the nominal ones of method.md (ours): 2.088
+    # against 3.48 rad/s for the pan. The task's joint rates stay far below either (at
+    # most 0.011 rad/s over the default run's whole curve, measured).
+    np.testing.assert_allclose(official.velocity_limits, 0.6 * ours.velocity_limits, rtol=1e-12)
 
 
 def test_the_issues_first_call_works():
