@@ -43,16 +43,18 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Integrator, LogVectorOutput, Multiplexer
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
-from redres.diagrams.arm import AddArmModel, arm_kinematics, check_initial_positions
+from redres.diagrams.arm import AddArmModel, arm_kinematics, start_posture, with_start_posture
 from redres.diagrams.config import Config, validate_config
 from redres.diagrams.logs import LogChunk, MemoryLogSink, RunLogs
 from redres.diagrams.summary import RunSummary, SummaryAccumulator
+from redres.systems.descriptions import ArmModel
 from redres.systems.diffik_controller import DiffIkController
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.lissajous_reference import LissajousReference, lissajous_point
@@ -69,7 +71,9 @@ __all__ = [
     "AddVisualization",
     "DrawToolPath",
     "FinishRecording",
+    "BuildTracingDiagram",
     "MakeTracingDiagram",
+    "TracingDiagram",
     "TracingRun",
     "column_names",
     "reference_polyline",
@@ -106,6 +110,7 @@ class ArmPorts:
     position: OutputPort  # q [rad]
     velocity: OutputPort  # qdot [rad/s]
     command: object  # the InputPort of the commanded velocity [rad/s]
+    model: ArmModel | None = None  # what the description loaded (warnings, locked joints)
 
 
 def _add_task_geometry(plant: MultibodyPlant, config: Config) -> None:
@@ -140,11 +145,11 @@ def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
         plant.set_name("plant")
         plant.RegisterAsSourceForSceneGraph(scene_graph)
     plant.set_name("plant")
-    AddArmModel(plant, config)
+    model = AddArmModel(plant, config)
     _add_task_geometry(plant, config)
     plant.Finalize()
     kin = arm_kinematics(config, plant)
-    q0 = check_initial_positions(config, kin)
+    q0 = start_posture(config, kin)
     n = kin.num_joints
     if mode == "kinematic":
         # Ideal velocity tracking: q is the integral of the command.
@@ -162,7 +167,7 @@ def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
         builder.Connect(command.get_output_port(0), arm.get_input_port())
         return ArmPorts(
             plant, scene_graph, kin, q0, arm.get_output_port(), command.get_output_port(0),
-            command.get_input_port(),
+            command.get_input_port(), model,
         )  # fmt: skip
     plant.SetDefaultPositions(q0)
     desired = builder.AddNamedSystem("desired_position", Integrator(n))
@@ -191,7 +196,7 @@ def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
     builder.Connect(plant.get_state_output_port(), split.get_input_port())
     return ArmPorts(
         plant, scene_graph, kin, q0, split.GetOutputPort("y0"), split.GetOutputPort("y1"),
-        command.get_input_port(),
+        command.get_input_port(), model,
     )  # fmt: skip
 
 
@@ -255,10 +260,19 @@ def AddLoggers(builder: DiagramBuilder, sources: dict[str, OutputPort], period: 
 
 
 def AddVisualization(
-    builder: DiagramBuilder, scene_graph: SceneGraph, meshcat: Meshcat, config: Config, p_WT0
+    builder: DiagramBuilder,
+    scene_graph: SceneGraph,
+    meshcat: Meshcat,
+    config: Config,
+    p_WT0,
+    p_WB: np.ndarray | None = None,
 ) -> MeshcatVisualizer:
     """The Meshcat visualizer (illustration role, at the recording's frame rate), the
-    reference curve drawn in blue and the camera aimed at the arm and plate."""
+    reference curve drawn in blue and the camera aimed at the arm and plate.
+
+    ``p_WT0``: the tool tip at the start [m]; ``p_WB`` (k, 3): the origins of the robot's
+    drawn bodies at the start [m], kept in view too (a whole robot, not only its arm).
+    """
     params = MeshcatVisualizerParams()
     params.publish_period = 1.0 / config.recording.frames_per_second
     params.role = Role.kIllustration
@@ -271,10 +285,26 @@ def AddVisualization(
     # middle from the front-left and above, from 1.6 times their spread.
     points = np.vstack((np.zeros(3), p_WT0, p_WP))
     target = points.mean(axis=0)
+    if p_WB is not None and len(p_WB):
+        points = np.vstack((points, p_WB))
     spread = max(float(np.max(np.linalg.norm(points - target, axis=1))), 0.3)
     direction = np.array([1.0, 0.8, 0.6]) / np.linalg.norm([1.0, 0.8, 0.6])
     meshcat.SetCameraPose(target + 1.6 * spread * direction + np.array([0, 0, 0.2]), target)
     return visualizer
+
+
+def _drawn_bodies(arm: ArmPorts) -> np.ndarray:
+    """The origins [m] in W of the bodies of the robot that have visual geometry, at q0."""
+    plant = arm.plant
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, arm.q0)
+    world = int(plant.world_body().index())
+    points = [
+        plant.EvalBodyPoseInWorld(context, plant.get_body(i)).translation()
+        for i in (BodyIndex(k) for k in range(plant.num_bodies()))
+        if int(i) != world and plant.GetVisualGeometriesForBody(plant.get_body(i))
+    ]
+    return np.array(points).reshape(-1, 3)
 
 
 def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagram:
@@ -286,6 +316,20 @@ def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagra
     mode's ``joint_controller``, the loggers ``<name>_logger`` for LOG_NAMES, and
     ``meshcat_visualizer`` when ``meshcat`` is given.
     """
+    return BuildTracingDiagram(config, meshcat).diagram
+
+
+@dataclass
+class TracingDiagram:
+    """The tracing diagram and what its arm loaded (``ArmPorts``: the start posture
+    ``q0`` and the description's ``model`` report)."""
+
+    diagram: Diagram
+    arm: ArmPorts
+
+
+def BuildTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> TracingDiagram:
+    """:func:`MakeTracingDiagram`, with the arm's start posture and model report."""
     validate_config(config)
     builder = DiagramBuilder()
     arm = AddArm(builder, config)
@@ -304,10 +348,11 @@ def MakeTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Diagra
     }
     AddLoggers(builder, sources, config.control_period)
     if meshcat is not None:
-        AddVisualization(builder, arm.scene_graph, meshcat, config, arm.kin.evaluate(arm.q0).p_WT)
+        p_WT0 = arm.kin.evaluate(arm.q0).p_WT
+        AddVisualization(builder, arm.scene_graph, meshcat, config, p_WT0, _drawn_bodies(arm))
     diagram = builder.Build()
     diagram.set_name("tracing")
-    return diagram
+    return TracingDiagram(diagram, arm)
 
 
 #: The reference curve is drawn in blue, the tool's path in red.
@@ -458,7 +503,10 @@ def simulate(
     Ctrl-C stops the run cleanly between chunks: what was simulated is returned with
     ``complete = False``.
     """
-    diagram = MakeTracingDiagram(config, meshcat)
+    built = BuildTracingDiagram(config, meshcat)
+    diagram = built.diagram
+    # The summary records the start posture the run had (solved for "auto").
+    config = with_start_posture(config, built.arm.q0)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(config.simulation.simulator, simulator)
     if live and meshcat is None:
@@ -470,7 +518,7 @@ def simulate(
     memory = None
     if log_sink is None:
         memory = log_sink = MemoryLogSink(column_names(n))
-    summary = SummaryAccumulator(config)
+    summary = SummaryAccumulator(config, built.arm.model)
     tool_path = _ToolPath(config.recording.frames_per_second, config.control_period)
     context = simulator.get_context()
     drain = _LogDrain(diagram, context)
