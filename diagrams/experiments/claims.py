@@ -168,14 +168,15 @@ def _pairs(data: ConditionData, a: str, b: str, metric: str) -> tuple[list, int]
     return out, excluded
 
 
-def _climb_pairs(data: ConditionData, value: Callable[[dict], float | None]):
-    """``value(climbs of a start)`` per start whose climbs all ran."""
+def _climb_pairs(data: ConditionData, uses: Sequence[str], value: Callable[[dict], float]):
+    """``value(climbs of a start)`` per start whose climbs ``uses`` all ran; and how many
+    of those climbs stopped at their iteration cap."""
     out, excluded, capped = [], 0, 0
     for climbs in data.climbs:
-        if not climbs or any(c is None for c in climbs.values()):
+        if not climbs or any(climbs.get(k) is None for k in uses):
             excluded += 1
             continue
-        capped += sum(1 for c in climbs.values() if c["stopped_because"] == "max_iterations")
+        capped += sum(1 for k in uses if climbs[k]["stopped_because"] == "max_iterations")
         out.append(value(climbs))
     return out, excluded, capped
 
@@ -201,7 +202,9 @@ def claim_fig2_eta0_rises(data: ConditionData) -> Claim | None:
     if not data.climbs:
         return None
     diffs, excluded, capped = _climb_pairs(
-        data, lambda c: c["eta0_analytic"]["final"]["eta0"] - c["eta0_analytic"]["initial"]["eta0"]
+        data,
+        ["eta0_analytic"],
+        lambda c: c["eta0_analytic"]["final"]["eta0"] - c["eta0_analytic"]["initial"]["eta0"],
     )
     return _comparative(
         "fig2_eta0_rises",
@@ -222,8 +225,15 @@ def claim_fig4_analytic_beats_numeric(data: ConditionData) -> Claim | None:
         return None
     diffs, excluded, capped = _climb_pairs(
         data,
+        ["eta0_analytic", "eta0_numeric"],
         lambda c: c["eta0_analytic"]["final"]["eta0"] - c["eta0_numeric"]["final"]["eta0"],
     )
+    finals = [c["eta0_analytic"]["final"]["eta0"] for c in data.climbs if c.get("eta0_analytic")]
+    size = ""
+    if diffs and finals:
+        share = 100 * float(np.mean(diffs)) / float(np.mean(finals))
+        paper = 100 * (PAPER["fig4_eta0_analytic"] / PAPER["fig4_eta0_numeric"] - 1)
+        size = f" The mean gap is {share:.3g} % of eta0 (the paper's: {paper:.0f} %)."
     return _comparative(
         "fig4_analytic_beats_numeric",
         "Fig. 4",
@@ -235,7 +245,7 @@ def claim_fig4_analytic_beats_numeric(data: ConditionData) -> Claim | None:
         "The difference is the analytic climb's final eta0 minus the numeric climb's, from "
         "each start. Both climbs take the same QP steps with backtracking and stop when no "
         "step along their gradient improves eta0; the forward-difference error (O(0.01) "
-        "rad) shows only as the small gap between the two optima." + _capped_note(capped),
+        "rad) shows only as the gap between the two optima." + size + _capped_note(capped),
     )
 
 
@@ -245,6 +255,7 @@ def _fig5(name: str) -> Callable[[ConditionData], Claim | None]:
             return None
         diffs, excluded, capped = _climb_pairs(
             data,
+            [f"{name}_analytic", "eta0_analytic"],
             lambda c: c[f"{name}_analytic"]["final"][name] - c["eta0_analytic"]["final"][name],
         )
         pd, pe = PAPER[f"fig5_{name}"]

@@ -325,14 +325,17 @@ def _climb_record(result: dict) -> dict:
 def judge(data: dict) -> dict:
     """The claims (from the base condition) and the conditions study, from ``data``."""
     d = data["data"]
+    base_claims = evaluate_claims(
+        ConditionData(d["runs"]["base"], d["climbs"].get("base", []), d["bounds"]["base"])
+    )
+    # The conditions study compares like with like: every condition, the base included,
+    # on the same first condition_starts starts.
+    k = data["settings"]["condition_starts"]
     verdicts: dict[str, dict] = {}
-    base_claims = None
     for name in d["conditions"]:
         claims = evaluate_claims(
-            ConditionData(d["runs"][name], d["climbs"].get(name, []), d["bounds"][name])
+            ConditionData(d["runs"][name][:k], d["climbs"].get(name, [])[:k], d["bounds"][name])
         )
-        if name == "base":
-            base_claims = claims
         for c in claims:
             verdicts.setdefault(c.key, {})[name] = (c.verdict, c.effect)
     study = {}
@@ -461,7 +464,7 @@ def _mechanism(data: dict) -> list[str]:
         w1 = params.get("controller.w1")
         if name != "base" and w1 is None:
             continue
-        runs = d["runs"][name]
+        runs = d["runs"][name][: data["settings"]["condition_starts"]]
         eff = data["conditions"]["claims"].get("fig7_tracking_method_1", {}).get("effects", {})
         e = eff.get(name)
         slack = [r["0"]["nu1_norm_max"] for r in runs if r.get("0")]
@@ -478,7 +481,7 @@ def _mechanism(data: dict) -> list[str]:
         "resists, the optimum trades w1 |nu1|^2 against it, so the softer the row (small w1), "
         "the more of the push ends up as tracking error. The runs:",
         "",
-        "| w1 | method 1 - method 0, rms [mm] (95 % CI) | max |nu1| method 0 / 1 [m/s] | "
+        "| w1 | method 1 - method 0, rms [mm] (95 % CI) | max \\|nu1\\| method 0 / 1 [m/s] | "
         "rms method 0 [mm] |",
         "|---|---|---|---|",
     ]

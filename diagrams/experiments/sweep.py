@@ -33,6 +33,8 @@ from redres.diagrams.arm import check_arm
 from redres.diagrams.config import (
     Config,
     ConfigError,
+    _fields,
+    _is_schema,
     _Loader,
     config_from_data,
     config_to_dict,
@@ -158,27 +160,30 @@ class SweepSpec:
         return out
 
 
-def _set(data: dict, key: str, value, base: dict) -> None:
-    """``data[a][b] = value`` for ``key = "a.b"`` (nested sections created as needed)."""
+def _set(data: dict, key: str, value) -> None:
+    """``data[a][b] = value`` for ``key = "a.b"``, the key checked against the
+    configuration's schema (nested sections created as needed)."""
     parts = key.split(".")
-    node, ref = data, base
-    for i, part in enumerate(parts[:-1]):
-        if not isinstance(ref, dict) or part not in ref:
+    schema, node = Config, data
+    for i, part in enumerate(parts):
+        names = _fields(schema)
+        if part not in names:
             raise ConfigError(f"unknown key '{'.'.join(parts[: i + 1])}' (in {key})")
+        if i == len(parts) - 1:
+            node[part] = value
+            return
+        schema = names[part]
+        if not _is_schema(schema):
+            raise ConfigError(f"unknown key '{key}': {'.'.join(parts[: i + 1])} has no keys")
         node = node.setdefault(part, {})
-        ref = ref[part]
-    if not isinstance(ref, dict) or parts[-1] not in ref:
-        raise ConfigError(f"unknown key '{key}'")
-    node[parts[-1]] = value
 
 
 def apply_overrides(base: Config, params: dict, source: str = "sweep") -> Config:
     """``base`` with the dotted keys of ``params`` set, validated (ConfigError naming the
     key and value otherwise)."""
-    base_data = config_to_dict(base)
     data = yaml.load(dump_config(base), Loader=_Loader)
     for key, value in params.items():
-        _set(data, key, value, base_data)
+        _set(data, key, value)
     return config_from_data(data, source)
 
 
