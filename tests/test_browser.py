@@ -31,9 +31,24 @@ if CHROMIUM is None:
 WIDTH, HEIGHT = 800, 600
 
 
-def screenshot(html: Path, png: Path) -> np.ndarray:
+def screenshot(html: Path, png: Path, attempts: int = 3) -> np.ndarray:
+    """A headless Chromium screenshot of ``html``. Chromium now and then hangs at start
+    (seen once in a full suite: 180 s without a frame, 18 s when run again): each try
+    gets 90 s, and a hung one is tried again in a fresh profile."""
+    for attempt in range(attempts):
+        try:
+            proc = _chromium(html, png)
+            break
+        except subprocess.TimeoutExpired:
+            if attempt == attempts - 1:
+                raise
+    assert png.is_file(), proc.stderr[-2000:]
+    return np.asarray(Image.open(png).convert("RGB"), dtype=int)
+
+
+def _chromium(html: Path, png: Path) -> subprocess.CompletedProcess:
     with tempfile.TemporaryDirectory() as profile:
-        proc = subprocess.run(
+        return subprocess.run(
             [
                 CHROMIUM,
                 "--headless",
@@ -54,10 +69,8 @@ def screenshot(html: Path, png: Path) -> np.ndarray:
             ],
             capture_output=True,
             text=True,
-            timeout=180,
+            timeout=90,
         )
-    assert png.is_file(), proc.stderr[-2000:]
-    return np.asarray(Image.open(png).convert("RGB"), dtype=int)
 
 
 @pytest.mark.parametrize(

@@ -232,4 +232,5 @@ def test_static_claims_from_climbs_of_many_starts():
 def test_a_climb_stopped_at_its_cap_is_reported():
     data = ConditionData(climbs=[_climbs(0.01, 1e-3, 0.02, capped=True) for _ in range(4)])
     reason = _claims(data)["fig5_alpha_z"].reason
-    assert "12 of the climbs stopped at their iteration cap" in reason
+    assert "4 of the climbs stopped at their iteration cap" in reason  # its own, per start
+    assert "iteration cap" not in _claims(data)["fig4_analytic_beats_numeric"].reason
