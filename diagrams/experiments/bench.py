@@ -553,7 +553,7 @@ def run_bench(out: Path, quick: bool) -> dict:
     data["simulation"] = simulation_benchmarks(quick, jobs=2)
     data["bench_wall_s"] = time.perf_counter() - started
     write_json(out / "bench.json", data)
-    atomic_write_text(out / "bench.md", bench_table(data))
+    atomic_write_text(out / "bench.md", benchmarks_markdown(data))
     return data
 
 
@@ -672,3 +672,68 @@ def bench_table(data: dict) -> str:
             f"wall [s] | {c['wall_s']:.1f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def benchmarks_markdown(data: dict) -> str:
+    """docs/benchmarks.md: what is measured and how, the targets against their figures,
+    then every table of bench.md -- every number from ``data`` (bench.json)."""
+    sim = data["simulation"]
+    lines = [
+        "# Benchmarks",
+        "",
+        "How fast redres is, measured by `redres bench` against baselines measured **in the "
+        "same process and run**: Drake's own C++ `DoDifferentialInverseKinematics` for the "
+        "controller tick and the closed-loop simulation, Drake's `AutoDiffXd` plant (and "
+        "central differences) for dJ/dq. The machines here are shared and noisy, so every "
+        "timing is the per-call time over a batch of the same PR2 configurations, the "
+        "batches of all benchmarks interleaved over rounds, reported as {median, p10, p90}; "
+        "the ratios are ratios of medians from one run. This page is generated from "
+        "[bench.json](bench.json) (`benchmarks_markdown` in `diagrams/experiments/bench.py`).",
+        "",
+        "Rerun: `.venv/bin/redres bench --out results/bench` (`--quick`: fewer rounds, no "
+        "full-length runs).",
+        "",
+        "## Against the targets",
+        "",
+        "| target | measured |",
+        "| --- | --- |",
+        f"| controller tick at most 1.0x (at least 1.3x) Drake's DiffIK | "
+        f"{data['ratio_tick_vs_diffik']:.2f}x on consecutive closed-loop ticks "
+        f"({data['controller_tick_us']['median']:.1f} us against "
+        f"{data['diffik_tick_us']['median']:.1f} us); {data['ratio_tick_vs_diffik_random']:.2f}x "
+        f"on random configurations ({data['controller_tick_random_us']['median']:.1f} us against "
+        f"{data['diffik_tick_random_us']['median']:.1f} us) |",
+        f"| closed-loop simulation tick at most 2.0x DiffIK | "
+        f"{data['ratio_simulation_tick_vs_diffik']:.2f}x "
+        f"({data['simulation_tick_us']['median']:.1f} us per control tick) |",
+        f"| analytic dJ/dq against the AutoDiffXd Jacobian | "
+        f"{data['speedup_analytic_vs_autodiff']:.1f}x faster |",
+    ]
+    if "full_length_run" in sim:
+        f = sim["full_length_run"]
+        lines.append(
+            f"| a full-length kinematic run at least 35x real time | "
+            f"{f['real_time_factor']:.1f}x (recorded; the simulation's own wall time "
+            f"{f['simulate_wall_s']:.1f} s, the whole command {f['wall_s']:.1f} s) |"
+        )
+    if "full_comparison" in sim:
+        c = sim["full_comparison"]
+        lines.append(
+            f"| the full 3-method comparison (3 x {c['simulated_s_each']:g} s, 2 workers) in at "
+            f"most 40 s | {c['wall_s']:.1f} s (the whole `redres compare` command, Dask cluster "
+            "included) |"
+        )
+    lines += [
+        "",
+        'What stands between the tick and 1.0x: the table "where the time goes" below. The '
+        "QP piece is pybind calls into Drake (the pieces' rows written into the stacked "
+        "constraint, its and the cost's `UpdateCoefficients`, `OsqpSolver.Solve`, reading "
+        "the result) and OSQP itself, which Drake's `OsqpSolver` sets up anew on every call "
+        "(a new workspace: scaling, factorisation); DiffIK does the same work in C++ without "
+        "the Python calls between the pieces.",
+        "",
+        "## Results",
+        "",
+        bench_table(data),
+    ]
+    return "\n".join(lines)
