@@ -76,6 +76,7 @@ def test_a_killed_worker_has_its_run_redone_and_the_sweep_completes(tmp_path):
     assert marker.is_file()  # a worker did die, in the middle of a run
     data = _data(out)
     assert data["complete"] and [r["status"] for r in data["runs"]] == ["done", "done"]
+    assert not list(out.rglob(".redres-job-*"))  # the killed run's partial folder is gone
 
 
 def test_a_failing_run_is_reported_and_the_others_go_on(tmp_path):
@@ -132,6 +133,7 @@ def test_ctrl_c_keeps_every_finished_run(tmp_path):
     assert 1 <= len(done) < 8
     for r in done:
         assert (out / "runs" / r["id"] / "summary.json").is_file()
+    assert not list(out.rglob(".redres-job-*"))  # nothing half-written left
     assert "Traceback" not in stderr
 
 

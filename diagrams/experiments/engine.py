@@ -117,15 +117,32 @@ class JobOutcome:
         return self.summary is not None
 
 
-def run_job(job) -> dict[str, bytes]:
-    """In a worker: ``job`` in a temporary directory; returns the files it keeps."""
-    with tempfile.TemporaryDirectory(prefix="redres-job-") as tmp:
+def run_job(job, shared_filesystem: bool = False) -> dict[str, bytes]:
+    """In a worker: ``job`` in a temporary directory; returns the files it keeps.
+
+    With ``shared_filesystem`` (a local cluster: the workers see the client's folders),
+    the temporary directory sits beside ``job.out``, the files are renamed into place
+    here, and only the result file's bytes travel back."""
+    parent = None
+    if shared_filesystem:
+        job.out.parent.mkdir(parents=True, exist_ok=True)
+        parent = job.out.parent
+    with tempfile.TemporaryDirectory(prefix=".redres-job-", dir=parent) as tmp:
         job.run(Path(tmp))
-        return {
-            path.name: path.read_bytes()
+        files = [
+            path
             for path in sorted(Path(tmp).iterdir())
             if path.is_file() and not path.name.startswith(".") and job.keep(path.name)
-        }
+        ]
+        if not shared_filesystem:
+            return {path.name: path.read_bytes() for path in files}
+        job.out.mkdir(parents=True, exist_ok=True)
+        result = None
+        for path in sorted(files, key=lambda p: p.name == job.result_file):
+            if path.name == job.result_file:
+                result = path.read_bytes()
+            os.replace(path, job.out / path.name)  # the result file last
+        return {job.result_file: result}
 
 
 def write_job_files(out: Path, files: dict[str, bytes], last: str) -> None:
@@ -219,8 +236,11 @@ class Engine:
 
         self._start()
         client = self._client
+        local = self._cluster is not None
         futures = {
-            client.submit(run_job, job, pure=False, retries=0, key=f"{job.label}-{id(job)}"): i
+            client.submit(
+                run_job, job, local, pure=False, retries=0, key=f"{job.label}-{id(job)}"
+            ): i
             for i, job in enumerate(jobs)
         }
         outcomes = [JobOutcome(job) for job in jobs]
@@ -234,7 +254,8 @@ class Engine:
                 outcome = outcomes[i]
                 try:
                     files = future.result()
-                    write_job_files(outcome.job.out, files, outcome.job.result_file)
+                    if not local:  # a remote cluster's files travel back
+                        write_job_files(outcome.job.out, files, outcome.job.result_file)
                     outcome.summary = outcome.job.result(files[outcome.job.result_file])
                 except OutputError:
                     raise
@@ -249,6 +270,9 @@ class Engine:
             complete = False
             for future in futures:
                 future.cancel()
+        finally:
+            if local:
+                _remove_partial_jobs(jobs)
         return outcomes, complete
 
 
@@ -260,6 +284,16 @@ def _quiet_dask() -> None:
 
     dask.config.set({"distributed.logging.distributed": "critical"})
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+
+def _remove_partial_jobs(jobs) -> None:
+    """The temporary folders of jobs that did not finish (a worker killed mid-run, or
+    Ctrl-C) are removed: nothing half-written stays."""
+    import shutil
+
+    for parent in {job.out.parent for job in jobs}:
+        for tmp in parent.glob(".redres-job-*"):
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def report_failure(outcome: JobOutcome) -> None:

@@ -16,6 +16,7 @@ import numpy as np  # noqa: E402
 
 from redres.diagrams.experiments.outputs import atomic_write  # noqa: E402
 from redres.systems.measure_evaluator import MEASURE_NAMES  # noqa: E402
+from redres.systems.plate_motion import plate_pose  # noqa: E402
 
 __all__ = ["plot_constraints", "plot_ratios", "plot_tool_path", "save_figure"]
 
@@ -35,32 +36,55 @@ def save_figure(fig, path: str | Path) -> Path:
         plt.close(fig)
 
 
-def _in_plate(points_W: np.ndarray, config) -> np.ndarray:
-    X_WP = config.X_WP
-    R = X_WP.rotation().matrix()
-    return (points_W - X_WP.translation()) @ R  # rows: R_WP^T (p - p_WP)
+def _in_plate(points_W: np.ndarray, config, times: np.ndarray | None = None) -> np.ndarray:
+    """Points (N, 3) in W expressed in the plate's frame P: at rest, or, for a moving
+    plate and the points' ``times`` [s], in the plate's frame at each point's time."""
+    if times is None or not config.plate.motion.moving:
+        X_WP = config.X_WP
+        R = X_WP.rotation().matrix()
+        return (points_W - X_WP.translation()) @ R  # rows: R_WP^T (p - p_WP)
+    out = np.empty_like(points_W)
+    for k, (t, p) in enumerate(zip(times, points_W, strict=True)):
+        X_WP, _ = plate_pose(float(t), config.X_WP, config.plate.motion)
+        out[k] = X_WP.inverse().multiply(p)
+    return out
 
 
-def plot_tool_path(runs, path: str | Path, title: str = "Tool path on the plate") -> Path:
-    """The reference and each run's tool tip in the plate's x-y plane [mm]."""
+def _draw_paths(ax, runs, moving_frame: bool) -> None:
     from redres.diagrams.tracing import reference_polyline
 
-    fig, ax = plt.subplots(figsize=(6.4, 6.8))
     config0 = runs[0][2]
     curve = _in_plate(reference_polyline(config0).T, config0) * 1e3
     ax.plot(curve[:, 0], curve[:, 1], color="0.75", lw=4, label="reference (closed curve)")
-    ref = _in_plate(runs[0][1].p_WC, config0) * 1e3
+    t0 = runs[0][1].time if moving_frame else None
+    ref = _in_plate(runs[0][1].p_WC, config0, t0) * 1e3
     ax.plot(ref[:, 0], ref[:, 1], color="k", lw=1.2, ls="--", label="reference (this run)")
     for i, (label, logs, config) in enumerate(runs):
-        tool = _in_plate(logs.p_WT, config) * 1e3
+        tool = _in_plate(logs.p_WT, config, logs.time if moving_frame else None) * 1e3
         ax.plot(tool[:, 0], tool[:, 1], color=_COLORS[i % len(_COLORS)], lw=1.0, label=label)
         ax.plot(tool[0, 0], tool[0, 1], "o", color=_COLORS[i % len(_COLORS)], ms=4)
     ax.set_xlabel("x_P [mm]")
     ax.set_ylabel("y_P [mm]")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)
+
+
+def plot_tool_path(runs, path: str | Path, title: str = "Tool path on the plate") -> Path:
+    """The reference and each run's tool tip in the plate's x-y plane [mm]. For a moving
+    plate, two panels: in the plate's rest frame (the path the plate's motion sweeps),
+    and on the moving plate itself (where the tool should trace the curve)."""
+    moving = runs[0][2].plate.motion.moving
+    fig, axes = plt.subplots(1, 2 if moving else 1, figsize=(12.0 if moving else 6.4, 6.8))
+    axes = np.atleast_1d(axes)
+    if moving:
+        _draw_paths(axes[0], runs, moving_frame=False)
+        axes[0].set_title(f"{title}: in the plate's rest frame")
+        _draw_paths(axes[1], runs, moving_frame=True)
+        axes[1].set_title("on the moving plate")
+    else:
+        _draw_paths(axes[0], runs, moving_frame=False)
+        axes[0].set_title(title)
+    axes[0].legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path)
 

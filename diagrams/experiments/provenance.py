@@ -1,9 +1,14 @@
 """Where a figure comes from: the commit (and whether the tree was dirty), the date, the
 machine and the package versions, recorded under ``"provenance"`` in every JSON result
-(``bench.json``, ``reproduce.json``, ``comparison.json``, ``sweep.json``)."""
+(``bench.json``, ``reproduce.json``, ``comparison.json``, ``sweep.json``).
+
+They are read once, when this module is first imported -- at the start of the command
+-- so that a long run records the code it started with, not the tree as it is when it
+ends."""
 
 from __future__ import annotations
 
+import copy
 import datetime
 import os
 import platform
@@ -43,7 +48,12 @@ def _memory_gb() -> float | None:
 
 
 def provenance() -> dict:
-    """``{"commit", "dirty", "date", "versions", "machine"}`` of this process."""
+    """``{"commit", "dirty", "date", "versions", "machine"}`` of this process, as read at
+    its start (a copy)."""
+    return copy.deepcopy(_AT_START)
+
+
+def _read() -> dict:
     commit = _git("rev-parse", "HEAD")
     status = _git("status", "--porcelain", "--untracked-files=no") if commit else None
     versions = {"python": platform.python_version()}
@@ -60,3 +70,6 @@ def provenance() -> dict:
             "platform": platform.platform(),
         },
     }
+
+
+_AT_START = _read()
