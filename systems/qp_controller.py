@@ -13,8 +13,9 @@ The QP (``systems.qp_terms``) is built once with Drake's ``MathematicalProgram``
 stacked LinearConstraint, one QuadraticCost -- updated in place each tick and solved by
 Drake's ``OsqpSolver`` from the previous solution. Drake 1.51's OsqpSolver sets OSQP up
 anew on every call and warm-starts it from the initial guess (measured by ``redres
-bench``: with the previous tick's solution OSQP stops after 25 iterations where it needs
-50 from zero, at the default tolerances).
+bench``, "warm_start", with termination checked at every iteration: 19.0 iterations per
+closed-loop tick from the previous solution, 21.8 from zero, at scaling 1; OSQP's own
+check every 25 iterations makes both 25).
 
 Safe fallback: when an input is not finite, the solver fails, or its solution is not
 finite, the command is **zero joint velocity** (hold still), the tick is counted in the
