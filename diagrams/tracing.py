@@ -539,29 +539,35 @@ def simulate(
     simulator.Initialize()
     if meshcat is not None and config.plate.motion.moving:
         DrawMovingCurve(meshcat, config)
+    # Chunks end on control ticks (k h, where Drake stops for the controller's update
+    # anyway), so the integration steps, and so the run's numbers, do not depend on how
+    # fast the machine went (the chunks are sized by wall time).
+    recording_tick = math.ceil(recording_ends / period - 1e-9)
     with _StopOnInterrupt() as stop:
-        step = 20 * period  # simulated time per chunk [s], adapted to CHUNK_WALL_TIME
+        ticks = 20  # control ticks per chunk, adapted to CHUNK_WALL_TIME
+        k = 0
         t = 0.0
         try:
             while t < duration - 1e-12 and not stop.requested:
+                k += ticks
                 # Each chunk ends at the recording's end too (once), so that it ends there.
-                t = min(duration, t + step)
-                if visualizer is not None and t > recording_ends:
-                    t = max(min(t, recording_ends), context.get_time())
+                if visualizer is not None:
+                    k = min(k, recording_tick)
+                t = min(duration, k * period)
                 began = time.perf_counter()
                 simulator.AdvanceTo(t)
                 spent = time.perf_counter() - began
                 hand_over()
-                if visualizer is not None and t >= recording_ends:
+                if visualizer is not None and k >= recording_tick:
                     visualizer.StopRecording()
-                    recording_ends = math.inf
+                    recording_tick = math.inf
                     summary.warn(
                         f"the recording covers the first {t:g} s of the run "
                         "(recording.max_duration)"
                     )
                 if progress is not None:
                     progress(t, duration)
-                step = min(max(step * CHUNK_WALL_TIME / max(spent, 1e-6), period), 4 * step)
+                ticks = min(max(round(ticks * CHUNK_WALL_TIME / max(spent, 1e-6)), 1), 4 * ticks)
         except KeyboardInterrupt:
             stop.requested = True
     complete = not stop.requested
@@ -571,7 +577,7 @@ def simulate(
         diagram.ForcedPublish(context)
         hand_over()
     wall = time.perf_counter() - start
-    if visualizer is not None and math.isfinite(recording_ends):
+    if visualizer is not None and math.isfinite(recording_tick):
         visualizer.StopRecording()
     run = TracingRun(
         config=config,

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import psutil
+import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from redres.models import IIWA14_LIKE, PR2_LEFT_ARM
@@ -181,6 +182,24 @@ class RunningRedres:
         return f"stdout: {''.join(self.lines['stdout'])[-1500:]!r}; stderr: " + repr(
             "".join(self.lines["stderr"])[-1500:]
         )
+
+
+SUMMARY_STATISTICS = ("tracking_error_m", "eta0", "eta2", "alpha_x", "beta_z")
+
+
+def assert_same_run(a: dict, b: dict) -> None:
+    """Two ``summary.json`` of the same configuration describe the same run.
+
+    The trajectory is the same to the bit (a run's chunks end on control ticks whatever
+    the machine's speed), so every per-sample figure and the solver's counts are equal; a
+    mean or rms is summed chunk by chunk and the chunks are sized by wall time, so those
+    agree to rounding (1e-12 relative)."""
+    assert a["solver"] == b["solver"]
+    for key in SUMMARY_STATISTICS:
+        for stat in ("min", "max", "initial", "final"):
+            assert a[key][stat] == b[key][stat], (key, stat)
+        for stat in ("mean", "rms"):
+            assert a[key][stat] == pytest.approx(b[key][stat], rel=1e-12), (key, stat)
 
 
 def listening_addresses(pid: int) -> set[tuple[str, int]]:

@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import redres
+from helpers import assert_same_run, redres
 
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config
@@ -44,9 +44,7 @@ def test_compare_runs_are_the_single_traces(compare_dir, tmp_path):
     )
     assert proc.returncode == 0
     alone = json.loads((tmp_path / "t" / "summary.json").read_text())
-    parallel = json.loads((compare_dir / "method_1" / "summary.json").read_text())
-    for key in ("tracking_error_m", "eta0", "eta2", "alpha_x", "beta_z", "solver"):
-        assert alone[key] == parallel[key], key
+    assert_same_run(alone, json.loads((compare_dir / "method_1" / "summary.json").read_text()))
 
 
 def test_compare_from_random_starts(tmp_path):

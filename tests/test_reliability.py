@@ -7,16 +7,16 @@ import json
 import math
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
 import psutil
 import pytest
-from helpers import PRISMATIC_URDF, REDRES, ROOT, redres
+from helpers import PRISMATIC_URDF, REDRES, ROOT, assert_same_run, redres
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from redres.diagrams import tracing
 from redres.diagrams.config import Config
 from redres.diagrams.tracing import simulate
 from redres.models import PR2_LEFT_ARM
@@ -326,9 +326,7 @@ def test_parallel_runs_into_different_directories_do_not_interfere(tmp_path):
     procs = [
         subprocess.Popen(
             [
-                sys.executable,
-                "-m",
-                "diagrams.cli",
+                *REDRES,
                 "trace",
                 "--duration",
                 "2",
@@ -361,12 +359,10 @@ def test_parallel_runs_into_different_directories_do_not_interfere(tmp_path):
     assert single.returncode == 0
     b = json.loads((tmp_path / "run2" / "summary.json").read_text())
     a2 = json.loads((tmp_path / "run1_again" / "summary.json").read_text())
-    for key in ("tracking_error_m", "eta0", "eta2", "alpha_x", "solver"):
-        assert a[key] == a2[key], key
+    assert_same_run(a, a2)
     c = json.loads((tmp_path / "alone" / "summary.json").read_text())
     assert a["method"] == 1 and b["method"] == 2
-    for key in ("tracking_error_m", "eta0", "eta2", "alpha_x", "solver"):
-        assert b[key] == c[key], key
+    assert_same_run(b, c)
 
 
 def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
@@ -531,3 +527,17 @@ def test_gradients_match_central_differences(q, u):
         numeric = _central(f, q)
         scale = max(1e-3, float(np.max(np.abs(numeric))))
         assert np.max(np.abs(analytic - numeric)) <= 1e-6 * scale, name
+
+
+def test_the_run_does_not_depend_on_how_it_is_chunked(monkeypatch):
+    """Chunks are sized by wall time, so they differ from machine to machine and run to
+    run; they end on control ticks, so the trajectory is the same to the bit."""
+    config = Config()
+    config.simulation.duration = 2.0  # [s]
+    runs = []
+    for chunk_wall_time in (0.25, 1e-4, 3.7e-3):  # [s]: ~every tick, odd sizes, the default
+        monkeypatch.setattr(tracing, "CHUNK_WALL_TIME", chunk_wall_time)
+        runs.append(simulate(config).logs)
+    for logs in runs[1:]:
+        for name in ("time", "position", "commanded_velocity", "measures"):
+            np.testing.assert_array_equal(logs[name], runs[0][name], err_msg=name)
