@@ -97,6 +97,19 @@ def test_logs_hold_every_signal_with_names(trace_dir):
     assert named.p_WT.shape == (n, 3)
 
 
+def test_logs_load_a_decimated_copy_of_the_signals_asked_for(trace_dir):
+    full = RunLogs.load(trace_dir / "logs.npz")
+    # 401 samples, at most 100 kept: every 5th (81 samples), the first included.
+    part = RunLogs.load(trace_dir / "logs.npz", ["measures"], max_samples=100)
+    assert list(part.signals) == ["measures"]
+    assert part.columns["measures"] == full.columns["measures"]
+    np.testing.assert_array_equal(part.time, full.time[::5])
+    np.testing.assert_array_equal(part["measures"], full["measures"][::5])
+    assert part.time.size == 81
+    with pytest.raises(KeyError, match="no signal"):
+        RunLogs.load(trace_dir / "logs.npz", ["measure"])
+
+
 def test_config_prints_yaml_that_config_accepts_back(tmp_path):
     proc = redres("config")
     assert proc.returncode == 0

@@ -38,13 +38,14 @@ from redres.diagrams.experiments.outputs import (
     write_json,
 )
 from redres.diagrams.experiments.plots import (
+    PLOTTED_SIGNALS,
     plot_constraints,
     plot_ratios,
     plot_tool_path,
     save_figure,
 )
 from redres.diagrams.experiments.provenance import provenance
-from redres.diagrams.experiments.trace_job import trace_output_bytes
+from redres.diagrams.experiments.trace_job import PLOT_SAMPLES, trace_output_bytes
 from redres.diagrams.initial import random_start_configurations
 from redres.diagrams.logs import RunLogs
 from redres.diagrams.summary import RunSummary
@@ -128,7 +129,9 @@ def write_comparison(out: Path, config: Config, summaries: dict) -> None:
     for k, s in summaries.items():
         logs_path = out / f"method_{k}" / "logs.npz"
         if s is not None and logs_path.is_file():
-            runs[k] = (label(k), RunLogs.load(logs_path), method_config(config, k))
+            # Drawn, as each run's own plots, from a decimated copy of the signals drawn.
+            logs = RunLogs.load(logs_path, PLOTTED_SIGNALS, max_samples=PLOT_SAMPLES)
+            runs[k] = (label(k), logs, method_config(config, k))
     if not runs:
         return
     all_runs = list(runs.values())

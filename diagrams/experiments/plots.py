@@ -18,7 +18,10 @@ from redres.diagrams.experiments.outputs import atomic_write  # noqa: E402
 from redres.systems.measure_evaluator import MEASURE_NAMES  # noqa: E402
 from redres.systems.plate_motion import plate_pose  # noqa: E402
 
-__all__ = ["plot_constraints", "plot_ratios", "plot_tool_path", "save_figure"]
+__all__ = ["PLOTTED_SIGNALS", "plot_constraints", "plot_ratios", "plot_tool_path", "save_figure"]
+
+#: The logged signals the plots read (``logs.npz`` names).
+PLOTTED_SIGNALS = ("reference", "measures")
 
 _M = {name: i for i, name in enumerate(MEASURE_NAMES)}
 _COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
