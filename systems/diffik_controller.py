@@ -44,6 +44,8 @@ _FALLBACK = status_index("fallback")
 _COUNT = status_index("fallback_count")
 _SUCCESS = status_index("solver_success")
 _LIMITS = status_index("joint_limits_active")
+_SOLVED = DifferentialInverseKinematicsStatus.kSolutionFound
+_NO_SOLUTION = DifferentialInverseKinematicsStatus.kNoSolutionFound
 
 
 def desired_spatial_velocity(state: TaskState, k1: float, feedforward: bool) -> np.ndarray:
@@ -97,7 +99,9 @@ class DiffIkTick:
             result = DoDifferentialInverseKinematics(state.q, self._zero, V_C, J_C, self._params)
         except Exception:  # a solver that throws is a failed tick, never a crash
             return self._fallback(status)
-        if result.status != DifferentialInverseKinematicsStatus.kSolutionFound:
+        # As Drake's DifferentialInverseKinematicsIntegrator: only kNoSolutionFound holds
+        # still; kStuck comes with the (scaled-down) velocities DiffIK found, applied.
+        if result.status == _NO_SOLUTION or result.joint_velocities is None:
             return self._fallback(status)
         qdot = np.asarray(result.joint_velocities, dtype=float).reshape(-1)
         if qdot.shape != (self._n,) or not np.all(np.isfinite(qdot)):
@@ -107,7 +111,7 @@ class DiffIkTick:
             (q + self._dt * qdot <= self._lower + 1e-9)
             | (q + self._dt * qdot >= self._upper - 1e-9)
         )
-        status[_SUCCESS] = 1.0
+        status[_SUCCESS] = float(result.status == _SOLVED)
         status[_LIMITS] = float(np.count_nonzero(at_limit))
         return qdot, status
 
@@ -133,8 +137,12 @@ class DiffIkController(VelocityController):
     ``task_state``: the MeasureEvaluator's ``TaskState`` (J, the tool pose, the
     reference). ``commanded_velocity``: qdot [rad/s] (n), held between ticks.
     ``status``: STATUS_NAMES (DiffIK reports success, fallbacks and active joint limits).
-    When DiffIK finds no solution (or is stuck), the command is zero joint velocity and
-    the tick is counted, as for the QP.
+    What each DiffIK status commands, as Drake's ``DifferentialInverseKinematicsIntegrator``
+    does: ``kSolutionFound`` its velocities (``solver_success`` 1); ``kStuck`` (it cannot
+    follow the desired direction within the limits) the scaled-down velocities it
+    returns, ``solver_success`` 0 (counted in the summary's solver failures, not as a
+    fallback); ``kNoSolutionFound``, a non-finite input or a solver that throws, zero
+    joint velocity, counted as a fallback as for the QP.
     """
 
     def __init__(self, kin: ArmKinematics, params: TaskQpParameters) -> None:

@@ -7,11 +7,19 @@ import numpy as np
 import pytest
 from helpers import recording_objects, redres
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.inverse_kinematics import (
+    DifferentialInverseKinematicsStatus,
+    DoDifferentialInverseKinematics,
+)
 from pydrake.systems.framework import DiagramBuilder
 
 from redres.diagrams.config import Config
 from redres.diagrams.tracing import simulate
-from redres.systems.diffik_controller import DiffIkController, DiffIkTick
+from redres.systems.diffik_controller import (
+    DiffIkController,
+    DiffIkTick,
+    desired_spatial_velocity,
+)
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.lissajous_reference import LissajousReference, lissajous_point
 from redres.systems.plate_motion import PlateMotion, PlateMotionParameters, plate_pose
@@ -56,6 +64,35 @@ def test_diffik_falls_back_on_a_non_finite_input(kin):
     )
     np.testing.assert_array_equal(qdot, 0.0)
     assert status[status_index("fallback")] == 1 and status[status_index("fallback_count")] == 3
+
+
+def test_diffik_applies_the_velocities_drake_returns_when_stuck(kin):
+    """A tick of a closed-loop DiffIK run (random start 13 of the reproduction) with the
+    elbow at its upper limit less the margin: Drake returns kStuck with scaled-down
+    velocities, which are commanded (Drake's DifferentialInverseKinematicsIntegrator
+    applies them too), not replaced by the zero fallback."""
+    q = np.array([-0.002455696230472365, 0.11891894973248941, 2.5007261225395094, -0.02,
+                  2.1698708833309084, -1.909329490005759, 1.440921961037215])  # fmt: skip
+    R_WC = np.array([[0.9999494020178563, 0.010059493234326871, 0.0],
+                     [-0.010059493234326871, 0.9999494020178563, 0.0],
+                     [0.0, 0.0, 1.0]])  # fmt: skip
+    reference = ContactReference(
+        np.array([0.6918223857769299, 0.3999944875506459, 0.65]),
+        np.array([0.0020874363250597302, -2.0999614127127133e-05, 0.0]),
+        R_WC,
+    )
+    state = evaluate_task_state(kin.chain, q, reference)
+    tick = DiffIkTick(kin, CONFIG.controller)
+    # The oracle: Drake's own call on the same inputs.
+    J_C = np.vstack((R_WC.T @ state.kinematics.J[3:], R_WC.T @ state.kinematics.J[:3]))
+    V_C = desired_spatial_velocity(state, CONFIG.controller.k1, CONFIG.controller.feedforward)
+    drake = DoDifferentialInverseKinematics(q, np.zeros(7), V_C, J_C, tick._params)
+    assert drake.status == DifferentialInverseKinematicsStatus.kStuck
+    qdot, status = tick.solve(state)
+    np.testing.assert_array_equal(qdot, np.asarray(drake.joint_velocities).ravel())
+    assert np.linalg.norm(qdot) > 1e-3  # [rad/s] not the zero fallback
+    assert status[status_index("fallback")] == 0
+    assert status[status_index("solver_success")] == 0
 
 
 def test_diffik_has_the_controller_ports(kin):
