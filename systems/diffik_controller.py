@@ -93,6 +93,12 @@ class DiffIkTick:
         self._dt = params.control_period
         self._zero = np.zeros(n)
 
+    @property
+    def parameters(self) -> DifferentialInverseKinematicsParameters:
+        """The DiffIK parameters every tick passes to Drake (time step, joint limits less
+        the margin, the end-effector velocity flag)."""
+        return self._params
+
     def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
         status = np.zeros(len(STATUS_NAMES))
         status[_COUNT] = previous_fallbacks

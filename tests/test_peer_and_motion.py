@@ -86,7 +86,7 @@ def test_diffik_applies_the_velocities_drake_returns_when_stuck(kin):
     # The oracle: Drake's own call on the same inputs.
     J_C = np.vstack((R_WC.T @ state.kinematics.J[3:], R_WC.T @ state.kinematics.J[:3]))
     V_C = desired_spatial_velocity(state, CONFIG.controller.k1, CONFIG.controller.feedforward)
-    drake = DoDifferentialInverseKinematics(q, np.zeros(7), V_C, J_C, tick._params)
+    drake = DoDifferentialInverseKinematics(q, np.zeros(7), V_C, J_C, tick.parameters)
     assert drake.status == DifferentialInverseKinematicsStatus.kStuck
     qdot, status = tick.solve(state)
     np.testing.assert_array_equal(qdot, np.asarray(drake.joint_velocities).ravel())
