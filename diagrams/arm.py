@@ -12,30 +12,28 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import DiagramBuilder
 
-from redres.diagrams.config import Config, ConfigError
+from redres.diagrams.config import ArmConfig, Config, ConfigError, resolve_model_path
 from redres.diagrams.initial import (
     EtaStart,
     solve_least_singular_start,
     solve_start_with_eta0,
 )
+from redres.models.descriptions import ArmModel, add_arm_model
 from redres.systems import measures
-from redres.systems.descriptions import ArmModel
-from redres.systems.kinematics import (
-    ArmKinematics,
-    KinematicsError,
-    add_arm_model,
-)
+from redres.systems.kinematics import ArmKinematics, KinematicsError
 from redres.systems.lissajous_reference import lissajous_point
 
 __all__ = [
     "START_ETA0_TOLERANCE",
     "AddArmModel",
+    "LoadedArm",
     "arm_config_error",
     "arm_kinematics",
     "check_arm",
@@ -51,39 +49,48 @@ __all__ = [
 START_ETA0_TOLERANCE = 1e-3
 
 
-def arm_config_error(config: Config, e: KinematicsError) -> ConfigError:
+def arm_config_error(arm: ArmConfig, e: KinematicsError) -> ConfigError:
     """A KinematicsError as a ConfigError naming the arm field and its value."""
-    value = getattr(config.arm, e.subject, config.arm.model)
+    value = getattr(arm, e.subject, arm.model)
     return ConfigError(f"arm.{e.subject} = {value!r}: {e}")
 
 
-def AddArmModel(plant: MultibodyPlant, config: Config) -> ArmModel:
-    """Parses the arm of ``config`` into ``plant`` (not finalized): its base welded to W,
-    every joint off the chain to the end-effector frame held fixed
-    (``redres.systems.descriptions``). Returns what was loaded (warnings included)."""
-    arm = config.arm
+def AddArmModel(plant: MultibodyPlant, arm: ArmConfig) -> ArmModel:
+    """Parses the arm section's description into ``plant`` (not finalized): its base
+    welded to W, every joint off the chain to the end-effector frame held fixed
+    (``redres.models.descriptions``). Returns what was loaded (warnings included)."""
     try:
         return add_arm_model(
             plant,
-            config.model_path,
+            resolve_model_path(arm.model, arm.packages),
             base_frame=arm.base_frame or None,
             end_effector_frame=arm.end_effector_frame,
             locked_positions=arm.locked_positions,
             packages=arm.packages,
         )
     except KinematicsError as e:
-        raise arm_config_error(config, e) from None
+        raise arm_config_error(arm, e) from None
 
 
-def load_arm(config: Config) -> tuple[ArmKinematics, ArmModel]:
-    """The arm of ``config`` in a plant of its own -- registered with a SceneGraph, so
-    that the visuals load (and fail) exactly as in the diagram: its kinematics and what
-    its description loaded. Model errors are ConfigErrors."""
+@dataclass(frozen=True)
+class LoadedArm:
+    """An arm description parsed once: its kinematics, what the description loaded,
+    and how many of its bodies are drawn (each is a recording's node)."""
+
+    kin: ArmKinematics
+    model: ArmModel
+    drawn_bodies: int
+
+
+def load_arm(arm: ArmConfig | Config) -> LoadedArm:
+    """The arm in a plant of its own -- registered with a SceneGraph, so that the
+    visuals load (and fail) exactly as in the diagram. Model errors are ConfigErrors."""
+    arm = arm.arm if isinstance(arm, Config) else arm
     # The builder owns the plant and its SceneGraph; the plant keeps it alive.
     plant, _ = AddMultibodyPlantSceneGraph(DiagramBuilder(), 0.0)
-    model = AddArmModel(plant, config)
+    model = AddArmModel(plant, arm)
     plant.Finalize()
-    return arm_kinematics(config, plant), model
+    return LoadedArm(arm_kinematics(arm, plant), model, drawn_body_count(plant))
 
 
 def drawn_body_count(plant: MultibodyPlant) -> int:
@@ -95,21 +102,22 @@ def drawn_body_count(plant: MultibodyPlant) -> int:
     )
 
 
-def arm_kinematics(config: Config, plant: MultibodyPlant | None = None) -> ArmKinematics:
-    """The kinematics of the arm of ``config``: of ``plant`` (finalized, holding the arm)
-    or, by default, of a plant of its own (:func:`load_arm`). Model errors are
-    ConfigErrors."""
+def arm_kinematics(arm: ArmConfig | Config, plant: MultibodyPlant | None = None) -> ArmKinematics:
+    """The kinematics of the arm (a configuration's ``arm`` section): of ``plant``
+    (finalized, holding the arm) or, by default, of a plant of its own
+    (:func:`load_arm`). Model errors are ConfigErrors."""
+    arm = arm.arm if isinstance(arm, Config) else arm
     if plant is None:
-        return load_arm(config)[0]
+        return load_arm(arm).kin
     try:
-        kin = ArmKinematics(plant, config.arm.end_effector_frame, config.X_ET)
+        kin = ArmKinematics(plant, arm.end_effector_frame, arm.tool.X_ET)
     except KinematicsError as e:
-        raise arm_config_error(config, e) from None
+        raise arm_config_error(arm, e) from None
     if plant.num_positions() != kin.num_joints:
         raise ConfigError(
-            f"arm.model = {config.arm.model!r}: the model has {plant.num_positions()} "
+            f"arm.model = {arm.model!r}: the model has {plant.num_positions()} "
             f"positions but only {kin.num_joints} joints lead to "
-            f"{config.arm.end_effector_frame!r}; a body not welded to the model (a "
+            f"{arm.end_effector_frame!r}; a body not welded to the model (a "
             "floating body) cannot be held fixed"
         )
     return kin
@@ -214,6 +222,7 @@ def with_start_posture(config: Config, q0: np.ndarray) -> Config:
 def check_arm(config: Config) -> Config:
     """Loads the arm of ``config`` and checks the fields that need it (frames, joints,
     packages, locked positions, the start posture); returns ``config`` with its start
-    posture solved (``with_start_posture``). Raises ConfigError naming the field."""
+    posture solved (``with_start_posture``). Raises ConfigError naming the field.
+    (``diagrams.scenario.resolve_scenario`` does this and keeps what it loaded.)"""
     kin = arm_kinematics(config)
     return with_start_posture(config, start_posture(config, kin))

@@ -30,6 +30,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import SimulatorConfig
 
+from redres.models.descriptions import resolve_model_uri
 from redres.systems.checks import (
     check_choice,
     check_finite,
@@ -37,7 +38,6 @@ from redres.systems.checks import (
     check_positive,
     check_vector,
 )
-from redres.systems.descriptions import resolve_model_uri
 from redres.systems.lissajous_reference import LissajousParameters
 from redres.systems.plate_motion import PlateMotionParameters
 from redres.systems.qp_controller import TaskQpParameters

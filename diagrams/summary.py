@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from redres.diagrams.config import Config, config_to_dict
-from redres.systems.descriptions import ArmModel
+from redres.models.descriptions import ArmModel
 from redres.systems.measure_evaluator import MEASURE_NAMES
 from redres.systems.qp_controller import STATUS_NAMES
 

@@ -22,6 +22,8 @@ QP shows what they buy.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from pydrake.multibody.inverse_kinematics import (
     DifferentialInverseKinematicsParameters,
@@ -38,7 +40,7 @@ from redres.systems.qp_controller import (
 )
 from redres.systems.task_state import TaskState
 
-__all__ = ["DiffIkController", "DiffIkTick", "desired_spatial_velocity"]
+__all__ = ["DiffIkController", "DiffIkParameters", "DiffIkTick", "desired_spatial_velocity"]
 
 _FALLBACK = status_index("fallback")
 _COUNT = status_index("fallback_count")
@@ -46,6 +48,36 @@ _SUCCESS = status_index("solver_success")
 _LIMITS = status_index("joint_limits_active")
 _SOLVED = DifferentialInverseKinematicsStatus.kSolutionFound
 _NO_SOLUTION = DifferentialInverseKinematicsStatus.kNoSolutionFound
+
+
+@dataclass(frozen=True)
+class DiffIkParameters:
+    """What DiffIK takes of a run's ``controller`` section (``controller.method: diffik``):
+    the tracking gain and feed-forward, the control rate and the joint limits, as the QP
+    has them, so that both controllers get the same task. Frozen: built once from the
+    configuration (:meth:`from_controller`) and never changed after."""
+
+    k1: float = 5.0  # [1/s] tracking gain of position and of the z_T alignment
+    feedforward: bool = False  # add v_WC to the desired tool velocity
+    control_rate: float = 200.0  # [Hz] DiffIK's time step is its period
+    position_limit_margin: float = 0.02  # [rad] inside each position limit
+    velocity_limit_scale: float = 1.0  # fraction of the model's velocity limits
+
+    @classmethod
+    def from_controller(cls, c: TaskQpParameters) -> DiffIkParameters:
+        """The DiffIK parameters of a ``controller`` section."""
+        return cls(
+            k1=float(c.k1),
+            feedforward=bool(c.feedforward),
+            control_rate=float(c.control_rate),
+            position_limit_margin=float(c.position_limit_margin),
+            velocity_limit_scale=float(c.velocity_limit_scale),
+        )
+
+    @property
+    def control_period(self) -> float:
+        """[s]"""
+        return 1.0 / self.control_rate
 
 
 def desired_spatial_velocity(state: TaskState, k1: float, feedforward: bool) -> np.ndarray:
@@ -70,11 +102,15 @@ def desired_spatial_velocity(state: TaskState, k1: float, feedforward: bool) -> 
 
 
 class DiffIkTick:
-    """One DiffIK tick without a Drake context (tests, benchmarks): ``solve(state)``
-    returns ``(qdot [rad/s], status)`` with the controller's STATUS_NAMES (slacks and
-    iterations are 0: DiffIK has none it reports)."""
+    """One DiffIK tick without a Drake context (tests, benchmarks): ``step(state,
+    previous_fallbacks, guess)`` returns ``(qdot [rad/s], status, None)`` with the
+    controller's STATUS_NAMES (slacks and iterations are 0: DiffIK has none it reports);
+    DiffIK has no solver start to carry (``num_guess`` 0). ``solve(state)`` returns
+    ``(qdot, status)``."""
 
-    def __init__(self, kin: ArmKinematics, params: TaskQpParameters) -> None:
+    num_guess = 0
+
+    def __init__(self, kin: ArmKinematics, params: DiffIkParameters) -> None:
         n = kin.num_joints
         self._n = n
         self._k1 = params.k1
@@ -99,7 +135,14 @@ class DiffIkTick:
         the margin, the end-effector velocity flag)."""
         return self._params
 
+    def initial_guess(self) -> None:
+        return None
+
     def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
+        qdot, status, _ = self.step(state, previous_fallbacks, None)
+        return qdot, status
+
+    def step(self, state: TaskState, previous_fallbacks: float, guess=None):
         status = np.zeros(len(STATUS_NAMES))
         status[_COUNT] = previous_fallbacks
         if not state.valid:
@@ -127,12 +170,12 @@ class DiffIkTick:
         )
         status[_SUCCESS] = float(result.status == _SOLVED)
         status[_LIMITS] = float(np.count_nonzero(at_limit))
-        return qdot, status
+        return qdot, status, None
 
     def _fallback(self, status: np.ndarray):
         status[_FALLBACK] = 1.0
         status[_COUNT] += 1.0
-        return np.zeros(self._n), status
+        return np.zeros(self._n), status, None
 
 
 class DiffIkController(VelocityController):
@@ -159,5 +202,5 @@ class DiffIkController(VelocityController):
     joint velocity, counted as a fallback as for the QP.
     """
 
-    def __init__(self, kin: ArmKinematics, params: TaskQpParameters) -> None:
+    def __init__(self, kin: ArmKinematics, params: DiffIkParameters) -> None:
         super().__init__(DiffIkTick(kin, params), kin.num_joints, params.control_period)

@@ -39,25 +39,48 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import Frame, JointIndex
+from pydrake.multibody.tree import Frame, FrameIndex, JointIndex
 
 from redres.systems import _fast_kernels
-from redres.systems.descriptions import (
-    KinematicsError,
-    add_arm_model,
-    load_arm_plant,
-    unknown_frame_error,
-)
 
 __all__ = [
     "ArmKinematics",
     "ArmKinematicsResult",
     "KinematicChain",
     "KinematicsError",
-    "add_arm_model",
-    "load_arm_plant",
+    "frame_names",
     "unknown_frame_error",
 ]
+
+
+class KinematicsError(ValueError):
+    """A model file, frame or joint that the arm's kinematics cannot work with.
+
+    ``subject`` says what was wrong: "model" (the file or its joints), "base_frame",
+    "end_effector_frame", "packages" (a package URI or directory) or "locked_positions".
+    """
+
+    def __init__(self, message: str, subject: str = "model") -> None:
+        super().__init__(message)
+        self.subject = subject
+
+
+def frame_names(plant: MultibodyPlant) -> list[str]:
+    """The model's frame names, without the joint frames Drake adds (``*_parent``)."""
+    names = []
+    for i in range(plant.num_frames()):
+        name = plant.get_frame(FrameIndex(i)).name()
+        if name and not name.endswith(("_parent", "_child")):
+            names.append(name)
+    return names
+
+
+def unknown_frame_error(plant: MultibodyPlant, name: str) -> KinematicsError:
+    return KinematicsError(
+        f"unknown end-effector frame '{name}'; the model has: "
+        + ", ".join(sorted(frame_names(plant))),
+        "end_effector_frame",
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -211,13 +234,15 @@ class ArmKinematics:
         The model's root body (or the body of ``base_frame``, when given) is welded to
         the world, unless the file already welds it. Every joint that does not lead from
         the base to ``end_effector_frame`` (and every one named in ``locked_positions``,
-        joint -> position [rad or m]) is held fixed (``redres.systems.descriptions``);
+        joint -> position [rad or m]) is held fixed (``redres.models.descriptions``);
         ``packages`` maps package names to folders.
 
         Raises:
           KinematicsError: the file is missing or cannot be parsed, a package, frame or
             joint is unknown, or a joint on the chain is not revolute.
         """
+        from redres.models.descriptions import load_arm_plant  # model loading lives there
+
         plant = load_arm_plant(
             path,
             base_frame=base_frame,

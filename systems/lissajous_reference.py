@@ -20,6 +20,7 @@ In W, for a plate that may move: ``p_WC = p_WP + R_WP p_PC``, ``R_WC = R_WP R_PC
 total derivative ``v_WC = v_WP + w_WP x (R_WP p_PC) + R_WP v_PC``.
 """
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -158,7 +159,7 @@ class LissajousReference(LeafSystem):
 
     def __init__(self, params: LissajousParameters, X_WP: RigidTransform) -> None:
         super().__init__()
-        self._params = params
+        self._params = copy.deepcopy(params)  # the caller's object may change later
         self._X_WP = RigidTransform(X_WP)
         self._R_WP = X_WP.rotation().matrix()
         self._p_WP = np.asarray(X_WP.translation(), dtype=float).copy()
@@ -172,7 +173,8 @@ class LissajousReference(LeafSystem):
 
     @property
     def params(self) -> LissajousParameters:
-        return self._params
+        """A copy of the curve's parameters."""
+        return copy.deepcopy(self._params)
 
     @property
     def X_WP(self) -> RigidTransform:

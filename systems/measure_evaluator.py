@@ -11,7 +11,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from redres.systems.kinematics import ArmKinematics
-from redres.systems.measures import Formulation, computed_weight
+from redres.systems.measures import Formulation, TaskMeasureWeights
 from redres.systems.task_state import (
     REFERENCE_SIZE,
     ContactReference,
@@ -40,11 +40,12 @@ MEASURE_NAMES = (
 
 
 def measure_vector(
-    state: TaskState, w_alpha: float, w_beta: float | None, formulation: Formulation
+    state: TaskState, weights: TaskMeasureWeights, formulation: Formulation
 ) -> np.ndarray:
-    """The MEASURE_NAMES vector of ``state``; ``w_beta`` None: the computed weight."""
+    """The MEASURE_NAMES vector of ``state``, eta3 with ``weights``."""
     tm = state.measures
-    wb = computed_weight(w_alpha, tm.cos_phi) if w_beta is None else w_beta
+    wb = weights.w_beta_at(tm.cos_phi)
+    w_alpha = weights.w_alpha
     d = state.tracking_error
     p = state.kinematics.p_WT
     return np.array(
@@ -86,7 +87,8 @@ class MeasureEvaluator(LeafSystem):
     computed from one evaluation, which Drake caches per tick.
 
     ``eta3`` in ``measures`` uses ``w_alpha`` and ``w_beta`` (None: the computed weight,
-    as method 2 does) in the given formulation.
+    as method 2 does) in the given formulation; a diagram passes its controller's
+    ``TaskQpParameters.measure_weights()``, the one rule the QP uses too.
     """
 
     def __init__(
@@ -98,8 +100,9 @@ class MeasureEvaluator(LeafSystem):
     ) -> None:
         super().__init__()
         self._chain = kin.chain
-        self._w_alpha = w_alpha
-        self._w_beta = w_beta
+        self._weights = TaskMeasureWeights(
+            float(w_alpha), None if w_beta is None else float(w_beta)
+        )
         self._formulation = formulation
         n = kin.num_joints
         self.num_joints = n
@@ -119,4 +122,4 @@ class MeasureEvaluator(LeafSystem):
 
     def _calc_measures(self, context: Context, output: BasicVector) -> None:
         state = self._state_port.Eval(context)
-        output.SetFromVector(measure_vector(state, self._w_alpha, self._w_beta, self._formulation))
+        output.SetFromVector(measure_vector(state, self._weights, self._formulation))

@@ -59,6 +59,7 @@ from redres.systems import _fast_kernels
 
 __all__ = [
     "SINGULAR_VALUE_FLOOR",
+    "TaskMeasureWeights",
     "TaskMeasures",
     "computed_weight",
     "evaluate_task_measures",
@@ -257,6 +258,19 @@ def principal_angle_cosine(J_t: np.ndarray, J_w: np.ndarray) -> float:
 def computed_weight(w_alpha: float, cos_phi: float) -> float:
     """``w_beta = (1 - cos(phi)) w_alpha`` (paper eq. 15)."""
     return (1.0 - float(cos_phi)) * float(w_alpha)
+
+
+@dataclass(frozen=True)
+class TaskMeasureWeights:
+    """The weights of eta3: ``w_alpha`` and ``w_beta``, fixed, or None: computed every
+    tick as ``(1 - cos(phi)) w_alpha`` (paper eq. 15, method 2)."""
+
+    w_alpha: float
+    w_beta: float | None = None
+
+    def w_beta_at(self, cos_phi: float) -> float:
+        """This tick's weight of beta_z [1]."""
+        return computed_weight(self.w_alpha, cos_phi) if self.w_beta is None else self.w_beta
 
 
 # --------------------------------------------------------------------- orientation

@@ -16,6 +16,7 @@ Any other source of a plate pose (a perception pipeline, say) can drive the refe
 the same way.
 """
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -87,7 +88,9 @@ class PlateMotion(LeafSystem):
         - V_WP
         - geometry_pose
 
-    ``X_WP`` (RigidTransform) and ``V_WP`` (SpatialVelocity, in W) for the reference;
+    A plate at rest (``motion.moving`` False) is a constant source: its rest pose and a
+    zero velocity at every time. ``X_WP`` (RigidTransform) and ``V_WP`` (SpatialVelocity,
+    in W) for the reference;
     ``geometry_pose`` (FramePoseVector) for ``scene_graph``'s source port of this
     system (``source_id``), where the constructor registered the plate's box (its top
     face the plate's x-y plane) on a frame named "plate".
@@ -102,7 +105,9 @@ class PlateMotion(LeafSystem):
     ) -> None:
         super().__init__()
         self._X_WP0 = RigidTransform(X_WP0)
-        self._motion = motion
+        self._motion = copy.deepcopy(motion)  # the caller's object may change later
+        # At rest, the pose is the rest pose and the velocity zero, at every time.
+        self._at_rest = None if self._motion.moving else plate_pose(0.0, X_WP0, self._motion)
         self._frame_id = None
         self.source_id = None
         if scene_graph is not None:
@@ -124,11 +129,21 @@ class PlateMotion(LeafSystem):
             "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_geometry
         )
 
+    @property
+    def rest_pose(self) -> RigidTransform:
+        """``X_WP0``: the plate's pose at rest (the centre of its motion)."""
+        return RigidTransform(self._X_WP0)
+
+    def _pose(self, context: Context) -> tuple[RigidTransform, SpatialVelocity]:
+        if self._at_rest is not None:
+            return self._at_rest
+        return plate_pose(context.get_time(), self._X_WP0, self._motion)
+
     def _calc_pose(self, context: Context, output: AbstractValue) -> None:
-        output.set_value(plate_pose(context.get_time(), self._X_WP0, self._motion)[0])
+        output.set_value(self._pose(context)[0])
 
     def _calc_velocity(self, context: Context, output: AbstractValue) -> None:
-        output.set_value(plate_pose(context.get_time(), self._X_WP0, self._motion)[1])
+        output.set_value(self._pose(context)[1])
 
     def _calc_geometry(self, context: Context, output: AbstractValue) -> None:
         poses = FramePoseVector()

@@ -22,6 +22,7 @@ finite, the command is **zero joint velocity** (hold still), the tick is counted
 status (``fallback_count``) and nothing non-finite ever leaves the controller.
 """
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -37,7 +38,7 @@ from redres.systems.checks import (
     check_range,
 )
 from redres.systems.kinematics import ArmKinematics
-from redres.systems.measures import computed_weight
+from redres.systems.measures import TaskMeasureWeights
 from redres.systems.qp_terms import (
     JointLimitRows,
     OrientationRow,
@@ -148,11 +149,17 @@ class TaskQpParameters:
         """[s]"""
         return 1.0 / self.control_rate
 
-    def w_beta_for(self, cos_phi: float) -> float:
-        """This tick's weight of beta_z: 0 (method 0), fixed (1) or computed (2)."""
-        if self.method == 2:
-            return computed_weight(self.w_alpha, cos_phi)
-        return self.w_beta if self.method == 1 else 0.0
+    @property
+    def optimises_task_measure(self) -> bool:
+        """Methods 1 and 2 add the eta3 term to the QP; method 0 and the peers do not."""
+        return self.method in (1, 2)
+
+    def measure_weights(self) -> TaskMeasureWeights:
+        """The weights of eta3, the one rule for the QP, the measures and the status:
+        ``w_beta`` fixed for method 1, computed every tick (``(1 - cos(phi)) w_alpha``)
+        for every other method (method 2's rule; for method 0 and the peers it weighs
+        only the eta3 that is logged, their QP has no eta3 term)."""
+        return TaskMeasureWeights(self.w_alpha, self.w_beta if self.method == 1 else None)
 
     def validate(self, prefix: str = "controller") -> None:
         """Raises ValueError naming the first field out of range."""
@@ -182,7 +189,7 @@ STATUS_NAMES = (
     "orientation_row_active",  # 1 when the eta2 row is at its bound
     "joint_limits_active",  # how many joint velocity/position bounds are at their bound
     "solver_iterations",  # OSQP iterations
-    "w_beta",  # this tick's weight of beta_z (0 for method 0, which has no eta3 term)
+    "w_beta",  # this tick's weight of beta_z in eta3 (measure_weights; in the QP for 1, 2)
 )
 _S = {name: i for i, name in enumerate(STATUS_NAMES)}
 
@@ -194,12 +201,26 @@ def status_index(name: str) -> int:
 
 class TaskQp:
     """The controller's QP and its solve, usable without a Drake context (tests,
-    benchmarks, scripts): ``solve(state)`` returns ``(qdot [rad/s], status)``."""
+    benchmarks, scripts).
+
+    ``step(state, previous_fallbacks, guess)`` is the tick as a pure function: it
+    returns ``(qdot [rad/s], status, next_guess)``, the guess being OSQP's start (the
+    previous tick's solution, ``num_guess`` values). ``TaskQpController`` keeps the
+    guess and the status in its Context. ``solve(state)`` is a convenience for scripts
+    that tick one QP in sequence: it keeps the last solution on this object and returns
+    ``(qdot, status)``; no system calls it.
+
+    The parameters are copied at construction: editing the caller's
+    ``TaskQpParameters`` afterwards changes nothing here.
+    """
 
     def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
+        params = copy.deepcopy(params)
         self._params = params
         self._n = kin.num_joints
         self._dt = params.control_period
+        self._weights = params.measure_weights()
+        self._active_tolerance = params.active_tolerance
         self.limits = JointLimitRows(
             kin.position_lower_limits,
             kin.position_upper_limits,
@@ -213,8 +234,8 @@ class TaskQp:
             self.limits,
         ]
         costs = []
-        if params.method in (1, 2):
-            costs.append(TaskMeasureCost(params.w_alpha, params.w_beta_for, params.formulation))
+        if params.optimises_task_measure:
+            costs.append(TaskMeasureCost(self._weights, params.formulation))
         self.program = StackedQp(
             self._n,
             rows,
@@ -226,25 +247,37 @@ class TaskQp:
         self._report_index = np.array([_S[k] for k in self.program.report_names], dtype=int)
         self._success = _S["solver_success"]
         self._iterations = _S["solver_iterations"]
+        self._last = self.initial_guess()
 
     @property
     def params(self) -> TaskQpParameters:
-        return self._params
+        """A copy of the parameters this QP was built with."""
+        return copy.deepcopy(self._params)
 
     @property
     def num_joints(self) -> int:
         return self._n
 
-    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
-        """One tick: joint velocities [rad/s] (n,) and the status vector (STATUS_NAMES)."""
+    @property
+    def num_guess(self) -> int:
+        """The size of OSQP's start: qdot and the slacks."""
+        return self.program.num_vars
+
+    def initial_guess(self) -> np.ndarray:
+        """The first tick's start (and the start after a failed tick): zero."""
+        return np.zeros(self.program.num_vars)
+
+    def step(self, state: TaskState, previous_fallbacks: float, guess: np.ndarray):
+        """One tick from ``guess``: joint velocities [rad/s] (n,), the status vector
+        (STATUS_NAMES) and the next tick's guess (this solution; zero after a fallback)."""
         status = np.zeros(len(STATUS_NAMES))
         status[_S["fallback_count"]] = previous_fallbacks
         if not state.valid:
             return self._fallback(status)
-        status[_S["w_beta"]] = self._params.w_beta_for(state.measures.cos_phi)
+        status[_S["w_beta"]] = self._weights.w_beta_at(state.measures.cos_phi)
         program = self.program
         program.update(state, self._dt)
-        solution = program.solve()
+        solution = program.solve(guess)
         if not solution.success:
             return self._fallback(status)
         x = solution.x
@@ -253,24 +286,32 @@ class TaskQp:
         qdot = np.minimum(np.maximum(x[: self._n], lower), upper)
         status[self._success] = 1.0
         status[self._iterations] = solution.iterations
-        status[self._report_index] = program.report(x, self._params.active_tolerance)
+        status[self._report_index] = program.report(x, self._active_tolerance)
+        return qdot, status, x.copy()
+
+    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
+        """:meth:`step` from the last solution this object found (for scripts):
+        ``(qdot [rad/s], status)``."""
+        qdot, status, self._last = self.step(state, previous_fallbacks, self._last)
         return qdot, status
 
     def _fallback(self, status: np.ndarray):
         status[_S["fallback"]] = 1.0
         status[_S["fallback_count"]] += 1.0
         status[_S["solver_success"]] = 0.0
-        self.program.reset()
-        return np.zeros(self._n), status
+        return np.zeros(self._n), status, self.initial_guess()
 
 
 class VelocityController(LeafSystem):
     """A joint-velocity controller of the tracing diagram: a periodic discrete update at
     the control rate that reads the ``task_state`` port and holds its command.
 
-    ``tick.solve(state, previous_fallback_count)`` returns ``(qdot, status)``; the
-    status vector (STATUS_NAMES) is part of the discrete state, so that the fallback
-    count lives in the Context.
+    ``tick.step(state, previous_fallback_count, guess)`` returns ``(qdot, status,
+    next_guess)``. Everything a tick hands to the next -- the command, the status
+    (STATUS_NAMES, with the fallback count) and the solver's start ``guess``
+    (``tick.num_guess`` values; none for a tick without one) -- is discrete state, so it
+    lives in the Context: two contexts of one diagram never share it, and a context
+    re-initialised starts afresh.
     """
 
     def __init__(self, tick, num_joints: int, control_period: float) -> None:
@@ -281,6 +322,9 @@ class VelocityController(LeafSystem):
         )
         self._command_index = self.DeclareDiscreteState(num_joints)
         self._status_index = self.DeclareDiscreteState(len(STATUS_NAMES))
+        self._guess_index = None
+        if tick.num_guess:
+            self._guess_index = self.DeclareDiscreteState(tick.initial_guess())
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=control_period, offset_sec=0.0, update=self._update
         )
@@ -290,9 +334,14 @@ class VelocityController(LeafSystem):
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         state = self._state_port.Eval(context)
         previous = context.get_discrete_state(self._status_index).GetAtIndex(_S["fallback_count"])
-        qdot, status = self._tick.solve(state, previous)
+        guess = None
+        if self._guess_index is not None:
+            guess = context.get_discrete_state(self._guess_index).get_value()
+        qdot, status, guess = self._tick.step(state, previous, guess)
         discrete_state.get_mutable_vector(self._command_index).SetFromVector(qdot)
         discrete_state.get_mutable_vector(self._status_index).SetFromVector(status)
+        if self._guess_index is not None:
+            discrete_state.get_mutable_vector(self._guess_index).SetFromVector(guess)
 
 
 class TaskQpController(VelocityController):

@@ -40,7 +40,7 @@ from pydrake.solvers import (
 )
 
 from redres.systems import _fast_kernels
-from redres.systems.measures import Formulation
+from redres.systems.measures import Formulation, TaskMeasureWeights
 from redres.systems.task_state import TaskState
 
 __all__ = [
@@ -202,12 +202,12 @@ class TaskMeasureCost:
     ``velocity`` formulation: ``c = -grad(eta3)``, eta3 = w_alpha alpha_x + w_beta beta_z
     is maximised. ``force``: ``c = +grad(eta3)``, eta3 = w_alpha gamma_x + w_beta gamma_z
     is minimised (the paper's surrogate). The weights are held constant in the gradient;
-    ``w_beta(cos_phi)`` gives this tick's weight of beta_z.
+    ``weights.w_beta_at(cos_phi)`` gives this tick's weight of beta_z.
     """
 
-    def __init__(self, w_alpha: float, w_beta, formulation: Formulation) -> None:
-        self.w_alpha = w_alpha
-        self.w_beta = w_beta  # a function of cos(phi) [1] -> weight
+    def __init__(self, weights: TaskMeasureWeights, formulation: Formulation) -> None:
+        self.weights = weights
+        self.w_alpha = weights.w_alpha
         self.formulation = formulation
         self._sign = -1.0 if formulation == "velocity" else 1.0
         self._velocity = formulation == "velocity"
@@ -220,7 +220,7 @@ class TaskMeasureCost:
             a, b = m.alpha_x_gradient, m.beta_z_gradient
         else:
             a, b = m.gamma_x_gradient, m.gamma_z_gradient
-        return (sign * self.w_alpha) * a + (sign * self.w_beta(m.cos_phi)) * b
+        return (sign * self.w_alpha) * a + (sign * self.weights.w_beta_at(m.cos_phi)) * b
 
 
 @dataclass
@@ -237,10 +237,15 @@ class StackedQp:
     one LinearConstraint of every piece's rows, one QuadraticCost with Hessian
     ``diag(2 Q, 2 w ...)`` and this tick's linear term on qdot.
 
-    ``update(state, dt)`` fills and writes the coefficients in place; ``solve()`` runs
-    OSQP through Drake with the options held here, from the previous solution (Drake
-    1.51's OsqpSolver warm-starts from the initial guess: measured in ``redres bench``);
+    ``update(state, dt)`` fills and writes the coefficients in place; ``solve(guess)``
+    runs OSQP through Drake with the options held here, from ``guess`` (Drake 1.51's
+    OsqpSolver warm-starts from the initial guess: measured in ``redres bench``);
     ``report(x)`` gives every piece's status entries in one pass.
+
+    The program holds no value that outlives a tick: the rows, the cost and the result
+    are scratch, written in full before every solve. The guess -- the previous tick's
+    solution -- is the caller's to keep (the controller keeps it in its Context's
+    discrete state), so that two contexts of one diagram never share it.
     """
 
     def __init__(
@@ -251,11 +256,8 @@ class StackedQp:
         linear_costs: Sequence = (),
         solver_options: SolverOptions | None = None,
         solver=None,
-        warm_start: bool = True,
     ) -> None:
-        """``warm_start``: start each solve from the last solution (else from zero)."""
         n = num_joints
-        self._warm_start = warm_start
         self._n = n
         self._pieces = list(rows)
         self._costs = list(linear_costs)
@@ -295,7 +297,7 @@ class StackedQp:
         self._solver = OsqpSolver() if solver is None else solver
         self._options = SolverOptions() if solver_options is None else solver_options
         self._result = MathematicalProgramResult()
-        self._guess = np.zeros(nx)
+        self._zero = np.zeros(nx)
         self._equality = np.concatenate([np.full(p.size, p.equality) for p in self._pieces])
         # What report() reads: each reported slack's columns (hard rows: none, reported
         # as 0) and, for each row, the reporting piece it belongs to (-1: none).
@@ -350,28 +352,22 @@ class StackedQp:
                 b[: self._n] += cost.linear_term(state)
             self._cost.UpdateCoefficients(self._H, b, 0.0, True)
 
-    def solve(self) -> QpSolution:
-        """Solves from the last solution; a solver that throws is a failed solve."""
+    def solve(self, guess: np.ndarray | None = None) -> QpSolution:
+        """Solves from ``guess`` (``num_vars``; None: from zero); a solver that throws,
+        fails or returns a non-finite solution is a failed solve."""
         result = self._result
         try:
-            self._solver.Solve(self.prog, self._guess, self._options, result)
+            self._solver.Solve(
+                self.prog, self._zero if guess is None else guess, self._options, result
+            )
         except Exception:
-            self.reset()
             return QpSolution(False, None, 0)
         if not result.is_success():
-            self.reset()
             return QpSolution(False, None, 0)
         x = result.get_x_val()
         if not math.isfinite(x @ x):
-            self.reset()
             return QpSolution(False, None, 0)
-        if self._warm_start:
-            self._guess = x
         return QpSolution(True, x, int(result.get_solver_details().iter))
-
-    def reset(self) -> None:
-        """Forgets the last solution (the next solve starts from zero)."""
-        self._guess = np.zeros(self.num_vars)
 
     def qdot_bounds(self, piece: RowPiece) -> tuple[np.ndarray, np.ndarray]:
         """This tick's (lower, upper) of ``piece`` (e.g. the joint limits)."""

@@ -11,7 +11,7 @@ import os
 import signal
 from pathlib import Path
 
-from redres.diagrams.experiments import trace_job
+from redres.experiments import trace_job
 
 FAIL_K1 = 3.125
 KILL_K1 = 4.125

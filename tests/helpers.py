@@ -84,7 +84,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: ``redres`` as the installed package runs it; ``-P``: the working directory (the
 #: checkout) is not put on sys.path.
-REDRES = [sys.executable, "-P", "-m", "redres.diagrams.cli"]
+REDRES = [sys.executable, "-P", "-m", "redres.experiments.cli"]
 
 
 def redres(

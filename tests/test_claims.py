@@ -1,4 +1,4 @@
-"""The verdict rule (diagrams.experiments.claims) on constructed data: every branch of
+"""The verdict rule (experiments.claims) on constructed data: every branch of
 the rule, the paired-starts path of every claim, and runs that must not be used."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from redres.diagrams.experiments.claims import (
+from redres.experiments.claims import (
     FAILS,
     HOLDS,
     INCONCLUSIVE,

@@ -9,7 +9,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from redres.systems.descriptions import (
+from redres.models.descriptions import (
     KinematicsError,
     add_arm_model,
     resolve_model_uri,

@@ -11,8 +11,8 @@ import pytest
 from helpers import ROOT, redres
 
 from redres.diagrams.config import Config
-from redres.diagrams.experiments.diagram_picture import GraphvizError, graphviz_text, render
 from redres.diagrams.tracing import MakeTracingDiagram
+from redres.experiments.diagram_picture import GraphvizError, graphviz_text, render
 
 
 @pytest.fixture

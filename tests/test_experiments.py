@@ -9,10 +9,10 @@ from helpers import assert_same_run, redres
 
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config
-from redres.diagrams.experiments.claims import VERDICTS
-from redres.diagrams.experiments.engine import Engine
-from redres.diagrams.experiments.optimize import MEASURES, climb, task_directions
-from redres.diagrams.experiments.reproduce import ReproduceSettings, run_reproduce
+from redres.experiments.claims import VERDICTS
+from redres.experiments.engine import Engine
+from redres.experiments.optimize import MEASURES, climb, task_directions
+from redres.experiments.reproduce import ReproduceSettings, run_reproduce
 
 
 @pytest.fixture(scope="module")

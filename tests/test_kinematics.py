@@ -14,7 +14,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from redres.models import PR2_LEFT_ARM
-from redres.systems.kinematics import ArmKinematics, KinematicsError, load_arm_plant
+from redres.models.descriptions import load_arm_plant
+from redres.systems.kinematics import ArmKinematics, KinematicsError
 
 
 def test_jacobian_matches_drake_spatial_velocity_jacobian(arm, record_error):
@@ -80,7 +81,7 @@ def test_constructed_from_an_existing_plant_with_more_bodies():
 
     plant = MultibodyPlant(0.0)
     box = plant.AddRigidBody("box", SpatialInertia(1.0, np.zeros(3), UnitInertia(1, 1, 1)))
-    from redres.systems.kinematics import add_arm_model
+    from redres.models.descriptions import add_arm_model
 
     add_arm_model(plant, PR2_LEFT_ARM)
     plant.Finalize()

@@ -8,7 +8,7 @@ import pytest
 import trimesh
 from trimesh.exchange.dae import export_collada
 
-from redres.systems.meshes import (
+from redres.models.meshes import (
     MeshConversionError,
     convert_mesh,
     mesh_cache_dir,
@@ -125,7 +125,7 @@ def test_an_unwritable_cache_is_an_error(stl, tmp_path):
 def test_published_dae_visuals_match_their_collision_stls(tmp_path):
     """The Franka Panda's visual DAE and collision STL of each link (example-robot-data)
     are drawn in the same frame and unit: the converted DAE's bounds match the STL's."""
-    from redres.systems.descriptions import resolve_package_directory
+    from redres.models.descriptions import resolve_package_directory
 
     meshes = resolve_package_directory("pip:example-robot-data") / "robots/panda_description/meshes"
     for link in ("link1", "link4", "hand"):

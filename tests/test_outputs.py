@@ -11,9 +11,9 @@ import pytest
 from helpers import redres
 
 from redres.diagrams.config import Config
-from redres.diagrams.experiments import outputs
-from redres.diagrams.experiments.outputs import OutputError, atomic_write_text
-from redres.diagrams.experiments.trace_job import run_trace
+from redres.experiments import outputs
+from redres.experiments.outputs import OutputError, atomic_write_text
+from redres.experiments.trace_job import run_trace
 
 #: Each command with the arguments of a short run.
 COMMANDS = {

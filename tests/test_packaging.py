@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-FOLDERS = ("systems", "diagrams", "models")
+FOLDERS = ("systems", "diagrams", "models", "experiments")
 
 
 @pytest.mark.parametrize("name", FOLDERS)
@@ -53,3 +53,46 @@ def test_the_shipped_models_are_package_resources():
     from redres.diagrams.config import resolve_model_path
 
     assert resolve_model_path("pr2_left_arm.urdf").is_file()
+
+
+#: The application: the command line and the experiments. The library never imports it.
+APPLICATION = ("redres.experiments", "redres.diagrams.cli")
+
+_BLOCKED_RUN = """
+import importlib.abc, sys
+
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if any(name == a or name.startswith(a + ".") for a in {application!r}):
+            raise ImportError(f"application module {{name}} imported by the library")
+        return None
+
+sys.meta_path.insert(0, Block())
+from redres.diagrams.config import load_config
+from redres.diagrams.run import simulate
+import redres.diagrams, redres.models, redres.systems
+import pkgutil, importlib
+for package in (redres.systems, redres.models, redres.diagrams):
+    for info in pkgutil.iter_modules(package.__path__, package.__name__ + "."):
+        if info.name not in {application!r}:
+            importlib.import_module(info.name)
+config = load_config()
+config.simulation.duration = 0.05
+run = simulate(config)
+assert run.complete and run.summary.solver.fallback_ticks == 0, run.summary
+print("library ok", run.logs["position"].shape)
+"""
+
+
+def test_the_library_builds_and_simulates_without_the_application():
+    """Every module of redres.systems, redres.models and redres.diagrams imports, and a
+    tracing diagram is built and simulated, with every application module blocked."""
+    import subprocess
+    import sys
+
+    code = _BLOCKED_RUN.format(application=APPLICATION)
+    done = subprocess.run(
+        [sys.executable, "-P", "-c", code], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "library ok" in done.stdout

@@ -17,6 +17,7 @@ from redres.diagrams.config import Config
 from redres.diagrams.tracing import simulate
 from redres.systems.diffik_controller import (
     DiffIkController,
+    DiffIkParameters,
     DiffIkTick,
     desired_spatial_velocity,
 )
@@ -47,7 +48,7 @@ def test_diffik_tracks_the_tool_velocity_it_is_asked_and_leaves_z_rotation_free(
     R_WC = RollPitchYaw(0.2, -0.1, 0.7).ToRotationMatrix().matrix()
     e = np.array([0.002, -0.001, 0.0015])  # [m] tool off the reference
     state = evaluate_task_state(kin.chain, Q0, ContactReference(r.p_WT + e, np.zeros(3), R_WC))
-    qdot, status = DiffIkTick(kin, CONFIG.controller).solve(state)
+    qdot, status = DiffIkTick(kin, DiffIkParameters.from_controller(CONFIG.controller)).solve(state)
     assert status[status_index("solver_success")] == 1
     k1 = CONFIG.controller.k1
     np.testing.assert_allclose(r.J_t @ qdot, k1 * e, rtol=1e-6, atol=1e-9)
@@ -59,7 +60,7 @@ def test_diffik_tracks_the_tool_velocity_it_is_asked_and_leaves_z_rotation_free(
 def test_diffik_falls_back_on_a_non_finite_input(kin):
     r = kin.evaluate(Q0)
     bad = ContactReference(r.p_WT * np.nan, np.zeros(3), np.eye(3))
-    qdot, status = DiffIkTick(kin, CONFIG.controller).solve(
+    qdot, status = DiffIkTick(kin, DiffIkParameters.from_controller(CONFIG.controller)).solve(
         evaluate_task_state(kin.chain, Q0, bad), previous_fallbacks=2
     )
     np.testing.assert_array_equal(qdot, 0.0)
@@ -82,7 +83,7 @@ def test_diffik_applies_the_velocities_drake_returns_when_stuck(kin):
         R_WC,
     )
     state = evaluate_task_state(kin.chain, q, reference)
-    tick = DiffIkTick(kin, CONFIG.controller)
+    tick = DiffIkTick(kin, DiffIkParameters.from_controller(CONFIG.controller))
     # The oracle: Drake's own call on the same inputs.
     J_C = np.vstack((R_WC.T @ state.kinematics.J[3:], R_WC.T @ state.kinematics.J[:3]))
     V_C = desired_spatial_velocity(state, CONFIG.controller.k1, CONFIG.controller.feedforward)
@@ -96,7 +97,7 @@ def test_diffik_applies_the_velocities_drake_returns_when_stuck(kin):
 
 
 def test_diffik_has_the_controller_ports(kin):
-    dut = DiffIkController(kin, CONFIG.controller)
+    dut = DiffIkController(kin, DiffIkParameters.from_controller(CONFIG.controller))
     assert [dut.get_input_port(i).get_name() for i in range(dut.num_input_ports())] == [
         "task_state"
     ]

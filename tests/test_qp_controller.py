@@ -152,11 +152,12 @@ def test_the_linear_term_is_minus_or_plus_the_gradient_of_eta3(kin, method, form
 
 @pytest.mark.parametrize("method", [0, 1, 2])
 def test_the_status_reports_the_weight_of_beta_z_each_method_uses(kin, method):
-    """0 (no eta3 term), the fixed w_beta (method 1), (1 - cos phi) w_alpha (method 2)."""
+    """The fixed w_beta (method 1), (1 - cos phi) w_alpha (method 2, and method 0, whose
+    QP has no eta3 term: the weight of the eta3 it logs, one rule for both)."""
     p = _params(method=method, w_alpha=200.0, w_beta=123.0)
     values = _climb(kin, p, steps=3)
     for tm, _, status in values:
-        expected = {0: 0.0, 1: 123.0, 2: 200.0 * (1.0 - tm.cos_phi)}[method]
+        expected = 123.0 if method == 1 else 200.0 * (1.0 - tm.cos_phi)
         assert status[status_index("w_beta")] == pytest.approx(expected, rel=1e-12, abs=1e-12)
 
 

@@ -16,12 +16,12 @@ from helpers import PRISMATIC_URDF, REDRES, ROOT, assert_same_run, redres
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from redres.diagrams import tracing
+from redres.diagrams import run as run_module
 from redres.diagrams.config import Config
 from redres.diagrams.tracing import simulate
 from redres.models import PR2_LEFT_ARM
+from redres.models.descriptions import resolve_package_directory
 from redres.systems import measures as m
-from redres.systems.descriptions import resolve_package_directory
 from redres.systems.kinematics import ArmKinematics
 
 # ------------------------------------------------------------ bad input, exit 2
@@ -366,7 +366,7 @@ def test_parallel_runs_into_different_directories_do_not_interfere(tmp_path):
 
 
 def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
-    from redres.diagrams.experiments.outputs import atomic_write
+    from redres.experiments.outputs import atomic_write
 
     target = tmp_path / "x.json"
     target.write_text("old")
@@ -536,7 +536,7 @@ def test_the_run_does_not_depend_on_how_it_is_chunked(monkeypatch):
     config.simulation.duration = 2.0  # [s]
     runs = []
     for chunk_wall_time in (0.25, 1e-4, 3.7e-3):  # [s]: ~every tick, odd sizes, the default
-        monkeypatch.setattr(tracing, "CHUNK_WALL_TIME", chunk_wall_time)
+        monkeypatch.setattr(run_module, "CHUNK_WALL_TIME", chunk_wall_time)
         runs.append(simulate(config).logs)
     for logs in runs[1:]:
         for name in ("time", "position", "commanded_velocity", "measures"):

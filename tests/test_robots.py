@@ -70,7 +70,7 @@ def test_the_official_pr2_has_our_pr2s_kinematics():
 def test_the_issues_first_call_works():
     """Kinematics alone (no SceneGraph: meshes not needed), the file as published, the
     torso as the base: every joint off the left arm held fixed."""
-    from redres.systems.descriptions import resolve_package_directory
+    from redres.models.descriptions import resolve_package_directory
     from redres.systems.kinematics import ArmKinematics
 
     pr2 = resolve_package_directory("pip:example-robot-data") / "robots/pr2_description/urdf"

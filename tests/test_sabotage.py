@@ -26,8 +26,9 @@ import test_qp_controller as qpt
 
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config
-from redres.diagrams.experiments.optimize import task_directions
+from redres.experiments.optimize import task_directions
 from redres.systems import qp_terms
+from redres.systems.measures import TaskMeasureWeights
 from redres.systems.qp_controller import TaskQpParameters
 
 
@@ -48,11 +49,11 @@ def _beta_flipped(self, state):
         a, b = m.alpha_x_gradient, m.beta_z_gradient
     else:
         a, b = m.gamma_x_gradient, m.gamma_z_gradient
-    return (self._sign * self.w_alpha) * a - (self._sign * self.w_beta(m.cos_phi)) * b
+    return (self._sign * self.w_alpha) * a - (self._sign * self.weights.w_beta_at(m.cos_phi)) * b
 
 
-def _method_2_as_1(self, cos_phi):
-    return self.w_beta if self.method in (1, 2) else 0.0
+def _method_2_as_1(self):
+    return TaskMeasureWeights(self.w_alpha, self.w_beta if self.method in (1, 2) else None)
 
 
 def _no_position_limits(self, state, dt, A, lower, upper):
@@ -108,7 +109,7 @@ SABOTAGES = {
         [_beta_alone_velocity, _beta_alone_force, _linear_term],
     ),
     "method 2 like method 1": (
-        (TaskQpParameters, "w_beta_for", _method_2_as_1),
+        (TaskQpParameters, "measure_weights", _method_2_as_1),
         [
             lambda kin: qpt.test_the_status_reports_the_weight_of_beta_z_each_method_uses(kin, 2),
             qpt.test_method_2_is_not_method_1,

@@ -14,7 +14,7 @@ import pytest
 from helpers import REDRES, ROOT, is_loopback, listening_addresses, redres
 
 from redres.diagrams.config import Config
-from redres.diagrams.experiments.sweep import SweepSpec, apply_overrides, parse_grid, plan
+from redres.experiments.sweep import SweepSpec, apply_overrides, parse_grid, plan
 
 FAULTS = Path(__file__).parent / "dask_faults.py"
 SHORT = ("--duration", "2", "--no-record")

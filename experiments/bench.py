@@ -37,9 +37,9 @@ from pydrake.solvers import OsqpSolver
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from redres.diagrams.config import Config
-from redres.diagrams.experiments.outputs import atomic_write_text, write_json
-from redres.diagrams.experiments.provenance import provenance
 from redres.diagrams.tracing import MakeTracingDiagram
+from redres.experiments.outputs import atomic_write_text, write_json
+from redres.experiments.provenance import provenance
 from redres.systems import _fast_kernels
 from redres.systems import measures as m
 from redres.systems.kinematics import ArmKinematics
@@ -337,7 +337,7 @@ def _pieces(s: _Setup) -> dict[str, Callable[[int], object]]:
     return {
         "piece/task_state": lambda i: evaluate_task_state(chain, s.qs[i], s.references[i]),
         "piece/measures_vector": lambda i: measure_vector(
-            states[i], c.w_alpha, None, c.formulation
+            states[i], c.measure_weights(), c.formulation
         ),
         "piece/qp": lambda i: qp.solve(states[i]),
         "piece/reference": lambda i: _lissajous_vector(
@@ -410,13 +410,16 @@ def warm_start_experiment(ticks: int = 400) -> dict:
         for warm in (True, False):
             solver = dataclasses.replace(config.controller.solver, scaling=scaling)
             qp = TaskQp(kin, dataclasses.replace(config.controller, solver=solver))
-            qp.program._warm_start = warm
             qp.program._options.SetOption(OsqpSolver.id(), "check_termination", 1)
             q = np.asarray(config.arm.initial_positions, dtype=float)
             iterations = []
+            guess = qp.initial_guess()
             for k in range(ticks):
                 ref = lissajous_point(k * config.control_period, config.lissajous, config.X_WP)
-                qdot, status = qp.solve(evaluate_task_state(kin.chain, q, ref))
+                state = evaluate_task_state(kin.chain, q, ref)
+                qdot, status, solution = qp.step(state, 0.0, guess)
+                if warm:
+                    guess = solution
                 iterations.append(status[status_index("solver_iterations")])
                 q = q + config.control_period * qdot
             key = f"scaling_{scaling}_from_{'previous_solution' if warm else 'zero'}"
@@ -429,7 +432,16 @@ def _trace_in_subprocess(args: list[str], out: Path) -> dict:
     resident memory and the recording's size."""
     start = time.perf_counter()
     proc = subprocess.run(
-        [sys.executable, "-m", "redres.diagrams.cli", "trace", "--out", str(out), "--force", *args],
+        [
+            sys.executable,
+            "-m",
+            "redres.experiments.cli",
+            "trace",
+            "--out",
+            str(out),
+            "--force",
+            *args,
+        ],
         capture_output=True,
         text=True,
         env={**os.environ, "MPLBACKEND": "Agg"},
@@ -480,7 +492,7 @@ def simulation_benchmarks(quick: bool, jobs: int) -> dict:
         start = time.perf_counter()
         proc = subprocess.run(
             [
-                sys.executable, "-m", "redres.diagrams.cli", "compare", "--jobs", str(jobs),
+                sys.executable, "-m", "redres.experiments.cli", "compare", "--jobs", str(jobs),
                 "--out", str(tmp / "compare"), "--force",
             ],
             capture_output=True,
@@ -688,7 +700,7 @@ def benchmarks_markdown(data: dict) -> str:
         "timing is the per-call time over a batch of the same PR2 configurations, the "
         "batches of all benchmarks interleaved over rounds, reported as {median, p10, p90}; "
         "the ratios are ratios of medians from one run. This page is generated from "
-        "[bench.json](bench.json) (`benchmarks_markdown` in `diagrams/experiments/bench.py`).",
+        "[bench.json](bench.json) (`benchmarks_markdown` in `experiments/bench.py`).",
         "",
         "Rerun: `.venv/bin/redres bench --out results/bench` (`--quick`: fewer rounds, no "
         "full-length runs).",

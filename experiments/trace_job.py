@@ -19,17 +19,19 @@ from pathlib import Path
 
 import numpy as np
 
-from redres.diagrams.arm import drawn_body_count, load_arm
+from redres.diagrams.arm import LoadedArm, load_arm
+from redres.diagrams.builders import column_names
 from redres.diagrams.config import Config, dump_config
-from redres.diagrams.experiments.outputs import (
+from redres.diagrams.logs import LogChunk, NpzLogWriter, RunLogs
+from redres.diagrams.run import TracingRun, simulate
+from redres.diagrams.scenario import Scenario, resolve_scenario
+from redres.experiments.outputs import (
     OutputError,
     atomic_write_text,
     check_free_space,
     write_json,
 )
-from redres.diagrams.experiments.plots import plot_constraints, plot_ratios, plot_tool_path
-from redres.diagrams.logs import LogChunk, NpzLogWriter, RunLogs
-from redres.diagrams.tracing import TracingRun, column_names, simulate
+from redres.experiments.plots import plot_constraints, plot_ratios, plot_tool_path
 
 __all__ = [
     "DecimatedLogSink",
@@ -144,14 +146,17 @@ class _Tee:
             sink.add(chunk)
 
 
-def trace_output_bytes(config: Config, record: bool, runs: int = 1) -> float:
-    """The estimate of ``estimate_output_bytes`` for ``runs`` runs of ``config``."""
-    return runs * _output_bytes(config, *load_arm(config), record)
+def trace_output_bytes(config: Config | Scenario, record: bool, runs: int = 1) -> float:
+    """The estimate of ``estimate_output_bytes`` for ``runs`` runs of ``config`` (a
+    Scenario's arm is not loaded again)."""
+    arm = config.arm if isinstance(config, Scenario) else load_arm(config.arm)
+    config = config.config if isinstance(config, Scenario) else config
+    return runs * _output_bytes(config, arm, record)
 
 
-def _output_bytes(config: Config, kin, model, record: bool) -> float:
-    drawn = drawn_body_count(kin.plant) + 1  # and the plate and tool tip, on W and E
-    return estimate_output_bytes(config, kin.num_joints, record, drawn, model.meshes.bytes)
+def _output_bytes(config: Config, arm: LoadedArm, record: bool) -> float:
+    drawn = arm.drawn_bodies + 1  # and the plate and tool tip, on W and E
+    return estimate_output_bytes(config, arm.kin.num_joints, record, drawn, arm.model.meshes.bytes)
 
 
 def estimate_output_bytes(
@@ -184,7 +189,7 @@ def write_plots(logs: RunLogs, config: Config, out: Path) -> list[Path]:
 
 
 def run_trace(
-    config: Config,
+    config: Config | Scenario,
     out: Path,
     record: bool = True,
     progress: Callable[[float, float], None] | None = None,
@@ -196,9 +201,10 @@ def run_trace(
     into ``out``, which must exist. With ``live`` (and ``meshcat``), the run is shown in
     ``meshcat`` as it goes (``simulate``). Raises OutputError when the outputs would not
     fit on the disk (checked before the run) or cannot be written."""
-    kin, model = load_arm(config)
-    n = kin.num_joints
-    check_free_space(out, _output_bytes(config, kin, model, record), "this run's outputs")
+    scenario = resolve_scenario(config)
+    config = scenario.config
+    n = scenario.kin.num_joints
+    check_free_space(out, _output_bytes(config, scenario.arm, record), "this run's outputs")
     if record and meshcat is None:
         from pydrake.geometry import Meshcat, MeshcatParams
 
@@ -211,7 +217,7 @@ def run_trace(
     plots = DecimatedLogSink(columns)
     try:
         run = simulate(
-            config, meshcat=meshcat, progress=progress, log_sink=_Tee(writer, plots), live=live
+            scenario, meshcat=meshcat, progress=progress, log_sink=_Tee(writer, plots), live=live
         )
         writer.close()
     except OSError as e:

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from redres.diagrams.config import Config
-from redres.diagrams.experiments.outputs import atomic_write, atomic_write_text
 from redres.diagrams.tracing import MakeTracingDiagram
+from redres.experiments.outputs import atomic_write, atomic_write_text
 
 __all__ = [
     "FORMATS",

@@ -28,8 +28,8 @@ import numpy as np
 
 from redres.diagrams.arm import arm_kinematics, start_posture
 from redres.diagrams.config import Config
-from redres.diagrams.experiments.outputs import write_json
-from redres.diagrams.experiments.plots import save_figure
+from redres.experiments.outputs import write_json
+from redres.experiments.plots import save_figure
 from redres.systems import measures as m
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.lissajous_reference import lissajous_point
@@ -159,7 +159,7 @@ def climb(
         position_limit_margin,
     )
     # Drake's default OSQP options, each step solved from zero (as the climbs always were).
-    program = StackedQp(kin.num_joints, [hold, limits], 1.0, [ascent], warm_start=False)
+    program = StackedQp(kin.num_joints, [hold, limits], 1.0, [ascent])
 
     def grad(q):
         if gradient == "analytic":

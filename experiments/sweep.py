@@ -1,5 +1,5 @@
 """``redres sweep``: many runs of the trace job over a grid (and random samples) of any
-configuration keys, on the Dask engine (``diagrams.experiments.engine``).
+configuration keys, on the Dask engine (``experiments.engine``).
 
 Layout of ``--out DIR``::
 
@@ -40,17 +40,17 @@ from redres.diagrams.config import (
     config_to_dict,
     dump_config,
 )
-from redres.diagrams.experiments.engine import Engine, JobProgress, TraceJob, report_failure
-from redres.diagrams.experiments.outputs import (
+from redres.diagrams.summary import RunSummary
+from redres.experiments.engine import Engine, JobProgress, TraceJob, report_failure
+from redres.experiments.outputs import (
     MARKER,
     atomic_write_text,
     prepare_output_directory,
     write_json,
 )
-from redres.diagrams.experiments.plots import save_figure
-from redres.diagrams.experiments.provenance import provenance
-from redres.diagrams.experiments.trace_job import trace_output_bytes
-from redres.diagrams.summary import RunSummary
+from redres.experiments.plots import save_figure
+from redres.experiments.provenance import provenance
+from redres.experiments.trace_job import trace_output_bytes
 
 __all__ = [
     "MAIN_METRICS",

@@ -11,7 +11,7 @@ A published description (URDF or SDF) is read as it is:
     directory may be given as ``pip:DISTRIBUTION``: the folder of the ``package.xml``
     that the installed Python distribution ships (e.g. ``pip:example-robot-data``).
   * Visual meshes Drake cannot read (STL, DAE) are converted to OBJ into a cache
-    (``redres.systems.meshes``); a mesh that cannot be read or converted is left out,
+    (``redres.models.meshes``); a mesh that cannot be read or converted is left out,
     with a warning. The model text handed to Drake's ``Parser`` has its mesh URIs
     replaced by absolute paths, and no ``<collision>`` (the controller needs no contact),
     ``<transmission>`` (joint torques are applied as generalized forces, not through
@@ -48,14 +48,15 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import FrameIndex, JointIndex, WeldJoint
+from pydrake.multibody.tree import JointIndex, WeldJoint
 
-from redres.systems.meshes import (
+from redres.models.meshes import (
     CONVERTIBLE_SUFFIXES,
     DRAKE_MESH_SUFFIXES,
     MeshConversionError,
     convert_mesh,
 )
+from redres.systems.kinematics import KinematicsError, frame_names, unknown_frame_error
 
 __all__ = [
     "ArmModel",
@@ -69,18 +70,6 @@ __all__ = [
     "resolve_package_directory",
     "unknown_frame_error",
 ]
-
-
-class KinematicsError(ValueError):
-    """A model file, frame or joint that the arm's kinematics cannot work with.
-
-    ``subject`` says what was wrong: "model" (the file or its joints), "base_frame",
-    "end_effector_frame", "packages" (a package URI or directory) or "locked_positions".
-    """
-
-    def __init__(self, message: str, subject: str = "model") -> None:
-        super().__init__(message)
-        self.subject = subject
 
 
 @dataclass
@@ -478,22 +467,6 @@ def _one_line(message: str) -> str:
 
 
 # ------------------------------------------------------------------- loading
-def frame_names(plant: MultibodyPlant) -> list[str]:
-    """The model's frame names, without the joint frames Drake adds (``*_parent``)."""
-    names = []
-    for i in range(plant.num_frames()):
-        name = plant.get_frame(FrameIndex(i)).name()
-        if name and not name.endswith(("_parent", "_child")):
-            names.append(name)
-    return names
-
-
-def unknown_frame_error(plant: MultibodyPlant, name: str) -> KinematicsError:
-    return KinematicsError(
-        f"unknown end-effector frame '{name}'; the model has: "
-        + ", ".join(sorted(frame_names(plant))),
-        "end_effector_frame",
-    )
 
 
 def add_arm_model(

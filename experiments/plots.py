@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from redres.diagrams.experiments.outputs import atomic_write  # noqa: E402
+from redres.experiments.outputs import atomic_write  # noqa: E402
 from redres.systems.measure_evaluator import MEASURE_NAMES  # noqa: E402
 from redres.systems.plate_motion import plate_pose  # noqa: E402
 

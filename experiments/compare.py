@@ -31,24 +31,24 @@ import numpy as np
 
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config, ConfigError
-from redres.diagrams.experiments.engine import Engine, JobProgress, TraceJob, report_failure
-from redres.diagrams.experiments.outputs import (
+from redres.diagrams.initial import random_start_configurations
+from redres.diagrams.logs import RunLogs
+from redres.diagrams.summary import RunSummary
+from redres.experiments.engine import Engine, JobProgress, TraceJob, report_failure
+from redres.experiments.outputs import (
     atomic_write_text,
     prepare_output_directory,
     write_json,
 )
-from redres.diagrams.experiments.plots import (
+from redres.experiments.plots import (
     PLOTTED_SIGNALS,
     plot_constraints,
     plot_ratios,
     plot_tool_path,
     save_figure,
 )
-from redres.diagrams.experiments.provenance import provenance
-from redres.diagrams.experiments.trace_job import PLOT_SAMPLES, trace_output_bytes
-from redres.diagrams.initial import random_start_configurations
-from redres.diagrams.logs import RunLogs
-from redres.diagrams.summary import RunSummary
+from redres.experiments.provenance import provenance
+from redres.experiments.trace_job import PLOT_SAMPLES, trace_output_bytes
 from redres.systems.lissajous_reference import lissajous_point
 
 __all__ = [

@@ -1,5 +1,5 @@
 """``redres reproduce``: the paper's experiments, its numbers beside ours, a verdict per
-claim by one rule (``diagrams.experiments.claims``), and the conditions under which each
+claim by one rule (``experiments.claims``), and the conditions under which each
 claim holds.
 
 Runs, on the Dask engine, into ``--out DIR``:
@@ -32,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from redres.diagrams.config import Config, dump_config
-from redres.diagrams.experiments.claims import (
+from redres.diagrams.summary import RunSummary
+from redres.experiments.claims import (
     FAILS,
     HOLDS,
     INCONCLUSIVE,
@@ -42,7 +43,7 @@ from redres.diagrams.experiments.claims import (
     ConditionData,
     evaluate_claims,
 )
-from redres.diagrams.experiments.compare import (
+from redres.experiments.compare import (
     comparison_table,
     label,
     method_config,
@@ -54,17 +55,16 @@ from redres.diagrams.experiments.compare import (
     starts_table,
     write_comparison,
 )
-from redres.diagrams.experiments.engine import ClimbJob, Engine, JobProgress, TraceJob
-from redres.diagrams.experiments.outputs import (
+from redres.experiments.engine import ClimbJob, Engine, JobProgress, TraceJob
+from redres.experiments.outputs import (
     atomic_write_text,
     prepare_output_directory,
     write_json,
 )
-from redres.diagrams.experiments.plots import save_figure
-from redres.diagrams.experiments.provenance import provenance
-from redres.diagrams.experiments.sweep import apply_overrides
-from redres.diagrams.experiments.trace_job import trace_output_bytes
-from redres.diagrams.summary import RunSummary
+from redres.experiments.plots import save_figure
+from redres.experiments.provenance import provenance
+from redres.experiments.sweep import apply_overrides
+from redres.experiments.trace_job import trace_output_bytes
 
 __all__ = ["CLIMBS", "DEFAULT", "FULL", "ReproduceSettings", "rebuild_report", "run_reproduce"]
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from redres.diagrams.config import Config
-from redres.diagrams.experiments.outputs import OutputError, atomic_write
 from redres.diagrams.summary import RunSummary
+from redres.experiments.outputs import OutputError, atomic_write
 
 __all__ = [
     "ClimbJob",
@@ -61,7 +61,7 @@ class TraceJob:
     result_file = "summary.json"
 
     def run(self, tmp: Path) -> None:
-        from redres.diagrams.experiments.trace_job import run_trace
+        from redres.experiments.trace_job import run_trace
 
         run_trace(self.config, tmp, record=self.record)
 
@@ -88,7 +88,7 @@ class ClimbJob:
     result_file = "optimize.json"
 
     def run(self, tmp: Path) -> None:
-        from redres.diagrams.experiments.optimize import run_optimize
+        from redres.experiments.optimize import run_optimize
 
         run_optimize(
             self.config, self.measure, self.gradient, self.step, tmp,

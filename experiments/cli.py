@@ -1,0 +1,556 @@
+"""The ``redres`` command line.
+
+Exit status: 0 success; 1 a run or a tool failed (a job of ``compare``, Graphviz's
+``dot``); 2 bad input (configuration, model, arguments, output directory) with a one-line
+message and no traceback (``--debug`` shows one); 130 interrupted by Ctrl-C (what was
+simulated is written, ``summary.json`` says ``"complete": false``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import signal
+import sys
+from pathlib import Path
+
+from redres.diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
+from redres.diagrams.scenario import Scenario, resolve_scenario
+from redres.diagrams.summary import RunSummary
+from redres.experiments.bench import run_bench
+from redres.experiments.compare import (
+    comparison_table,
+    parse_methods,
+    run_compare,
+    run_starts,
+    starts_table,
+)
+from redres.experiments.diagram_picture import (
+    GraphvizError,
+    install_hint,
+    write_diagram_picture,
+)
+from redres.experiments.engine import Engine, EngineError
+from redres.experiments.live import (
+    DEFAULT_HOST,
+    MeshcatError,
+    exposure_warning,
+    start_live_meshcat,
+    wait_until_interrupted,
+)
+from redres.experiments.optimize import run_optimize
+from redres.experiments.outputs import OutputError, prepare_output_directory
+from redres.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
+from redres.experiments.sweep import SweepSpec, parse_grid, parse_random, plan, run_sweep
+from redres.experiments.trace_job import ProgressBar, run_trace, trace_output_bytes
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(ValueError):
+    """Bad input that is not a configuration field (e.g. an output directory)."""
+
+
+# ------------------------------------------------------------------ arguments
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number > 0")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be >= 1")
+    return value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be in [1, 65535]")
+    return value
+
+
+def _add_config_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+    p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
+    p.add_argument("--mode", choices=["dynamic", "kinematic"], help="joint-level tracking")
+
+
+def _load(args) -> Config:
+    """The configuration with the command line's overrides, checked completely -- the
+    fields, and the arm model they name -- before anything is run or written; its start
+    posture solved."""
+    return _load_scenario(args).config
+
+
+def _load_scenario(args) -> Scenario:
+    """:func:`_load`'s configuration resolved once (``diagrams.scenario``): the arm
+    loaded and the start posture solved, kept for the run."""
+    config = load_config(args.config)
+    if getattr(args, "duration", None) is not None:
+        config.simulation.duration = args.duration
+    if getattr(args, "mode", None) is not None:
+        config.simulation.mode = args.mode
+    if getattr(args, "method", None) is not None:
+        config.controller.method = args.method
+    if getattr(args, "live", False):  # a live run goes at --realtime-rate (Drake's)
+        config.simulation.simulator.target_realtime_rate = args.realtime_rate or 1.0
+    source = args.config or "default configuration"
+    validate_config(config, source)
+
+    try:
+        # The start posture is solved here (initial_positions: auto, start_eta0), so
+        # that a posture that cannot be found is an error before anything is written.
+        return resolve_scenario(config)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {e}") from None
+
+
+def _add_engine_arguments(p: argparse.ArgumentParser) -> None:
+    group = p.add_mutually_exclusive_group()
+    group.add_argument(
+        "--workers",
+        "--jobs",
+        dest="workers",
+        type=_positive_int,
+        metavar="N",
+        help="worker processes of the embedded Dask cluster on 127.0.0.1 (default: cores)",
+    )
+    group.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786 (redres installed "
+        "on its workers)",
+    )
+    p.add_argument("--dashboard", action="store_true", help="serve Dask's dashboard (loopback)")
+
+
+def _engine(args) -> Engine:
+    """The engine of the command: an existing cluster is joined at once (an unreachable
+    scheduler is an error before anything is written); a local one starts at the first
+    run, after the outputs are checked."""
+    engine = Engine(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
+    return engine.connect() if args.scheduler else engine
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="redres",
+        description=(
+            "Reactive task-oriented redundancy resolution on Drake: a QP velocity "
+            "controller that makes a redundant arm trace a curve on a plate while it "
+            "keeps clear of singularities, keeps its tool in an orientation cone and "
+            "shapes its posture for velocity transmission along the task."
+        ),
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("config", help="print the full effective configuration as YAML")
+    p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+
+    p = sub.add_parser("diagram", help="the tracing diagram as a picture (Graphviz)")
+    p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+    p.add_argument("--mode", choices=["dynamic", "kinematic"], help="joint-level tracking")
+    p.add_argument("--out", metavar="DIR", default="results/diagram", help="output directory")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
+    p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
+    _add_config_arguments(p)
+    p.add_argument(
+        "--method", type=_method, metavar="M", help="0, 1, 2 (paper, VI-B) or diffik (Drake's)"
+    )
+    p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
+    p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    live = p.add_argument_group("live Meshcat (--live)")
+    live.add_argument(
+        "--live",
+        action="store_true",
+        help="show the run in Meshcat as it goes (prints the URL), at --realtime-rate; "
+        "after the run, keep the server up until Ctrl-C",
+    )
+    live.add_argument(
+        "--realtime-rate",
+        type=_positive_float,
+        metavar="R",
+        help="with --live: run at R times real time (default 1.0)",
+    )
+    live.add_argument(
+        "--port",
+        type=_port,
+        metavar="P",
+        help="with --live: Meshcat's port (default: 7000, or the next free one)",
+    )
+    live.add_argument(
+        "--host",
+        metavar="ADDRESS",
+        help=f"with --live: the address Meshcat listens on (default {DEFAULT_HOST}: this "
+        "machine only; another address exposes the scene to the network)",
+    )
+
+    p = sub.add_parser("compare", help="the methods on the same task, on a Dask cluster")
+    _add_config_arguments(p)
+    p.add_argument(
+        "--methods",
+        default="0,1,2",
+        metavar="LIST",
+        help="comma-separated methods among 0, 1, 2, diffik (default 0,1,2)",
+    )
+    _add_engine_arguments(p)
+    p.add_argument("--out", metavar="DIR", default="results/compare", help="output directory")
+    p.add_argument(
+        "--starts",
+        type=_positive_int,
+        metavar="K",
+        help="run from K random IK start configurations instead",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
+    p = sub.add_parser("sweep", help="runs over a grid of configuration keys, on a Dask cluster")
+    _add_config_arguments(p)
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a dotted configuration key and its values (repeat: the product of the grids)",
+    )
+    p.add_argument(
+        "--random",
+        action="append",
+        default=[],
+        metavar="KEY=LO:HI",
+        help="a dotted key drawn uniformly in [LO, HI] (--samples draws per grid point)",
+    )
+    p.add_argument("--samples", type=_positive_int, default=1, metavar="N")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random draws")
+    p.add_argument("--no-record", action="store_true", help="keep only each run's summary")
+    _add_engine_arguments(p)
+    p.add_argument("--out", metavar="DIR", default="results/sweep", help="output directory")
+    p.add_argument("--resume", action="store_true", help="run only what --out lacks")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
+    p = sub.add_parser("optimize", help="climb one measure with the tool held (Figs. 4-5)")
+    p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
+    p.add_argument("--measure", required=True, choices=["eta0", "alpha_x", "alpha_z", "beta_z"])
+    p.add_argument("--gradient", default="analytic", choices=["analytic", "numeric"])
+    p.add_argument(
+        "--step",
+        type=_positive_float,
+        default=0.01,
+        metavar="RAD",
+        help="forward-difference step of --gradient numeric [rad] (0.01)",
+    )
+    p.add_argument("--max-iterations", type=_positive_int, default=50000, metavar="N")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output directory (default results/optimize_MEASURE_GRADIENT)",
+    )
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
+    p = sub.add_parser("reproduce", help="every experiment of the paper, and REPORT.md")
+    _add_config_arguments(p)
+    p.add_argument("--out", metavar="DIR", default="results/reproduce", help="output directory")
+    _add_engine_arguments(p)
+    p.add_argument(
+        "--starts",
+        type=_positive_int,
+        metavar="K",
+        help="random starts of the verdicts (default 20)",
+    )
+    p.add_argument(
+        "--starts-duration",
+        type=_positive_float,
+        metavar="S",
+        help="simulated time of each start's run [s] (default 60; with --full, the whole curve)",
+    )
+    p.add_argument(
+        "--full",
+        action="store_true",
+        help="whole-curve runs from the starts, more climbs and a finer conditions grid",
+    )
+    p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="rebuild REPORT.md from the reproduce.json already in --out (runs nothing)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+
+    p = sub.add_parser("bench", help="benchmarks against Drake's DiffIK and AutoDiffXd")
+    p.add_argument("--quick", action="store_true", help="about half a minute")
+    p.add_argument("--out", metavar="DIR", default="results/bench", help="output directory")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    return parser
+
+
+def _method(text: str):
+    if text in ("0", "1", "2"):
+        return int(text)
+    if text == "diffik":
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r}: must be 0, 1, 2 or diffik")
+
+
+# ------------------------------------------------------------------- commands
+def _cmd_config(args) -> int:
+    config = load_config(args.config)
+    sys.stdout.write(dump_config(config))
+    return EXIT_OK
+
+
+def _summary_table(s: RunSummary) -> str:
+    def mm(x):
+        return "n/a" if x is None else f"{1e3 * x:.4f}"
+
+    def num(x, digits=4):
+        return "n/a" if x is None else f"{x:.{digits}f}"
+
+    e, es = s.tracking_error_m, s.tracking_error_after_settle_m
+    rows = [
+        ("method", s.method),
+        ("mode", s.mode),
+        ("simulated [s]", f"{s.duration_s:.1f}" + ("" if s.complete else " (interrupted)")),
+        ("ticks", s.ticks),
+        ("|eta1| max / rms [mm]", f"{mm(e.max)} / {mm(e.rms)}"),
+        (f"|eta1| after {s.settle_time_s:g} s max / rms [mm]", f"{mm(es.max)} / {mm(es.rms)}"),
+        ("eta0 min (b0)", f"{num(s.eta0.min)} ({s.eta0.bound:g})"),
+        ("eta2 min (b2)", f"{num(s.eta2.min)} ({s.eta2.bound:.4f})"),
+        ("alpha_x mean [m/rad]", num(s.alpha_x.mean)),
+        ("beta_z mean", num(s.beta_z.mean)),
+        ("cos(phi) mean", num(s.cos_phi.mean)),
+        ("solver failures / fallback ticks", f"{s.solver.failures} / {s.solver.fallback_ticks}"),
+        (
+            "wall time [s] (real-time factor)",
+            f"{s.wall_time_s:.1f} ({s.real_time_factor or 0:.2f}x)",
+        ),
+    ]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k:<{width}}  {v}" for k, v in rows]
+    lines += [f"warning: {w}" for w in s.warnings]
+    return "\n".join(lines)
+
+
+def _cmd_diagram(args) -> int:
+    config = _load(args)
+    out = prepare_output_directory(args.out, args.force)
+    try:
+        picture = write_diagram_picture(config, out)
+    except GraphvizError as e:
+        print(f"redres diagram: error: {e} ({out / 'diagram.dot'} is written)", file=sys.stderr)
+        return EXIT_FAILURE
+    for path in (picture.dot, *picture.pictures):
+        print(path)
+    if not picture.pictures:
+        print(f"redres diagram: {install_hint(picture.dot)}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _check_live_arguments(args) -> None:
+    if args.live:
+        if args.no_record:
+            raise UsageError("--no-record: not with --live (a live run is recorded too)")
+        return
+    for flag, value in (
+        ("--realtime-rate", args.realtime_rate),
+        ("--port", args.port),
+        ("--host", args.host),
+    ):
+        if value is not None:
+            raise UsageError(f"{flag}: only with --live")
+
+
+def _cmd_trace(args) -> int:
+    _check_live_arguments(args)
+    scenario = _load_scenario(args)
+    config = scenario.config
+    meshcat = None
+    if args.live:
+        host = DEFAULT_HOST if args.host is None else args.host
+        meshcat = start_live_meshcat(host, args.port)
+        warning = exposure_warning(host, meshcat.port())
+        if warning:
+            print(f"redres trace: {warning}", file=sys.stderr, flush=True)
+    record = not args.no_record
+    needed = trace_output_bytes(scenario, record)
+    out = prepare_output_directory(args.out, args.force, needed, "this run's outputs")
+    if meshcat is not None:
+        rate = config.simulation.simulator.target_realtime_rate
+        print(f"Meshcat: {meshcat.web_url()}", flush=True)
+        print(f"redres trace: live at {rate:g}x real time; Ctrl-C stops", file=sys.stderr)
+    run = run_trace(
+        scenario, out, record=record, progress=ProgressBar("trace"), meshcat=meshcat,
+        live=args.live,
+    )  # fmt: skip
+    print(_summary_table(run.summary))
+    print(f"outputs in {out}/", flush=True)
+    if not run.complete:
+        return EXIT_INTERRUPTED
+    if meshcat is not None:
+        print(
+            f"redres trace: the run is over; Meshcat stays up at {meshcat.web_url()} until Ctrl-C",
+            file=sys.stderr,
+            flush=True,
+        )
+        wait_until_interrupted()
+    return EXIT_OK
+
+
+def _cmd_compare(args) -> int:
+    config = _load(args)
+    try:
+        methods = parse_methods(args.methods)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    with _engine(args) as engine:
+        if args.starts:
+            data = run_starts(
+                config, args.out, engine, args.starts, args.seed, methods, force=args.force
+            )
+            print(starts_table(data))
+            print(f"outputs in {args.out}/")
+            return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
+        result = run_compare(
+            config, args.out, engine, methods, record=not args.no_record, force=args.force
+        )
+    print(comparison_table(result.summaries))
+    print(f"outputs in {result.out}/")
+    if result.errors:
+        return 1
+    return EXIT_OK if result.complete else EXIT_INTERRUPTED
+
+
+def _cmd_sweep(args) -> int:
+    config = _load(args)
+    spec = SweepSpec(
+        grid=dict(parse_grid(g) for g in args.grid),
+        random=dict(parse_random(r) for r in args.random),
+        samples=args.samples,
+        seed=args.seed,
+    )
+    points = plan(config, spec)  # every run checked before the engine starts
+    with _engine(args) as engine:
+        result = run_sweep(
+            config, spec, args.out, engine, record=not args.no_record, resume=args.resume,
+            force=args.force, points=points,
+        )  # fmt: skip
+    done = sum(1 for r in result.data["runs"] if r["status"] == "done")
+    print(f"{done} of {len(result.data['runs'])} runs done, {result.failed} failed")
+    print(f"outputs in {result.out}/")
+    if not result.complete:
+        return EXIT_INTERRUPTED
+    return 1 if result.failed else EXIT_OK
+
+
+def _cmd_optimize(args) -> int:
+    config = _load(args)
+    out = args.out or f"results/optimize_{args.measure}_{args.gradient}"
+    out = prepare_output_directory(out, args.force)
+    r = run_optimize(
+        config, args.measure, args.gradient, args.step, out, max_iterations=args.max_iterations
+    )
+    print(
+        f"max {r.measure} with the {r.gradient} gradient: {r.initial[r.measure]:.6g} -> "
+        f"{r.final[r.measure]:.6g} in {r.iterations} steps ({r.stopped_because}); "
+        f"tool held within {1e3 * r.tool_displacement_m:.4f} mm"
+    )
+    print("final: " + ", ".join(f"{k} = {v:.4f}" for k, v in r.final.items()))
+    print(f"outputs in {out}/")
+    return EXIT_OK
+
+
+def _print_claims(data: dict, out) -> None:
+    for c in data["claims"]:
+        print(f"{c['figure']:8s} {c['verdict']:15s} {c['claim']}")
+    print(f"report: {out}/REPORT.md")
+
+
+def _cmd_reproduce(args) -> int:
+    config = _load(args)
+    if args.report_only:
+        if not (Path(args.out) / "reproduce.json").is_file():
+            raise UsageError(f"--out {args.out}: no reproduce.json from an earlier run there")
+        _print_claims(rebuild_report(config, Path(args.out)), args.out)
+        return EXIT_OK
+    settings = copy.deepcopy(FULL if args.full else DEFAULT)
+    if args.starts is not None:
+        settings.starts = args.starts
+        settings.climb_starts = min(settings.climb_starts, args.starts)
+        settings.condition_starts = min(settings.condition_starts, args.starts)
+    if args.starts_duration is not None:
+        settings.starts_duration = args.starts_duration
+    with _engine(args) as engine:
+        data = run_reproduce(
+            config, args.out, engine, settings, seed=args.seed, record=not args.no_record,
+            force=args.force,
+        )  # fmt: skip
+    _print_claims(data, args.out)
+    return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
+
+
+def _cmd_bench(args) -> int:
+    out = prepare_output_directory(args.out, args.force)
+    data = run_bench(out, args.quick)
+    print((out / "bench.md").read_text())
+    print(f"outputs in {out}/ ({data['bench_wall_s']:.0f} s)")
+    return EXIT_OK
+
+
+COMMANDS = {
+    "sweep": _cmd_sweep,
+    "bench": _cmd_bench,
+    "reproduce": _cmd_reproduce,
+    "config": _cmd_config,
+    "diagram": _cmd_diagram,
+    "trace": _cmd_trace,
+    "compare": _cmd_compare,
+    "optimize": _cmd_optimize,
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    # Ctrl-C raises KeyboardInterrupt even when started with SIGINT ignored (e.g. `cmd &`).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_OK
+
+    try:
+        return COMMANDS[args.command](args)
+    except (ConfigError, UsageError, OutputError, EngineError, MeshcatError) as e:
+        if args.debug:
+            raise
+        print(f"redres {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print(f"redres {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())
