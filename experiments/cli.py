@@ -408,12 +408,9 @@ def _cmd_trace(args) -> int:
     if not run.complete:
         return EXIT_INTERRUPTED
     if meshcat is not None:
-        print(
-            f"redres trace: the run is over; Meshcat stays up at {meshcat.web_url()} until Ctrl-C",
-            file=sys.stderr,
-            flush=True,
+        wait_until_interrupted(
+            f"redres trace: the run is over; Meshcat stays up at {meshcat.web_url()} until Ctrl-C"
         )
-        wait_until_interrupted()
     return EXIT_OK
 
 

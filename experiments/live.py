@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ipaddress
 import signal
+import sys
 import time
 
 from pydrake.geometry import Meshcat, MeshcatParams
@@ -83,10 +84,14 @@ def start_live_meshcat(host: str = DEFAULT_HOST, port: int | None = None) -> Mes
         ) from None
 
 
-def wait_until_interrupted() -> None:
-    """Sleeps until Ctrl-C (SIGINT) and returns then, without a traceback; a second
-    Ctrl-C during the shutdown that follows is ignored."""
+def wait_until_interrupted(message: str | None = None) -> None:
+    """Prints ``message`` (to stderr), sleeps until Ctrl-C (SIGINT) and returns then,
+    without a traceback; a second Ctrl-C during the shutdown that follows is ignored.
+    The message is printed inside the wait, so that a Ctrl-C the moment it appears is
+    the Ctrl-C it asks for."""
     try:
+        if message is not None:
+            print(message, file=sys.stderr, flush=True)
         while True:
             time.sleep(3600.0)
     except KeyboardInterrupt:
