@@ -526,7 +526,7 @@ def validate_config(config: Config, source: str = "configuration") -> None:
     """Range checks of every field; raises ``ConfigError`` naming the first bad one.
 
     Checks that need the arm model (initial positions within limits, frame names) are
-    made where the model is loaded (``diagrams.tracing.check_arm``).
+    made where the model is loaded (``diagrams.scenario.resolve_scenario``).
     """
     try:
         config.lissajous.validate("lissajous")

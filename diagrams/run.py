@@ -23,7 +23,7 @@ from redres.diagrams.interrupt import StopOnInterrupt
 from redres.diagrams.logs import LogChunk, MemoryLogSink, RunLogs
 from redres.diagrams.scenario import Scenario, resolve_scenario
 from redres.diagrams.summary import RunSummary, SummaryAccumulator
-from redres.systems.measure_evaluator import MEASURE_NAMES
+from redres.systems.measure_evaluator import P_WT_COLUMNS
 
 __all__ = ["CHUNK_WALL_TIME", "TracingRun", "simulate"]
 
@@ -88,7 +88,7 @@ class _ToolPath:
         return np.concatenate(self._points) if self._points else np.zeros((0, 3))
 
 
-_P_WT = slice(MEASURE_NAMES.index("p_WT_x"), MEASURE_NAMES.index("p_WT_z") + 1)
+_P_WT = P_WT_COLUMNS
 
 #: Target wall time of one simulation chunk [s]: Ctrl-C and progress are handled
 #: between chunks, so both react within about this long, whatever the duration.

@@ -20,8 +20,8 @@ import numpy as np
 
 from redres.diagrams.config import Config, config_to_dict
 from redres.models.descriptions import ArmModel
-from redres.systems.measure_evaluator import MEASURE_NAMES
-from redres.systems.qp_controller import STATUS_NAMES
+from redres.systems.measure_evaluator import MEASURE_INDEX
+from redres.systems.qp_controller import STATUS_INDEX
 
 __all__ = [
     "ActiveFractions",
@@ -33,8 +33,8 @@ __all__ = [
     "SummaryAccumulator",
 ]
 
-_M = {name: i for i, name in enumerate(MEASURE_NAMES)}
-_S = {name: i for i, name in enumerate(STATUS_NAMES)}
+_M = MEASURE_INDEX
+_S = STATUS_INDEX
 
 
 # --------------------------------------------------------------- typed summary
@@ -154,7 +154,13 @@ _SECTION_TYPES = {
 
 # --------------------------------------------------------------- accumulation
 class _Running:
-    """min, max, sum, sum of squares, first and last of a stream of finite samples."""
+    """min, max, sum, sum of squares, first and last of a stream of finite samples.
+
+    The sums are taken over fixed blocks of ``BLOCK`` samples (the last block at the
+    end), whatever the chunks the samples come in: the run loop sizes its chunks by wall
+    time, and sums over other partitions would differ in the last bits."""
+
+    BLOCK = 4096
 
     def __init__(self) -> None:
         self.count = 0
@@ -164,6 +170,8 @@ class _Running:
         self.high = -math.inf
         self.first: float | None = None
         self.last: float | None = None
+        self._pending: list[np.ndarray] = []
+        self._pending_count = 0
 
     def add(self, x: np.ndarray) -> None:
         x = x[np.isfinite(x)]
@@ -173,19 +181,37 @@ class _Running:
             self.first = float(x[0])
         self.last = float(x[-1])
         self.count += x.size
-        self.total += float(np.sum(x))
-        self.squares += float(x @ x)
         self.low = min(self.low, float(np.min(x)))
         self.high = max(self.high, float(np.max(x)))
+        self._pending.append(x.copy())
+        self._pending_count += x.size
+        if self._pending_count >= self.BLOCK:
+            self._sum_blocks()
+
+    def _sum_blocks(self) -> None:
+        pending = np.concatenate(self._pending)
+        whole = pending.size - pending.size % self.BLOCK
+        for start in range(0, whole, self.BLOCK):
+            block = pending[start : start + self.BLOCK]
+            self.total += float(np.sum(block))
+            self.squares += float(block @ block)
+        rest = pending[whole:]
+        self._pending = [rest] if rest.size else []
+        self._pending_count = rest.size
 
     def stats(self, cls=SampleStats, **extra) -> SampleStats:
         if self.count == 0:
             return cls(**extra)
+        total, squares = self.total, self.squares
+        if self._pending_count:  # the last, partial block (left pending: more may come)
+            rest = np.concatenate(self._pending)
+            total += float(np.sum(rest))
+            squares += float(rest @ rest)
         return cls(
             min=self.low,
             max=self.high,
-            mean=self.total / self.count,
-            rms=math.sqrt(self.squares / self.count),
+            mean=total / self.count,
+            rms=math.sqrt(squares / self.count),
             initial=self.first,
             final=self.last,
             **extra,

@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from redres.experiments.outputs import atomic_write  # noqa: E402
-from redres.systems.measure_evaluator import MEASURE_NAMES  # noqa: E402
+from redres.systems.measure_evaluator import MEASURE_INDEX  # noqa: E402
 from redres.systems.plate_motion import plate_pose  # noqa: E402
 
 __all__ = ["PLOTTED_SIGNALS", "plot_constraints", "plot_ratios", "plot_tool_path", "save_figure"]
@@ -23,7 +23,7 @@ __all__ = ["PLOTTED_SIGNALS", "plot_constraints", "plot_ratios", "plot_tool_path
 #: The logged signals the plots read (``logs.npz`` names).
 PLOTTED_SIGNALS = ("reference", "measures")
 
-_M = {name: i for i, name in enumerate(MEASURE_NAMES)}
+_M = MEASURE_INDEX
 _COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 
 

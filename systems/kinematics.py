@@ -252,16 +252,6 @@ class ArmKinematics:
         )
         return cls(plant, end_effector_frame, X_ET)
 
-    @classmethod
-    def from_plant(
-        cls,
-        plant: MultibodyPlant,
-        end_effector_frame: Frame | str,
-        X_ET: RigidTransform | None = None,
-    ) -> ArmKinematics:
-        """Same as the constructor; reads better beside :meth:`from_file`."""
-        return cls(plant, end_effector_frame, X_ET)
-
     # ----------------------------------------------------------------- properties
     @property
     def plant(self) -> MultibodyPlant:

@@ -7,6 +7,7 @@ Notation: W world, T tool tip, C contact frame (x_C tangent, z_C plate normal).
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.containers import namedview
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
@@ -19,7 +20,14 @@ from redres.systems.task_state import (
     evaluate_task_state,
 )
 
-__all__ = ["MEASURE_NAMES", "MeasureEvaluator", "measure_vector"]
+__all__ = [
+    "MEASURE_INDEX",
+    "MEASURE_NAMES",
+    "P_WT_COLUMNS",
+    "MeasureEvaluator",
+    "MeasuresView",
+    "measure_vector",
+]
 
 #: The entries of the ``measures`` output, in order.
 MEASURE_NAMES = (
@@ -37,6 +45,12 @@ MEASURE_NAMES = (
     "p_WT_y",
     "p_WT_z",
 )
+#: The one name -> index map of the measures vector.
+MEASURE_INDEX: dict[str, int] = {name: i for i, name in enumerate(MEASURE_NAMES)}
+#: The measures vector by name: ``MeasuresView(measures).eta0`` (Drake's namedview).
+MeasuresView = namedview("MeasuresView", MEASURE_NAMES)
+#: The tool tip's position p_WT [m] in the measures vector.
+P_WT_COLUMNS = slice(MEASURE_INDEX["p_WT_x"], MEASURE_INDEX["p_WT_z"] + 1)
 
 
 def measure_vector(

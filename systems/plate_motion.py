@@ -119,14 +119,25 @@ class PlateMotion(LeafSystem):
                 MakePhongIllustrationProperties(np.array([0.80, 0.75, 0.62, 1.0]))
             )
             scene_graph.RegisterGeometry(self.source_id, self._frame_id, box)
+        # At rest the outputs depend on nothing: Drake computes them once per context.
+        depends = {self.nothing_ticket() if self._at_rest is not None else self.time_ticket()}
         self.DeclareAbstractOutputPort(
-            "X_WP", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose
+            "X_WP",
+            lambda: AbstractValue.Make(RigidTransform()),
+            self._calc_pose,
+            prerequisites_of_calc=depends,
         )
         self.DeclareAbstractOutputPort(
-            "V_WP", lambda: AbstractValue.Make(SpatialVelocity.Zero()), self._calc_velocity
+            "V_WP",
+            lambda: AbstractValue.Make(SpatialVelocity.Zero()),
+            self._calc_velocity,
+            prerequisites_of_calc=depends,
         )
         self.DeclareAbstractOutputPort(
-            "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_geometry
+            "geometry_pose",
+            lambda: AbstractValue.Make(FramePoseVector()),
+            self._calc_geometry,
+            prerequisites_of_calc=depends,
         )
 
     @property

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.containers import namedview
 from pydrake.common.value import AbstractValue
 from pydrake.solvers import OsqpSolver, SolverOptions
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
@@ -51,7 +52,9 @@ from redres.systems.task_state import TaskState
 
 __all__ = [
     "METHODS",
+    "STATUS_INDEX",
     "STATUS_NAMES",
+    "StatusView",
     "OsqpSettings",
     "TaskQp",
     "TaskQpController",
@@ -103,7 +106,7 @@ class OsqpSettings:
 
 @dataclass
 class TaskQpParameters:
-    """The QP of method.md and its gains, bounds and weights (the ``controller``
+    """The QP (``systems.qp_terms``) and its gains, bounds and weights (the ``controller``
     section of a run's configuration). Where the paper gives a value, it is the
     default; where it gives none (gains, bounds, slack and joint weights), the comment
     says why we chose ours."""
@@ -191,12 +194,16 @@ STATUS_NAMES = (
     "solver_iterations",  # OSQP iterations
     "w_beta",  # this tick's weight of beta_z in eta3 (measure_weights; in the QP for 1, 2)
 )
-_S = {name: i for i, name in enumerate(STATUS_NAMES)}
+#: The one name -> index map of the status vector.
+STATUS_INDEX: dict[str, int] = {name: i for i, name in enumerate(STATUS_NAMES)}
+_S = STATUS_INDEX
+#: The status vector by name: ``StatusView(status).fallback_count`` (Drake's namedview).
+StatusView = namedview("StatusView", STATUS_NAMES)
 
 
 def status_index(name: str) -> int:
     """Index of ``name`` in the status vector."""
-    return _S[name]
+    return STATUS_INDEX[name]
 
 
 class TaskQp:

@@ -4,7 +4,7 @@ Notation: W world, T tool tip, C contact frame (x_C curve tangent, z_C plate nor
 ``qdot`` [rad/s] are the joint velocities the QP decides; the slacks ``nu0`` [1/s],
 ``nu1`` [m/s] and ``nu2`` [1/s] relax the rows they belong to.
 
-The QP of method.md::
+The QP (the paper's Sec. IV with our slacks; the README's "The controller")::
 
     minimise   c^T qdot + qdot^T Q qdot + w0 nu0^2 + w1 |nu1|^2 + w2 nu2^2
     subject to grad(eta0)^T qdot + nu0 >= -k0 (eta0 - b0)          SingularityRow
@@ -14,13 +14,14 @@ The QP of method.md::
 
 Each row piece is a small class whose ``fill`` is a pure function of the tick's
 ``TaskState``: it writes its rows ``lower <= A qdot + nu <= upper`` into the views it is
-given (``rows`` returns them freshly allocated, for tests). Cost pieces give the
-constant Hessian of ``qdot^T Q qdot`` (``JointVelocityCost``) or this tick's linear term
-``c`` (``TaskMeasureCost``, ``GradientCost``). ``StackedQp`` owns the one
-``MathematicalProgram``: one ``LinearConstraint`` holding every row (the joint limits
-included), one ``QuadraticCost`` (slack weights on its diagonal, the linear term folded
-in), both built once and updated in place each tick, and the solver options. Adding a
-row means writing one class and listing it where the controller builds its program.
+given (``rows`` returns them freshly allocated, for tests). The Hessian of
+``qdot^T Q qdot`` is constant (``joint_velocity_weight``, given to ``StackedQp``); cost
+pieces give this tick's linear term ``c`` (``TaskMeasureCost``, ``GradientCost``).
+``StackedQp`` owns the one ``MathematicalProgram``: one ``LinearConstraint`` holding
+every row (the joint limits included), one ``QuadraticCost`` (slack weights on its
+diagonal, the linear term folded in), both built once and updated in place each tick,
+and the solver options. Adding a row means writing one class and listing it where the
+controller builds its program.
 
 Drake's ``QuadraticCost`` means ``0.5 x^T H x + b^T x``: hence the factors 2 below.
 """

@@ -2,7 +2,11 @@
 
 import json
 
+import pytest
 from helpers import redres
+
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
 
 
 def test_bench_quick_writes_a_valid_bench_json(tmp_path):

@@ -22,6 +22,9 @@ from pydrake.geometry import MeshcatParams
 from redres.diagrams.config import Config, load_config
 from redres.diagrams.tracing import simulate
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 if CHROMIUM is None:
     if os.environ.get("REDRES_REQUIRE_BROWSER") == "1":

@@ -8,6 +8,9 @@ from helpers import recording_objects, redres
 
 from redres.diagrams.logs import RunLogs
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 REQUIRED_SUMMARY_KEYS = {
     "method": None,
     "duration_s": None,

@@ -14,6 +14,9 @@ from redres.diagrams.config import Config
 from redres.diagrams.tracing import MakeTracingDiagram
 from redres.experiments.diagram_picture import GraphvizError, graphviz_text, render
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture
 def dot() -> str:

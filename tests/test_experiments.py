@@ -3,6 +3,7 @@ the tool and improve their measure, and verdicts that fail when a claim fails.""
 
 import json
 
+import controller_checks as checks
 import numpy as np
 import pytest
 from helpers import assert_same_run, redres
@@ -11,8 +12,11 @@ from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config
 from redres.experiments.claims import VERDICTS
 from redres.experiments.engine import Engine
-from redres.experiments.optimize import MEASURES, climb, task_directions
+from redres.experiments.optimize import MEASURES, task_directions
 from redres.experiments.reproduce import ReproduceSettings, run_reproduce
+
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
@@ -75,18 +79,7 @@ def climb_setup():
 
 @pytest.mark.parametrize("measure", MEASURES)
 def test_the_climb_holds_the_tool_and_improves_its_measure(climb_setup, measure):
-    kin, q0, x_C, z_C = climb_setup
-    r = climb(kin, q0, x_C, z_C, measure, "analytic", max_iterations=3000)
-    assert r.final[measure] > r.initial[measure]
-    # The hold row is linear in qdot; a step q += h qdot of the curved map q -> p_WT
-    # leaves the tool off by about (1/2) h^2 |qdot|^2 |d2p/dq2| <= 0.5 (0.02 rad)^2
-    # (0.5)^2 (1 m) = 5e-5 m, of which the row takes back half each step: at most
-    # 1e-4 m. Measured: 1.6e-5 m (beta_z), 1.6e-6 m (eta0), 9e-7 m, 5e-7 m.
-    hold_bound = 1e-4  # [m]
-    assert r.tool_displacement_m < hold_bound
-    p0 = kin.evaluate(q0).p_WT
-    assert np.linalg.norm(kin.evaluate(r.final_positions).p_WT - p0) < hold_bound
-    assert kin.within_limits(r.final_positions)
+    checks.check_the_climb_holds_the_tool_and_improves_its_measure(*climb_setup, measure)
 
 
 def test_numeric_gradient_climb_and_the_cli(tmp_path):

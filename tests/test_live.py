@@ -15,6 +15,9 @@ from pydrake.geometry import Meshcat, MeshcatParams
 from redres.diagrams.config import Config
 from redres.diagrams.tracing import simulate
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 URL_LINE = r"^Meshcat: (http://\S+)$"
 OVER_LINE = r"the run is over; Meshcat stays up at (http://\S+) until Ctrl-C"
 #: A link of the PR2 as MeshcatVisualizer names it.

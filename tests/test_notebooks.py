@@ -13,6 +13,9 @@ from helpers import ROOT
 from jupyter_client import KernelManager
 from nbclient import NotebookClient
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 NOTEBOOKS = sorted((ROOT / "docs").glob("*.ipynb"))
 KERNEL = "redres-test-venv"
 #: [s] per cell; the slowest (two 20 s runs) takes a few seconds.

@@ -15,6 +15,9 @@ from redres.experiments import outputs
 from redres.experiments.outputs import OutputError, atomic_write_text
 from redres.experiments.trace_job import run_trace
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 #: Each command with the arguments of a short run.
 COMMANDS = {
     "trace": ("trace", "--duration", "0.5", "--no-record"),

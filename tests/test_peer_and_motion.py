@@ -27,6 +27,9 @@ from redres.systems.plate_motion import PlateMotion, PlateMotionParameters, plat
 from redres.systems.qp_controller import status_index
 from redres.systems.task_state import ContactReference, evaluate_task_state
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 CONFIG = Config()
 Q0 = np.array(CONFIG.arm.initial_positions)
 

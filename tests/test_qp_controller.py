@@ -3,11 +3,12 @@ limits, the safe fallback, and the system in isolation (EvalUniquePeriodicDiscre
 
 import dataclasses
 
+import controller_checks as checks
 import numpy as np
 import pytest
+from controller_checks import TIGHT, climb, qp_params, series, task_state
 from pydrake.solvers import MathematicalProgramResult, SolutionResult
 
-from redres.diagrams.config import Config
 from redres.systems import measures as m
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.qp_controller import (
@@ -15,14 +16,12 @@ from redres.systems.qp_controller import (
     OsqpSettings,
     TaskQp,
     TaskQpController,
-    TaskQpParameters,
     status_index,
 )
-from redres.systems.task_state import ContactReference, evaluate_task_state
 
-CONFIG = Config()
-Q0 = np.array(CONFIG.arm.initial_positions)
-R_WC = np.eye(3)  # x_C = x_W, z_C = z_W: the default plate's frame
+CONFIG = checks.CONFIG
+Q0 = checks.Q0
+R_WC = checks.R_WC
 
 
 @pytest.fixture(scope="module")
@@ -30,47 +29,12 @@ def kin():
     return ArmKinematics.from_file(CONFIG.model_path, CONFIG.arm.end_effector_frame, CONFIG.X_ET)
 
 
-def _params(**kw) -> TaskQpParameters:
-    return dataclasses.replace(TaskQpParameters(), **kw)
-
-
-#: OSQP solved tightly, for the tests that compare with a closed-form answer (they test
-#: the formulation; the default tolerance 1e-4 leaves ~1e-9 rad/s on a command of 1e-2).
-TIGHT = OsqpSettings(eps_abs=1e-10, eps_rel=1e-10, polishing=True)
-
-
-def _state(kin, q, p_WC, v_WC=np.zeros(3), R_WC=R_WC):  # noqa: B008
-    """The evaluator's task state for q [rad] and the reference (p_WC [m], v_WC [m/s])."""
-    return evaluate_task_state(kin.chain, q, ContactReference(p_WC, v_WC, R_WC))
-
-
-def test_tracking_only_has_the_damped_least_squares_answer(kin):
-    """Method 0 with the inequality rows inactive: eliminating nu1 = r - J_t qdot,
-    qdot = argmin q |qdot|^2 + w1 |r - J_t qdot|^2 = (q I + w1 J_t^T J_t)^-1 w1 J_t^T r."""
-    p = _params(method=0, k1=5.0, w1=1e4, joint_velocity_weight=2.0, solver=TIGHT)
-    qp = TaskQp(kin, p)
-    r = kin.evaluate(Q0)
-    e = np.array([0.004, -0.002, 0.003])  # [m] the tool is off the reference by e
-    p_WC = r.p_WT - e
-    qdot, status = qp.solve(_state(kin, Q0, p_WC, np.zeros(3), R_WC))
-    J = r.J_t
-    rhs = -p.k1 * e
-    expected = np.linalg.solve(2.0 * np.eye(7) + p.w1 * J.T @ J, p.w1 * J.T @ rhs)
-    np.testing.assert_allclose(qdot, expected, rtol=1e-5, atol=1e-9)
-    assert status[status_index("solver_success")] == 1
-    assert status[status_index("singularity_row_active")] == 0
-    assert status[status_index("orientation_row_active")] == 0
-    # the slack is what the damping leaves undone
-    nu1 = rhs - J @ expected
-    assert status[status_index("nu1_norm")] == pytest.approx(np.linalg.norm(nu1), rel=1e-4)
-
-
 def test_feedforward_adds_the_reference_velocity(kin):
     """With e = 0, the tool moves at v_WC (damped by Q against w1, as in the closed form
     above) with feed-forward, and not at all without."""
     r = kin.evaluate(Q0)
     v_WC = np.array([0.002, 0.001, 0.0])  # [m/s]
-    p = _params(method=0, solver=TIGHT)
+    p = qp_params(method=0, solver=TIGHT)
     J = r.J_t
     damped = J @ np.linalg.solve(
         p.joint_velocity_weight * np.eye(7) + p.w1 * J.T @ J, p.w1 * J.T @ v_WC
@@ -78,112 +42,42 @@ def test_feedforward_adds_the_reference_velocity(kin):
     assert np.linalg.norm(damped - v_WC) < 0.02 * np.linalg.norm(v_WC)  # ~1 % damping
     for feedforward, expected in ((True, damped), (False, np.zeros(3))):
         qp = TaskQp(kin, dataclasses.replace(p, feedforward=feedforward))
-        qdot, _ = qp.solve(_state(kin, Q0, r.p_WT, v_WC, R_WC))
+        qdot, _ = qp.solve(task_state(kin, Q0, r.p_WT, v_WC, R_WC))
         np.testing.assert_allclose(J @ qdot, expected, rtol=1e-5, atol=1e-9)
-
-
-def _climb(kin, params, steps=40):
-    """Ticks with the reference kept at the tool tip: only the posture terms move q.
-    Returns per tick the measures (TaskMeasures), the tool position and the status."""
-    q = Q0.copy()
-    values = []
-    qp = TaskQp(kin, params)
-    for _ in range(steps):
-        r = kin.evaluate(q)
-        tm = m.evaluate_task_measures(r.J, r.H, R_WC[:, 0], R_WC[:, 2], r.R_WT[:, 2], False)
-        qdot, status = qp.solve(_state(kin, q, r.p_WT, np.zeros(3), R_WC))
-        values.append((tm, r.p_WT.copy(), status))
-        assert status[status_index("solver_success")] == 1
-        q = q + params.control_period * qdot
-    return values
-
-
-def _series(values, name):
-    return np.array([getattr(v[0], name) for v in values])
 
 
 @pytest.mark.parametrize("method", [1, 2])
 def test_velocity_formulation_increases_alpha_x_and_beta_z(kin, method):
     """Both terms of eta3 = w_alpha alpha_x + w_beta beta_z move the posture their way
     (a beta term dropped or with its sign flipped fails the beta_z half)."""
-    values = _climb(kin, _params(method=method, formulation="velocity"))
-    assert np.all(np.diff(_series(values, "alpha_x")) > 0), "alpha_x must increase at every tick"
-    assert np.all(np.diff(_series(values, "beta_z")) > 0), "beta_z must increase at every tick"
+    values = climb(kin, qp_params(method=method, formulation="velocity"))
+    assert np.all(np.diff(series(values, "alpha_x")) > 0), "alpha_x must increase at every tick"
+    assert np.all(np.diff(series(values, "beta_z")) > 0), "beta_z must increase at every tick"
     tool = np.array([v[1] for v in values])
     assert np.max(np.linalg.norm(tool - tool[0], axis=1)) < 1e-4  # [m] while the tool stays
 
 
 @pytest.mark.parametrize("method", [1, 2])
 def test_force_formulation_decreases_gamma_x_and_gamma_z_and_still_increases_alpha_x(kin, method):
-    values = _climb(kin, _params(method=method, formulation="force"))
-    assert np.all(np.diff(_series(values, "gamma_x")) < 0), "gamma_x must decrease at every tick"
-    assert np.all(np.diff(_series(values, "gamma_z")) < 0), "gamma_z must decrease at every tick"
-    alphas = _series(values, "alpha_x")
+    values = climb(kin, qp_params(method=method, formulation="force"))
+    assert np.all(np.diff(series(values, "gamma_x")) < 0), "gamma_x must decrease at every tick"
+    assert np.all(np.diff(series(values, "gamma_z")) < 0), "gamma_z must decrease at every tick"
+    alphas = series(values, "alpha_x")
     assert alphas[-1] > alphas[0]  # the surrogate moves alpha_x the right way here
 
 
-@pytest.mark.parametrize(
-    "formulation, name, rises", [("velocity", "beta_z", True), ("force", "gamma_z", False)]
-)
-def test_the_beta_term_alone_moves_its_ratio_its_way(kin, formulation, name, rises):
-    """w_alpha = 0: only the w_beta term moves the posture; beta_z rises (gamma_z falls).
-    A dropped beta term leaves the posture still, a flipped one moves it the other way."""
-    values = _climb(kin, _params(method=1, w_alpha=0.0, w_beta=200.0, formulation=formulation))
-    d = np.diff(_series(values, name))
-    assert np.all(d > 0) if rises else np.all(d < 0), name
-
-
-@pytest.mark.parametrize("formulation", ["velocity", "force"])
-@pytest.mark.parametrize("method", [1, 2])
-def test_the_linear_term_is_minus_or_plus_the_gradient_of_eta3(kin, method, formulation):
-    """c of the QP against the gradient of eta3 from the single (SVD reference)
-    functions: c = -grad(eta3) for velocity (maximised), +grad for force (minimised)."""
-    p = _params(method=method, w_beta=77.0, formulation=formulation)
-    qp = TaskQp(kin, p)
-    r = kin.evaluate(Q0)
-    state = _state(kin, Q0, r.p_WT)
-    c = qp.program._costs[0].linear_term(state)
-    cos_phi = m.principal_angle_cosine(r.J_t, r.J_w)
-    w_beta = 77.0 if method == 1 else m.computed_weight(p.w_alpha, cos_phi)
-    g = m.task_measure_gradient(r.J, r.H, R_WC[:, 0], R_WC[:, 2], p.w_alpha, w_beta, formulation)
-    expected = -g if formulation == "velocity" else g
-    np.testing.assert_allclose(c, expected, rtol=1e-9, atol=1e-12)
-
-
-@pytest.mark.parametrize("method", [0, 1, 2])
-def test_the_status_reports_the_weight_of_beta_z_each_method_uses(kin, method):
-    """The fixed w_beta (method 1), (1 - cos phi) w_alpha (method 2, and method 0, whose
-    QP has no eta3 term: the weight of the eta3 it logs, one rule for both)."""
-    p = _params(method=method, w_alpha=200.0, w_beta=123.0)
-    values = _climb(kin, p, steps=3)
-    for tm, _, status in values:
-        expected = 123.0 if method == 1 else 200.0 * (1.0 - tm.cos_phi)
-        assert status[status_index("w_beta")] == pytest.approx(expected, rel=1e-12, abs=1e-12)
-
-
-def test_method_2_is_not_method_1(kin):
-    """The computed weight (1 - cos phi) w_alpha ~ 6 here, not w_beta = 200: the posture
-    moves differently, beta_z less."""
-    one = _climb(kin, _params(method=1), steps=20)
-    two = _climb(kin, _params(method=2), steps=20)
-    assert _series(two, "beta_z")[-1] < _series(one, "beta_z")[-1]
-    gain_one = _series(one, "beta_z")[-1] - _series(one, "beta_z")[0]
-    gain_two = _series(two, "beta_z")[-1] - _series(two, "beta_z")[0]
-    assert gain_two < 0.5 * gain_one
-
-
 def test_method_0_holds_still_on_the_reference(kin):
-    qp = TaskQp(kin, _params(method=0))
+    qp = TaskQp(kin, qp_params(method=0))
     r = kin.evaluate(Q0)
-    qdot, _ = qp.solve(_state(kin, Q0, r.p_WT, np.zeros(3), R_WC))
+    qdot, _ = qp.solve(task_state(kin, Q0, r.p_WT, np.zeros(3), R_WC))
     np.testing.assert_allclose(qdot, 0.0, atol=1e-8)
 
 
 def test_singularity_row_pushes_eta0_up_when_the_bound_is_above(kin):
     r = kin.evaluate(Q0)
     eta0 = m.manipulability(r.J)
-    qp = TaskQp(kin, _params(method=0, b0=eta0 + 0.01, k0=1.0, solver=TIGHT))
-    qdot, status = qp.solve(_state(kin, Q0, r.p_WT, np.zeros(3), R_WC))
+    qp = TaskQp(kin, qp_params(method=0, b0=eta0 + 0.01, k0=1.0, solver=TIGHT))
+    qdot, status = qp.solve(task_state(kin, Q0, r.p_WT, np.zeros(3), R_WC))
     grad = m.manipulability_gradient(r.J, r.H)
     # The row asks for d eta0/dt >= k0 (b0 - eta0) = d = 0.01 /s. Active, with the slacks
     # eliminated (nu1 = -J_t qdot, nu0 = d - g^T qdot), the QP is unconstrained:
@@ -201,37 +95,16 @@ def test_singularity_row_pushes_eta0_up_when_the_bound_is_above(kin):
     assert np.linalg.norm(r.J_t @ qdot) < 5e-4  # [m/s]
 
 
-def test_position_limits_are_hard(kin):
-    """A joint a hair inside its position limit (minus margin), the tracking asking it
-    to move past: the velocity limit would let it go 0.53 rad/s x 5 ms = 2.6 mm past, the
-    position limit stops it at the margin. (The command lands exactly on it.)"""
-    lower = kin.position_lower_limits
-    q = Q0.copy()
-    q[3] = lower[3] + 0.02 + 1e-4  # [rad] 0.1 mrad inside the margin
-    p = _params(method=0)
-    qp = TaskQp(kin, p)
-    r = kin.evaluate(q)
-    # The elbow flexes towards its lower limit when the tool is pulled back along -x.
-    pull = -np.array([0.05, 0.0, 0.0])
-    unlimited = TaskQp(kin, _params(method=0, position_limit_margin=-10.0))
-    free, _ = unlimited.solve(_state(kin, q, r.p_WT + pull))
-    assert q[3] + p.control_period * free[3] < lower[3] + 0.02  # the tracking would cross
-    qdot, status = qp.solve(_state(kin, q, r.p_WT + pull))
-    assert q[3] + p.control_period * qdot[3] >= lower[3] + 0.02 - 1e-12
-    assert q[3] + p.control_period * qdot[3] == pytest.approx(lower[3] + 0.02, abs=1e-9)
-    assert status[status_index("joint_limits_active")] >= 1
-
-
 def test_joint_limits_are_hard(kin):
     """A joint at its position limit (minus margin) is not driven past it, and no joint
     exceeds its velocity limit, whatever the tracking asks."""
     lower = kin.position_lower_limits
     q = Q0.copy()
     q[3] = lower[3] + 0.02  # the elbow exactly at the margin
-    p = _params(method=2, velocity_limit_scale=0.1)
+    p = qp_params(method=2, velocity_limit_scale=0.1)
     qp = TaskQp(kin, p)
     r = kin.evaluate(q)
-    qdot, status = qp.solve(_state(kin, q, r.p_WT + np.array([0.3, -0.3, 0.3])))
+    qdot, status = qp.solve(task_state(kin, q, r.p_WT + np.array([0.3, -0.3, 0.3])))
     vmax = 0.1 * kin.velocity_limits
     assert np.all(np.abs(qdot) <= vmax + 1e-12)
     assert q[3] + p.control_period * qdot[3] >= lower[3] + 0.02 - 1e-12
@@ -242,9 +115,9 @@ def test_outside_a_limit_the_box_asks_for_a_return(kin):
     lower = kin.position_lower_limits
     q = Q0.copy()
     q[1] = lower[1] - 0.05  # beyond the limit
-    qp = TaskQp(kin, _params(method=0))
+    qp = TaskQp(kin, qp_params(method=0))
     r = kin.evaluate(q)
-    qdot, status = qp.solve(_state(kin, q, r.p_WT, np.zeros(3), R_WC))
+    qdot, status = qp.solve(task_state(kin, q, r.p_WT, np.zeros(3), R_WC))
     assert qdot[1] > 0 and status[status_index("solver_success")] == 1
 
 
@@ -264,9 +137,9 @@ class _FailingSolver:
 
 @pytest.mark.parametrize("raise_error", [False, True])
 def test_injected_solver_failure_falls_back_to_zero_velocity(kin, raise_error):
-    qp = TaskQp(kin, _params(), solver=_FailingSolver(raise_error))
+    qp = TaskQp(kin, qp_params(), solver=_FailingSolver(raise_error))
     r = kin.evaluate(Q0)
-    qdot, status = qp.solve(_state(kin, Q0, r.p_WT + 0.01), previous_fallbacks=3)
+    qdot, status = qp.solve(task_state(kin, Q0, r.p_WT + 0.01), previous_fallbacks=3)
     np.testing.assert_array_equal(qdot, np.zeros(7))
     assert status[status_index("fallback")] == 1
     assert status[status_index("solver_success")] == 0
@@ -275,21 +148,21 @@ def test_injected_solver_failure_falls_back_to_zero_velocity(kin, raise_error):
 
 
 def test_real_osqp_failure_with_one_iteration_falls_back(kin):
-    qp = TaskQp(kin, _params(solver=OsqpSettings(max_iter=1, polishing=False)))
+    qp = TaskQp(kin, qp_params(solver=OsqpSettings(max_iter=1, polishing=False)))
     r = kin.evaluate(Q0)
-    qdot, status = qp.solve(_state(kin, Q0, r.p_WT + 0.01, np.zeros(3), R_WC))
+    qdot, status = qp.solve(task_state(kin, Q0, r.p_WT + 0.01, np.zeros(3), R_WC))
     assert status[status_index("fallback")] == 1
     np.testing.assert_array_equal(qdot, 0.0)
 
 
 @pytest.mark.parametrize("bad", ["q", "p_WC", "v_WC", "R_WC"])
 def test_non_finite_inputs_fall_back(kin, bad):
-    qp = TaskQp(kin, _params())
+    qp = TaskQp(kin, qp_params())
     r = kin.evaluate(Q0)
     inputs = {"q": Q0.copy(), "p_WC": r.p_WT.copy(), "v_WC": np.zeros(3), "R_WC": np.eye(3)}
     inputs[bad] = inputs[bad].astype(float)
     inputs[bad].flat[0] = np.nan if bad != "v_WC" else np.inf
-    state = _state(kin, inputs["q"], inputs["p_WC"], inputs["v_WC"], inputs["R_WC"])
+    state = task_state(kin, inputs["q"], inputs["p_WC"], inputs["v_WC"], inputs["R_WC"])
     assert not state.valid
     qdot, status = qp.solve(state)
     np.testing.assert_array_equal(qdot, 0.0)
@@ -298,13 +171,13 @@ def test_non_finite_inputs_fall_back(kin, bad):
 
 
 def test_system_in_isolation_matches_the_solver(kin):
-    params = _params(method=2)
+    params = qp_params(method=2)
     dut = TaskQpController(kin, params)
     context = dut.CreateDefaultContext()
     r = kin.evaluate(Q0)
     p_WC = r.p_WT + np.array([0.001, 0.0, -0.002])
     v_WC = np.array([0.002, 0.0, 0.0])
-    state = _state(kin, Q0, p_WC, v_WC, np.eye(3))
+    state = task_state(kin, Q0, p_WC, v_WC, np.eye(3))
     dut.GetInputPort("task_state").FixValue(context, state)
     # Before any tick the command is zero.
     np.testing.assert_array_equal(dut.GetOutputPort("commanded_velocity").Eval(context), 0.0)
@@ -322,10 +195,54 @@ def test_system_in_isolation_matches_the_solver(kin):
 
 
 def test_fallbacks_accumulate_in_the_system_state(kin):
-    dut = TaskQpController(kin, _params(), solver=_FailingSolver())
+    dut = TaskQpController(kin, qp_params(), solver=_FailingSolver())
     context = dut.CreateDefaultContext()
-    dut.GetInputPort("task_state").FixValue(context, _state(kin, Q0, np.zeros(3)))
+    dut.GetInputPort("task_state").FixValue(context, task_state(kin, Q0, np.zeros(3)))
     for _ in range(3):
         context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
     status = dut.GetOutputPort("status").Eval(context)
     assert status[status_index("fallback_count")] == 3
+
+
+# ---------------------------------------- the checks test_sabotage.py shares
+def test_tracking_only_has_the_damped_least_squares_answer(kin):
+    """Method 0 with the inequality rows inactive: eliminating nu1 = r - J_t qdot,
+    qdot = argmin q |qdot|^2 + w1 |r - J_t qdot|^2 = (q I + w1 J_t^T J_t)^-1 w1 J_t^T r."""
+    checks.check_tracking_only_has_the_damped_least_squares_answer(kin)
+
+
+@pytest.mark.parametrize(
+    "formulation, name, rises", [("velocity", "beta_z", True), ("force", "gamma_z", False)]
+)
+def test_the_beta_term_alone_moves_its_ratio_its_way(kin, formulation, name, rises):
+    """w_alpha = 0: only the w_beta term moves the posture; beta_z rises (gamma_z falls).
+    A dropped beta term leaves the posture still, a flipped one moves it the other way."""
+    checks.check_the_beta_term_alone_moves_its_ratio_its_way(kin, formulation, name, rises)
+
+
+@pytest.mark.parametrize("formulation", ["velocity", "force"])
+@pytest.mark.parametrize("method", [1, 2])
+def test_the_linear_term_is_minus_or_plus_the_gradient_of_eta3(kin, method, formulation):
+    """c of the QP against the gradient of eta3 from the single (SVD reference)
+    functions: c = -grad(eta3) for velocity (maximised), +grad for force (minimised)."""
+    checks.check_the_linear_term_is_minus_or_plus_the_gradient_of_eta3(kin, method, formulation)
+
+
+@pytest.mark.parametrize("method", [0, 1, 2])
+def test_the_status_reports_the_weight_of_beta_z_each_method_uses(kin, method):
+    """The fixed w_beta (method 1), (1 - cos phi) w_alpha (method 2, and method 0, whose
+    QP has no eta3 term: the weight of the eta3 it logs, one rule for both)."""
+    checks.check_the_status_reports_the_weight_of_beta_z_each_method_uses(kin, method)
+
+
+def test_method_2_is_not_method_1(kin):
+    """The computed weight (1 - cos phi) w_alpha ~ 6 here, not w_beta = 200: the posture
+    moves differently, beta_z less."""
+    checks.check_method_2_is_not_method_1(kin)
+
+
+def test_position_limits_are_hard(kin):
+    """A joint a hair inside its position limit (minus margin), the tracking asking it
+    to move past: the velocity limit would let it go 0.53 rad/s x 5 ms = 2.6 mm past, the
+    position limit stops it at the margin. (The command lands exactly on it.)"""
+    checks.check_position_limits_are_hard(kin)

@@ -27,6 +27,9 @@ from redres.models import model_path
 from redres.systems import measures
 from redres.systems.lissajous_reference import lissajous_point
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 ARM_CONFIGS = ["pr2_official.yaml", "panda.yaml", "xarm7.yaml"]
 
 
@@ -41,7 +44,8 @@ def _curve_start(config: Config):
 # ------------------------------------------------------------ the official PR2
 def test_the_official_pr2_has_our_pr2s_kinematics():
     ours = arm_kinematics(Config())
-    official, model = load_arm(_config("pr2_official.yaml"))
+    loaded = load_arm(_config("pr2_official.yaml"))
+    official, model = loaded.kin, loaded.model
     assert official.joint_names == ours.joint_names
     assert model.locked_positions["torso_lift_joint"] == 0.0
     # 23 joints held fixed: the torso, the head (2), the laser tilt, the right arm (7)

@@ -1,7 +1,8 @@
 """Wrong implementations that the suite must catch.
 
 Each sabotage below patches the code the way a plausible bug would, then runs the
-tests that must catch it and checks that each of them fails. (Checked by hand once too:
+checks that must catch it (``tests/controller_checks.py``, which the tests named below
+run too) and checks that each of them fails. (Checked by hand once too:
 each sabotage applied in the source, the suite run, the named tests failing, reverted.)
 
 Sabotage -> the tests that catch it:
@@ -19,10 +20,9 @@ Sabotage -> the tests that catch it:
   squares_answer.
 """
 
+import controller_checks as checks
 import numpy as np
 import pytest
-import test_experiments as ex
-import test_qp_controller as qpt
 
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config
@@ -30,6 +30,9 @@ from redres.experiments.optimize import task_directions
 from redres.systems import qp_terms
 from redres.systems.measures import TaskMeasureWeights
 from redres.systems.qp_controller import TaskQpParameters
+
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
 
 
 def _kin():
@@ -86,17 +89,19 @@ def _climb_case():
 
 
 def _beta_alone_velocity(kin):
-    qpt.test_the_beta_term_alone_moves_its_ratio_its_way(kin, "velocity", "beta_z", True)
+    checks.check_the_beta_term_alone_moves_its_ratio_its_way(kin, "velocity", "beta_z", True)
 
 
 def _beta_alone_force(kin):
-    qpt.test_the_beta_term_alone_moves_its_ratio_its_way(kin, "force", "gamma_z", False)
+    checks.check_the_beta_term_alone_moves_its_ratio_its_way(kin, "force", "gamma_z", False)
 
 
 def _linear_term(kin):
     for method in (1, 2):
         for formulation in ("velocity", "force"):
-            qpt.test_the_linear_term_is_minus_or_plus_the_gradient_of_eta3(kin, method, formulation)
+            checks.check_the_linear_term_is_minus_or_plus_the_gradient_of_eta3(
+                kin, method, formulation
+            )
 
 
 SABOTAGES = {
@@ -111,25 +116,27 @@ SABOTAGES = {
     "method 2 like method 1": (
         (TaskQpParameters, "measure_weights", _method_2_as_1),
         [
-            lambda kin: qpt.test_the_status_reports_the_weight_of_beta_z_each_method_uses(kin, 2),
-            qpt.test_method_2_is_not_method_1,
+            lambda kin: checks.check_the_status_reports_the_weight_of_beta_z_each_method_uses(
+                kin, 2
+            ),
+            checks.check_method_2_is_not_method_1,
         ],
     ),
     "position limits removed": (
         (qp_terms.JointLimitRows, "fill", _no_position_limits),
-        [qpt.test_position_limits_are_hard],
+        [checks.check_position_limits_are_hard],
     ),
     "tool hold off by 0.5 mm": (
         (qp_terms.TrackingRows, "fill", _hold_off_by_half_a_millimetre),
         [
-            lambda kin: ex.test_the_climb_holds_the_tool_and_improves_its_measure(
-                _climb_case(), "eta0"
+            lambda kin: checks.check_the_climb_holds_the_tool_and_improves_its_measure(
+                *_climb_case(), "eta0"
             )
         ],
     ),
     "tracking gain sign": (
         (qp_terms.TrackingRows, "fill", _tracking_sign),
-        [qpt.test_tracking_only_has_the_damped_least_squares_answer],
+        [checks.check_tracking_only_has_the_damped_least_squares_answer],
     ),
 }
 

@@ -6,6 +6,9 @@ with psutil, and every address must be a loopback one (``--host`` exposes it on 
 import pytest
 from helpers import RunningRedres, is_loopback, listening_addresses
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize(
     ("address", "loopback"),

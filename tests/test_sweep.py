@@ -16,6 +16,9 @@ from helpers import REDRES, ROOT, is_loopback, listening_addresses, redres
 from redres.diagrams.config import Config
 from redres.experiments.sweep import SweepSpec, apply_overrides, parse_grid, plan
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 FAULTS = Path(__file__).parent / "dask_faults.py"
 SHORT = ("--duration", "2", "--no-record")
 

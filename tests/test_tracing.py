@@ -11,6 +11,9 @@ from redres.diagrams.config import Config, load_config
 from redres.diagrams.tracing import MakeTracingDiagram, simulate
 from redres.models import model_path
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 DURATION = 8.0  # [s] 1600 ticks; settle time 5 s = 25 tracking time constants
 DATA = Path(__file__).parent / "data"
 

@@ -1,0 +1,125 @@
+"""Each piece of the QP alone, on fixed inputs of a 3-joint arm, against its rows worked
+out by hand from the formulas of ``systems.qp_terms``."""
+
+import math
+
+import numpy as np
+import pytest
+
+from redres.systems.kinematics import ArmKinematicsResult
+from redres.systems.measures import TaskMeasures, TaskMeasureWeights
+from redres.systems.qp_terms import (
+    JointLimitRows,
+    OrientationRow,
+    SingularityRow,
+    StackedQp,
+    TaskMeasureCost,
+    TrackingRows,
+)
+from redres.systems.task_state import ContactReference, TaskState
+
+J = np.array(  # [J_t; J_w] of a made-up 3-joint arm, in W
+    [
+        [1.0, 0.0, 0.5],
+        [0.0, 2.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ]
+)
+
+
+def _state(q=(0.1, -0.2, 0.3), p_WT=(0.51, 0.2, 0.28), v_WC=(0.01, 0.0, 0.0)) -> TaskState:
+    kin = ArmKinematicsResult(
+        q=np.array(q), p_WT=np.array(p_WT), R_WT=np.eye(3), J=J.copy(), H=np.zeros((3, 6, 3))
+    )
+    measures = TaskMeasures(
+        eta0=0.3, eta2=0.9, alpha_x=0.4, beta_z=1.5, gamma_x=2.5, gamma_z=0.7, cos_phi=0.75,
+        eta0_gradient=np.array([1.0, 2.0, 3.0]), eta2_gradient=np.array([0.0, -1.0, 0.5]),
+        alpha_x_gradient=np.array([0.1, 0.2, 0.3]), beta_z_gradient=np.array([-1.0, 0.0, 1.0]),
+        gamma_x_gradient=np.array([0.5, 0.5, 0.0]), gamma_z_gradient=np.array([0.0, 0.2, 0.0]),
+    )  # fmt: skip
+    reference = ContactReference(np.array([0.5, 0.2, 0.3]), np.array(v_WC), np.eye(3))
+    return TaskState(kin, measures, reference)
+
+
+def test_the_singularity_row():
+    # grad(eta0)^T qdot + nu0 >= -k0 (eta0 - b0) = -2 (0.3 - 0.1) = -0.4
+    rows = SingularityRow(gain=2.0, bound=0.1, slack_weight=1e8).rows(_state(), 0.005)
+    np.testing.assert_array_equal(rows.A, [[1.0, 2.0, 3.0]])
+    assert rows.lower[0] == pytest.approx(-0.4, abs=1e-15)
+    assert rows.upper[0] == math.inf
+
+
+def test_the_orientation_row():
+    # grad(eta2)^T qdot + nu2 >= -k2 (eta2 - b2) = -1.5 (0.9 - 0.8) = -0.15
+    rows = OrientationRow(gain=1.5, bound=0.8, slack_weight=1e7).rows(_state(), 0.005)
+    np.testing.assert_array_equal(rows.A, [[0.0, -1.0, 0.5]])
+    assert rows.lower[0] == pytest.approx(-0.15, abs=1e-15)
+    assert rows.upper[0] == math.inf
+
+
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_the_tracking_rows(feedforward):
+    # J_t qdot + nu1 = -k1 (p_WT - p_WC) [+ v_WC]; p_WT - p_WC = (0.01, 0, -0.02) m
+    rows = TrackingRows(gain=5.0, slack_weight=1e7, feedforward=feedforward).rows(_state(), 0.005)
+    np.testing.assert_array_equal(rows.A, J[:3])
+    expected = np.array([-0.05, 0.0, 0.1]) + (np.array([0.01, 0.0, 0.0]) if feedforward else 0.0)
+    np.testing.assert_allclose(rows.lower, expected, atol=1e-15)
+    np.testing.assert_array_equal(rows.upper, rows.lower)
+
+
+def test_the_joint_limit_rows():
+    # Limits [-1, 1] rad less a 0.1 rad margin, v_max 0.5 rad/s, dt 0.1 s.
+    # q0 = 0.85: up to (0.9 - 0.85) / 0.1 = 0.5, down to v_max; q1 = 0: +-v_max;
+    # q2 = -0.95, beyond -0.9: the fastest allowed return, (-0.9 + 0.95) / 0.1 = 0.5, both ways.
+    piece = JointLimitRows([-1.0] * 3, [1.0] * 3, [0.5] * 3, margin=0.1)
+    rows = piece.rows(_state(q=(0.85, 0.0, -0.95)), 0.1)
+    np.testing.assert_array_equal(rows.A, np.eye(3))
+    np.testing.assert_allclose(rows.lower, [-0.5, -0.5, 0.5], atol=1e-12)
+    np.testing.assert_allclose(rows.upper, [0.5, 0.5, 0.5], atol=1e-12)
+    rows = piece.rows(_state(q=(0.88, 0.0, 0.0)), 0.1)  # 0.02 rad left: 0.2 rad/s
+    assert rows.upper[0] == pytest.approx(0.2, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("formulation", "expected"),
+    [
+        # c = -(w_alpha grad alpha_x + w_beta grad beta_z), w_beta = (1 - 0.75) 2 = 0.5
+        ("velocity", -(2.0 * np.array([0.1, 0.2, 0.3]) + 0.5 * np.array([-1.0, 0.0, 1.0]))),
+        # c = +(w_alpha grad gamma_x + w_beta grad gamma_z)
+        ("force", 2.0 * np.array([0.5, 0.5, 0.0]) + 0.5 * np.array([0.0, 0.2, 0.0])),
+    ],
+)
+def test_the_task_measure_cost(formulation, expected):
+    cost = TaskMeasureCost(TaskMeasureWeights(2.0, None), formulation)
+    np.testing.assert_allclose(cost.linear_term(_state()), expected, atol=1e-15)
+    fixed = TaskMeasureCost(TaskMeasureWeights(2.0, 3.0), "velocity")
+    np.testing.assert_allclose(
+        fixed.linear_term(_state()),
+        -(2.0 * np.array([0.1, 0.2, 0.3]) + 3.0 * np.array([-1.0, 0.0, 1.0])),
+        atol=1e-15,
+    )
+
+
+def test_the_stack_places_each_piece_and_its_slacks():
+    """Rows in the order given, each slacked piece's slack columns the identity, hard
+    pieces none; the slack weights on the Hessian's diagonal."""
+    pieces = [
+        SingularityRow(2.0, 0.1, 1e8),
+        TrackingRows(5.0, 1e7, False),
+        JointLimitRows([-1.0] * 3, [1.0] * 3, [0.5] * 3, 0.1),
+    ]
+    program = StackedQp(3, pieces, joint_velocity_weight=10.0)
+    program.update(_state(), 0.005)
+    assert program.num_vars == 3 + 1 + 3
+    A = program.A
+    np.testing.assert_array_equal(A[0, :3], [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(A[0, 3:], [1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(A[1:4, :3], J[:3])
+    np.testing.assert_array_equal(A[1:4, 4:], np.eye(3))
+    np.testing.assert_array_equal(A[4:, 3:], 0.0)  # the joint limits are hard
+    np.testing.assert_array_equal(np.diag(program._H), [20.0] * 3 + [2e8] + [2e7] * 3)
+    solution = program.solve()
+    assert solution.success and np.all(np.isfinite(solution.x))
