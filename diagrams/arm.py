@@ -24,6 +24,7 @@ from redres.diagrams.initial import (
     solve_least_singular_start,
     solve_start_with_eta0,
 )
+from redres.diagrams.reference import reference_point
 from redres.systems import measures
 from redres.systems.descriptions import ArmModel
 from redres.systems.kinematics import (
@@ -31,7 +32,6 @@ from redres.systems.kinematics import (
     KinematicsError,
     add_arm_model,
 )
-from redres.systems.lissajous_reference import lissajous_point
 
 __all__ = [
     "START_ETA0_TOLERANCE",
@@ -142,7 +142,7 @@ def start_tilt(config: Config) -> float:
 
 
 def _curve_start(config: Config):
-    return lissajous_point(0.0, config.lissajous, config.X_WP)
+    return reference_point(config, 0.0)  # the Lissajous curve's or the path's
 
 
 def _fails(field: str, value, what: str, reference) -> ConfigError:

@@ -30,6 +30,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import SimulatorConfig
 
+from redres.diagrams.reference import reference_duration, validate_reference
 from redres.systems.checks import (
     check_choice,
     check_finite,
@@ -39,6 +40,7 @@ from redres.systems.checks import (
 )
 from redres.systems.descriptions import resolve_model_uri
 from redres.systems.lissajous_reference import LissajousParameters
+from redres.systems.path_reference import PathParameters
 from redres.systems.plate_motion import PlateMotionParameters
 from redres.systems.qp_controller import TaskQpParameters
 
@@ -283,6 +285,8 @@ class Config:
 
     arm: ArmConfig = field(default_factory=ArmConfig)
     lissajous: LissajousParameters = field(default_factory=LissajousParameters)
+    # The user's own path (CSV or SVG, systems.path_reference); unset: the Lissajous curve.
+    path: PathParameters | None = None
     plate: PlateConfig = field(default_factory=PlateConfig)
     controller: TaskQpParameters = field(default_factory=TaskQpParameters)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
@@ -411,6 +415,9 @@ def _check_types(data, schema, path: str) -> None:
         if key not in fields_:
             raise ConfigError(f"unknown key '{dotted}' (allowed here: {', '.join(fields_)})")
         tp = fields_[key]
+        schemas = [a for a in typing.get_args(tp) if _is_schema(a)]
+        if value is not None and len(schemas) == 1 and type(None) in typing.get_args(tp):
+            tp = schemas[0]  # an optional section (path:) given: checked as its schema
         if _is_schema(tp):
             _check_types(value, tp, dotted)
         else:
@@ -485,6 +492,9 @@ def config_from_data(data: dict, source: str = "configuration") -> Config:
         allow_schema_with_no_yaml=True,
     )
     validate_config(config, source)
+    if config.path is not None and "duration" not in (data.get("simulation") or {}):
+        # simulation.duration defaults to one traversal of the path.
+        config.simulation.duration = reference_duration(config)
     return config
 
 
@@ -506,7 +516,14 @@ def load_config(path: str | Path | None = None) -> Config:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as e:
         raise ConfigError(f"cannot read configuration file {path}: {e}") from None
-    return parse_config(text, str(path))
+    data = parse_data(text, str(path))
+    section = data.get("path")
+    if isinstance(section, dict) and isinstance(section.get("file"), str):
+        # path.file relative to the configuration file's folder, if it is there.
+        beside = path.parent / Path(section["file"]).expanduser()
+        if not Path(section["file"]).expanduser().is_absolute() and beside.is_file():
+            section["file"] = str(beside)
+    return config_from_data(data, str(path))
 
 
 def dump_config(config: Config) -> str:
@@ -531,6 +548,9 @@ def validate_config(config: Config, source: str = "configuration") -> None:
     try:
         config.lissajous.validate("lissajous")
         config.plate.validate("plate")
+        if config.path is not None:
+            config.path.validate("path")
+            validate_reference(config)  # the file read, every point on the plate
         config.arm.validate("arm")
         config.controller.validate("controller")
         config.simulation.validate(config.control_period, "simulation")

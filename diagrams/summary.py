@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from redres.diagrams.config import Config, config_to_dict
+from redres.diagrams.reference import reference_info, reference_speed_and_reach
 from redres.systems.descriptions import ArmModel
 from redres.systems.measure_evaluator import MEASURE_NAMES
 from redres.systems.qp_controller import STATUS_NAMES
@@ -118,6 +119,8 @@ class RunSummary:
     #: (converted, from_cache, kept, left_out) and Drake's parser messages.
     model: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
+    #: kind (lissajous | path), length_m, duration_s (one traversal), corners (stops)
+    reference: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         """A JSON-ready dict (no NaN, no inf)."""
@@ -207,13 +210,12 @@ class SummaryAccumulator:
         ct = config.controller
         self._h = config.control_period
         self._settle = config.simulation.settle_time
-        li = config.lissajous
-        # The fastest the reference moves [m/s]: along the curve, plus the plate's motion
-        # (its translation, and its rotation about its origin times the curve's reach).
+        # The fastest the reference moves [m/s]: along the curve (or path), plus the
+        # plate's motion (its translation, and its rotation about its origin times the
+        # curve's reach).
         motion = config.plate.motion
-        speed = math.hypot(li.a * li.omega_x, li.b * li.omega_y)
+        speed, reach = reference_speed_and_reach(config)
         if motion.moving:
-            reach = math.hypot(li.a, li.b)
             speed += abs(motion.omega) * (math.hypot(*motion.xyz) + reach * math.hypot(*motion.rpy))
         lag = speed / ct.k1 if ct.k1 > 0 else math.inf
         #: after the settle time, the tool counts as "off the curve" beyond this [m]
@@ -338,6 +340,7 @@ class SummaryAccumulator:
             warnings=(self._model.warnings if self._model else []) + self._warnings(),
             model=_model_json(self._model),
             config=config_to_dict(c),
+            reference=reference_info(c),
         )
 
     def _warnings(self) -> list[str]:

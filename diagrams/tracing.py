@@ -53,12 +53,14 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from redres.diagrams.arm import AddArmModel, arm_kinematics, start_posture, with_start_posture
 from redres.diagrams.config import Config, validate_config
 from redres.diagrams.logs import LogChunk, MemoryLogSink, RunLogs
+from redres.diagrams.reference import AddReferenceSystem, reference_points_P
 from redres.diagrams.summary import RunSummary, SummaryAccumulator
 from redres.systems.descriptions import ArmModel
 from redres.systems.diffik_controller import DiffIkController
 from redres.systems.kinematics import ArmKinematics
-from redres.systems.lissajous_reference import LissajousReference, lissajous_point
+from redres.systems.lissajous_reference import LissajousReference
 from redres.systems.measure_evaluator import MEASURE_NAMES, MeasureEvaluator
+from redres.systems.path_reference import PathReference
 from redres.systems.plate_motion import PLATE_FRAME, PlateMotion
 from redres.systems.qp_controller import STATUS_NAMES, TaskQpController, VelocityController
 
@@ -202,7 +204,7 @@ def AddArm(builder: DiagramBuilder, config: Config) -> ArmPorts:
 
 @dataclass
 class TaskSystems:
-    reference: LissajousReference
+    reference: LissajousReference | PathReference
     evaluator: MeasureEvaluator
     controller: VelocityController  # TaskQpController, or DiffIkController for "diffik"
 
@@ -212,9 +214,8 @@ def AddReferenceAndController(
 ) -> TaskSystems:
     """The paper's three systems, wired reference -> evaluator -> controller (the
     evaluator's ``position`` input and the controller's output are left to the caller)."""
-    reference = builder.AddNamedSystem(
-        "lissajous_reference", LissajousReference(config.lissajous, config.X_WP)
-    )
+    # lissajous_reference, or path_reference when config.path is set (diagrams.reference)
+    reference = AddReferenceSystem(builder, config)
     c = config.controller
     evaluator = builder.AddNamedSystem(
         "measure_evaluator",
@@ -386,13 +387,8 @@ def FinishRecording(meshcat: Meshcat, diagram: Diagram, p_WT: np.ndarray) -> str
 
 def reference_polyline(config: Config, num_points: int = 2000) -> np.ndarray:
     """Points (3, N) [m] in W of one closed period of the reference curve (or of the
-    run) on the plate at rest."""
-    params = config.lissajous
-    period = params.period()
-    span = period if math.isfinite(period) else config.simulation.duration
-    ts = np.linspace(0.0, span, num_points)
-    X_WP = config.X_WP
-    return np.column_stack([lissajous_point(t, params, X_WP).p_WC for t in ts])
+    run), or of the whole path (its samples), on the plate at rest."""
+    return config.X_WP.multiply(reference_points_P(config, num_points).T)
 
 
 # ------------------------------------------------------------------- simulation

@@ -44,8 +44,6 @@ In W, for a plate that may move: ``p_WC = p_WP + R_WP p_PC``, ``R_WC = R_WP R_PC
 the first point; after the last lap (``duration``) at the last one.
 """
 
-from __future__ import annotations
-
 import bisect
 import copy
 import csv
@@ -574,17 +572,19 @@ class PathTimeLaw:
         n = math.hypot(dx, dy)
         return x, y, dx * sdot, dy * sdot, dx / n, dy / n
 
-    def check_within(self, half_x: float, half_y: float, name: str = "path") -> None:
+    def check_within(self, half_x: float, half_y: float, name: str = "path", why: str = "") -> None:
         """Raises ValueError naming the first sample outside ``|x| <= half_x``, ``|y| <=
-        half_y`` [m] in P."""
-        outside = (np.abs(self.points_P[:, 0]) > half_x) | (np.abs(self.points_P[:, 1]) > half_y)
-        if np.any(outside):
-            i = int(np.argmax(outside))
+        half_y`` [m] in P (``why``: where the bounds come from, for the message)."""
+        excess = np.maximum(
+            np.abs(self.points_P[:, 0]) - half_x, np.abs(self.points_P[:, 1]) - half_y
+        )
+        if np.any(excess > 0):
+            i = int(np.argmax(excess))  # the farthest out
             x, y = self.points_P[i]
             raise ValueError(
                 f"{name}: the point ({x:.4f}, {y:.4f}) m in plate coordinates, "
                 f"{self.s[i]:.4f} m along the path, is outside the plate "
-                f"(|x| <= {half_x:g}, |y| <= {half_y:g} m)"
+                f"(|x| <= {half_x:g}, |y| <= {half_y:g} m{': ' + why if why else ''})"
             )
 
 
@@ -672,9 +672,21 @@ class PathReference(LeafSystem):
         names the field).
     """
 
-    def __init__(self, params: PathParameters, X_WP: RigidTransform, prefix: str = "path") -> None:
+    def __init__(
+        self,
+        params: PathParameters,
+        X_WP: RigidTransform,
+        prefix: str = "path",
+        law: PathTimeLaw | None = None,
+    ) -> None:
+        """``law``: the time law already computed for ``params`` (not computed again; it
+        must have been built from equal parameters)."""
         super().__init__()
-        self._law = PathTimeLaw(params, prefix)
+        if law is None:
+            law = PathTimeLaw(params, prefix)
+        elif law.params != params:
+            raise ValueError(f"{prefix}: the time law given was built from other parameters")
+        self._law = law
         self._X_WP = RigidTransform(X_WP)
         self._R_WP = X_WP.rotation().matrix().copy()
         self._p_WP = np.asarray(X_WP.translation(), dtype=float).copy()
