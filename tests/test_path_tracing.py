@@ -1,0 +1,114 @@
+"""The user's path (``path:``) through the whole run: the config, the closed loop tracing a
+star and a circle, the summary, the recording, and the CLI's errors."""
+
+import json
+
+import numpy as np
+import pytest
+from helpers import recording_objects, redres
+
+from redres.diagrams.config import Config, parse_config
+from redres.diagrams.reference import path_law, reference_info
+from redres.diagrams.tracing import BuildTracingDiagram, reference_polyline, simulate
+from redres.systems.path_reference import resolve_path_file
+
+STAR_SVG = resolve_path_file("star.svg")  # the shipped example (redres.models paths/)
+
+
+def _config(element: str, feedforward: bool, duration: float | None = 10.0) -> Config:
+    sim = f"\nsimulation: {{duration: {duration}}}" if duration is not None else ""
+    return parse_config(
+        f"path: {{file: {STAR_SVG}, element: {element}, scale: 0.001, closed: true}}\n"
+        "arm: {initial_positions: auto}\n"
+        f"controller: {{feedforward: {'true' if feedforward else 'false'}}}" + sim
+    )
+
+
+def test_duration_defaults_to_one_traversal_and_lissajous_is_the_default():
+    c = _config("star", True, duration=None)
+    law = path_law(c)
+    assert c.simulation.duration == law.duration
+    assert _config("star", True, duration=3.0).simulation.duration == 3.0
+    info = reference_info(c)
+    assert info == {
+        "kind": "path",
+        "length_m": pytest.approx(law.length),
+        "duration_s": law.duration,
+        "corners": 9,
+    }
+    default = Config()
+    assert default.path is None
+    info = reference_info(default)
+    assert info["kind"] == "lissajous" and info["corners"] == 0
+    assert info["duration_s"] == pytest.approx(default.lissajous.period())
+
+
+def test_the_builder_picks_the_path_reference_and_draws_the_path():
+    c = _config("circle", True)
+    diagram = BuildTracingDiagram(c).diagram
+    reference = diagram.GetSubsystemByName("path_reference")
+    assert reference.law.length == pytest.approx(2 * np.pi * 0.04, rel=1e-9)
+    points = reference_polyline(c)
+    p_PC = c.X_WP.inverse().multiply(points)
+    np.testing.assert_allclose(np.linalg.norm(p_PC[:2], axis=0), 0.04, atol=1e-9)
+    np.testing.assert_allclose(p_PC[2], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("element", ["star", "circle"])
+def test_closed_loop_traces_the_path_with_feedforward_within_1_mm(element):
+    run = simulate(_config(element, True))
+    s = run.summary
+    assert s.complete and s.solver.fallback_ticks == 0
+    assert s.reference["kind"] == "path"
+    # The tool starts on the path's first point (initial_positions: auto).
+    assert s.tracking_error_m.initial < 1e-5
+    assert s.tracking_error_after_settle_m.rms < 1e-3
+    # The cone and the singular region kept.
+    assert s.eta0.min >= s.eta0.bound and s.eta2.min >= s.eta2.bound
+    # Without feed-forward the tool lags by speed / k1 (2 mm at 10 mm/s and k1 = 5/s),
+    # while the path goes at its cruise speed.
+    lag = simulate(_config(element, False)).summary.tracking_error_after_settle_m
+    c = _config(element, False)
+    assert lag.max == pytest.approx(c.path.speed / c.controller.k1, rel=0.05)
+    assert lag.rms > 1e-3
+
+
+def test_trace_of_the_shipped_example_writes_the_reference(tmp_path):
+    out = tmp_path / "run"
+    config = resolve_path_file("star.yaml")
+    proc = redres("trace", "--config", config, "--duration", "2", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reference"]["kind"] == "path"
+    assert summary["reference"]["corners"] == 19  # 9 per lap and where they meet
+    assert summary["reference"]["length_m"] == pytest.approx(2 * 0.358045, rel=1e-5)
+    objects = recording_objects((out / "recording.html").read_text())
+    r, g, b = objects["/task/reference_curve"]["color"]
+    assert b > 200 and r < 60 and g < 100
+    assert (out / "tool_path.png").is_file()
+
+
+@pytest.mark.parametrize(
+    "section, message",
+    [
+        (
+            "{file: STAR, element: star, scale: 0.01}",
+            "path: the point (0.0000, 0.5000) m in plate coordinates, 0.0000 m along the path, "
+            "is outside the plate (|x| <= 0.2, |y| <= 0.2 m: half of plate.size)",
+        ),
+        ("{file: nope.svg}", "path.file = 'nope.svg': file not found"),
+        ("{file: STAR, scale: 0.001, speed: 0}", "path.speed = 0.0: must be > 0"),
+        ("{file: STAR, scale: 0.001, max_acceleration: -1}", "path.max_acceleration = -1.0"),
+        ("{file: STAR, element: nothing}", "has no element with id 'nothing'"),
+    ],
+)
+def test_bad_path_exits_2_with_one_line_and_writes_nothing(tmp_path, section, message):
+    f = tmp_path / "bad.yaml"
+    f.write_text(f"path: {section.replace('STAR', str(STAR_SVG))}\n")
+    out = tmp_path / "o"
+    proc = redres("trace", "--config", f, "--out", out)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()
