@@ -48,8 +48,8 @@ from redres.diagrams.experiments.provenance import provenance
 from redres.diagrams.experiments.trace_job import PLOT_SAMPLES, trace_output_bytes
 from redres.diagrams.initial import random_start_configurations
 from redres.diagrams.logs import RunLogs
+from redres.diagrams.reference import reference_point
 from redres.diagrams.summary import RunSummary
-from redres.systems.lissajous_reference import lissajous_point
 
 __all__ = [
     "DEFAULT_METHODS",
@@ -211,7 +211,7 @@ STARTS_METRICS = {
 def start_configurations(config: Config, count: int, seed: int) -> list[np.ndarray]:
     """``count`` IK solutions with the tool on the curve's start, from random seeds."""
     kin = arm_kinematics(config)
-    reference = lissajous_point(0.0, config.lissajous, config.X_WP)
+    reference = reference_point(config, 0.0)  # the Lissajous curve's or the path's
     try:
         return random_start_configurations(kin, reference.p_WC, reference.z_C, count, seed)
     except RuntimeError as e:

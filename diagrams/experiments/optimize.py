@@ -30,9 +30,9 @@ from redres.diagrams.arm import arm_kinematics, start_posture
 from redres.diagrams.config import Config
 from redres.diagrams.experiments.outputs import write_json
 from redres.diagrams.experiments.plots import save_figure
+from redres.diagrams.reference import reference_point
 from redres.systems import measures as m
 from redres.systems.kinematics import ArmKinematics
-from redres.systems.lissajous_reference import lissajous_point
 from redres.systems.qp_terms import GradientCost, JointLimitRows, StackedQp, TrackingRows
 from redres.systems.task_state import ContactReference, TaskState
 
@@ -220,7 +220,7 @@ def climb(
 
 def task_directions(config: Config) -> tuple[np.ndarray, np.ndarray]:
     """x_C and z_C of the contact frame at the curve's start."""
-    reference = lissajous_point(0.0, config.lissajous, config.X_WP)
+    reference = reference_point(config, 0.0)  # the Lissajous curve's or the path's
     return reference.x_C.copy(), reference.z_C.copy()
 
 

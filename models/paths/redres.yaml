@@ -9,3 +9,5 @@ path:
   center: true            # the word's bounding box centred on the plate's origin
 arm:
   initial_positions: auto # the tool starts on the path's first point
+controller:
+  feedforward: true       # v_WC added to the tracking row: no lag of speed / k1 (2 mm)

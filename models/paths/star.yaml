@@ -10,3 +10,5 @@ path:
   laps: 2
 arm:
   initial_positions: auto
+controller:
+  feedforward: true       # v_WC added to the tracking row: no lag of speed / k1 (2 mm)
