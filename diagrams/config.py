@@ -31,6 +31,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import SimulatorConfig
 
 from redres.diagrams.reference import reference_duration, validate_reference
+from redres.models.descriptions import resolve_model_uri
 from redres.systems.checks import (
     check_choice,
     check_finite,
@@ -38,7 +39,6 @@ from redres.systems.checks import (
     check_positive,
     check_vector,
 )
-from redres.systems.descriptions import resolve_model_uri
 from redres.systems.lissajous_reference import LissajousParameters
 from redres.systems.path_reference import PathParameters
 from redres.systems.plate_motion import PlateMotionParameters

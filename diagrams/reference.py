@@ -1,6 +1,7 @@
 """The run's reference, whichever it is: the paper's Lissajous curve (``lissajous:``) or
 the user's path (``path:``, ``systems.path_reference``). One place that knows both, for
-the builder, the start posture, the drawings, the summary and the config checks.
+the start posture, the drawings, the summary and the config checks (the builders pick
+the system: ``diagrams.builders``).
 
 Every function takes a ``Config`` (not imported here: ``diagrams.config`` imports this
 module). A path's time law is computed once per distinct ``path:`` section and file
@@ -14,17 +15,11 @@ import math
 
 import numpy as np
 
-from redres.systems.lissajous_reference import LissajousReference, lissajous_point
-from redres.systems.path_reference import (
-    PathReference,
-    PathTimeLaw,
-    path_point,
-    resolve_path_file,
-)
+from redres.systems.lissajous_reference import lissajous_point
+from redres.systems.path_reference import PathTimeLaw, path_point, resolve_path_file
 from redres.systems.task_state import ContactReference
 
 __all__ = [
-    "AddReferenceSystem",
     "path_law",
     "reference_duration",
     "reference_info",
@@ -33,10 +28,6 @@ __all__ = [
     "reference_speed_and_reach",
     "validate_reference",
 ]
-
-#: The reference system's name in the diagram, by kind.
-SYSTEM_NAMES = {"lissajous": "lissajous_reference", "path": "path_reference"}
-
 
 _LAWS: dict[tuple, PathTimeLaw] = {}
 _MAX_LAWS = 8
@@ -61,19 +52,6 @@ def path_law(config) -> PathTimeLaw | None:
             _LAWS.pop(next(iter(_LAWS)))
         _LAWS[key] = law
     return law
-
-
-def AddReferenceSystem(builder, config):
-    """The reference system of ``config``, added to ``builder``: ``path_reference``
-    (``PathReference``) when ``path`` is set, else ``lissajous_reference``."""
-    law = path_law(config)
-    if law is None:
-        return builder.AddNamedSystem(
-            SYSTEM_NAMES["lissajous"], LissajousReference(config.lissajous, config.X_WP)
-        )
-    return builder.AddNamedSystem(
-        SYSTEM_NAMES["path"], PathReference(config.path, config.X_WP, law=law)
-    )
 
 
 def reference_point(config, t: float) -> ContactReference:

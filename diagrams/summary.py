@@ -20,7 +20,7 @@ import numpy as np
 
 from redres.diagrams.config import Config, config_to_dict
 from redres.diagrams.reference import reference_info, reference_speed_and_reach
-from redres.systems.descriptions import ArmModel
+from redres.models.descriptions import ArmModel
 from redres.systems.measure_evaluator import MEASURE_NAMES
 from redres.systems.qp_controller import STATUS_NAMES
 
