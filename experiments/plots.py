@@ -58,7 +58,8 @@ def _draw_paths(ax, runs, moving_frame: bool) -> None:
 
     config0 = runs[0][2]
     curve = _in_plate(reference_polyline(config0).T, config0) * 1e3
-    ax.plot(curve[:, 0], curve[:, 1], color="0.75", lw=4, label="reference (closed curve)")
+    whole = "closed curve" if config0.path is None else "path"
+    ax.plot(curve[:, 0], curve[:, 1], color="0.75", lw=4, label=f"reference ({whole})")
     t0 = runs[0][1].time if moving_frame else None
     ref = _in_plate(runs[0][1].p_WC, config0, t0) * 1e3
     ax.plot(ref[:, 0], ref[:, 1], color="k", lw=1.2, ls="--", label="reference (this run)")

@@ -112,3 +112,14 @@ def test_bad_path_exits_2_with_one_line_and_writes_nothing(tmp_path, section, me
     assert len(lines) == 1 and message in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
     assert not out.exists()
+
+
+def test_a_path_on_a_moving_plate_is_tracked_with_feedforward():
+    c = _config("star", True)
+    c.plate.motion.xyz = [0.02, 0.0, 0.01]  # [m]
+    c.plate.motion.rpy = [0.0, 0.05, 0.0]  # [rad]
+    c.plate.motion.omega = 0.5  # [rad/s]
+    s = simulate(c).summary
+    assert s.complete and s.solver.fallback_ticks == 0
+    assert s.tracking_error_after_settle_m.rms < 1e-3
+    assert s.eta0.min >= s.eta0.bound and s.eta2.min >= s.eta2.bound
