@@ -29,6 +29,9 @@ __all__ = [
     "validate_reference",
 ]
 
+#: A path is drawn (recording, tool_path.png) with at most this many of its samples.
+MAX_DRAWN_POINTS = 20000
+
 _LAWS: dict[tuple, PathTimeLaw] = {}
 _MAX_LAWS = 8
 
@@ -70,11 +73,14 @@ def reference_duration(config) -> float:
 
 
 def reference_points_P(config, num_points: int = 2000) -> np.ndarray:
-    """Points (N, 3) [m] in P of the whole reference: the path's samples, or one closed
-    period of the Lissajous curve (the run's duration when it does not close)."""
+    """Points (N, 3) [m] in P of the whole reference: the path's samples (every k-th of a
+    long one), or ``num_points`` over one closed period of the Lissajous curve (the run's
+    duration when it does not close)."""
     law = path_law(config)
-    if law is not None:
-        return np.column_stack([law.points_P, np.zeros(len(law.points_P))])
+    if law is not None:  # the samples, at most MAX_DRAWN_POINTS of them (and the last)
+        step = max(1, math.ceil(len(law.points_P) / MAX_DRAWN_POINTS))
+        points = np.vstack([law.points_P[::step], law.points_P[-1:]])
+        return np.column_stack([points, np.zeros(len(points))])
     params = config.lissajous
     period = params.period()
     span = period if math.isfinite(period) else config.simulation.duration
