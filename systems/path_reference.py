@@ -311,8 +311,8 @@ def _lengths(f, u: np.ndarray, transform: np.ndarray) -> np.ndarray:
 
 
 def _sample_segment(f, transform: np.ndarray, ds: float):
-    """Parameters, points, unit tangents (in P, before the offset) and interval lengths
-    of a segment, sampled every ``ds`` of arc length at most (at least 2 intervals).
+    """Points (n+1, 2), unit tangents (n+1, 2) (in P, before the offset) and interval
+    lengths (n,) [m] of a segment, sampled every ``ds`` of arc length at most (n >= 2).
     None for a segment of zero length."""
     u = np.linspace(0.0, 1.0, 65)
     lengths = _lengths(f, u, transform)

@@ -135,6 +135,16 @@ def test_bezier_length_against_closed_form(tmp_path, kind):
     assert law.end_P == pytest.approx([0.1, 0.0], abs=1e-12)
 
 
+def test_a_bezier_whose_control_point_is_on_its_end(tmp_path):
+    # B'(0) = 0: the tangent there is the limit (along the first chord), never NaN.
+    file = _svg(tmp_path, '<path d="M 0 0 C 0 0 100 100 100 0"/>')
+    law = PathTimeLaw(PathParameters(file=file, scale=0.001))
+    assert np.all(np.isfinite(law.tangents_P)) and np.all(np.isfinite(law.v))
+    np.testing.assert_allclose(np.linalg.norm(law.tangents_P, axis=1), 1.0, atol=1e-12)
+    t0 = law.tangents_P[0]
+    assert t0 @ [np.sqrt(0.5), -np.sqrt(0.5)] > 0.99  # towards (1, 1) in the SVG: y flipped
+
+
 def test_svg_units_transforms_and_element(tmp_path):
     # User units of the viewBox (the root's 400 mm width does not count), a group's
     # transform applied, only the element asked for.
