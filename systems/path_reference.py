@@ -25,8 +25,9 @@ lines on the plate, in file order; a closed path goes back to its first point.
 
 The time law (``PathTimeLaw``), computed once:
 
-  * The path is sampled every ``resolution`` metres at most (finer where the speed ramps
-    are short), with exact points and unit tangents; arc lengths by Gauss-Legendre
+  * The path is sampled every ``resolution`` metres at most (ten samples over a ramp
+    from rest to ``speed`` when it is shorter, down to ``resolution / 100``), with exact
+    points and unit tangents; arc lengths by Gauss-Legendre
     quadrature. Between samples the path is the cubic Hermite arc through the two
     samples and their tangents, so p_PC(s) and its tangent are continuous.
   * A *corner* is a join where the tangent turns by more than ``corner_angle``: the tool
@@ -365,7 +366,8 @@ class PathTimeLaw:
         flip = np.diag([1.0, -1.0]) if svg else np.eye(2)
         transform = params.scale * np.array([[c, -s_], [s_, c]]) @ flip
         ramp = params.speed**2 / (2 * params.max_acceleration)  # [m] from rest to speed
-        ds = min(params.resolution, ramp / 10)
+        # Ten samples over the shortest ramp, down to a hundredth of the resolution.
+        ds = min(params.resolution, max(ramp / 10, params.resolution / 100))
         pieces = self._sample(strokes, transform, ds, params, prefix)
         lap = self._join(pieces, params.corner_angle, params.closed)
         origin = np.asarray(params.offset, float)

@@ -123,3 +123,18 @@ def test_a_path_on_a_moving_plate_is_tracked_with_feedforward():
     assert s.complete and s.solver.fallback_ticks == 0
     assert s.tracking_error_after_settle_m.rms < 1e-3
     assert s.eta0.min >= s.eta0.bound and s.eta2.min >= s.eta2.bound
+
+
+def test_a_path_whose_outputs_would_not_fit_exits_2(tmp_path):
+    # 0.25 m at 1 nm/s: one traversal lasts 2.5e8 s, whose logs would need tens of TB.
+    f = tmp_path / "slow.yaml"
+    f.write_text(
+        f"path: {{file: {STAR_SVG}, element: circle, scale: 0.001, closed: true, "
+        "speed: 1.0e-9}\n"
+    )
+    out = tmp_path / "o"
+    proc = redres("trace", "--config", f, "--out", out)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "this run's outputs would need about" in lines[0], proc.stderr
+    assert not out.exists()
