@@ -129,8 +129,7 @@ def test_a_path_whose_outputs_would_not_fit_exits_2(tmp_path):
     # 0.25 m at 1 nm/s: one traversal lasts 2.5e8 s, whose logs would need tens of TB.
     f = tmp_path / "slow.yaml"
     f.write_text(
-        f"path: {{file: {STAR_SVG}, element: circle, scale: 0.001, closed: true, "
-        "speed: 1.0e-9}\n"
+        f"path: {{file: {STAR_SVG}, element: circle, scale: 0.001, closed: true, speed: 1.0e-9}}\n"
     )
     out = tmp_path / "o"
     proc = redres("trace", "--config", f, "--out", out)
