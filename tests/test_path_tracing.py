@@ -137,3 +137,12 @@ def test_a_path_whose_outputs_would_not_fit_exits_2(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "this run's outputs would need about" in lines[0], proc.stderr
     assert not out.exists()
+
+
+def test_the_path_section_round_trips_through_redres_config():
+    from redres.diagrams.config import dump_config
+
+    c = _config("star", True, duration=None)
+    again = parse_config(dump_config(c))
+    assert again.path == c.path and again.simulation.duration == c.simulation.duration
+    assert "path:" not in dump_config(Config())  # unset: no section written
