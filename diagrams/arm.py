@@ -25,10 +25,10 @@ from redres.diagrams.initial import (
     solve_least_singular_start,
     solve_start_with_eta0,
 )
+from redres.diagrams.reference import reference_point
 from redres.models.descriptions import ArmModel, add_arm_model
 from redres.systems import measures
 from redres.systems.kinematics import ArmKinematics, KinematicsError
-from redres.systems.lissajous_reference import lissajous_point
 
 __all__ = [
     "START_ETA0_TOLERANCE",
@@ -150,7 +150,7 @@ def start_tilt(config: Config) -> float:
 
 
 def _curve_start(config: Config):
-    return lissajous_point(0.0, config.lissajous, config.X_WP)
+    return reference_point(config, 0.0)  # the Lissajous curve's or the path's
 
 
 def _fails(field: str, value, what: str, reference) -> ConfigError:

@@ -6,6 +6,7 @@ Notation: W world (robot base), E end-effector frame, T tool tip (``X_ET``), P p
 Data flows plate -> reference -> measure evaluator -> controller -> arm::
 
     plate_motion --X_WP, V_WP--> lissajous_reference --reference--> measure_evaluator
+        (path_reference, the user's path, instead of lissajous_reference with path:)
     measure_evaluator --task_state--> task_qp_controller --commanded_velocity--> arm
     arm --position--> measure_evaluator
 
@@ -45,11 +46,13 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from redres.diagrams.arm import AddArmModel
 from redres.diagrams.config import ArmConfig, Config, PlateConfig, SimulationConfig
 from redres.diagrams.drawing import AddVisualization, drawn_body_origins, reference_polyline
+from redres.diagrams.reference import path_law
 from redres.diagrams.scenario import Scenario, resolve_scenario
 from redres.systems.controllers import controller_variant
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.lissajous_reference import LissajousParameters, LissajousReference
 from redres.systems.measure_evaluator import MEASURE_NAMES, MeasureEvaluator
+from redres.systems.path_reference import PathParameters, PathReference, PathTimeLaw
 from redres.systems.plate_motion import PlateMotion
 from redres.systems.qp_controller import STATUS_NAMES, TaskQpParameters
 
@@ -58,6 +61,7 @@ __all__ = [
     "AddArm",
     "AddController",
     "AddDynamicArm",
+    "AddPathReference",
     "AddKinematicArm",
     "AddLoggers",
     "AddMeasureEvaluator",
@@ -219,6 +223,22 @@ def AddReference(
     return reference
 
 
+def AddPathReference(
+    builder: DiagramBuilder,
+    path: PathParameters,
+    plate: PlateMotion,
+    law: PathTimeLaw | None = None,
+) -> PathReference:
+    """The user's path (``path`` section) as the reference on the plate whose pose and
+    velocity ``plate`` gives; ``law``: its time law if already computed."""
+    reference = builder.AddNamedSystem(
+        "path_reference", PathReference(path, plate.rest_pose, law=law)
+    )
+    builder.Connect(plate.GetOutputPort("X_WP"), reference.GetInputPort("X_WP"))
+    builder.Connect(plate.GetOutputPort("V_WP"), reference.GetInputPort("V_WP"))
+    return reference
+
+
 def AddMeasureEvaluator(
     builder: DiagramBuilder, kin: ArmKinematics, controller: TaskQpParameters
 ) -> MeasureEvaluator:
@@ -265,17 +285,20 @@ def BuildTracingDiagram(
     ``diagrams.scenario.resolve_scenario``).
 
     Named subsystems: ``plant``, ``scene_graph``, ``plate_motion``,
-    ``lissajous_reference``, ``measure_evaluator``, the controller (``task_qp_controller``
-    or its variant's name), ``kinematic_arm`` or the dynamic mode's ``joint_controller``,
-    the loggers ``<name>_logger`` for LOG_NAMES, and ``meshcat_visualizer`` when
-    ``meshcat`` is given.
+    ``lissajous_reference`` (``path_reference`` with ``path:``), ``measure_evaluator``,
+    the controller (``task_qp_controller`` or its variant's name), ``kinematic_arm`` or
+    the dynamic mode's ``joint_controller``, the loggers ``<name>_logger`` for LOG_NAMES,
+    and ``meshcat_visualizer`` when ``meshcat`` is given.
     """
     scenario = resolve_scenario(scenario)
     config = scenario.config
     builder = DiagramBuilder()
     arm = AddArm(builder, config.arm, config.simulation, scenario.q0)
     plate = AddPlate(builder, config.plate, arm.scene_graph)
-    reference = AddReference(builder, config.lissajous, plate)
+    if config.path is None:
+        reference = AddReference(builder, config.lissajous, plate)
+    else:  # the user's path; its time law computed when the config was validated
+        reference = AddPathReference(builder, config.path, plate, path_law(config))
     evaluator = AddMeasureEvaluator(builder, scenario.kin, config.controller)
     controller = AddController(builder, scenario.kin, config.controller)
     builder.Connect(reference.GetOutputPort("reference"), evaluator.GetInputPort("reference"))

@@ -6,8 +6,6 @@ Notation: W world, P plate, T tool tip. Positions [m] in W unless said otherwise
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Rgba, Role
 from pydrake.multibody.plant import MultibodyPlant
@@ -15,7 +13,7 @@ from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from redres.diagrams.config import Config, RecordingConfig
-from redres.systems.lissajous_reference import lissajous_point
+from redres.diagrams.reference import reference_points_P
 from redres.systems.plate_motion import PLATE_FRAME
 
 __all__ = [
@@ -105,10 +103,5 @@ def FinishRecording(meshcat: Meshcat, diagram: Diagram, p_WT: np.ndarray) -> str
 
 def reference_polyline(config: Config, num_points: int = 2000) -> np.ndarray:
     """Points (3, N) [m] in W of one closed period of the reference curve (or of the
-    run) on the plate at rest."""
-    params = config.lissajous
-    period = params.period()
-    span = period if math.isfinite(period) else config.simulation.duration
-    ts = np.linspace(0.0, span, num_points)
-    X_WP = config.X_WP
-    return np.column_stack([lissajous_point(t, params, X_WP).p_WC for t in ts])
+    run), or of the whole path (its samples), on the plate at rest."""
+    return config.X_WP.multiply(reference_points_P(config, num_points).T)
