@@ -13,45 +13,24 @@ import copy
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from redres.diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
-from redres.diagrams.scenario import Scenario, resolve_scenario
-from redres.diagrams.summary import RunSummary
-from redres.experiments.bench import run_bench
-from redres.experiments.compare import (
-    comparison_table,
-    parse_methods,
-    run_compare,
-    run_starts,
-    starts_table,
-)
-from redres.experiments.diagram_picture import (
-    GraphvizError,
-    install_hint,
-    write_diagram_picture,
-)
-from redres.experiments.engine import Engine, EngineError
-from redres.experiments.live import (
-    DEFAULT_HOST,
-    MeshcatError,
-    exposure_warning,
-    start_live_meshcat,
-    wait_until_interrupted,
-)
-from redres.experiments.optimize import run_optimize
-from redres.experiments.outputs import OutputError, prepare_output_directory
-from redres.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
-from redres.experiments.sweep import SweepSpec, parse_grid, parse_random, plan, run_sweep
-from redres.experiments.trace_job import ProgressBar, run_trace, trace_output_bytes
+from redres.experiments.errors import EngineError, MeshcatError, OutputError, UsageError
+from redres.experiments.live import DEFAULT_HOST
 
+if TYPE_CHECKING:
+    from redres.diagrams.scenario import Scenario
+    from redres.diagrams.summary import RunSummary
+    from redres.experiments.engine import Engine
+
+# Each command imports what it runs when it runs (matplotlib, Dask, scipy, the diagram
+# builders): `redres config` or a bad argument answers without them, and `redres trace`
+# does not wait for the modules of the other commands.
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
-
-
-class UsageError(ValueError):
-    """Bad input that is not a configuration field (e.g. an output directory)."""
 
 
 # ------------------------------------------------------------------ arguments
@@ -116,6 +95,8 @@ def _load_scenario(args) -> Scenario:
     try:
         # The start posture is solved here (initial_positions: auto, start_eta0), so
         # that a posture that cannot be found is an error before anything is written.
+        from redres.diagrams.scenario import resolve_scenario
+
         return resolve_scenario(config)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
@@ -144,6 +125,8 @@ def _engine(args) -> Engine:
     """The engine of the command: an existing cluster is joined at once (an unreachable
     scheduler is an error before anything is written); a local one starts at the first
     run, after the outputs are checked."""
+    from redres.experiments.engine import Engine
+
     engine = Engine(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
     return engine.connect() if args.scheduler else engine
 
@@ -353,6 +336,13 @@ def _summary_table(s: RunSummary) -> str:
 
 
 def _cmd_diagram(args) -> int:
+    from redres.experiments.diagram_picture import (
+        GraphvizError,
+        install_hint,
+        write_diagram_picture,
+    )
+    from redres.experiments.outputs import prepare_output_directory
+
     config = _load(args)
     out = prepare_output_directory(args.out, args.force)
     try:
@@ -382,6 +372,14 @@ def _check_live_arguments(args) -> None:
 
 
 def _cmd_trace(args) -> int:
+    from redres.experiments.live import (
+        exposure_warning,
+        start_live_meshcat,
+        wait_until_interrupted,
+    )
+    from redres.experiments.outputs import prepare_output_directory
+    from redres.experiments.trace_job import ProgressBar, run_trace, trace_output_bytes
+
     _check_live_arguments(args)
     scenario = _load_scenario(args)
     config = scenario.config
@@ -415,6 +413,14 @@ def _cmd_trace(args) -> int:
 
 
 def _cmd_compare(args) -> int:
+    from redres.experiments.compare import (
+        comparison_table,
+        parse_methods,
+        run_compare,
+        run_starts,
+        starts_table,
+    )
+
     config = _load(args)
     try:
         methods = parse_methods(args.methods)
@@ -439,6 +445,8 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
+    from redres.experiments.sweep import SweepSpec, parse_grid, parse_random, plan, run_sweep
+
     config = _load(args)
     spec = SweepSpec(
         grid=dict(parse_grid(g) for g in args.grid),
@@ -461,6 +469,9 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_optimize(args) -> int:
+    from redres.experiments.optimize import run_optimize
+    from redres.experiments.outputs import prepare_output_directory
+
     config = _load(args)
     out = args.out or f"results/optimize_{args.measure}_{args.gradient}"
     out = prepare_output_directory(out, args.force)
@@ -484,6 +495,8 @@ def _print_claims(data: dict, out) -> None:
 
 
 def _cmd_reproduce(args) -> int:
+    from redres.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
+
     config = _load(args)
     if args.report_only:
         if not (Path(args.out) / "reproduce.json").is_file():
@@ -507,6 +520,9 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_bench(args) -> int:
+    from redres.experiments.bench import run_bench
+    from redres.experiments.outputs import prepare_output_directory
+
     out = prepare_output_directory(args.out, args.force)
     data = run_bench(out, args.quick)
     print((out / "bench.md").read_text())

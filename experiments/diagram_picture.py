@@ -18,6 +18,7 @@ from pathlib import Path
 
 from redres.diagrams.config import Config
 from redres.diagrams.tracing import MakeTracingDiagram
+from redres.experiments.errors import GraphvizError
 from redres.experiments.outputs import atomic_write, atomic_write_text
 
 __all__ = [
@@ -38,10 +39,6 @@ MAX_DEPTH = 1
 FORMATS = ("svg", "png")
 #: [s] ``dot`` draws this graph in well under a second.
 DOT_TIMEOUT = 60.0
-
-
-class GraphvizError(RuntimeError):
-    """Graphviz's ``dot`` failed on the diagram's text (the message says how)."""
 
 
 @dataclass

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from redres.diagrams.config import Config
 from redres.diagrams.summary import RunSummary
+from redres.experiments.errors import EngineError
 from redres.experiments.outputs import OutputError, atomic_write
 
 __all__ = [
@@ -40,10 +41,6 @@ __all__ = [
 
 #: How many times Dask reruns a job whose worker died before it reports it failed.
 ALLOWED_FAILURES = 3
-
-
-class EngineError(ValueError):
-    """The engine cannot start (e.g. an unreachable scheduler); the message says why."""
 
 
 @dataclass

@@ -15,6 +15,8 @@ import time
 
 from pydrake.geometry import Meshcat, MeshcatParams
 
+from redres.experiments.errors import MeshcatError
+
 __all__ = [
     "DEFAULT_HOST",
     "MeshcatError",
@@ -26,10 +28,6 @@ __all__ = [
 
 #: Drake resolves it to 127.0.0.1 (Drake's own default, "*", is every interface).
 DEFAULT_HOST = "localhost"
-
-
-class MeshcatError(ValueError):
-    """A --host or --port Meshcat cannot listen on (the message names it and why)."""
 
 
 def _check_host(host: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address | None:

@@ -16,6 +16,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from redres.experiments.errors import OutputError
+
 __all__ = [
     "MARKER",
     "OutputError",
@@ -28,10 +30,6 @@ __all__ = [
 
 #: A marker file: its presence says the directory was written by redres.
 MARKER = ".redres-output"
-
-
-class OutputError(ValueError):
-    """An output path that cannot be used; the message names the path and the reason."""
 
 
 def _reason(e: OSError) -> str:

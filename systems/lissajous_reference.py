@@ -25,12 +25,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context
 
 from redres.systems.checks import check_finite, check_positive
+from redres.systems.plate_motion import ZERO_3, PlateFollower
 from redres.systems.task_state import REFERENCE_SIZE, ContactReference
 
 __all__ = ["LissajousParameters", "LissajousReference", "lissajous_point"]
@@ -92,7 +92,7 @@ def lissajous_point(
     return ContactReference.from_vector(out)
 
 
-_ZERO = np.zeros(3)
+_ZERO = ZERO_3  # the plate at rest (PlateFollower)
 
 
 def _lissajous_vector(
@@ -137,7 +137,7 @@ def _lissajous_vector(
         out[5] += w_WP[0] * rp[1] - w_WP[1] * rp[0]
 
 
-class LissajousReference(LeafSystem):
+class LissajousReference(PlateFollower):
     """The Lissajous contact reference as a Drake system (no state).
 
     .. pydrake_system::
@@ -158,17 +158,8 @@ class LissajousReference(LeafSystem):
     """
 
     def __init__(self, params: LissajousParameters, X_WP: RigidTransform) -> None:
-        super().__init__()
+        super().__init__(X_WP)
         self._params = copy.deepcopy(params)  # the caller's object may change later
-        self._X_WP = RigidTransform(X_WP)
-        self._R_WP = X_WP.rotation().matrix()
-        self._p_WP = np.asarray(X_WP.translation(), dtype=float).copy()
-        self._pose_port = self.DeclareAbstractInputPort(
-            "X_WP", AbstractValue.Make(RigidTransform())
-        )
-        self._velocity_port = self.DeclareAbstractInputPort(
-            "V_WP", AbstractValue.Make(SpatialVelocity.Zero())
-        )
         self.DeclareVectorOutputPort("reference", REFERENCE_SIZE, self._calc_reference)
 
     @property
@@ -176,19 +167,8 @@ class LissajousReference(LeafSystem):
         """A copy of the curve's parameters."""
         return copy.deepcopy(self._params)
 
-    @property
-    def X_WP(self) -> RigidTransform:
-        """The plate's pose when the ``X_WP`` input is not connected."""
-        return RigidTransform(self._X_WP)
-
     def _calc_reference(self, context: Context, output: BasicVector) -> None:
-        R_WP, p_WP, w_WP, v_WP = self._R_WP, self._p_WP, _ZERO, _ZERO
-        if self._pose_port.HasValue(context):
-            X_WP = self._pose_port.Eval(context)
-            R_WP, p_WP = X_WP.rotation().matrix(), X_WP.translation()
-        if self._velocity_port.HasValue(context):
-            V_WP = self._velocity_port.Eval(context)
-            w_WP, v_WP = V_WP.rotational(), V_WP.translational()
+        R_WP, p_WP, w_WP, v_WP = self._plate(context)
         _lissajous_vector(
             context.get_time(), self._params, R_WP, p_WP, w_WP, v_WP, output.get_mutable_value()
         )

@@ -55,10 +55,9 @@ from pathlib import Path
 
 import numpy as np
 import svgelements
-from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context
 
 from redres.systems.checks import (
     check_finite,
@@ -66,6 +65,7 @@ from redres.systems.checks import (
     check_range,
     check_vector,
 )
+from redres.systems.plate_motion import ZERO_3, PlateFollower
 from redres.systems.task_state import REFERENCE_SIZE, ContactReference
 
 __all__ = [
@@ -606,7 +606,7 @@ def _hermite_derivatives(p0, p1, t0, t1, L, u):
 
 
 # ------------------------------------------------------------------ in W
-_ZERO = np.zeros(3)
+_ZERO = ZERO_3  # the plate at rest (PlateFollower)
 
 
 def _path_vector(
@@ -650,7 +650,7 @@ def path_point(
     return ContactReference.from_vector(out)
 
 
-class PathReference(LeafSystem):
+class PathReference(PlateFollower):
     """The user's path as the contact reference, a Drake system (no state).
 
     .. pydrake_system::
@@ -683,21 +683,12 @@ class PathReference(LeafSystem):
     ) -> None:
         """``law``: the time law already computed for ``params`` (not computed again; it
         must have been built from equal parameters)."""
-        super().__init__()
+        super().__init__(X_WP)
         if law is None:
             law = PathTimeLaw(params, prefix)
         elif law.params != params:
             raise ValueError(f"{prefix}: the time law given was built from other parameters")
         self._law = law
-        self._X_WP = RigidTransform(X_WP)
-        self._R_WP = X_WP.rotation().matrix().copy()
-        self._p_WP = np.asarray(X_WP.translation(), dtype=float).copy()
-        self._pose_port = self.DeclareAbstractInputPort(
-            "X_WP", AbstractValue.Make(RigidTransform())
-        )
-        self._velocity_port = self.DeclareAbstractInputPort(
-            "V_WP", AbstractValue.Make(SpatialVelocity.Zero())
-        )
         self.DeclareVectorOutputPort("reference", REFERENCE_SIZE, self._calc_reference)
 
     @property
@@ -710,19 +701,8 @@ class PathReference(LeafSystem):
         """The path and its time law (``length``, ``duration``, ``corners``, ...)."""
         return self._law
 
-    @property
-    def X_WP(self) -> RigidTransform:
-        """The plate's pose when the ``X_WP`` input is not connected."""
-        return RigidTransform(self._X_WP)
-
     def _calc_reference(self, context: Context, output: BasicVector) -> None:
-        R_WP, p_WP, w_WP, v_WP = self._R_WP, self._p_WP, _ZERO, _ZERO
-        if self._pose_port.HasValue(context):
-            X_WP = self._pose_port.Eval(context)
-            R_WP, p_WP = X_WP.rotation().matrix(), X_WP.translation()
-        if self._velocity_port.HasValue(context):
-            V_WP = self._velocity_port.Eval(context)
-            w_WP, v_WP = V_WP.rotational(), V_WP.translational()
+        R_WP, p_WP, w_WP, v_WP = self._plate(context)
         _path_vector(
             self._law, context.get_time(), R_WP, p_WP, w_WP, v_WP, output.get_mutable_value()
         )

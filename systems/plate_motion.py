@@ -32,11 +32,11 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.systems.framework import Context, LeafSystem
+from pydrake.systems.framework import Context, LeafSystem, ValueProducer
 
 from redres.systems.checks import check_finite, check_vector
 
-__all__ = ["PlateMotion", "PlateMotionParameters", "plate_pose"]
+__all__ = ["ZERO_3", "PlateFollower", "PlateMotion", "PlateMotionParameters", "plate_pose"]
 
 #: The name of the plate's frame in SceneGraph (and of its path in Meshcat).
 PLATE_FRAME = "plate"
@@ -161,3 +161,66 @@ class PlateMotion(LeafSystem):
         if self._frame_id is not None:
             poses.set_value(self._frame_id, self.get_output_port(0).Eval(context))
         output.set_value(poses)
+
+
+#: The zero vector a ``PlateFollower`` gives for a plate that does not turn or move (read
+#: only; compare with ``is`` to skip the terms of the plate's motion).
+ZERO_3 = np.zeros(3)
+ZERO_3.flags.writeable = False
+
+
+class PlateFollower(LeafSystem):
+    """A system that follows the plate: the optional inputs ``X_WP`` (RigidTransform) and
+    ``V_WP`` (SpatialVelocity, in W) -- left unconnected, the plate stands still at the
+    pose given to the constructor -- and ``_plate(context)``, the plate's ``(R_WP, p_WP,
+    w_WP, v_WP)`` as arrays, with ``ZERO_3`` for a zero velocity.
+
+    ``_plate`` is a cache entry that depends on the two inputs only: a plate at rest (a
+    ``PlateMotion`` at rest depends on nothing) is read once per context, not each tick.
+    """
+
+    def __init__(self, X_WP: RigidTransform) -> None:
+        super().__init__()
+        self._X_WP = RigidTransform(X_WP)
+        self._pose_port = self.DeclareAbstractInputPort(
+            "X_WP", AbstractValue.Make(RigidTransform())
+        )
+        self._velocity_port = self.DeclareAbstractInputPort(
+            "V_WP", AbstractValue.Make(SpatialVelocity.Zero())
+        )
+        at_rest = (self._X_WP.rotation().matrix().copy(), self._X_WP.translation().copy())
+        self._at_rest = at_rest
+        self._plate_entry = self.DeclareCacheEntry(
+            description="plate kinematics",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make((at_rest[0], at_rest[1], ZERO_3, ZERO_3)).Clone,
+                calc=self._calc_plate,
+            ),
+            prerequisites_of_calc={
+                self.input_port_ticket(self._pose_port.get_index()),
+                self.input_port_ticket(self._velocity_port.get_index()),
+            },
+        )
+
+    @property
+    def X_WP(self) -> RigidTransform:
+        """The plate's pose when the ``X_WP`` input is not connected."""
+        return RigidTransform(self._X_WP)
+
+    def _calc_plate(self, context: Context, value: AbstractValue) -> None:
+        R_WP, p_WP = self._at_rest
+        w_WP = v_WP = ZERO_3
+        if self._pose_port.HasValue(context):
+            X_WP = self._pose_port.Eval(context)
+            R_WP, p_WP = X_WP.rotation().matrix(), X_WP.translation()
+        if self._velocity_port.HasValue(context):
+            V_WP = self._velocity_port.Eval(context)
+            w, v = V_WP.rotational(), V_WP.translational()
+            if w.any():
+                w_WP = w
+            if v.any():
+                v_WP = v
+        value.set_value((R_WP, p_WP, w_WP, v_WP))
+
+    def _plate(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return self._plate_entry.Eval(context)
