@@ -1,0 +1,481 @@
+"""Drake's ``DifferentialInverseKinematicsSystem`` on the paper's task, as a peer of the QP.
+
+Notation: W world (robot base), E end-effector frame, T tool tip, C contact frame (x_C
+curve tangent, z_C plate normal), P the plate at rest; Drake's own names: the task frame
+(here ``redres_task``, fixed in W with the plate's rest orientation R_WP) and the goal
+frame G (here ``redres_tool_tip``, T fixed on E at X_ET).
+
+Drake 1.51's ``DifferentialInverseKinematicsSystem`` (pydrake.multibody.inverse_kinematics)
+builds, on every evaluation of its ``commanded_velocity`` output, a MathematicalProgram
+from a ``Recipe`` of ingredients and solves it with OSQP. It is configured here as a
+Drake user would configure it for this task, each choice for a reason:
+
+  * **Desired velocities, not poses** (``desired_cartesian_velocities``): the task is a
+    moving point and a direction, and the QP peers track ``v = k1 (p_WC - p_WT)
+    [+ v_WC]``; the same law (the controller section's ``k1`` and ``feedforward``) is
+    handed to Drake, so that every method tracks with the same gain. The angular part is
+    ``w = k1 (z_T x z_C)``: z_T turned onto z_C at the same rate, as for ``diffik``
+    (DiffIK cannot state the paper's 30-degree cone, an inequality; its axis is the
+    nearest task it can state). Both are expressed in the task frame.
+  * **Task frame = the plate at rest** (``redres_task``, R_WP): the axis masks of
+    Drake's costs select components of V_TG expressed in the task frame, so the mask
+    ``[1, 1, 0, 1, 1, 1]`` (order ``[wx, wy, wz, vx, vy, vz]``) leaves the rotation
+    about the plate normal z_P = z_C free (``free_rotation_about_normal``). On a moving
+    plate the freed axis is the rest normal (the task frame is welded to W).
+  * **LeastSquaresCost** ``G |S (Vd_TG - J v)|^2`` with ``G = cartesian_qp_weight`` =
+    100 and **JointCenteringCost** ``|P (v - K (q_nominal - q))|^2`` (P the null space
+    of ``S J``, K = ``posture_gain`` [1/s]) with the same mask: Drake's documentation
+    advises weighting the primary cost about 100 times the centering cost and giving
+    both the same masks. The nominal posture (``nominal_posture`` port) is the start
+    posture: the redundancy is spent returning to it (Drake's suggested "home" posture).
+  * **JointVelocityLimitConstraint** with the model's position and velocity limits (the
+    velocity limits scaled by ``controller.velocity_limit_scale``), ``min_margin`` =
+    ``controller.position_limit_margin`` (the velocity toward a limit is zero that close
+    to it, as the QP's margin) and ``influence_margin`` (Drake's default 0.1 rad: full
+    speed beyond it). This is Drake's way to respect position limits: it attenuates the
+    velocity bound near a limit; no row on ``q + dt qdot``.
+  * **CartesianVelocityLimitConstraint** only when ``cartesian_velocity_limit`` is
+    given (the slow curve needs none); **no CollisionConstraint** (the descriptions are
+    loaded without collision geometry; the obstacles issue will add it).
+  * A ``SceneGraphCollisionChecker`` of the arm alone (Drake's system requires one; it
+    holds the plant), with one implicit context (the controller calls it from one
+    thread).
+
+Why a LeafSystem around Drake's system, not a Diagram with Drake's system in it: Drake's
+system is stateless and computes its output on every evaluation (in a continuous-time
+diagram, at every integrator step), and throws on a non-finite position. The wrapper
+(``DiffIkSystemController``, a ``VelocityController`` like the other methods) evaluates
+it once per control tick, on its own private Context whose input ports are fixed once
+and updated in place (no new values are allocated per tick), holds the command, and keeps
+the status (STATUS_NAMES, the fallback count in the Context). The private Context holds
+only input values and caches, no state: Drake's system has none.
+
+Status: Drake's system reports no solver status; when OSQP fails it logs a warning and
+commands zero velocity. A tick whose command is exactly zero while the desired velocity
+is not is counted as that fallback (``solver_success`` 0, ``fallback`` 1). A non-finite
+task state, or an evaluation that throws, commands zero velocity, counted as a fallback.
+``joint_limits_active`` counts the joints at their (attenuated) velocity bound.
+
+OSQP's "Polishing not needed" line: Drake's system solves with OSQP's polishing on
+(its options are fixed inside it), and OSQP then prints that line on stdout on every
+tick where no bound is active. The controller sends file descriptor 1 to /dev/null
+around each evaluation (flushing C's stdio before restoring it), so that a run's
+output stays clean; ``quiet=False`` leaves stdout alone (benchmarks measure both).
+"""
+
+from __future__ import annotations
+
+import copy
+import ctypes
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import DifferentialInverseKinematicsSystem
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.tree import FixedOffsetFrame
+from pydrake.planning import (
+    CollisionCheckerParams,
+    DofMask,
+    JointLimits,
+    RobotDiagramBuilder,
+    SceneGraphCollisionChecker,
+)
+from pydrake.systems.framework import BusValue
+
+from redres.systems.checks import check_nonnegative, check_positive, check_vector
+from redres.systems.descriptions import add_arm_model
+from redres.systems.kinematics import ArmKinematics
+from redres.systems.qp_controller import (
+    STATUS_NAMES,
+    TaskQpParameters,
+    VelocityController,
+    status_index,
+)
+from redres.systems.task_state import TaskState
+
+__all__ = [
+    "DiffIkSystemController",
+    "DiffIkSystemParameters",
+    "DiffIkSystemTick",
+    "DiffIkSystemArm",
+    "make_diffik_system",
+]
+
+_DiffIk = DifferentialInverseKinematicsSystem
+_FALLBACK = status_index("fallback")
+_COUNT = status_index("fallback_count")
+_SUCCESS = status_index("solver_success")
+_LIMITS = status_index("joint_limits_active")
+
+#: The goal frame G (the tool tip T) and the task frame added to the controller's plant.
+TOOL_FRAME = "redres_tool_tip"
+TASK_FRAME = "redres_task"
+
+
+@dataclass
+class DiffIkSystemParameters:
+    """The ``controller.diffik_system`` section: what Drake's system needs beyond the
+    controller section's ``k1``, ``feedforward``, ``control_rate``,
+    ``position_limit_margin`` and ``velocity_limit_scale`` (shared by every method)."""
+
+    # G of the LeastSquaresCost: Drake's docs advise ~100x the centering cost.
+    cartesian_qp_weight: float = 100.0
+    # [1/s] K of the JointCenteringCost: the null-space motion back to the start posture
+    # with a 1 s time constant (Drake's default gain).
+    posture_gain: float = 1.0
+    # [rad] beyond this distance from a position limit the velocity bound is the
+    # model's (Drake's default); nearer, attenuated to zero at position_limit_margin.
+    influence_margin: float = 0.1
+    # Leave the rotation about the plate normal free (mask [1, 1, 0, 1, 1, 1] in the
+    # task frame); False tracks all six components (the rotation about z_C held at 0).
+    free_rotation_about_normal: bool = True
+    # [rad/s x 3, m/s x 3] |J v| bounds of a CartesianVelocityLimitConstraint, order
+    # [wx, wy, wz, vx, vy, vz] in the task frame; empty: no such constraint.
+    cartesian_velocity_limit: list[float] = field(default_factory=list)
+
+    def validate(self, prefix: str = "controller.diffik_system") -> None:
+        """Raises ValueError naming the first field out of range."""
+        check_positive(self.cartesian_qp_weight, f"{prefix}.cartesian_qp_weight")
+        check_nonnegative(self.posture_gain, f"{prefix}.posture_gain")
+        check_positive(self.influence_margin, f"{prefix}.influence_margin")
+        if not isinstance(self.free_rotation_about_normal, bool):
+            raise ValueError(
+                f"{prefix}.free_rotation_about_normal = {self.free_rotation_about_normal!r}: "
+                "must be true or false"
+            )
+        if self.cartesian_velocity_limit:
+            check_vector(self.cartesian_velocity_limit, 6, f"{prefix}.cartesian_velocity_limit")
+            for i, value in enumerate(self.cartesian_velocity_limit):
+                check_nonnegative(value, f"{prefix}.cartesian_velocity_limit[{i}]")
+
+    def check_against(self, controller: TaskQpParameters, prefix: str) -> None:
+        """Drake requires influence_margin > min_margin (= position_limit_margin)."""
+        if not self.influence_margin > controller.position_limit_margin:
+            raise ValueError(
+                f"{prefix}.influence_margin = {self.influence_margin}: must be > "
+                f"controller.position_limit_margin = {controller.position_limit_margin}"
+            )
+
+
+@dataclass
+class DiffIkSystemArm:
+    """Where the arm's description is, to load it into the controller's own plant the
+    way the diagram loads it (``systems.descriptions.add_arm_model``)."""
+
+    model: str | Path
+    end_effector_frame: str
+    X_ET: RigidTransform
+    base_frame: str | None = None
+    locked_positions: dict[str, float] | None = None
+    packages: dict[str, str] | None = None
+
+
+def make_diffik_system(
+    arm: DiffIkSystemArm,
+    params: DiffIkSystemParameters,
+    controller: TaskQpParameters,
+    R_WP: RotationMatrix,
+) -> tuple[DifferentialInverseKinematicsSystem, list[int], str]:
+    """Drake's system for ``arm`` (see the module docstring): the system, where each of
+    the arm's chain joints (base to tip) sits in its plant's q and v, and the goal
+    frame's scoped name."""
+    builder = RobotDiagramBuilder(time_step=0.0)
+    plant = builder.plant()
+    model = add_arm_model(
+        plant,
+        arm.model,
+        base_frame=arm.base_frame,
+        end_effector_frame=arm.end_effector_frame,
+        locked_positions=arm.locked_positions,
+        packages=arm.packages,
+    )
+    frame_E = plant.GetFrameByName(arm.end_effector_frame)
+    tool = plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, frame_E, RigidTransform(arm.X_ET)))
+    task = plant.AddFrame(FixedOffsetFrame(TASK_FRAME, plant.world_frame(), RigidTransform(R_WP)))
+    plant.Finalize()
+    chain = ArmKinematics(plant, frame_E).joints
+    index = [j.position_start() for j in chain]
+    if plant.num_positions() != len(chain) or plant.num_velocities() != len(chain):
+        raise ValueError(
+            f"arm.model = {str(arm.model)!r}: diffik_system needs a plant whose positions "
+            f"are the arm's {len(chain)} joints (it has {plant.num_positions()})"
+        )
+    robot = builder.Build()
+    checker = SceneGraphCollisionChecker(
+        CollisionCheckerParams(
+            model=robot,
+            robot_model_instances=list(model.instances),
+            edge_step_size=0.05,  # [rad] unused: no edge is checked
+            env_collision_padding=0.0,
+            implicit_context_parallelism=_one_thread(),
+        )
+    )
+    plant = checker.plant()
+    n = plant.num_positions()
+    scale = controller.velocity_limit_scale
+    limits = JointLimits(
+        position_lower=plant.GetPositionLowerLimits(),
+        position_upper=plant.GetPositionUpperLimits(),
+        velocity_lower=scale * plant.GetVelocityLowerLimits(),
+        velocity_upper=scale * plant.GetVelocityUpperLimits(),
+        acceleration_lower=np.full(n, -np.inf),
+        acceleration_upper=np.full(n, np.inf),
+    )
+    goal = tool.scoped_name().to_string()
+    mask = [1.0, 1.0, 0.0 if params.free_rotation_about_normal else 1.0, 1.0, 1.0, 1.0]
+    masks = {goal: mask}
+    recipe = _DiffIk.Recipe()
+    recipe.AddIngredient(
+        _DiffIk.LeastSquaresCost(
+            _DiffIk.LeastSquaresCost.Config(
+                cartesian_qp_weight=params.cartesian_qp_weight, cartesian_axis_masks=masks
+            )
+        )
+    )
+    recipe.AddIngredient(
+        _DiffIk.JointCenteringCost(
+            _DiffIk.JointCenteringCost.Config(
+                posture_gain=params.posture_gain, cartesian_axis_masks=masks
+            )
+        )
+    )
+    recipe.AddIngredient(
+        _DiffIk.JointVelocityLimitConstraint(
+            _DiffIk.JointVelocityLimitConstraint.Config(
+                min_margin=controller.position_limit_margin,
+                influence_margin=params.influence_margin,
+            ),
+            limits,
+        )
+    )
+    if params.cartesian_velocity_limit:
+        recipe.AddIngredient(
+            _DiffIk.CartesianVelocityLimitConstraint(
+                _DiffIk.CartesianVelocityLimitConstraint.Config(
+                    V_next_TG_limit=np.asarray(params.cartesian_velocity_limit, dtype=float)
+                )
+            )
+        )
+    inf = np.inf
+    system = _DiffIk(
+        recipe=recipe,
+        task_frame=task.scoped_name().to_string(),
+        collision_checker=checker,
+        active_dof=DofMask(n, True),
+        time_step=controller.control_period,
+        K_VX=1.0,  # unused: desired velocities, not poses
+        Vd_TG_limit=SpatialVelocity([inf, inf, inf], [inf, inf, inf]),
+    )
+    return system, index, goal
+
+
+def _one_thread():
+    from pydrake.common import Parallelism
+
+    return Parallelism(1)
+
+
+class _QuietStdout:
+    """File descriptor 1 sent to /dev/null while inside (C's stdio flushed first and on
+    the way out, so that nothing OSQP printed leaks out later)."""
+
+    def __init__(self) -> None:
+        self._devnull = os.open(os.devnull, os.O_WRONLY)
+        self._fflush = ctypes.CDLL(None).fflush
+        self._saved = -1
+
+    def __enter__(self) -> None:
+        self._fflush(None)
+        self._saved = os.dup(1)
+        os.dup2(self._devnull, 1)
+
+    def __exit__(self, *exc) -> None:
+        self._fflush(None)
+        os.dup2(self._saved, 1)
+        os.close(self._saved)
+
+
+class DiffIkSystemTick:
+    """One tick of Drake's system without a Drake Context of ours (tests, benchmarks):
+    ``solve(state)`` returns ``(qdot [rad/s], status)`` with STATUS_NAMES.
+
+    ``nominal_posture`` [rad] (n, chain order): the JointCenteringCost's posture (the
+    start posture). ``quiet``: see the module docstring."""
+
+    def __init__(
+        self,
+        arm: DiffIkSystemArm,
+        params: DiffIkSystemParameters,
+        controller: TaskQpParameters,
+        nominal_posture: np.ndarray,
+        R_WP: RotationMatrix | None = None,
+        quiet: bool = True,
+    ) -> None:
+        params = copy.deepcopy(params)
+        controller = copy.deepcopy(controller)
+        params.validate()
+        params.check_against(controller, "controller.diffik_system")
+        self._params = params
+        R_WP = RotationMatrix() if R_WP is None else RotationMatrix(R_WP)
+        self.system, index, goal = make_diffik_system(arm, params, controller, R_WP)
+        n = len(index)
+        self._n = n
+        self._index = np.asarray(index, dtype=int)
+        nominal = np.asarray(nominal_posture, dtype=float)
+        if nominal.shape != (n,) or not np.all(np.isfinite(nominal)):
+            raise ValueError(f"nominal_posture = {nominal}: must be {n} finite joint positions")
+        self._k1 = controller.k1
+        self._feedforward = controller.feedforward
+        self._R_PW = R_WP.inverse().matrix()
+        self._goal = goal
+        plant = self.system.plant()
+        self._q_lower = plant.GetPositionLowerLimits()[self._index]
+        self._q_upper = plant.GetPositionUpperLimits()[self._index]
+        self._v_max = controller.velocity_limit_scale * np.minimum(
+            -plant.GetVelocityLowerLimits()[self._index],
+            plant.GetVelocityUpperLimits()[self._index],
+        )
+        self._min_margin = controller.position_limit_margin
+        self._influence = params.influence_margin
+        # The private Context: every input fixed once, then updated in place each tick.
+        self.context = self.system.CreateDefaultContext()
+        q_full = np.zeros(n)
+        q_full[self._index] = nominal
+        self.system.get_input_port_nominal_posture().FixValue(self.context, q_full)
+        self._position = (
+            self.system.get_input_port_position().FixValue(self.context, q_full).GetMutableData()
+        )
+        bus = BusValue()
+        bus.Set(goal, Value(SpatialVelocity(np.zeros(3), np.zeros(3))))
+        self._desired = self.system.get_input_port_desired_cartesian_velocities().FixValue(
+            self.context, bus
+        )
+        self._output = self.system.get_output_port_commanded_velocity()
+        self._q_full = q_full
+        self._quiet = _QuietStdout() if quiet else None
+
+    @property
+    def parameters(self) -> DiffIkSystemParameters:
+        """A copy of the parameters the system was built with."""
+        return copy.deepcopy(self._params)
+
+    @property
+    def num_joints(self) -> int:
+        return self._n
+
+    def desired_velocity(self, state: TaskState) -> tuple[np.ndarray, np.ndarray]:
+        """``(w, v)`` [rad/s, m/s]: the tool tip's desired spatial velocity in the task
+        frame (see the module docstring)."""
+        kin = state.kinematics
+        ref = state.reference
+        v = self._k1 * (ref.p_WC - kin.p_WT)
+        if self._feedforward:
+            v = v + ref.v_WC
+        z_T, z_C = kin.R_WT[:, 2], ref.z_C
+        w = self._k1 * np.array(
+            (
+                z_T[1] * z_C[2] - z_T[2] * z_C[1],
+                z_T[2] * z_C[0] - z_T[0] * z_C[2],
+                z_T[0] * z_C[1] - z_T[1] * z_C[0],
+            )
+        )
+        R_PW = self._R_PW
+        return R_PW @ w, R_PW @ v
+
+    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
+        status = np.zeros(len(STATUS_NAMES))
+        status[_COUNT] = previous_fallbacks
+        if not state.valid or not np.all(np.isfinite(state.q)):
+            return self._fallback(status)
+        w, v = self.desired_velocity(state)
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(v))):
+            return self._fallback(status)
+        q = state.q
+        q_full = self._q_full
+        q_full[self._index] = q
+        self._position.get_mutable_value().SetFromVector(q_full)
+        self._desired.GetMutableData().get_mutable_value().Set(
+            self._goal, Value(SpatialVelocity(w, v))
+        )
+        try:
+            if self._quiet is None:
+                command = self._output.Eval(self.context)
+            else:
+                with self._quiet:
+                    command = self._output.Eval(self.context)
+        except Exception:  # a solver that throws is a failed tick, never a crash
+            return self._fallback(status)
+        qdot = np.asarray(command, dtype=float)[self._index]
+        if not np.all(np.isfinite(qdot)):
+            return self._fallback(status)
+        if not np.any(qdot) and (np.any(w) or np.any(v)):
+            # Drake's own fallback: OSQP failed and the system commanded zero.
+            return self._fallback(status)
+        status[_SUCCESS] = 1.0
+        status[_LIMITS] = float(np.count_nonzero(self._at_bound(q, qdot)))
+        return qdot, status
+
+    def velocity_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The joint velocity bounds [rad/s] Drake's JointVelocityLimitConstraint
+        applies at ``q`` (attenuated near the nearer position limit)."""
+        lower, upper = -self._v_max.copy(), self._v_max.copy()
+        lower_margin = q - self._q_lower
+        upper_margin = self._q_upper - q
+        span = self._influence - self._min_margin
+        near_upper = upper_margin < lower_margin
+        scale_upper = np.clip((upper_margin - self._min_margin) / span, 0.0, 1.0)
+        scale_lower = np.clip((lower_margin - self._min_margin) / span, 0.0, 1.0)
+        upper = np.where(near_upper, upper * scale_upper, upper)
+        lower = np.where(near_upper, lower, lower * scale_lower)
+        return lower, upper
+
+    def _at_bound(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        lower, upper = self.velocity_bounds(q)
+        tol = 1e-6 * np.maximum(1.0, self._v_max)
+        return (qdot <= lower + tol) | (qdot >= upper - tol)
+
+    def _fallback(self, status: np.ndarray):
+        status[_FALLBACK] = 1.0
+        status[_COUNT] += 1.0
+        status[_SUCCESS] = 0.0
+        return np.zeros(self._n), status
+
+
+class DiffIkSystemController(VelocityController):
+    """Drake's ``DifferentialInverseKinematicsSystem`` on the paper's task
+    (``controller.method: diffik_system``), with the QP controller's ports.
+
+    .. pydrake_system::
+
+        name: DiffIkSystemController
+        input_ports:
+        - task_state
+        output_ports:
+        - commanded_velocity
+        - status
+
+    ``task_state``: the MeasureEvaluator's ``TaskState``. ``commanded_velocity``: qdot
+    [rad/s] (n), held between ticks (zero before the first). ``status``: STATUS_NAMES
+    (success, fallbacks and their count, the joints at their velocity bound; no slacks
+    nor iterations: Drake's system reports none). Configuration and status: see the
+    module docstring.
+    """
+
+    def __init__(
+        self,
+        arm: DiffIkSystemArm,
+        params: DiffIkSystemParameters,
+        controller: TaskQpParameters,
+        nominal_posture: np.ndarray,
+        R_WP: RotationMatrix | None = None,
+    ) -> None:
+        tick = DiffIkSystemTick(arm, params, controller, nominal_posture, R_WP)
+        super().__init__(tick, tick.num_joints, controller.control_period)
+
+    @property
+    def tick(self) -> DiffIkSystemTick:
+        return self._tick
