@@ -1,0 +1,425 @@
+"""pink (differential IK on Pinocchio) on the paper's task, as a peer of the QP controller.
+
+Notation: W world (robot base), E end-effector frame, T tool tip, C contact frame (x_C
+curve tangent, z_C plate normal). Positions [m], angles [rad], time [s].
+
+The arm is loaded by Pinocchio (``pin``) from the same description as Drake's plant
+(``PinocchioArm``): the file the configuration names (``package://`` resolved as for
+Drake), every joint that our Drake plant welds (``systems.descriptions``:
+``ArmModel.locked_positions``, the joints off the chain and those named in
+``arm.locked_positions``) locked at the same position with Pinocchio's
+``buildReducedModel``, W at the same base frame, and the tool tip T added as a frame on
+E at X_ET. Continuous joints are Pinocchio's unit-circle joints (nq 2, nv 1): q is
+mapped joint by joint.
+
+pink is configured as its users configure it (its README's arm examples), for this
+task, each choice for a reason:
+
+  * **FrameTask** on T, target the pose ``(R_target, p_target)`` with ``p_target = p_WC
+    [+ v_WC / k1]`` and ``R_target`` = R_WT turned by the smallest rotation that takes
+    z_T onto z_C. Task gain ``k1 dt`` (pink's gain is the fraction of the error removed
+    per step: ``J v = gain e / dt``, so the position converges as ``k1 (p_WC - p_WT)``,
+    the same law as every method; the feed-forward enters as the shifted target, which
+    gives exactly ``+ v_WC``). Position cost 1 [cost/m]; orientation cost
+    ``[1, 1, 0]`` [cost/rad] in T's own axes: pink's FrameTask weighs the error twist in
+    the frame's local axes, so the third zero leaves the rotation about z_T free -- the
+    nearest pink allows to "about z_C" (z_T is held near z_C by the same task). pink's
+    frame error is the SE(3) logarithm, so a rotation error also bends the translational
+    error a little (exactly the position error when the orientation error is zero).
+  * **PostureTask** at the start posture, cost 1e-3 [cost/rad] (pink's examples) and
+    gain ``posture_gain dt`` (a 1 s time constant, as Drake's system's centering).
+    Unlike Drake's JointCenteringCost it is not projected on the null space: it bends
+    the tracking by about the cost ratio.
+  * **ConfigurationLimit** (pink's, ``config_limit_gain`` 0.5) on the model's limits
+    less ``controller.position_limit_margin``, and **VelocityLimit** on the model's
+    velocity limits times ``controller.velocity_limit_scale``. ``safety_break`` off: a
+    posture between the reduced limit and the model's limit is steered back, not an
+    error.
+  * Solver **daqp** through qpsolvers (pink's recommended default for small dense
+    problems); damping 1e-12 (pink's default).
+
+Safe fallback: a non-finite task state, pink's ``NoSolutionFound`` or any exception, or
+a non-finite velocity commands zero, counted as a fallback (STATUS_NAMES).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+
+from redres.systems.checks import check_positive, check_range
+from redres.systems.descriptions import add_arm_model, resolve_model_uri
+from redres.systems.qp_controller import (
+    STATUS_NAMES,
+    TaskQpParameters,
+    VelocityController,
+    status_index,
+)
+from redres.systems.task_state import TaskState
+
+__all__ = ["PinkController", "PinkParameters", "PinkTick", "PinocchioArm"]
+
+_FALLBACK = status_index("fallback")
+_COUNT = status_index("fallback_count")
+_SUCCESS = status_index("solver_success")
+_LIMITS = status_index("joint_limits_active")
+
+TOOL_FRAME = "redres_tool_tip"
+
+
+@dataclass
+class PinkParameters:
+    """The ``controller.pink`` section: what pink needs beyond the controller section's
+    ``k1``, ``feedforward``, ``control_rate``, ``position_limit_margin`` and
+    ``velocity_limit_scale`` (shared by every method)."""
+
+    position_cost: float = 1.0  # [cost/m] FrameTask (pink's examples)
+    # [cost/rad] FrameTask about x_T and y_T; about z_T it is 0 (free), unless
+    # free_rotation_about_z is false.
+    orientation_cost: float = 1.0
+    free_rotation_about_z: bool = True
+    posture_cost: float = 1e-3  # [cost/rad] PostureTask (pink's examples)
+    posture_gain: float = 1.0  # [1/s] the pull to the start posture: a 1 s time constant
+    config_limit_gain: float = 0.5  # pink's ConfigurationLimit gain, in (0, 1]
+    solver: str = "daqp"  # any qpsolvers solver installed
+    damping: float = 1e-12  # pink's Tikhonov damping
+
+    def validate(self, prefix: str = "controller.pink") -> None:
+        """Raises ValueError naming the first field out of range."""
+        check_positive(self.position_cost, f"{prefix}.position_cost")
+        check_positive(self.orientation_cost, f"{prefix}.orientation_cost")
+        check_positive(self.posture_cost, f"{prefix}.posture_cost")
+        check_positive(self.posture_gain, f"{prefix}.posture_gain")
+        check_range(self.config_limit_gain, f"{prefix}.config_limit_gain", 0.0, 1.0, True)
+        check_positive(self.damping, f"{prefix}.damping")
+        if not isinstance(self.free_rotation_about_z, bool):
+            raise ValueError(
+                f"{prefix}.free_rotation_about_z = {self.free_rotation_about_z!r}: "
+                "must be true or false"
+            )
+        import qpsolvers
+
+        if self.solver not in qpsolvers.available_solvers:
+            raise ValueError(
+                f"{prefix}.solver = {self.solver!r}: not installed; available: "
+                + ", ".join(qpsolvers.available_solvers)
+            )
+
+
+def _import_pin():
+    try:
+        import pinocchio as pin
+    except ImportError:
+        raise ImportError(
+            "the pink peer needs the 'peers' extra: pip install -e '.[peers]'"
+        ) from None
+    return pin
+
+
+class PinocchioArm:
+    """The arm of a description in Pinocchio, joints locked as in our Drake plant.
+
+    ``q`` [rad] is always in our chain order (base to tip, ``joint_names``);
+    ``to_pinocchio(q)`` gives Pinocchio's configuration vector."""
+
+    def __init__(
+        self,
+        model: str | Path,
+        end_effector_frame: str,
+        X_ET: RigidTransform,
+        base_frame: str | None = None,
+        locked_positions: dict[str, float] | None = None,
+        packages: dict[str, str] | None = None,
+    ) -> None:
+        pin = _import_pin()
+        self._pin = pin
+        # The locked joints and W's frame exactly as our Drake plant has them.
+        plant = MultibodyPlant(0.0)
+        arm = add_arm_model(
+            plant,
+            model,
+            base_frame=base_frame,
+            end_effector_frame=end_effector_frame,
+            locked_positions=locked_positions,
+            packages=packages,
+        )
+        plant.Finalize()
+        from redres.systems.kinematics import ArmKinematics
+
+        chain = ArmKinematics(plant, end_effector_frame).joint_names
+        path = resolve_model_uri(str(model), packages)
+        full = pin.buildModelFromUrdf(str(path))
+        q_ref = pin.neutral(full)
+        lock_ids = []
+        for name, value in arm.locked_positions.items():
+            if not full.existJointName(name):
+                raise ValueError(f"Pinocchio's model of {path} has no joint '{name}'")
+            jid = full.getJointId(name)
+            _set_joint(full.joints[jid], q_ref, value)
+            lock_ids.append(jid)
+        reduced = pin.buildReducedModel(full, lock_ids, q_ref)
+        names = [reduced.names[i] for i in range(1, reduced.njoints)]
+        if sorted(names) != sorted(chain):
+            raise ValueError(f"Pinocchio's reduced model has joints {names}, our chain {chain}")
+        ee_id = reduced.getFrameId(end_effector_frame)
+        if ee_id >= len(reduced.frames):
+            raise ValueError(f"Pinocchio's model of {path} has no frame '{end_effector_frame}'")
+        ee = reduced.frames[ee_id]
+        X_ET_se3 = pin.SE3(RigidTransform(X_ET).GetAsMatrix4())
+        tool = pin.Frame(
+            TOOL_FRAME, ee.parentJoint, ee_id, ee.placement * X_ET_se3, pin.FrameType.OP_FRAME
+        )
+        self.tool_id = reduced.addFrame(tool)
+        self.model = reduced
+        self.data = reduced.createData()
+        self.joint_names = list(chain)
+        self._joints = [reduced.joints[reduced.getJointId(name)] for name in chain]
+        self.v_index = np.array([j.idx_v for j in self._joints], dtype=int)
+        # W: our base frame (Drake welds it at W's origin); Pinocchio's universe is the
+        # file's root. X_UW is fixed (every joint between them is locked).
+        self._X_WU = pin.SE3.Identity()
+        if arm.base_frame:
+            base_id = reduced.getFrameId(arm.base_frame)
+            if base_id >= len(reduced.frames):
+                raise ValueError(f"Pinocchio's model of {path} has no frame '{arm.base_frame}'")
+            pin.framesForwardKinematics(reduced, self.data, pin.neutral(reduced))
+            self._X_WU = self.data.oMf[base_id].inverse()
+        self._R_WU = self._X_WU.rotation.copy()
+
+    @property
+    def num_joints(self) -> int:
+        return len(self._joints)
+
+    @property
+    def X_WU(self):
+        """Pose of Pinocchio's universe U in our W (a ``pin.SE3``)."""
+        return self._X_WU.copy()
+
+    def to_pinocchio(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Pinocchio's configuration vector of our ``q`` [rad] (chain order)."""
+        out = self._pin.neutral(self.model) if out is None else out
+        for joint, value in zip(self._joints, q, strict=True):
+            _set_joint(joint, out, value)
+        return out
+
+    def tool_pose(self, q: np.ndarray) -> RigidTransform:
+        """``X_WT`` by Pinocchio at ``q`` [rad]."""
+        pin = self._pin
+        pin.framesForwardKinematics(self.model, self.data, self.to_pinocchio(q))
+        X = self._X_WU * self.data.oMf[self.tool_id]
+        return RigidTransform(X.homogeneous)
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``J = [J_t; J_w]`` (6, n) of T in W by Pinocchio, columns in chain order."""
+        pin = self._pin
+        qp = self.to_pinocchio(q)
+        J = pin.computeFrameJacobian(
+            self.model, self.data, qp, self.tool_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        R = self._R_WU
+        return np.vstack((R @ J[:3], R @ J[3:]))[:, self.v_index]
+
+
+def _set_joint(joint, q: np.ndarray, value: float) -> None:
+    """One joint's entries of Pinocchio's q: a revolute or prismatic value, or the
+    (cos, sin) of a continuous (unit-circle) joint."""
+    if joint.nq == 1:
+        q[joint.idx_q] = value
+    elif joint.nq == 2 and joint.nv == 1:
+        q[joint.idx_q] = np.cos(value)
+        q[joint.idx_q + 1] = np.sin(value)
+    else:
+        raise ValueError(f"joint '{joint.shortname()}' with nq {joint.nq} cannot be mapped")
+
+
+class PinkTick:
+    """One pink tick without a Drake Context (tests, benchmarks): ``solve(state)``
+    returns ``(qdot [rad/s], status)`` with STATUS_NAMES (no slacks nor iterations)."""
+
+    def __init__(
+        self,
+        arm: PinocchioArm,
+        params: PinkParameters,
+        controller: TaskQpParameters,
+        nominal_posture: np.ndarray,
+    ) -> None:
+        import pink
+        from pink.limits import ConfigurationLimit, VelocityLimit
+        from pink.tasks import FrameTask, PostureTask
+
+        pin = _import_pin()
+        self._pin = pin
+        self._pink = pink
+        params = copy.deepcopy(params)
+        controller = copy.deepcopy(controller)
+        params.validate()
+        self._params = params
+        self.arm = arm
+        n = arm.num_joints
+        self._n = n
+        nominal = np.asarray(nominal_posture, dtype=float)
+        if nominal.shape != (n,) or not np.all(np.isfinite(nominal)):
+            raise ValueError(f"nominal_posture = {nominal}: must be {n} finite joint positions")
+        dt = controller.control_period
+        self._dt = dt
+        self._k1 = controller.k1
+        self._feedforward = controller.feedforward
+        # The model the limits read: the model's limits less the margin, the velocity
+        # limits scaled (a copy: PinocchioArm's model keeps the description's limits).
+        model = pin.Model(arm.model)
+        # Only one-coordinate joints with finite limits: a continuous joint's (cos, sin)
+        # have the bounds +-1 of the unit circle, not angles.
+        margin = controller.position_limit_margin
+        upper, lower = model.upperPositionLimit.copy(), model.lowerPositionLimit.copy()
+        for joint in model.joints[1:]:
+            i = joint.idx_q
+            if joint.nq == 1 and upper[i] < 1e20 and lower[i] > -1e20:
+                upper[i] -= margin
+                lower[i] += margin
+        model.upperPositionLimit, model.lowerPositionLimit = upper, lower
+        model.velocityLimit = controller.velocity_limit_scale * model.velocityLimit
+        self.model = model
+        self.configuration = pink.Configuration(
+            model, model.createData(), arm.to_pinocchio(nominal)
+        )
+        orientation = [params.orientation_cost] * 3
+        if params.free_rotation_about_z:
+            orientation[2] = 0.0
+        self.frame_task = FrameTask(
+            TOOL_FRAME,
+            position_cost=params.position_cost,
+            orientation_cost=orientation,
+            gain=min(1.0, controller.k1 * dt),
+        )
+        self.posture_task = PostureTask(
+            cost=params.posture_cost, gain=min(1.0, params.posture_gain * dt)
+        )
+        self.posture_task.set_target(arm.to_pinocchio(nominal))
+        self.tasks = [self.frame_task, self.posture_task]
+        self.limits = [
+            ConfigurationLimit(model, config_limit_gain=params.config_limit_gain),
+            VelocityLimit(model),
+        ]
+        self._v_max = model.velocityLimit[arm.v_index]
+        self._q_lower = model.lowerPositionLimit
+        self._q_upper = model.upperPositionLimit
+        self._q_pin = arm.to_pinocchio(nominal)
+        self._R_UW = arm.X_WU.rotation.T.copy()
+        self._p_WU = arm.X_WU.translation.copy()
+        self._solver = params.solver
+        self._damping = params.damping
+
+    @property
+    def parameters(self) -> PinkParameters:
+        return copy.deepcopy(self._params)
+
+    @property
+    def num_joints(self) -> int:
+        return self._n
+
+    def target(self, state: TaskState):
+        """The FrameTask's target pose of T in Pinocchio's universe (a ``pin.SE3``)."""
+        kin = state.kinematics
+        ref = state.reference
+        p = ref.p_WC
+        if self._feedforward and self._k1 > 0:
+            p = p + ref.v_WC / self._k1
+        R_WT = kin.R_WT
+        R_target = _turn_onto(R_WT[:, 2], ref.z_C) @ R_WT
+        R_UW = self._R_UW
+        return self._pin.SE3(R_UW @ R_target, R_UW @ (p - self._p_WU))
+
+    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
+        status = np.zeros(len(STATUS_NAMES))
+        status[_COUNT] = previous_fallbacks
+        if not state.valid or not np.all(np.isfinite(state.q)):
+            return self._fallback(status)
+        try:
+            target = self.target(state)
+            q_pin = self.arm.to_pinocchio(state.q, self._q_pin)
+            self.configuration.update(q_pin)
+            self.frame_task.set_target(target)
+            v = self._pink.solve_ik(
+                self.configuration,
+                self.tasks,
+                self._dt,
+                solver=self._solver,
+                damping=self._damping,
+                limits=self.limits,
+                safety_break=False,
+            )
+        except Exception:  # NoSolutionFound, or anything else: a failed tick
+            return self._fallback(status)
+        qdot = np.asarray(v, dtype=float)[self.arm.v_index]
+        if not np.all(np.isfinite(qdot)):
+            return self._fallback(status)
+        status[_SUCCESS] = 1.0
+        tol = 1e-6 * np.maximum(1.0, self._v_max)
+        at_limit = np.abs(qdot) >= self._v_max - tol
+        status[_LIMITS] = float(np.count_nonzero(at_limit))
+        return qdot, status
+
+    def _fallback(self, status: np.ndarray):
+        status[_FALLBACK] = 1.0
+        status[_COUNT] += 1.0
+        status[_SUCCESS] = 0.0
+        return np.zeros(self._n), status
+
+
+def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation (3, 3) taking the unit vector a onto the unit vector b."""
+    axis = np.cross(a, b)
+    s = float(np.linalg.norm(axis))
+    c = float(np.dot(a, b))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        # Opposite: a half turn about any axis perpendicular to a.
+        perp = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(perp) < 1e-6:
+            perp = np.cross(a, [0.0, 1.0, 0.0])
+        k = perp / np.linalg.norm(perp)
+        return 2.0 * np.outer(k, k) - np.eye(3)
+    k = axis / s
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
+class PinkController(VelocityController):
+    """pink on the paper's task (``controller.method: pink``), with the QP controller's
+    ports.
+
+    .. pydrake_system::
+
+        name: PinkController
+        input_ports:
+        - task_state
+        output_ports:
+        - commanded_velocity
+        - status
+
+    ``task_state``: the MeasureEvaluator's ``TaskState``. ``commanded_velocity``: qdot
+    [rad/s] (n), held between ticks (zero before the first). ``status``: STATUS_NAMES
+    (success, fallbacks and their count, joints at their velocity limit). The pink
+    Configuration is a per-tick scratch (updated from the task state's q every tick):
+    no state lives outside the Context.
+    """
+
+    def __init__(
+        self,
+        arm: PinocchioArm,
+        params: PinkParameters,
+        controller: TaskQpParameters,
+        nominal_posture: np.ndarray,
+    ) -> None:
+        tick = PinkTick(arm, params, controller, nominal_posture)
+        super().__init__(tick, tick.num_joints, controller.control_period)
+
+    @property
+    def tick(self) -> PinkTick:
+        return self._tick
