@@ -68,7 +68,7 @@ from __future__ import annotations
 import copy
 import ctypes
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -86,9 +86,9 @@ from pydrake.planning import (
 )
 from pydrake.systems.framework import BusValue
 
-from redres.systems.checks import check_nonnegative, check_positive, check_vector
-from redres.systems.descriptions import add_arm_model
+from redres.models.descriptions import add_arm_model
 from redres.systems.kinematics import ArmKinematics
+from redres.systems.peer_parameters import DiffIkSystemParameters
 from redres.systems.qp_controller import (
     STATUS_NAMES,
     TaskQpParameters,
@@ -117,54 +117,9 @@ TASK_FRAME = "redres_task"
 
 
 @dataclass
-class DiffIkSystemParameters:
-    """The ``controller.diffik_system`` section: what Drake's system needs beyond the
-    controller section's ``k1``, ``feedforward``, ``control_rate``,
-    ``position_limit_margin`` and ``velocity_limit_scale`` (shared by every method)."""
-
-    # G of the LeastSquaresCost: Drake's docs advise ~100x the centering cost.
-    cartesian_qp_weight: float = 100.0
-    # [1/s] K of the JointCenteringCost: the null-space motion back to the start posture
-    # with a 1 s time constant (Drake's default gain).
-    posture_gain: float = 1.0
-    # [rad] beyond this distance from a position limit the velocity bound is the
-    # model's (Drake's default); nearer, attenuated to zero at position_limit_margin.
-    influence_margin: float = 0.1
-    # Leave the rotation about the plate normal free (mask [1, 1, 0, 1, 1, 1] in the
-    # task frame); False tracks all six components (the rotation about z_C held at 0).
-    free_rotation_about_normal: bool = True
-    # [rad/s x 3, m/s x 3] |J v| bounds of a CartesianVelocityLimitConstraint, order
-    # [wx, wy, wz, vx, vy, vz] in the task frame; empty: no such constraint.
-    cartesian_velocity_limit: list[float] = field(default_factory=list)
-
-    def validate(self, prefix: str = "controller.diffik_system") -> None:
-        """Raises ValueError naming the first field out of range."""
-        check_positive(self.cartesian_qp_weight, f"{prefix}.cartesian_qp_weight")
-        check_nonnegative(self.posture_gain, f"{prefix}.posture_gain")
-        check_positive(self.influence_margin, f"{prefix}.influence_margin")
-        if not isinstance(self.free_rotation_about_normal, bool):
-            raise ValueError(
-                f"{prefix}.free_rotation_about_normal = {self.free_rotation_about_normal!r}: "
-                "must be true or false"
-            )
-        if self.cartesian_velocity_limit:
-            check_vector(self.cartesian_velocity_limit, 6, f"{prefix}.cartesian_velocity_limit")
-            for i, value in enumerate(self.cartesian_velocity_limit):
-                check_nonnegative(value, f"{prefix}.cartesian_velocity_limit[{i}]")
-
-    def check_against(self, controller: TaskQpParameters, prefix: str) -> None:
-        """Drake requires influence_margin > min_margin (= position_limit_margin)."""
-        if not self.influence_margin > controller.position_limit_margin:
-            raise ValueError(
-                f"{prefix}.influence_margin = {self.influence_margin}: must be > "
-                f"controller.position_limit_margin = {controller.position_limit_margin}"
-            )
-
-
-@dataclass
 class DiffIkSystemArm:
     """Where the arm's description is, to load it into the controller's own plant the
-    way the diagram loads it (``systems.descriptions.add_arm_model``)."""
+    way the diagram loads it (``models.descriptions.add_arm_model``)."""
 
     model: str | Path
     end_effector_frame: str
@@ -386,7 +341,19 @@ class DiffIkSystemTick:
         R_PW = self._R_PW
         return R_PW @ w, R_PW @ v
 
+    #: No solver start is carried from tick to tick (VelocityController's guess).
+    num_guess = 0
+
+    def initial_guess(self) -> None:
+        return None
+
     def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
+        """One tick: ``(qdot [rad/s] (n,), status (STATUS_NAMES))``."""
+        qdot, status, _ = self.step(state, previous_fallbacks)
+        return qdot, status
+
+    def step(self, state: TaskState, previous_fallbacks: float, guess=None):
+        """One tick as VelocityController calls it: ``(qdot, status, None)``."""
         status = np.zeros(len(STATUS_NAMES))
         status[_COUNT] = previous_fallbacks
         if not state.valid or not np.all(np.isfinite(state.q)):
@@ -417,7 +384,7 @@ class DiffIkSystemTick:
             return self._fallback(status)
         status[_SUCCESS] = 1.0
         status[_LIMITS] = float(np.count_nonzero(self._at_bound(q, qdot)))
-        return qdot, status
+        return qdot, status, None
 
     def velocity_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The joint velocity bounds [rad/s] Drake's JointVelocityLimitConstraint
@@ -442,7 +409,7 @@ class DiffIkSystemTick:
         status[_FALLBACK] = 1.0
         status[_COUNT] += 1.0
         status[_SUCCESS] = 0.0
-        return np.zeros(self._n), status
+        return np.zeros(self._n), status, None
 
 
 class DiffIkSystemController(VelocityController):

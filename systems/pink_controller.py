@@ -5,7 +5,7 @@ curve tangent, z_C plate normal). Positions [m], angles [rad], time [s].
 
 The arm is loaded by Pinocchio (``pin``) from the same description as Drake's plant
 (``PinocchioArm``): the file the configuration names (``package://`` resolved as for
-Drake), every joint that our Drake plant welds (``systems.descriptions``:
+Drake), every joint that our Drake plant welds (``models.descriptions``:
 ``ArmModel.locked_positions``, the joints off the chain and those named in
 ``arm.locked_positions``) locked at the same position with Pinocchio's
 ``buildReducedModel``, W at the same base frame, and the tool tip T added as a frame on
@@ -45,15 +45,14 @@ a non-finite velocity commands zero, counted as a fallback (STATUS_NAMES).
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 
-from redres.systems.checks import check_positive, check_range
-from redres.systems.descriptions import add_arm_model, resolve_model_uri
+from redres.models.descriptions import add_arm_model, resolve_model_uri
+from redres.systems.peer_parameters import PinkParameters
 from redres.systems.qp_controller import (
     STATUS_NAMES,
     TaskQpParameters,
@@ -70,45 +69,6 @@ _SUCCESS = status_index("solver_success")
 _LIMITS = status_index("joint_limits_active")
 
 TOOL_FRAME = "redres_tool_tip"
-
-
-@dataclass
-class PinkParameters:
-    """The ``controller.pink`` section: what pink needs beyond the controller section's
-    ``k1``, ``feedforward``, ``control_rate``, ``position_limit_margin`` and
-    ``velocity_limit_scale`` (shared by every method)."""
-
-    position_cost: float = 1.0  # [cost/m] FrameTask (pink's examples)
-    # [cost/rad] FrameTask about x_T and y_T; about z_T it is 0 (free), unless
-    # free_rotation_about_z is false.
-    orientation_cost: float = 1.0
-    free_rotation_about_z: bool = True
-    posture_cost: float = 1e-3  # [cost/rad] PostureTask (pink's examples)
-    posture_gain: float = 1.0  # [1/s] the pull to the start posture: a 1 s time constant
-    config_limit_gain: float = 0.5  # pink's ConfigurationLimit gain, in (0, 1]
-    solver: str = "daqp"  # any qpsolvers solver installed
-    damping: float = 1e-12  # pink's Tikhonov damping
-
-    def validate(self, prefix: str = "controller.pink") -> None:
-        """Raises ValueError naming the first field out of range."""
-        check_positive(self.position_cost, f"{prefix}.position_cost")
-        check_positive(self.orientation_cost, f"{prefix}.orientation_cost")
-        check_positive(self.posture_cost, f"{prefix}.posture_cost")
-        check_positive(self.posture_gain, f"{prefix}.posture_gain")
-        check_range(self.config_limit_gain, f"{prefix}.config_limit_gain", 0.0, 1.0, True)
-        check_positive(self.damping, f"{prefix}.damping")
-        if not isinstance(self.free_rotation_about_z, bool):
-            raise ValueError(
-                f"{prefix}.free_rotation_about_z = {self.free_rotation_about_z!r}: "
-                "must be true or false"
-            )
-        import qpsolvers
-
-        if self.solver not in qpsolvers.available_solvers:
-            raise ValueError(
-                f"{prefix}.solver = {self.solver!r}: not installed; available: "
-                + ", ".join(qpsolvers.available_solvers)
-            )
 
 
 def _import_pin():
@@ -334,7 +294,19 @@ class PinkTick:
         R_UW = self._R_UW
         return self._pin.SE3(R_UW @ R_target, R_UW @ (p - self._p_WU))
 
+    #: No solver start is carried from tick to tick (VelocityController's guess).
+    num_guess = 0
+
+    def initial_guess(self) -> None:
+        return None
+
     def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
+        """One tick: ``(qdot [rad/s] (n,), status (STATUS_NAMES))``."""
+        qdot, status, _ = self.step(state, previous_fallbacks)
+        return qdot, status
+
+    def step(self, state: TaskState, previous_fallbacks: float, guess=None):
+        """One tick as VelocityController calls it: ``(qdot, status, None)``."""
         status = np.zeros(len(STATUS_NAMES))
         status[_COUNT] = previous_fallbacks
         if not state.valid or not np.all(np.isfinite(state.q)):
@@ -362,13 +334,13 @@ class PinkTick:
         tol = 1e-6 * np.maximum(1.0, self._v_max)
         at_limit = np.abs(qdot) >= self._v_max - tol
         status[_LIMITS] = float(np.count_nonzero(at_limit))
-        return qdot, status
+        return qdot, status, None
 
     def _fallback(self, status: np.ndarray):
         status[_FALLBACK] = 1.0
         status[_COUNT] += 1.0
         status[_SUCCESS] = 0.0
-        return np.zeros(self._n), status
+        return np.zeros(self._n), status, None
 
 
 def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:

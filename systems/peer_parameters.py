@@ -1,0 +1,102 @@
+"""The parameter types of the peers (issue 24), the ``controller.diffik_system`` and
+``controller.pink`` sections: Drake's ``DifferentialInverseKinematicsSystem``
+(``systems.diffik_system_controller``) and pink (``systems.pink_controller``). Their own
+module, so that the ``controller`` section (``qp_controller.TaskQpParameters``) can hold
+them without importing the controllers (nor pink).
+
+Each controller takes, beside its own section, what every method shares from the
+``controller`` section: ``k1``, ``feedforward``, ``control_rate``,
+``position_limit_margin`` and ``velocity_limit_scale``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from redres.systems.checks import check_nonnegative, check_positive, check_range, check_vector
+
+__all__ = ["DiffIkSystemParameters", "PinkParameters"]
+
+
+@dataclass
+class DiffIkSystemParameters:
+    """The ``controller.diffik_system`` section: what Drake's system needs beyond the
+    controller section's ``k1``, ``feedforward``, ``control_rate``,
+    ``position_limit_margin`` and ``velocity_limit_scale`` (shared by every method)."""
+
+    # G of the LeastSquaresCost: Drake's docs advise ~100x the centering cost.
+    cartesian_qp_weight: float = 100.0
+    # [1/s] K of the JointCenteringCost: the null-space motion back to the start posture
+    # with a 1 s time constant (Drake's default gain).
+    posture_gain: float = 1.0
+    # [rad] beyond this distance from a position limit the velocity bound is the
+    # model's (Drake's default); nearer, attenuated to zero at position_limit_margin.
+    influence_margin: float = 0.1
+    # Leave the rotation about the plate normal free (mask [1, 1, 0, 1, 1, 1] in the
+    # task frame); False tracks all six components (the rotation about z_C held at 0).
+    free_rotation_about_normal: bool = True
+    # [rad/s x 3, m/s x 3] |J v| bounds of a CartesianVelocityLimitConstraint, order
+    # [wx, wy, wz, vx, vy, vz] in the task frame; empty: no such constraint.
+    cartesian_velocity_limit: list[float] = field(default_factory=list)
+
+    def validate(self, prefix: str = "controller.diffik_system") -> None:
+        """Raises ValueError naming the first field out of range."""
+        check_positive(self.cartesian_qp_weight, f"{prefix}.cartesian_qp_weight")
+        check_nonnegative(self.posture_gain, f"{prefix}.posture_gain")
+        check_positive(self.influence_margin, f"{prefix}.influence_margin")
+        if not isinstance(self.free_rotation_about_normal, bool):
+            raise ValueError(
+                f"{prefix}.free_rotation_about_normal = {self.free_rotation_about_normal!r}: "
+                "must be true or false"
+            )
+        if self.cartesian_velocity_limit:
+            check_vector(self.cartesian_velocity_limit, 6, f"{prefix}.cartesian_velocity_limit")
+            for i, value in enumerate(self.cartesian_velocity_limit):
+                check_nonnegative(value, f"{prefix}.cartesian_velocity_limit[{i}]")
+
+    def check_against(self, controller, prefix: str) -> None:
+        """Drake requires influence_margin > min_margin (= position_limit_margin)."""
+        if not self.influence_margin > controller.position_limit_margin:
+            raise ValueError(
+                f"{prefix}.influence_margin = {self.influence_margin}: must be > "
+                f"controller.position_limit_margin = {controller.position_limit_margin}"
+            )
+
+
+@dataclass
+class PinkParameters:
+    """The ``controller.pink`` section: what pink needs beyond the controller section's
+    ``k1``, ``feedforward``, ``control_rate``, ``position_limit_margin`` and
+    ``velocity_limit_scale`` (shared by every method)."""
+
+    position_cost: float = 1.0  # [cost/m] FrameTask (pink's examples)
+    # [cost/rad] FrameTask about x_T and y_T; about z_T it is 0 (free), unless
+    # free_rotation_about_z is false.
+    orientation_cost: float = 1.0
+    free_rotation_about_z: bool = True
+    posture_cost: float = 1e-3  # [cost/rad] PostureTask (pink's examples)
+    posture_gain: float = 1.0  # [1/s] the pull to the start posture: a 1 s time constant
+    config_limit_gain: float = 0.5  # pink's ConfigurationLimit gain, in (0, 1]
+    solver: str = "daqp"  # any qpsolvers solver installed
+    damping: float = 1e-12  # pink's Tikhonov damping
+
+    def validate(self, prefix: str = "controller.pink") -> None:
+        """Raises ValueError naming the first field out of range."""
+        check_positive(self.position_cost, f"{prefix}.position_cost")
+        check_positive(self.orientation_cost, f"{prefix}.orientation_cost")
+        check_positive(self.posture_cost, f"{prefix}.posture_cost")
+        check_positive(self.posture_gain, f"{prefix}.posture_gain")
+        check_range(self.config_limit_gain, f"{prefix}.config_limit_gain", 0.0, 1.0, True)
+        check_positive(self.damping, f"{prefix}.damping")
+        if not isinstance(self.free_rotation_about_z, bool):
+            raise ValueError(
+                f"{prefix}.free_rotation_about_z = {self.free_rotation_about_z!r}: "
+                "must be true or false"
+            )
+        import qpsolvers
+
+        if self.solver not in qpsolvers.available_solvers:
+            raise ValueError(
+                f"{prefix}.solver = {self.solver!r}: not installed; available: "
+                + ", ".join(qpsolvers.available_solvers)
+            )
