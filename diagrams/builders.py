@@ -230,12 +230,23 @@ def AddMeasureEvaluator(
     )
 
 
-def AddController(builder: DiagramBuilder, kin: ArmKinematics, controller: TaskQpParameters):
+def AddController(
+    builder: DiagramBuilder,
+    kin: ArmKinematics,
+    controller: TaskQpParameters,
+    scenario: Scenario | None = None,
+):
     """The controller of ``controller.method`` (``systems.controllers``), built from its
     own parameters and named as its variant says (``task_qp_controller``,
-    ``diffik_controller``, ...)."""
+    ``diffik_controller``, ...). The peers that load the arm themselves
+    (``diffik_system``, ``pink``) need the run's ``scenario``."""
     variant = controller_variant(controller.method)
-    return builder.AddNamedSystem(variant.name, variant.make(kin, variant.parameters(controller)))
+    params = variant.parameters(controller)
+    if variant.needs_scenario:
+        if scenario is None:
+            raise ValueError(f"controller.method = {controller.method!r} needs the scenario")
+        return builder.AddNamedSystem(variant.name, variant.make(kin, params, scenario))
+    return builder.AddNamedSystem(variant.name, variant.make(kin, params))
 
 
 def AddLoggers(builder: DiagramBuilder, sources: dict[str, OutputPort], period: float) -> dict:
@@ -277,7 +288,7 @@ def BuildTracingDiagram(
     plate = AddPlate(builder, config.plate, arm.scene_graph)
     reference = AddReference(builder, config.lissajous, plate)
     evaluator = AddMeasureEvaluator(builder, scenario.kin, config.controller)
-    controller = AddController(builder, scenario.kin, config.controller)
+    controller = AddController(builder, scenario.kin, config.controller, scenario)
     builder.Connect(reference.GetOutputPort("reference"), evaluator.GetInputPort("reference"))
     builder.Connect(evaluator.GetOutputPort("task_state"), controller.GetInputPort("task_state"))
     command = controller.GetOutputPort("commanded_velocity")

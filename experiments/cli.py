@@ -43,6 +43,7 @@ from redres.experiments.outputs import OutputError, prepare_output_directory
 from redres.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
 from redres.experiments.sweep import SweepSpec, parse_grid, parse_random, plan, run_sweep
 from redres.experiments.trace_job import ProgressBar, run_trace, trace_output_bytes
+from redres.systems.qp_controller import METHODS
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -173,7 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
     _add_config_arguments(p)
     p.add_argument(
-        "--method", type=_method, metavar="M", help="0, 1, 2 (paper, VI-B) or diffik (Drake's)"
+        "--method",
+        type=_method,
+        metavar="M",
+        help="0, 1, 2 (paper, VI-B); peers: diffik, diffik_system (Drake's), pink",
     )
     p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
@@ -210,7 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--methods",
         default="0,1,2",
         metavar="LIST",
-        help="comma-separated methods among 0, 1, 2, diffik (default 0,1,2)",
+        help="comma-separated methods among 0, 1, 2, diffik, diffik_system, pink (default 0,1,2)",
     )
     _add_engine_arguments(p)
     p.add_argument("--out", metavar="DIR", default="results/compare", help="output directory")
@@ -308,9 +312,9 @@ def build_parser() -> argparse.ArgumentParser:
 def _method(text: str):
     if text in ("0", "1", "2"):
         return int(text)
-    if text == "diffik":
+    if text in METHODS:  # the peers: diffik, diffik_system, pink
         return text
-    raise argparse.ArgumentTypeError(f"{text!r}: must be 0, 1, 2 or diffik")
+    raise argparse.ArgumentTypeError(f"{text!r}: must be one of {', '.join(map(str, METHODS))}")
 
 
 # ------------------------------------------------------------------- commands

@@ -50,6 +50,7 @@ from redres.experiments.plots import (
 from redres.experiments.provenance import provenance
 from redres.experiments.trace_job import PLOT_SAMPLES, trace_output_bytes
 from redres.systems.lissajous_reference import lissajous_point
+from redres.systems.qp_controller import METHODS
 
 __all__ = [
     "DEFAULT_METHODS",
@@ -71,8 +72,10 @@ def parse_methods(text: str) -> tuple:
     methods = []
     for item in (t.strip() for t in text.split(",")):
         value = int(item) if item.isdigit() else item
-        if value not in (0, 1, 2, "diffik"):
-            raise ValueError(f"--methods {text}: {item!r} is not a method (0, 1, 2, diffik)")
+        if value not in METHODS:
+            raise ValueError(
+                f"--methods {text}: {item!r} is not a method ({', '.join(map(str, METHODS))})"
+            )
         if value not in methods:
             methods.append(value)
     if not methods:
@@ -80,8 +83,11 @@ def parse_methods(text: str) -> tuple:
     return tuple(methods)
 
 
+_PEER_LABELS = {"diffik": "DiffIK", "diffik_system": "Drake DiffIK system", "pink": "pink"}
+
+
 def label(method) -> str:
-    return "DiffIK" if method == "diffik" else f"method {method}"
+    return _PEER_LABELS.get(method, f"method {method}")
 
 
 def method_config(config: Config, method) -> Config:

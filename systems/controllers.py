@@ -40,7 +40,44 @@ class ControllerVariant:
 
     name: str
     parameters: Callable[[TaskQpParameters], object]
-    make: Callable[[ArmKinematics, object], LeafSystem]
+    make: Callable[..., LeafSystem]
+    # The peers that load the arm's description themselves (into Drake's planning
+    # RobotDiagram, into Pinocchio) and start at the start posture: ``make(kin,
+    # parameters, scenario)`` with the run's resolved scenario (``config``, ``q0``).
+    needs_scenario: bool = False
+
+
+def _arm_description(config) -> dict:
+    """The arm's description as ``models.descriptions.add_arm_model`` takes it."""
+    arm = config.arm
+    return dict(
+        model=config.model_path,
+        end_effector_frame=arm.end_effector_frame,
+        X_ET=config.X_ET,
+        base_frame=arm.base_frame or None,
+        locked_positions=arm.locked_positions,
+        packages=arm.packages,
+    )
+
+
+def _make_diffik_system(kin: ArmKinematics, controller: TaskQpParameters, scenario) -> LeafSystem:
+    """Drake's DifferentialInverseKinematicsSystem: the arm loaded again into its own
+    RobotDiagram; the task frame the plate at rest; the start posture the nominal one."""
+    from redres.systems.diffik_system_controller import DiffIkSystemArm, DiffIkSystemController
+
+    config = scenario.config
+    arm = DiffIkSystemArm(**_arm_description(config))
+    return DiffIkSystemController(
+        arm, controller.diffik_system, controller, scenario.q0, config.X_WP.rotation()
+    )
+
+
+def _make_pink(kin: ArmKinematics, controller: TaskQpParameters, scenario) -> LeafSystem:
+    """pink on the arm loaded by Pinocchio (the ``peers`` extra), from the start posture."""
+    from redres.systems.pink_controller import PinkController, PinocchioArm
+
+    arm = PinocchioArm(**_arm_description(scenario.config))
+    return PinkController(arm, controller.pink, controller, scenario.q0)
 
 
 _TASK_QP = ControllerVariant("task_qp_controller", copy.deepcopy, TaskQpController)
@@ -53,6 +90,10 @@ CONTROLLERS: dict[int | str, ControllerVariant] = {
     "diffik": ControllerVariant(
         "diffik_controller", DiffIkParameters.from_controller, DiffIkController
     ),
+    "diffik_system": ControllerVariant(
+        "diffik_system_controller", copy.deepcopy, _make_diffik_system, needs_scenario=True
+    ),
+    "pink": ControllerVariant("pink_controller", copy.deepcopy, _make_pink, needs_scenario=True),
 }
 
 assert set(CONTROLLERS) == set(METHODS), "every method the configuration accepts has a variant"

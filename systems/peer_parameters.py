@@ -9,8 +9,7 @@ Each controller takes, beside its own section, what every method shares from the
 ``position_limit_margin`` and ``velocity_limit_scale``.
 """
 
-from __future__ import annotations
-
+# No "from __future__ import annotations": pydrake.common.yaml reads the fields' types.
 from dataclasses import dataclass, field
 
 from redres.systems.checks import check_nonnegative, check_positive, check_range, check_vector

@@ -39,6 +39,7 @@ from redres.systems.checks import (
 )
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.measures import TaskMeasureWeights
+from redres.systems.peer_parameters import DiffIkSystemParameters, PinkParameters
 from redres.systems.qp_terms import (
     JointLimitRows,
     OrientationRow,
@@ -60,8 +61,10 @@ __all__ = [
 ]
 
 #: The paper's three methods, and Drake's own differential IK as a peer
-#: (``systems.diffik_controller``).
-METHODS = (0, 1, 2, "diffik")
+#: (``systems.diffik_controller``); the peers a user would weigh (issue 24): Drake's
+#: DifferentialInverseKinematicsSystem (``systems.diffik_system_controller``) and pink
+#: (``systems.pink_controller``, the ``peers`` extra).
+METHODS = (0, 1, 2, "diffik", "diffik_system", "pink")
 
 
 @dataclass
@@ -143,6 +146,9 @@ class TaskQpParameters:
     velocity_limit_scale: float = 1.0  # fraction of the model's velocity limits allowed
     active_tolerance: float = 1e-6  # a row within this of its bound is reported active
     solver: OsqpSettings = field(default_factory=OsqpSettings)
+    # The peers' own sections (systems.peer_parameters), read only by their method.
+    diffik_system: DiffIkSystemParameters = field(default_factory=DiffIkSystemParameters)
+    pink: PinkParameters = field(default_factory=PinkParameters)
 
     @property
     def control_period(self) -> float:
@@ -175,6 +181,11 @@ class TaskQpParameters:
         check_range(self.velocity_limit_scale, f"{prefix}.velocity_limit_scale", 0.0, 1.0, True)
         check_nonnegative(self.active_tolerance, f"{prefix}.active_tolerance")
         self.solver.validate(f"{prefix}.solver")
+        if self.method == "diffik_system":
+            self.diffik_system.validate(f"{prefix}.diffik_system")
+            self.diffik_system.check_against(self, f"{prefix}.diffik_system")
+        if self.method == "pink":  # pink's section names a solver: checked when used
+            self.pink.validate(f"{prefix}.pink")
 
 
 #: The entries of the controller's ``status`` output, in order.

@@ -124,7 +124,7 @@ def test_config_prints_yaml_that_config_accepts_back(tmp_path):
     [
         (["trace", "--config", "nope.yaml"], "configuration file not found: nope.yaml"),
         (["trace", "--duration", "-1"], "must be a finite number > 0"),
-        (["trace", "--method", "7"], "must be 0, 1, 2 or diffik"),
+        (["trace", "--method", "7"], "must be one of 0, 1, 2, diffik, diffik_system, pink"),
         (["compare", "--methods", "0,9"], "'9' is not a method"),
     ],
 )

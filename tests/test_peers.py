@@ -366,3 +366,65 @@ def test_the_peer_systems_have_the_controllers_ports_and_tick(pr2, diffik_system
         expected, _ = tick.solve(state)
         np.testing.assert_allclose(command, expected, rtol=0, atol=1e-9)
         assert status[status_index("solver_success")] == 1.0
+
+
+# ------------------------------------------------------------------------ wiring
+def test_the_peers_sections_load_from_yaml_and_dump_back():
+    from redres.diagrams.config import dump_config, parse_config
+
+    text = (
+        "controller:\n  method: diffik_system\n"
+        "  diffik_system: {posture_gain: 0.5, cartesian_velocity_limit: [1, 1, 1, 0.1, 0.1, 0.1]}\n"
+        "  pink: {posture_cost: 0.01, free_rotation_about_z: false}\n"
+    )
+    config = parse_config(text, "peers.yaml")
+    assert config.controller.method == "diffik_system"
+    assert config.controller.diffik_system.posture_gain == 0.5
+    assert config.controller.diffik_system.cartesian_velocity_limit == [1, 1, 1, 0.1, 0.1, 0.1]
+    assert config.controller.pink.posture_cost == 0.01
+    assert config.controller.pink.free_rotation_about_z is False
+    again = parse_config(dump_config(config), "dumped")
+    assert dump_config(again) == dump_config(config)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            "controller: {method: pink, pink: {config_limit_gain: 2.0}}",
+            "controller.pink.config_limit_gain = 2.0: must be in (0, 1]",
+        ),
+        (
+            "controller: {method: diffik_system, diffik_system: {influence_margin: 0.01}}",
+            "controller.diffik_system.influence_margin = 0.01: must be > "
+            "controller.position_limit_margin = 0.02",
+        ),
+    ],
+)
+def test_a_bad_peer_section_is_a_config_error_naming_the_field(text, message):
+    from redres.diagrams.config import ConfigError, parse_config
+
+    with pytest.raises(ConfigError) as e:
+        parse_config(text, "bad.yaml")
+    assert message in str(e.value)
+
+
+@pytest.mark.parametrize("method", ["diffik_system", "pink"])
+def test_each_peer_runs_in_the_tracing_diagram(method):
+    """``controller.method`` picks the peer from the registry; 0.5 s of the closed loop:
+    the same summary as every method, the tool on the curve, nothing fell back."""
+    from redres.diagrams.builders import BuildTracingDiagram
+    from redres.diagrams.run import simulate
+
+    config = Config()
+    config.controller.method = method
+    config.simulation.duration = 0.5
+    built = BuildTracingDiagram(config)
+    names = [s.get_name() for s in built.diagram.GetSystems()]
+    assert f"{method}_controller" in names
+    summary = simulate(config).summary
+    assert summary.method == method and summary.ticks == 100 and summary.non_finite_samples == 0
+    assert summary.solver.failures == 0 and summary.solver.fallback_ticks == 0
+    # Without feed-forward the tool lags the curve by |v_WC| / k1 <= 0.7 mm (the QP's
+    # bound, README); the peers track with the same k1.
+    assert summary.tracking_error_m.max <= 1e-3

@@ -1,0 +1,214 @@
+"""The peers' calls timed as their users pay them, beside our controller tick, in one run.
+
+    python -m redres.experiments.peers_bench [--arm panda.yaml] [--count 200] [--rounds 15]
+        [--out peers_bench.json]
+
+On the same task states -- consecutive ticks of the closed loop of the arm's default task,
+the command integrated with our QP (method 2), as ``redres bench``'s "controller_tick" --
+each benchmark is timed per call, batches of all of them interleaved over rounds
+(``experiments.bench._interleaved``); figures are {median, p10, p90} in microseconds and
+ratios are ratios of medians of this run (``ratio_tick_vs_<name>``: ours / theirs).
+
+  * ``ours``: ``TaskQp.solve`` (the QP's update, Drake's OsqpSolver from the previous
+    solution, the status) on the tick's TaskState.
+  * ``pink``: pink as its users call it: ``configuration.update(q)``,
+    ``frame_task.set_target(...)``, ``solve_ik(..., solver="daqp")`` (targets and
+    Pinocchio q precomputed); ``pink_tick``: our ``PinkTick.solve`` (the same, plus
+    the target from the TaskState and the status).
+  * ``diffik_system``: Drake's ``DifferentialInverseKinematicsSystem`` as its users call
+    it: the ``position`` and ``desired_cartesian_velocities`` inputs set in place
+    (fresh values each call) and ``commanded_velocity`` evaluated (stdout sent to
+    /dev/null for the whole batch: OSQP prints a line per call there);
+    ``diffik_system_tick``: our ``DiffIkSystemTick.solve`` (the same, plus the desired
+    velocity from the TaskState, the per-call stdout redirection and the status).
+  * ``diffik``: Drake's ``DoDifferentialInverseKinematics(q, v, V, J, parameters)`` on
+    precomputed V and J; ``diffik_tick``: our ``DiffIkTick.solve``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from redres.diagrams.config import Config, load_config
+from redres.diagrams.scenario import resolve_scenario
+from redres.experiments.bench import _interleaved
+from redres.models import model_path
+from redres.systems.diffik_controller import (
+    DiffIkParameters,
+    DiffIkTick,
+    desired_spatial_velocity,
+)
+from redres.systems.lissajous_reference import lissajous_point
+from redres.systems.qp_controller import TaskQp
+from redres.systems.task_state import TaskState, evaluate_task_state
+
+__all__ = ["peer_benchmarks", "run_peers_bench"]
+
+
+def _trajectory(config: Config, count: int):
+    """The scenario and ``count`` consecutive closed-loop task states (our QP)."""
+    scenario = resolve_scenario(config)
+    config, kin = scenario.config, scenario.kin
+    qp = TaskQp(kin, config.controller)
+    q = scenario.q0
+    h = config.control_period
+    states: list[TaskState] = []
+    for k in range(count):
+        reference = lissajous_point(k * h, config.lissajous, config.X_WP)
+        state = evaluate_task_state(kin.chain, q, reference)
+        states.append(state)
+        q = q + h * qp.solve(state)[0]
+    return scenario, states
+
+
+@contextlib.contextmanager
+def _stdout_to_devnull():
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int], object]], dict]:
+    """The benchmarks (see the module docstring) on ``count`` states of ``config``'s
+    task, and what they were run on."""
+    from pydrake.common.value import Value
+    from pydrake.multibody.inverse_kinematics import DoDifferentialInverseKinematics
+    from pydrake.multibody.math import SpatialVelocity
+
+    from redres.systems.diffik_system_controller import DiffIkSystemArm, DiffIkSystemTick
+    from redres.systems.pink_controller import PinkTick, PinocchioArm
+
+    scenario, states = _trajectory(config, count)
+    config, kin, q0 = scenario.config, scenario.kin, scenario.q0
+    c = config.controller
+    arm = config.arm
+    fields = dict(
+        model=config.model_path,
+        end_effector_frame=arm.end_effector_frame,
+        X_ET=config.X_ET,
+        base_frame=arm.base_frame or None,
+        locked_positions=arm.locked_positions,
+        packages=arm.packages,
+    )
+    ours = TaskQp(kin, c)
+
+    pink_tick = PinkTick(PinocchioArm(**fields), c.pink, c, q0)
+    import pink
+
+    q_pins = [pink_tick.arm.to_pinocchio(s.q) for s in states]
+    targets = [pink_tick.target(s) for s in states]
+
+    def pink_call(i):
+        pink_tick.configuration.update(q_pins[i])
+        pink_tick.frame_task.set_target(targets[i])
+        return pink.solve_ik(
+            pink_tick.configuration,
+            pink_tick.tasks,
+            c.control_period,
+            solver=c.pink.solver,
+            damping=c.pink.damping,
+            limits=pink_tick.limits,
+            safety_break=False,
+        )
+
+    system_tick = DiffIkSystemTick(
+        DiffIkSystemArm(**fields), c.diffik_system, c, q0, config.X_WP.rotation()
+    )
+    system, context = system_tick.system, system_tick.context
+    position = system.get_input_port_position().FixValue(context, q0).GetMutableData()
+    desired = system.get_input_port_desired_cartesian_velocities().FixValue(
+        context, system_tick._desired.GetMutableData().get_value()
+    )
+    goal = system_tick._goal
+    output = system.get_output_port_commanded_velocity()
+    velocities = [system_tick.desired_velocity(s) for s in states]
+    index = system_tick._index
+    q_fulls = []
+    for s in states:
+        q_full = np.zeros(len(index))
+        q_full[index] = s.q
+        q_fulls.append(q_full)
+
+    def system_call(i):
+        position.get_mutable_value().SetFromVector(q_fulls[i])
+        w, v = velocities[i]
+        desired.GetMutableData().get_mutable_value().Set(goal, Value(SpatialVelocity(w, v)))
+        return output.Eval(context)
+
+    diffik = DiffIkTick(kin, DiffIkParameters.from_controller(c))
+    n = kin.num_joints
+    zero = np.zeros(n)
+    Vs, Js = [], []
+    for s in states:
+        R_CW = s.reference.R_WC.T
+        J = s.kinematics.J
+        Js.append(np.vstack((R_CW @ J[3:], R_CW @ J[:3])))
+        Vs.append(desired_spatial_velocity(s, c.k1, c.feedforward))
+
+    def diffik_call(i):
+        return DoDifferentialInverseKinematics(states[i].q, zero, Vs[i], Js[i], diffik.parameters)
+
+    benchmarks = {
+        "ours": lambda i: ours.solve(states[i]),
+        "pink": pink_call,
+        "pink_tick": lambda i: pink_tick.solve(states[i]),
+        "diffik_system": system_call,
+        "diffik_system_tick": lambda i: system_tick.solve(states[i]),
+        "diffik": diffik_call,
+        "diffik_tick": lambda i: diffik.solve(states[i]),
+    }
+    about = {"arm": arm.model, "joints": n, "states": count, "control_period_s": c.control_period}
+    return benchmarks, about
+
+
+def run_peers_bench(config: Config, count: int = 200, rounds: int = 15) -> dict:
+    """``{"about", "tick_us": {name: stats}, "ratio_tick_vs_<name>"}`` (see above)."""
+    benchmarks, about = peer_benchmarks(config, count)
+    with _stdout_to_devnull():
+        stats = _interleaved(benchmarks, count, rounds)
+    ours = stats["ours"]["median"]
+    data = {"about": about, "tick_us": stats}
+    for name, st in stats.items():
+        if name != "ours":
+            data[f"ratio_tick_vs_{name}"] = ours / st["median"]
+    return data
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m redres.experiments.peers_bench")
+    parser.add_argument("--arm", default=None, help="a configuration (e.g. panda.yaml)")
+    parser.add_argument("--count", type=int, default=200)
+    parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args(argv)
+    config = load_config(model_path(args.arm)) if args.arm else Config()
+    data = run_peers_bench(config, args.count, args.rounds)
+    for name, st in data["tick_us"].items():
+        ratio = data.get(f"ratio_tick_vs_{name}")
+        extra = f"  ours/this {ratio:.2f}x" if ratio is not None else ""
+        print(f"{name:20s} median {st['median']:8.1f} us  p90 {st['p90']:8.1f} us{extra}")
+    if args.out is not None:
+        args.out.write_text(json.dumps(data, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
