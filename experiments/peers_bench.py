@@ -92,6 +92,7 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
     from pydrake.common.value import Value
     from pydrake.multibody.inverse_kinematics import DoDifferentialInverseKinematics
     from pydrake.multibody.math import SpatialVelocity
+    from pydrake.systems.framework import BusValue
 
     from redres.systems.diffik_system_controller import DiffIkSystemArm, DiffIkSystemTick
     from redres.systems.pink_controller import PinkTick, PinocchioArm
@@ -132,15 +133,20 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
     system_tick = DiffIkSystemTick(
         DiffIkSystemArm(**fields), c.diffik_system, c, q0, config.X_WP.rotation()
     )
-    system, context = system_tick.system, system_tick.context
-    position = system.get_input_port_position().FixValue(context, q0).GetMutableData()
-    desired = system.get_input_port_desired_cartesian_velocities().FixValue(
-        context, system_tick._desired.GetMutableData().get_value()
-    )
+    # Drake's system in a Context of its own, its inputs fixed once and set in place.
+    system = system_tick.system
+    context = system.CreateDefaultContext()
+    index = system_tick._index
+    q_full0 = np.zeros(len(index))
+    q_full0[index] = q0
+    system.get_input_port_nominal_posture().FixValue(context, q_full0)
+    position = system.get_input_port_position().FixValue(context, q_full0).GetMutableData()
     goal = system_tick._goal
+    bus = BusValue()
+    bus.Set(goal, Value(SpatialVelocity(np.zeros(3), np.zeros(3))))
+    desired = system.get_input_port_desired_cartesian_velocities().FixValue(context, bus)
     output = system.get_output_port_commanded_velocity()
     velocities = [system_tick.desired_velocity(s) for s in states]
-    index = system_tick._index
     q_fulls = []
     for s in states:
         q_full = np.zeros(len(index))

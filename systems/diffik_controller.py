@@ -22,6 +22,7 @@ QP shows what they buy.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,6 +129,14 @@ class DiffIkTick:
         self._params = p
         self._dt = params.control_period
         self._zero = np.zeros(n)
+        self._J_C = np.zeros((6, n))  # scratch of every tick (Drake copies its inputs)
+        self._V_C = np.zeros(6)
+        self._v = np.zeros(3)
+        self._w = np.zeros(3)
+        # A bound is reported active within 1e-9 of it (relative for the velocities).
+        self._vmax_active = self._vmax - 1e-9 * np.maximum(1.0, self._vmax)
+        self._lower_active = self._lower + 1e-9
+        self._upper_active = self._upper - 1e-9
 
     @property
     def parameters(self) -> DifferentialInverseKinematicsParameters:
@@ -143,32 +152,59 @@ class DiffIkTick:
         return qdot, status
 
     def step(self, state: TaskState, previous_fallbacks: float, guess=None):
+        # The hot path, written for Python's overhead (``python -m
+        # redres.experiments.peers_bench``: "diffik_tick" against the bare "diffik" call):
+        # J_C and V_C written into preallocated arrays (np.matmul's ``out``), the cross
+        # product and the limits' tests without temporaries. The same operations as
+        # ``desired_spatial_velocity`` and the J_C of the module docstring, so the same
+        # numbers to the bit.
         status = np.zeros(len(STATUS_NAMES))
         status[_COUNT] = previous_fallbacks
         if not state.valid:
             return self._fallback(status)
-        R_CW = state.reference.R_WC.T
-        J = state.kinematics.J
+        kin = state.kinematics
+        ref = state.reference
+        k1 = self._k1
+        J = kin.J
+        R_CW = ref.R_WC.T
+        J_C, V_C, v, w = self._J_C, self._V_C, self._v, self._w
         # Drake's spatial-velocity rows are [w; v]; ours [J_t; J_w]. Both rotated into C.
-        J_C = np.vstack((R_CW @ J[3:], R_CW @ J[:3]))
-        V_C = desired_spatial_velocity(state, self._k1, self._feedforward)
+        np.matmul(R_CW, J[3:], out=J_C[:3])
+        np.matmul(R_CW, J[:3], out=J_C[3:])
+        np.subtract(ref.p_WC, kin.p_WT, out=v)
+        v *= k1
+        if self._feedforward:
+            v += ref.v_WC
+        R_WT = kin.R_WT
+        a0, a1, a2 = R_WT[0, 2], R_WT[1, 2], R_WT[2, 2]  # z_T
+        b0, b1, b2 = R_CW[2, 0], R_CW[2, 1], R_CW[2, 2]  # z_C
+        w[0] = a1 * b2 - a2 * b1
+        w[1] = a2 * b0 - a0 * b2
+        w[2] = a0 * b1 - a1 * b0
+        w *= k1
+        np.matmul(R_CW, w, out=V_C[:3])
+        np.matmul(R_CW, v, out=V_C[3:])
+        n = self._n
+        q = state.q
         try:
-            result = DoDifferentialInverseKinematics(state.q, self._zero, V_C, J_C, self._params)
+            result = DoDifferentialInverseKinematics(q, self._zero, V_C, J_C, self._params)
         except Exception:  # a solver that throws is a failed tick, never a crash
             return self._fallback(status)
         # As Drake's DifferentialInverseKinematicsIntegrator: only kNoSolutionFound holds
         # still; kStuck comes with the (scaled-down) velocities DiffIK found, applied.
-        if result.status == _NO_SOLUTION or result.joint_velocities is None:
+        result_status = result.status
+        qdot = result.joint_velocities
+        if result_status == _NO_SOLUTION or qdot is None:
             return self._fallback(status)
-        qdot = np.asarray(result.joint_velocities, dtype=float).reshape(-1)
-        if qdot.shape != (self._n,) or not np.all(np.isfinite(qdot)):
+        qdot = np.asarray(qdot, dtype=float).reshape(-1)
+        # A sum is finite only if every entry is (an overflow is a fallback too).
+        if qdot.shape != (n,) or not math.isfinite(qdot.sum()):
             return self._fallback(status)
-        q = state.q
-        at_limit = (np.abs(np.abs(qdot) - self._vmax) <= 1e-9 * np.maximum(1.0, self._vmax)) | (
-            (q + self._dt * qdot <= self._lower + 1e-9)
-            | (q + self._dt * qdot >= self._upper - 1e-9)
-        )
-        status[_SUCCESS] = float(result.status == _SOLVED)
+        q_next = q + self._dt * qdot
+        at_limit = np.abs(qdot) >= self._vmax_active
+        at_limit |= q_next <= self._lower_active
+        at_limit |= q_next >= self._upper_active
+        status[_SUCCESS] = float(result_status == _SOLVED)
         status[_LIMITS] = float(np.count_nonzero(at_limit))
         return qdot, status, None
 

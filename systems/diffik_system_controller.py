@@ -296,18 +296,20 @@ class DiffIkSystemTick:
         )
         self._min_margin = controller.position_limit_margin
         self._influence = params.influence_margin
-        # The private Context: every input fixed once, then updated in place each tick.
-        self.context = self.system.CreateDefaultContext()
+        # The private Context: every input fixed once, then updated in place each tick
+        # (the handles below point into it: fixing one of its inputs again would free
+        # what they point to, so the Context stays private).
+        self._context = self.system.CreateDefaultContext()
         q_full = np.zeros(n)
         q_full[self._index] = nominal
-        self.system.get_input_port_nominal_posture().FixValue(self.context, q_full)
+        self.system.get_input_port_nominal_posture().FixValue(self._context, q_full)
         self._position = (
-            self.system.get_input_port_position().FixValue(self.context, q_full).GetMutableData()
+            self.system.get_input_port_position().FixValue(self._context, q_full).GetMutableData()
         )
         bus = BusValue()
         bus.Set(goal, Value(SpatialVelocity(np.zeros(3), np.zeros(3))))
         self._desired = self.system.get_input_port_desired_cartesian_velocities().FixValue(
-            self.context, bus
+            self._context, bus
         )
         self._output = self.system.get_output_port_commanded_velocity()
         self._q_full = q_full
@@ -370,10 +372,10 @@ class DiffIkSystemTick:
         )
         try:
             if self._quiet is None:
-                command = self._output.Eval(self.context)
+                command = self._output.Eval(self._context)
             else:
                 with self._quiet:
-                    command = self._output.Eval(self.context)
+                    command = self._output.Eval(self._context)
         except Exception:  # a solver that throws is a failed tick, never a crash
             return self._fallback(status)
         qdot = np.asarray(command, dtype=float)[self._index]
