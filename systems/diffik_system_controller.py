@@ -67,6 +67,7 @@ from __future__ import annotations
 
 import copy
 import ctypes
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -295,7 +296,9 @@ class DiffIkSystemTick:
             plant.GetVelocityUpperLimits()[self._index],
         )
         self._min_margin = controller.position_limit_margin
-        self._influence = params.influence_margin
+        self._inv_span = 1.0 / (params.influence_margin - controller.position_limit_margin)
+        self._tol = 1e-6 * np.maximum(1.0, self._v_max)  # a bound within this is active
+        self._value_type = Value[SpatialVelocity]
         # The private Context: every input fixed once, then updated in place each tick
         # (the handles below point into it: fixing one of its inputs again would free
         # what they point to, so the Context stays private).
@@ -358,17 +361,18 @@ class DiffIkSystemTick:
         """One tick as VelocityController calls it: ``(qdot, status, None)``."""
         status = np.zeros(len(STATUS_NAMES))
         status[_COUNT] = previous_fallbacks
-        if not state.valid or not np.all(np.isfinite(state.q)):
+        # (A sum is finite only if every entry is; an overflow is a fallback too.)
+        q = state.q
+        if not state.valid or not math.isfinite(q.sum()):
             return self._fallback(status)
         w, v = self.desired_velocity(state)
-        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(v))):
+        if not math.isfinite(w.sum() + v.sum()):
             return self._fallback(status)
-        q = state.q
         q_full = self._q_full
         q_full[self._index] = q
         self._position.get_mutable_value().SetFromVector(q_full)
         self._desired.GetMutableData().get_mutable_value().Set(
-            self._goal, Value(SpatialVelocity(w, v))
+            self._goal, self._value_type(SpatialVelocity(w, v))
         )
         try:
             if self._quiet is None:
@@ -379,9 +383,9 @@ class DiffIkSystemTick:
         except Exception:  # a solver that throws is a failed tick, never a crash
             return self._fallback(status)
         qdot = np.asarray(command, dtype=float)[self._index]
-        if not np.all(np.isfinite(qdot)):
+        if not math.isfinite(qdot.sum()):
             return self._fallback(status)
-        if not np.any(qdot) and (np.any(w) or np.any(v)):
+        if not qdot.any() and (w.any() or v.any()):
             # Drake's own fallback: OSQP failed and the system commanded zero.
             return self._fallback(status)
         status[_SUCCESS] = 1.0
@@ -391,21 +395,23 @@ class DiffIkSystemTick:
     def velocity_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The joint velocity bounds [rad/s] Drake's JointVelocityLimitConstraint
         applies at ``q`` (attenuated near the nearer position limit)."""
-        lower, upper = -self._v_max.copy(), self._v_max.copy()
         lower_margin = q - self._q_lower
         upper_margin = self._q_upper - q
-        span = self._influence - self._min_margin
         near_upper = upper_margin < lower_margin
-        scale_upper = np.clip((upper_margin - self._min_margin) / span, 0.0, 1.0)
-        scale_lower = np.clip((lower_margin - self._min_margin) / span, 0.0, 1.0)
-        upper = np.where(near_upper, upper * scale_upper, upper)
-        lower = np.where(near_upper, lower, lower * scale_lower)
+        # scale = clamp((margin - min_margin) / (influence - min_margin), 0, 1) of the
+        # nearer limit; the other bound is the model's.
+        margin = np.where(near_upper, upper_margin, lower_margin)
+        scale = np.minimum(np.maximum((margin - self._min_margin) * self._inv_span, 0.0), 1.0)
+        v_max = self._v_max
+        upper = np.where(near_upper, v_max * scale, v_max)
+        lower = np.where(near_upper, -v_max, -v_max * scale)
         return lower, upper
 
     def _at_bound(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         lower, upper = self.velocity_bounds(q)
-        tol = 1e-6 * np.maximum(1.0, self._v_max)
-        return (qdot <= lower + tol) | (qdot >= upper - tol)
+        at = qdot <= lower + self._tol
+        at |= qdot >= upper - self._tol
+        return at
 
     def _fallback(self, status: np.ndarray):
         status[_FALLBACK] = 1.0

@@ -45,6 +45,7 @@ a non-finite velocity commands zero, counted as a fallback (STATUS_NAMES).
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 
 import numpy as np
@@ -140,6 +141,15 @@ class PinocchioArm:
         self.joint_names = list(chain)
         self._joints = [reduced.joints[reduced.getJointId(name)] for name in chain]
         self.v_index = np.array([j.idx_v for j in self._joints], dtype=int)
+        for joint in self._joints:
+            _set_joint(joint, np.zeros(reduced.nq), 0.0)  # every chain joint can be mapped
+        plain = [i for i, j in enumerate(self._joints) if j.nq == 1]
+        circle = [i for i, j in enumerate(self._joints) if j.nq == 2]
+        self._chain_plain = np.array(plain, dtype=int)
+        self._q_plain = np.array([self._joints[i].idx_q for i in plain], dtype=int)
+        self._chain_circle = np.array(circle, dtype=int)
+        self._q_cos = np.array([self._joints[i].idx_q for i in circle], dtype=int)
+        self._q_sin = self._q_cos + 1
         # W: our base frame (Drake welds it at W's origin); Pinocchio's universe is the
         # file's root. X_UW is fixed (every joint between them is locked).
         self._X_WU = pin.SE3.Identity()
@@ -161,10 +171,16 @@ class PinocchioArm:
         return self._X_WU.copy()
 
     def to_pinocchio(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Pinocchio's configuration vector of our ``q`` [rad] (chain order)."""
+        """Pinocchio's configuration vector of our ``q`` [rad] (chain order): a
+        revolute joint's angle, a continuous joint's (cos, sin)."""
         out = self._pin.neutral(self.model) if out is None else out
-        for joint, value in zip(self._joints, q, strict=True):
-            _set_joint(joint, out, value)
+        q = np.asarray(q, dtype=float)
+        if q.shape != (len(self._joints),):
+            raise ValueError(f"q must have shape ({len(self._joints)},), got {q.shape}")
+        out[self._q_plain] = q[self._chain_plain]
+        angles = q[self._chain_circle]
+        out[self._q_cos] = np.cos(angles)
+        out[self._q_sin] = np.sin(angles)
         return out
 
     def tool_pose(self, q: np.ndarray) -> RigidTransform:
@@ -344,21 +360,22 @@ class PinkTick:
 
 
 def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation (3, 3) taking the unit vector a onto the unit vector b."""
-    axis = np.cross(a, b)
-    s = float(np.linalg.norm(axis))
-    c = float(np.dot(a, b))
+    """The smallest rotation (3, 3) taking the unit vector a onto the unit vector b
+    (Rodrigues' formula; the cross product written out: np.cross costs ~20 us)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    k0, k1, k2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    s = math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
+    c = a0 * b0 + a1 * b1 + a2 * b2
     if s < 1e-12:
         if c > 0:
             return np.eye(3)
-        # Opposite: a half turn about any axis perpendicular to a.
-        perp = np.cross(a, [1.0, 0.0, 0.0])
-        if np.linalg.norm(perp) < 1e-6:
-            perp = np.cross(a, [0.0, 1.0, 0.0])
+        # Opposite: a half turn about an axis perpendicular to a.
+        perp = np.array([0.0, a2, -a1]) if abs(a0) < 0.9 else np.array([-a2, 0.0, a0])
         k = perp / np.linalg.norm(perp)
         return 2.0 * np.outer(k, k) - np.eye(3)
-    k = axis / s
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    k0, k1, k2 = k0 / s, k1 / s, k2 / s
+    K = np.array(((0.0, -k2, k1), (k2, 0.0, -k0), (-k1, k0, 0.0)))
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 

@@ -464,3 +464,22 @@ def test_the_diffik_tick_is_drakes_call_on_the_reference_formulas(pr2, feedforwa
             assert status[_S["fallback"]] == 1.0
             continue
         np.testing.assert_allclose(qdot, expected.joint_velocities.ravel(), rtol=0, atol=1e-12)
+
+
+def test_pinks_target_turns_z_T_onto_z_C_by_the_smallest_rotation():
+    """``_turn_onto(a, b)``: a rotation (R^T R = I, det 1) with R a = b that leaves
+    a x b fixed, including a = b and a = -b."""
+    from redres.systems.pink_controller import _turn_onto
+
+    rng = np.random.default_rng(3)
+    pairs = [rng.normal(size=(2, 3)) for _ in range(20)]
+    e = np.array([0.0, 0.0, 1.0])
+    pairs += [np.array([e, e]), np.array([e, -e]), np.array([[1.0, 0, 0], [-1.0, 0, 0]])]
+    for a, b in pairs:
+        a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+        R = _turn_onto(a, b)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert abs(np.linalg.det(R) - 1.0) < 1e-12
+        np.testing.assert_allclose(R @ a, b, atol=1e-12)
+        axis = np.cross(a, b)
+        np.testing.assert_allclose(R @ axis, axis, atol=1e-12)
