@@ -140,7 +140,8 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
     q_full0 = np.zeros(len(index))
     q_full0[index] = q0
     system.get_input_port_nominal_posture().FixValue(context, q_full0)
-    position = system.get_input_port_position().FixValue(context, q_full0).GetMutableData()
+    # GetMutableData() on every call: it is what invalidates the caches that depend on it.
+    position = system.get_input_port_position().FixValue(context, q_full0)
     goal = system_tick._goal
     bus = BusValue()
     bus.Set(goal, Value(SpatialVelocity(np.zeros(3), np.zeros(3))))
@@ -154,7 +155,7 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
         q_fulls.append(q_full)
 
     def system_call(i):
-        position.get_mutable_value().SetFromVector(q_fulls[i])
+        position.GetMutableData().get_mutable_value().SetFromVector(q_fulls[i])
         w, v = velocities[i]
         desired.GetMutableData().get_mutable_value().Set(goal, Value(SpatialVelocity(w, v)))
         return output.Eval(context)

@@ -296,6 +296,7 @@ class DiffIkSystemTick:
             plant.GetVelocityUpperLimits()[self._index],
         )
         self._min_margin = controller.position_limit_margin
+        self._influence = params.influence_margin
         self._inv_span = 1.0 / (params.influence_margin - controller.position_limit_margin)
         self._tol = 1e-6 * np.maximum(1.0, self._v_max)  # a bound within this is active
         self._value_type = Value[SpatialVelocity]
@@ -306,9 +307,10 @@ class DiffIkSystemTick:
         q_full = np.zeros(n)
         q_full[self._index] = nominal
         self.system.get_input_port_nominal_posture().FixValue(self._context, q_full)
-        self._position = (
-            self.system.get_input_port_position().FixValue(self._context, q_full).GetMutableData()
-        )
+        # Every tick asks each FixedInputPortValue for its data anew: GetMutableData() is
+        # what tells the Context's caches (the plant context, the desires) that the value
+        # changed; writing into data fetched once would leave them stale.
+        self._position = self.system.get_input_port_position().FixValue(self._context, q_full)
         bus = BusValue()
         bus.Set(goal, Value(SpatialVelocity(np.zeros(3), np.zeros(3))))
         self._desired = self.system.get_input_port_desired_cartesian_velocities().FixValue(
@@ -370,7 +372,7 @@ class DiffIkSystemTick:
             return self._fallback(status)
         q_full = self._q_full
         q_full[self._index] = q
-        self._position.get_mutable_value().SetFromVector(q_full)
+        self._position.GetMutableData().get_mutable_value().SetFromVector(q_full)
         self._desired.GetMutableData().get_mutable_value().Set(
             self._goal, self._value_type(SpatialVelocity(w, v))
         )
@@ -408,6 +410,10 @@ class DiffIkSystemTick:
         return lower, upper
 
     def _at_bound(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        # Most ticks no joint is within influence_margin of a limit: the bounds are the
+        # model's (3 ufuncs instead of the attenuation's dozen).
+        if min((q - self._q_lower).min(), (self._q_upper - q).min()) >= self._influence:
+            return np.abs(qdot) >= self._v_max - self._tol
         lower, upper = self.velocity_bounds(q)
         at = qdot <= lower + self._tol
         at |= qdot >= upper - self._tol

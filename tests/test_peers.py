@@ -483,3 +483,37 @@ def test_pinks_target_turns_z_T_onto_z_C_by_the_smallest_rotation():
         np.testing.assert_allclose(R @ a, b, atol=1e-12)
         axis = np.cross(a, b)
         np.testing.assert_allclose(R @ axis, axis, atol=1e-12)
+
+
+def test_diffik_system_reports_a_joint_at_its_attenuated_bound(pr2, diffik_system):
+    """Near a position limit Drake's bound is attenuated: a joint 0.05 rad from its upper
+    limit (inside influence_margin 0.1, beyond min_margin 0.02) pushed toward it moves
+    at most v_max (0.05 - 0.02) / (0.1 - 0.02), and is reported at its bound."""
+    config, kin, q0 = pr2
+    q = q0.copy()
+    j = 3  # the elbow: finite limits
+    q[j] = kin.position_upper_limits[j] - 0.05
+    lower, upper = diffik_system.velocity_bounds(q)
+    v_max = config.controller.velocity_limit_scale * kin.velocity_limits[j]
+    assert upper[j] == pytest.approx(v_max * 0.03 / 0.08) and lower[j] == -v_max
+    r = kin.evaluate(q)
+    # Ask for a tool velocity that the elbow alone would give, 10 times over its bound.
+    d = r.J[:3, j] * 10 * upper[j] / config.controller.k1
+    qdot, status = diffik_system.solve(_state_with_z_C_on_z_T(kin, q, d))
+    assert qdot[j] <= upper[j] + 1e-6
+    assert status[_S["joint_limits_active"]] >= 1.0
+
+
+def test_diffik_system_reads_each_ticks_posture_not_a_stale_one(pr2, diffik_system):
+    """The tick updates its private Context's inputs in place: the command at q after a
+    tick at another posture equals a fresh system's first command at q (a write that
+    bypassed GetMutableData would leave Drake's cached plant context at the old q)."""
+    config, kin, q0 = pr2
+    d = np.array([0.002, -0.001, 0.0005])
+    for q in random_configurations(kin, 3, seed=31):
+        diffik_system.solve(_state_with_z_C_on_z_T(kin, q0, d))  # a tick elsewhere first
+        used, _ = diffik_system.solve(_state_with_z_C_on_z_T(kin, q, d))
+        first = DiffIkSystemTick(
+            DiffIkSystemArm(**_arm_fields(config)), DiffIkSystemParameters(), config.controller, q0
+        ).solve(_state_with_z_C_on_z_T(kin, q, d))[0]
+        np.testing.assert_allclose(used, first, rtol=0, atol=1e-9)
