@@ -38,6 +38,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from redres.diagrams.config import Config
 from redres.diagrams.tracing import MakeTracingDiagram
+from redres.experiments import peers_bench
 from redres.experiments.outputs import atomic_write_text, write_json
 from redres.experiments.provenance import provenance
 from redres.systems import _fast_kernels
@@ -563,6 +564,9 @@ def run_bench(out: Path, quick: bool) -> dict:
     }
     data["osqp_settings"] = osqp_settings(20 if quick else 60, 3 if quick else 6)
     data["simulation"] = simulation_benchmarks(quick, jobs=2)
+    # The peers users would weigh, each beside our TaskQp tick on the same states
+    # (experiments.peers_bench; issue 24).
+    data["peers"] = peers_bench.bench_section(quick)
     data["bench_wall_s"] = time.perf_counter() - started
     write_json(out / "bench.json", data)
     atomic_write_text(out / "bench.md", benchmarks_markdown(data))
@@ -748,4 +752,11 @@ def benchmarks_markdown(data: dict) -> str:
         "",
         bench_table(data),
     ]
+    if "peers" in data:
+        lines += [
+            "",
+            "## Peers, each call as its users pay it (experiments/peers_bench.py)",
+            "",
+            peers_bench.peers_table(data["peers"]),
+        ]
     return "\n".join(lines)

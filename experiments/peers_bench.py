@@ -39,7 +39,6 @@ import numpy as np
 
 from redres.diagrams.config import Config, load_config
 from redres.diagrams.scenario import resolve_scenario
-from redres.experiments.bench import _interleaved
 from redres.models import model_path
 from redres.systems.diffik_controller import (
     DiffIkParameters,
@@ -50,7 +49,7 @@ from redres.systems.lissajous_reference import lissajous_point
 from redres.systems.qp_controller import TaskQp
 from redres.systems.task_state import TaskState, evaluate_task_state
 
-__all__ = ["peer_benchmarks", "run_peers_bench"]
+__all__ = ["PEER_ARMS", "bench_section", "peer_benchmarks", "peers_table", "run_peers_bench"]
 
 
 def _trajectory(config: Config, count: int):
@@ -188,6 +187,9 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
 
 def run_peers_bench(config: Config, count: int = 200, rounds: int = 15) -> dict:
     """``{"about", "tick_us": {name: stats}, "ratio_tick_vs_<name>"}`` (see above)."""
+    # (Imported here: experiments.bench imports this module for its peers section.)
+    from redres.experiments.bench import _interleaved
+
     benchmarks, about = peer_benchmarks(config, count)
     with _stdout_to_devnull():
         stats = _interleaved(benchmarks, count, rounds)
@@ -197,6 +199,46 @@ def run_peers_bench(config: Config, count: int = 200, rounds: int = 15) -> dict:
         if name != "ours":
             data[f"ratio_tick_vs_{name}"] = ours / st["median"]
     return data
+
+
+#: The arms of ``redres bench``'s peers section: ours and the three published ones.
+PEER_ARMS = (None, "pr2_official.yaml", "panda.yaml", "xarm7.yaml")
+
+
+def bench_section(quick: bool) -> dict:
+    """``redres bench``'s ``peers``: per arm (``pr2`` and the published configurations;
+    the PR2 alone with ``quick``), :func:`run_peers_bench`; or why it was skipped (the
+    ``peers`` extra not installed)."""
+    try:
+        import pink  # noqa: F401
+        import pinocchio  # noqa: F401
+    except ImportError as e:
+        return {"skipped": f"the 'peers' extra is not installed ({e})"}
+    count, rounds = (40, 8) if quick else (100, 15)
+    arms = PEER_ARMS[:1] if quick else PEER_ARMS
+    section = {}
+    for name in arms:
+        config = load_config(model_path(name)) if name else Config()
+        key = name.removesuffix(".yaml") if name else "pr2"
+        section[key] = run_peers_bench(config, count, rounds)
+    return section
+
+
+def peers_table(section: dict) -> str:
+    """The peers' section of bench.md: per arm, each call's median and p90 [us] and
+    ours / theirs."""
+    if "skipped" in section:
+        return f"Peers: skipped ({section['skipped']})."
+    lines = [
+        "| arm | call | median [us] | p90 [us] | ours / this |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for arm, data in section.items():
+        for name, st in data["tick_us"].items():
+            ratio = data.get(f"ratio_tick_vs_{name}")
+            r = f"{ratio:.2f}x" if ratio is not None else "-"
+            lines.append(f"| {arm} | {name} | {st['median']:.1f} | {st['p90']:.1f} | {r} |")
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -517,3 +517,19 @@ def test_diffik_system_reads_each_ticks_posture_not_a_stale_one(pr2, diffik_syst
             DiffIkSystemArm(**_arm_fields(config)), DiffIkSystemParameters(), config.controller, q0
         ).solve(_state_with_z_C_on_z_T(kin, q, d))[0]
         np.testing.assert_allclose(used, first, rtol=0, atol=1e-9)
+
+
+def test_the_peers_bench_times_every_call_beside_ours():
+    """experiments/peers_bench.py on a few states: every call timed, the ratios ours /
+    theirs of this run's medians (no timing asserted)."""
+    from redres.experiments.peers_bench import peers_table, run_peers_bench
+
+    data = run_peers_bench(Config(), count=5, rounds=2)
+    names = {"ours", "pink", "pink_tick", "diffik_system", "diffik_system_tick", "diffik"}
+    assert names <= set(data["tick_us"])
+    for name, st in data["tick_us"].items():
+        assert 0 < st["p10"] <= st["median"] <= st["p90"]
+        if name != "ours":
+            ratio = data[f"ratio_tick_vs_{name}"]
+            assert ratio == data["tick_us"]["ours"]["median"] / st["median"]
+    assert "| pr2 | pink |" in peers_table({"pr2": data})
