@@ -208,7 +208,7 @@ def test_with_feedforward_a_moving_plate_is_tracked_as_well_as_a_static_one():
     assert moving.warnings == []
 
 
-@pytest.mark.parametrize("method", [0, 1, 2, "diffik"])
+@pytest.mark.parametrize("method", [0, 1, 2, "diffik", "diffik_system", "pink"])
 def test_every_method_runs_on_a_moving_plate(method):
     c = _moving(0.03, feedforward=False, method=method, duration=10.0)
     s, speed = _run(c)
