@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 from redres.diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
 from redres.experiments.errors import EngineError, MeshcatError, OutputError, UsageError
 from redres.experiments.live import DEFAULT_HOST
+from redres.systems.qp_controller import METHODS
 
 if TYPE_CHECKING:
     from redres.diagrams.scenario import Scenario
@@ -156,7 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
     _add_config_arguments(p)
     p.add_argument(
-        "--method", type=_method, metavar="M", help="0, 1, 2 (paper, VI-B) or diffik (Drake's)"
+        "--method",
+        type=_method,
+        metavar="M",
+        help="0, 1, 2 (paper, VI-B); peers: diffik, diffik_system (Drake's), pink",
     )
     p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
@@ -193,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--methods",
         default="0,1,2",
         metavar="LIST",
-        help="comma-separated methods among 0, 1, 2, diffik (default 0,1,2)",
+        help="comma-separated methods among 0, 1, 2, diffik, diffik_system, pink (default 0,1,2)",
     )
     _add_engine_arguments(p)
     p.add_argument("--out", metavar="DIR", default="results/compare", help="output directory")
@@ -291,9 +295,9 @@ def build_parser() -> argparse.ArgumentParser:
 def _method(text: str):
     if text in ("0", "1", "2"):
         return int(text)
-    if text == "diffik":
+    if text in METHODS:  # the peers: diffik, diffik_system, pink
         return text
-    raise argparse.ArgumentTypeError(f"{text!r}: must be 0, 1, 2 or diffik")
+    raise argparse.ArgumentTypeError(f"{text!r}: must be one of {', '.join(map(str, METHODS))}")
 
 
 # ------------------------------------------------------------------- commands
