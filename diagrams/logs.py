@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from redres.models.files import current_umask
+
 __all__ = ["LogChunk", "MemoryLogSink", "NpzLogWriter", "RunLogs"]
 
 
@@ -165,7 +167,7 @@ class NpzLogWriter:
                     self._member(z, name, (self._rows, len(cols)), self._dir / f"{name}.raw")
                     _write_array(z, f"{name}_columns", np.asarray(cols))
                 _write_array(z, "config_yaml", np.asarray(self._config_yaml))
-            os.chmod(tmp, 0o666 & ~_umask())
+            os.chmod(tmp, 0o666 & ~current_umask())
             os.replace(tmp, self.path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -191,9 +193,3 @@ class NpzLogWriter:
 def _write_array(z: zipfile.ZipFile, name: str, array: np.ndarray) -> None:
     with z.open(f"{name}.npy", "w", force_zip64=True) as out:
         np.lib.format.write_array(out, array, allow_pickle=False)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

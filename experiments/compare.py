@@ -36,6 +36,7 @@ from redres.diagrams.logs import RunLogs
 from redres.diagrams.reference import reference_point
 from redres.diagrams.summary import RunSummary
 from redres.experiments.engine import Engine, JobProgress, TraceJob, report_failure
+from redres.experiments.metrics import STARTS_METRICS
 from redres.experiments.outputs import (
     atomic_write_text,
     prepare_output_directory,
@@ -187,33 +188,6 @@ def comparison_table(summaries: dict) -> str:
 
 
 # -------------------------------------------------------------------- starts
-def _mm(x: float | None) -> float | None:
-    return None if x is None else 1e3 * x
-
-
-#: What starts.json keeps of each run, by name.
-STARTS_METRICS = {
-    "tracking_error_rms_mm": lambda s: _mm(s.tracking_error_m.rms),
-    "tracking_error_max_mm": lambda s: _mm(s.tracking_error_m.max),
-    # None when the run is shorter than the settle time
-    "tracking_error_after_settle_rms_mm": lambda s: _mm(s.tracking_error_after_settle_m.rms),
-    "eta0_initial": lambda s: s.eta0.initial,
-    "eta0_min": lambda s: s.eta0.min,
-    "eta2_min": lambda s: s.eta2.min,
-    "eta0_final": lambda s: s.eta0.final,
-    "eta2_final": lambda s: s.eta2.final,
-    "nu1_norm_max": lambda s: s.slack.nu1_norm_max,
-    "alpha_x_mean": lambda s: s.alpha_x.mean,
-    "beta_z_mean": lambda s: s.beta_z.mean,
-    "gamma_x_mean": lambda s: s.gamma_x.mean,
-    "gamma_z_mean": lambda s: s.gamma_z.mean,
-    "cos_phi_mean": lambda s: s.cos_phi.mean,
-    "w_beta_over_w_alpha_mean": lambda s: s.w_beta_over_w_alpha.mean,
-    "fallback_ticks": lambda s: s.solver.fallback_ticks,
-    "complete": lambda s: s.complete,
-}
-
-
 def start_configurations(config: Config, count: int, seed: int) -> list[np.ndarray]:
     """``count`` IK solutions with the tool on the curve's start, from random seeds."""
     kin = arm_kinematics(config)

@@ -42,6 +42,7 @@ from redres.diagrams.config import (
 )
 from redres.diagrams.summary import RunSummary
 from redres.experiments.engine import Engine, JobProgress, TraceJob, report_failure
+from redres.experiments.metrics import SWEEP_METRICS
 from redres.experiments.outputs import (
     MARKER,
     atomic_write_text,
@@ -64,24 +65,8 @@ __all__ = [
 ]
 
 
-#: The metrics of sweep.csv, sweep.md and the figures.
-MAIN_METRICS = {
-    "tracking_error_rms_mm": lambda s: _scaled(s.tracking_error_m.rms, 1e3),
-    "tracking_error_after_settle_max_mm": lambda s: _scaled(
-        s.tracking_error_after_settle_m.max, 1e3
-    ),
-    "eta0_min": lambda s: s.eta0.min,
-    "eta2_min": lambda s: s.eta2.min,
-    "alpha_x_mean": lambda s: s.alpha_x.mean,
-    "beta_z_mean": lambda s: s.beta_z.mean,
-    "w_beta_over_w_alpha_mean": lambda s: s.w_beta_over_w_alpha.mean,
-    "fallback_ticks": lambda s: s.solver.fallback_ticks,
-    "wall_time_s": lambda s: s.wall_time_s,
-}
-
-
-def _scaled(x, scale):
-    return None if x is None else scale * x
+#: The metrics of sweep.csv, sweep.md and the figures (``metrics.SWEEP_METRICS``).
+MAIN_METRICS = SWEEP_METRICS
 
 
 def _value(text: str, what: str):

@@ -29,6 +29,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from redres.models.files import current_umask
+
 __all__ = [
     "CONVERTIBLE_SUFFIXES",
     "DRAKE_MESH_SUFFIXES",
@@ -122,7 +124,7 @@ def convert_mesh(source: str | Path, cache: str | Path | None = None) -> Convert
     try:
         for name, data in files.items():
             (tmp / name).write_bytes(data)
-        os.chmod(tmp, 0o755 & ~_umask())
+        os.chmod(tmp, 0o755 & ~current_umask())
         try:
             os.rename(tmp, folder)
         except OSError:
@@ -182,12 +184,6 @@ def _to_obj(source: Path, obj_name: str) -> dict[str, bytes]:
     for name, data in companions.items():
         files[Path(name).name] = data if isinstance(data, bytes) else str(data).encode()
     return files
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _reason(e: Exception) -> str:

@@ -263,6 +263,8 @@ class TaskQp:
             solver,
         )
         self._report_index = np.array([_S[k] for k in self.program.report_names], dtype=int)
+        # Views of the joint limits' bounds, which every update writes in place.
+        self._qdot_bounds = self.program.qdot_bounds(self.limits)
         self._success = _S["solver_success"]
         self._iterations = _S["solver_iterations"]
         self._last = self.initial_guess()
@@ -298,14 +300,14 @@ class TaskQp:
         solution = program.solve(guess)
         if not solution.success:
             return self._fallback(status)
-        x = solution.x
-        lower, upper = program.qdot_bounds(self.limits)
+        x = solution.x  # a new array of Drake's (the next tick's guess)
+        lower, upper = self._qdot_bounds
         # OSQP meets bounds to its tolerance; the command meets them exactly.
         qdot = np.minimum(np.maximum(x[: self._n], lower), upper)
         status[self._success] = 1.0
         status[self._iterations] = solution.iterations
         status[self._report_index] = program.report(x, self._active_tolerance)
-        return qdot, status, x.copy()
+        return qdot, status, x
 
     def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
         """:meth:`step` from the last solution this object found (for scripts):

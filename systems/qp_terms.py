@@ -85,11 +85,20 @@ class RowPiece:
     slack_weight: float | None = None
     slack_status: str | None = None
     active_status: str | None = None
+    #: True when ``A`` never changes: the stack writes it once and then calls
+    #: ``fill_bounds`` (this tick's ``lower`` and ``upper``) only.
+    constant_A: bool = False
 
     def fill(
         self, state: TaskState, dt: float, A: np.ndarray, lower: np.ndarray, upper: np.ndarray
     ) -> None:
         """Writes this tick's rows: ``A`` (size, n) on qdot, ``lower``, ``upper`` (size,)."""
+        raise NotImplementedError
+
+    def fill_bounds(
+        self, state: TaskState, dt: float, lower: np.ndarray, upper: np.ndarray
+    ) -> None:
+        """This tick's bounds only (pieces with ``constant_A``)."""
         raise NotImplementedError
 
     def rows(self, state: TaskState, dt: float) -> Rows:
@@ -170,6 +179,7 @@ class JointLimitRows(RowPiece):
     never empty (where the margins leave no room, the joint stands still between them)."""
 
     active_status = "joint_limits_active"
+    constant_A = True
 
     def __init__(self, lower, upper, velocity_limits, margin: float) -> None:
         self._lower = np.asarray(lower, float) + margin
@@ -180,6 +190,9 @@ class JointLimitRows(RowPiece):
 
     def fill(self, state, dt, A, lower, upper) -> None:
         A[:] = self._identity
+        self.fill_bounds(state, dt, lower, upper)
+
+    def fill_bounds(self, state, dt, lower, upper) -> None:
         _fast_kernels.joint_limit_bounds(
             self._lower, self._upper, self._vmax, state.q, dt, lower, upper
         )
@@ -292,13 +305,17 @@ class StackedQp:
         self.prog = prog
         self._H = np.diag(hessian)
         self._b = np.zeros(nx)
-        self._cost = prog.AddQuadraticCost(self._H, self._b, x, is_convex=True).evaluator()
+        # The Hessian is constant: a QuadraticCost set once; the linear term, which
+        # changes every tick, a LinearCost of its own (updated without the Hessian).
+        prog.AddQuadraticCost(self._H, np.zeros(nx), x, is_convex=True)
+        self._cost = prog.AddLinearCost(self._b, 0.0, x).evaluator() if self._costs else None
         self._constraint = prog.AddLinearConstraint(self._A, self._lower, self._upper, x)
         self._constraint_evaluator = self._constraint.evaluator()
         self._solver = OsqpSolver() if solver is None else solver
         self._options = SolverOptions() if solver_options is None else solver_options
         self._result = MathematicalProgramResult()
         self._zero = np.zeros(nx)
+        self._bounds_only: list[bool] | None = None  # set at the first update
         self._equality = np.concatenate([np.full(p.size, p.equality) for p in self._pieces])
         # What report() reads: each reported slack's columns (hard rows: none, reported
         # as 0) and, for each row, the reporting piece it belongs to (-1: none).
@@ -342,16 +359,28 @@ class StackedQp:
         return self._upper
 
     def update(self, state: TaskState, dt: float) -> None:
-        """Every piece writes this tick's rows and linear term; the program gets them."""
-        for piece, (A, lower, upper) in zip(self._pieces, self._views, strict=True):
-            piece.fill(state, dt, A, lower, upper)
+        """Every piece writes this tick's rows and linear term; the program gets them.
+        (A piece whose ``A`` is constant writes it at the first update, then only its
+        bounds.)"""
+        if self._bounds_only is None:
+            for piece, (A, lower, upper) in zip(self._pieces, self._views, strict=True):
+                piece.fill(state, dt, A, lower, upper)
+            self._bounds_only = [p.constant_A for p in self._pieces]
+        else:
+            for piece, (A, lower, upper), bounds_only in zip(
+                self._pieces, self._views, self._bounds_only, strict=True
+            ):
+                if bounds_only:
+                    piece.fill_bounds(state, dt, lower, upper)
+                else:
+                    piece.fill(state, dt, A, lower, upper)
         self._constraint_evaluator.UpdateCoefficients(self._A, self._lower, self._upper)
         if self._costs:
             b = self._b
             b[: self._n] = self._costs[0].linear_term(state)
             for cost in self._costs[1:]:
                 b[: self._n] += cost.linear_term(state)
-            self._cost.UpdateCoefficients(self._H, b, 0.0, True)
+            self._cost.UpdateCoefficients(b, 0.0)
 
     def solve(self, guess: np.ndarray | None = None) -> QpSolution:
         """Solves from ``guess`` (``num_vars``; None: from zero); a solver that throws,
