@@ -462,6 +462,59 @@ def _trace_in_subprocess(args: list[str], out: Path) -> dict:
     }
 
 
+#: A child process that times its own start: importing the command line, and
+#: ``redres trace`` from the process's start to the end of its first chunk of ticks
+#: (the first progress report, 20 ticks), through the trace command's own code.
+_STARTUP = """
+import sys, time
+started = time.perf_counter()
+import redres.experiments.cli as cli
+imported = time.perf_counter()
+from redres.experiments import trace_job
+first = []
+report = trace_job.ProgressBar.__call__
+def timed(self, t, duration):
+    if not first:
+        first.append(time.perf_counter())
+    return report(self, t, duration)
+trace_job.ProgressBar.__call__ = timed
+code = cli.main(["trace", "--duration", "0.2", "--no-record", "--out", sys.argv[1], "--force"])
+done = time.perf_counter()
+print(f"STARTUP {imported - started} {first[0] - started} {done - started} {code}")
+"""
+
+
+def startup_benchmarks(rounds: int) -> dict:
+    """``redres trace``'s start-up, in a fresh process each round [s]: importing the
+    command line, the command to the end of its first chunk (the description parsed, the
+    start posture solved, the diagram built, the first ticks run), and a 0.2 s run's
+    whole command (its plots and summary written). Medians over ``rounds``."""
+    imports, first, whole = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(rounds):
+            proc = subprocess.run(
+                [sys.executable, "-c", _STARTUP, str(Path(tmp) / "trace")],
+                capture_output=True,
+                text=True,
+                env={**os.environ, "MPLBACKEND": "Agg"},
+            )
+            line = [x for x in proc.stdout.splitlines() if x.startswith("STARTUP ")]
+            if proc.returncode != 0 or not line:
+                raise RuntimeError(f"the start-up benchmark failed: {proc.stderr[-2000:]}")
+            a, b, c, code = line[0].split()[1:]
+            if int(code) != 0:
+                raise RuntimeError(f"redres trace exited {code} in the start-up benchmark")
+            imports.append(float(a))
+            first.append(float(b))
+            whole.append(float(c))
+    return {
+        "rounds": rounds,
+        "cli_import_s": float(np.median(imports)),
+        "trace_to_first_chunk_s": float(np.median(first)),
+        "trace_0_2_s_command_s": float(np.median(whole)),
+    }
+
+
 def simulation_benchmarks(quick: bool, jobs: int) -> dict:
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -564,6 +617,7 @@ def run_bench(out: Path, quick: bool) -> dict:
     }
     data["osqp_settings"] = osqp_settings(20 if quick else 60, 3 if quick else 6)
     data["simulation"] = simulation_benchmarks(quick, jobs=2)
+    data["startup"] = startup_benchmarks(3 if quick else 5)
     # The peers users would weigh, each beside our TaskQp tick on the same states
     # (experiments.peers_bench; issue 24).
     data["peers"] = peers_bench.bench_section(quick)

@@ -31,7 +31,6 @@ from redres.experiments.outputs import (
     check_free_space,
     write_json,
 )
-from redres.experiments.plots import plot_constraints, plot_ratios, plot_tool_path
 
 __all__ = [
     "DecimatedLogSink",
@@ -180,6 +179,9 @@ def estimate_output_bytes(
 
 
 def write_plots(logs: RunLogs, config: Config, out: Path) -> list[Path]:
+    # matplotlib (0.4 s to import) only when the run is over: not before the first tick.
+    from redres.experiments.plots import plot_constraints, plot_ratios, plot_tool_path
+
     runs = [(f"method {config.controller.method}", logs, config)]
     return [
         plot_tool_path(runs, out / "tool_path.png"),
