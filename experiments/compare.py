@@ -2,7 +2,10 @@
 ``--starts K``, from K random start configurations (Drake IK), with statistics.
 
 Methods: the paper's 0, 1 and 2 (the default) and ``diffik``, Drake's own differential
-IK (``systems.diffik_controller``), e.g. ``--methods 0,1,2,diffik``.
+IK (``systems.diffik_controller``), e.g. ``--methods 0,1,2,diffik``; the peers
+``diffik_system`` (Drake's DifferentialInverseKinematicsSystem) and ``pink`` likewise
+(``--methods 2,diffik,diffik_system,pink``; ``experiments.peers_table`` turns such
+starts.json files into the README's peer table).
 
 Layout of ``--out DIR``::
 
@@ -244,6 +247,7 @@ def starts_data(config: Config, seed: int, starts, methods, metrics, complete) -
         "seed": seed,
         "count": len(starts),
         "methods": [str(k) for k in methods],
+        "arm": config.arm.model,
         "duration_s": config.simulation.duration,
         "complete": complete,
         "statistics": stats,

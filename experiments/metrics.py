@@ -25,6 +25,11 @@ RUN_METRICS: dict[str, Callable[[RunSummary], object]] = {
     "eta0_initial": lambda s: s.eta0.initial,
     "eta0_min": lambda s: s.eta0.min,
     "eta2_min": lambda s: s.eta2.min,
+    # the bounds of the run's controller section (b0, b2) and the time spent below them [s]
+    "eta0_bound": lambda s: s.eta0.bound,
+    "eta2_bound": lambda s: s.eta2.bound,
+    "eta0_time_below_bound_s": lambda s: s.eta0.time_below_bound_s,
+    "eta2_time_below_bound_s": lambda s: s.eta2.time_below_bound_s,
     "eta0_final": lambda s: s.eta0.final,
     "eta2_final": lambda s: s.eta2.final,
     "nu1_norm_max": lambda s: s.slack.nu1_norm_max,
@@ -35,7 +40,12 @@ RUN_METRICS: dict[str, Callable[[RunSummary], object]] = {
     "cos_phi_mean": lambda s: s.cos_phi.mean,
     "w_beta_over_w_alpha_mean": lambda s: s.w_beta_over_w_alpha.mean,
     "fallback_ticks": lambda s: s.solver.fallback_ticks,
+    # ticks whose solver did not report success (status ``solver_success`` 0)
+    "unsolved_ticks": lambda s: s.solver.failures,
     "wall_time_s": lambda s: s.wall_time_s,
+    # the run's wall time over its control ticks [us] (the whole diagram's, not the
+    # controller's alone; on a shared machine, not a speed figure: see redres bench)
+    "wall_time_per_tick_us": lambda s: 1e6 * s.wall_time_s / s.ticks if s.ticks else None,
     "complete": lambda s: s.complete,
 }
 
@@ -51,6 +61,9 @@ STARTS_METRICS = select(
     "eta0_initial", "eta0_min", "eta2_min", "eta0_final", "eta2_final", "nu1_norm_max",
     "alpha_x_mean", "beta_z_mean", "gamma_x_mean", "gamma_z_mean", "cos_phi_mean",
     "w_beta_over_w_alpha_mean", "fallback_ticks", "complete",
+    # (issue 24: what the peers' table reads)
+    "eta0_bound", "eta2_bound", "eta0_time_below_bound_s", "eta2_time_below_bound_s",
+    "unsolved_ticks", "wall_time_per_tick_us",
 )  # fmt: skip
 
 #: The metrics of sweep.csv, sweep.md and the figures (``sweep``).

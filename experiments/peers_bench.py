@@ -1,13 +1,20 @@
 """The peers' calls timed as their users pay them, beside our controller tick, in one run.
 
-    python -m redres.experiments.peers_bench [--arm panda.yaml] [--count 200] [--rounds 15]
-        [--out peers_bench.json]
+    python -m redres.experiments.peers_bench [--arm panda.yaml | --arms] [--count 200]
+        [--rounds 15] [--out peers_bench.json]
 
 On the same task states -- consecutive ticks of the closed loop of the arm's default task,
 the command integrated with our QP (method 2), as ``redres bench``'s "controller_tick" --
 each benchmark is timed per call, batches of all of them interleaved over rounds
 (``experiments.bench._interleaved``); figures are {median, p10, p90} in microseconds and
-ratios are ratios of medians of this run (``ratio_tick_vs_<name>``: ours / theirs).
+ratios are ratios of medians of this run. The JSON of one arm::
+
+    {"about": {...}, "<name>": {"tick_us": {"median", "p10", "p90", "samples"}},
+     "ratio_tick_vs_<name>": ours / theirs, ...}
+
+and ``redres bench``'s ``peers`` section is the paper's arm's (the PR2's) at the top
+level, ``peers.<name>.tick_us.{median, p90}``, the published arms under
+``peers.arms.<arm>`` in the same form (:func:`arm_results` reads either).
 
   * ``ours``: ``TaskQp.solve`` (the QP's update, Drake's OsqpSolver from the previous
     solution, the status) on the tick's TaskState.
@@ -49,7 +56,15 @@ from redres.systems.lissajous_reference import lissajous_point
 from redres.systems.qp_controller import TaskQp
 from redres.systems.task_state import TaskState, evaluate_task_state
 
-__all__ = ["PEER_ARMS", "bench_section", "peer_benchmarks", "peers_table", "run_peers_bench"]
+__all__ = [
+    "BENCHMARKS",
+    "PEER_ARMS",
+    "arm_results",
+    "bench_section",
+    "peer_benchmarks",
+    "peers_table",
+    "run_peers_bench",
+]
 
 
 def _trajectory(config: Config, count: int):
@@ -185,8 +200,20 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
     return benchmarks, about
 
 
+#: The benchmarks' names, ours first (see the module docstring).
+BENCHMARKS = (
+    "ours",
+    "pink",
+    "pink_tick",
+    "diffik_system",
+    "diffik_system_tick",
+    "diffik",
+    "diffik_tick",
+)
+
+
 def run_peers_bench(config: Config, count: int = 200, rounds: int = 15) -> dict:
-    """``{"about", "tick_us": {name: stats}, "ratio_tick_vs_<name>"}`` (see above)."""
+    """``{"about", "<name>": {"tick_us": stats}, "ratio_tick_vs_<name>"}`` (see above)."""
     # (Imported here: experiments.bench imports this module for its peers section.)
     from redres.experiments.bench import _interleaved
 
@@ -194,7 +221,9 @@ def run_peers_bench(config: Config, count: int = 200, rounds: int = 15) -> dict:
     with _stdout_to_devnull():
         stats = _interleaved(benchmarks, count, rounds)
     ours = stats["ours"]["median"]
-    data = {"about": about, "tick_us": stats}
+    data: dict = {"about": about}
+    for name, st in stats.items():
+        data[name] = {"tick_us": st}
     for name, st in stats.items():
         if name != "ours":
             data[f"ratio_tick_vs_{name}"] = ours / st["median"]
@@ -205,23 +234,36 @@ def run_peers_bench(config: Config, count: int = 200, rounds: int = 15) -> dict:
 PEER_ARMS = (None, "pr2_official.yaml", "panda.yaml", "xarm7.yaml")
 
 
+def _arm_key(name: str | None) -> str:
+    return name.removesuffix(".yaml") if name else "pr2"
+
+
 def bench_section(quick: bool) -> dict:
-    """``redres bench``'s ``peers``: per arm (``pr2`` and the published configurations;
-    the PR2 alone with ``quick``), :func:`run_peers_bench`; or why it was skipped (the
-    ``peers`` extra not installed)."""
+    """``redres bench``'s ``peers``: :func:`run_peers_bench` on the PR2 at the top level
+    and, unless ``quick``, on each published configuration under ``arms``; or why it was
+    skipped (the ``peers`` extra not installed)."""
     try:
         import pink  # noqa: F401
         import pinocchio  # noqa: F401
     except ImportError as e:
         return {"skipped": f"the 'peers' extra is not installed ({e})"}
     count, rounds = (40, 8) if quick else (100, 15)
-    arms = PEER_ARMS[:1] if quick else PEER_ARMS
-    section = {}
-    for name in arms:
-        config = load_config(model_path(name)) if name else Config()
-        key = name.removesuffix(".yaml") if name else "pr2"
-        section[key] = run_peers_bench(config, count, rounds)
+    section = run_peers_bench(Config(), count, rounds)
+    if not quick:
+        section["arms"] = {
+            _arm_key(name): run_peers_bench(load_config(model_path(name)), count, rounds)
+            for name in PEER_ARMS[1:]
+        }
     return section
+
+
+def arm_results(data: dict, arm: str = "pr2") -> dict[str, dict]:
+    """``{arm: one arm's results}`` of a peers bench JSON: one arm's (``arm`` names it)
+    or ``redres bench``'s section (the top level the PR2's, then ``arms``)."""
+    if "skipped" in data:
+        return {}
+    top = {k: v for k, v in data.items() if k not in ("arms", "provenance")}
+    return {arm: top, **data.get("arms", {})}
 
 
 def peers_table(section: dict) -> str:
@@ -233,8 +275,11 @@ def peers_table(section: dict) -> str:
         "| arm | call | median [us] | p90 [us] | ours / this |",
         "| --- | --- | --- | --- | --- |",
     ]
-    for arm, data in section.items():
-        for name, st in data["tick_us"].items():
+    for arm, data in arm_results(section).items():
+        for name in BENCHMARKS:
+            if name not in data:
+                continue
+            st = data[name]["tick_us"]
             ratio = data.get(f"ratio_tick_vs_{name}")
             r = f"{ratio:.2f}x" if ratio is not None else "-"
             lines.append(f"| {arm} | {name} | {st['median']:.1f} | {st['p90']:.1f} | {r} |")
@@ -246,15 +291,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--arm", default=None, help="a configuration (e.g. panda.yaml)")
     parser.add_argument("--count", type=int, default=200)
     parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument(
+        "--arms", action="store_true", help="every arm of PEER_ARMS in one run (--arm ignored)"
+    )
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
-    config = load_config(model_path(args.arm)) if args.arm else Config()
-    data = run_peers_bench(config, args.count, args.rounds)
-    for name, st in data["tick_us"].items():
-        ratio = data.get(f"ratio_tick_vs_{name}")
-        extra = f"  ours/this {ratio:.2f}x" if ratio is not None else ""
-        print(f"{name:20s} median {st['median']:8.1f} us  p90 {st['p90']:8.1f} us{extra}")
+    if args.arms:
+        results = {}
+        for name in PEER_ARMS:
+            config = load_config(model_path(name)) if name else Config()
+            results[_arm_key(name)] = run_peers_bench(config, args.count, args.rounds)
+        data = {**results.pop("pr2"), "arms": results}
+    else:
+        config = load_config(model_path(args.arm)) if args.arm else Config()
+        data = run_peers_bench(config, args.count, args.rounds)
+    print(peers_table(data))
     if args.out is not None:
+        from redres.experiments.provenance import provenance
+
+        data["about"]["command"] = " ".join(
+            ["python -m redres.experiments.peers_bench", *(argv or sys.argv[1:])]
+        )
+        data["provenance"] = provenance()
         args.out.write_text(json.dumps(data, indent=2) + "\n")
     return 0
 

@@ -42,6 +42,6 @@ def test_bench_quick_writes_a_valid_bench_json(tmp_path):
     assert len(data["osqp_settings"]) == 7
     assert "controller tick / DiffIK" in (out / "bench.md").read_text()
     # The peers (issue 24) beside our tick, the PR2 alone with --quick.
-    peers = data["peers"]["pr2"]
-    assert peers["tick_us"]["pink"]["median"] > 0 and peers["ratio_tick_vs_diffik_system"] > 0
+    peers = data["peers"]
+    assert peers["pink"]["tick_us"]["median"] > 0 and peers["ratio_tick_vs_diffik_system"] > 0
     assert "| pr2 | diffik_system |" in (out / "bench.md").read_text()

@@ -526,10 +526,13 @@ def test_the_peers_bench_times_every_call_beside_ours():
 
     data = run_peers_bench(Config(), count=5, rounds=2)
     names = {"ours", "pink", "pink_tick", "diffik_system", "diffik_system_tick", "diffik"}
-    assert names <= set(data["tick_us"])
-    for name, st in data["tick_us"].items():
+    assert names <= set(data)
+    # The keys as issue 24 names them: <name>.tick_us.{median, p90}, ratio_tick_vs_<name>.
+    for name in names:
+        st = data[name]["tick_us"]
         assert 0 < st["p10"] <= st["median"] <= st["p90"]
         if name != "ours":
             ratio = data[f"ratio_tick_vs_{name}"]
-            assert ratio == data["tick_us"]["ours"]["median"] / st["median"]
-    assert "| pr2 | pink |" in peers_table({"pr2": data})
+            assert ratio == data["ours"]["tick_us"]["median"] / st["median"]
+    assert "| pr2 | pink |" in peers_table(data)
+    assert "| panda | pink |" in peers_table({**data, "arms": {"panda": data}})
