@@ -4,8 +4,9 @@ claim holds.
 
 Runs, on the Dask engine, into ``--out DIR``:
 
-  * ``compare/`` -- the methods 0, 1, 2 and Drake's DiffIK on the paper's task from the
-    default start, recorded (the pictures of Figs. 6-8);
+  * ``compare/`` -- the methods 0, 1, 2, Drake's DiffIK and the peers (``PEERS``, as
+    illustration) on the paper's task from the default start, recorded (the pictures
+    of Figs. 6-8);
   * ``optimize_<measure>_<gradient>/`` -- the static climbs of Figs. 2, 4, 5 from the
     default start (their pictures);
   * ``starts/`` -- the tracing task from K random start postures, every method: the
@@ -24,6 +25,7 @@ the provenance). No parameter is tuned to reach a number of the paper.
 from __future__ import annotations
 
 import copy
+import importlib.util
 import json
 import time
 from dataclasses import dataclass, field
@@ -76,8 +78,12 @@ CLIMBS = (
     ("alpha_z", "analytic"),
     ("beta_z", "analytic"),
 )
-#: The methods of the tracing runs: the paper's three and Drake's DiffIK beside them.
-METHODS = (0, 1, 2, "diffik")
+#: The peers users would weigh (issue 24), run beside the paper's methods as
+#: illustration (no claim reads them): Drake's DifferentialInverseKinematicsSystem and,
+#: when the ``peers`` extra is installed, pink.
+PEERS = ("diffik_system", *(("pink",) if importlib.util.find_spec("pink") else ()))
+#: The methods of the tracing runs: the paper's three, Drake's DiffIK and the peers.
+METHODS = (0, 1, 2, "diffik", *PEERS)
 CONDITION_METHODS = (0, 1, 2)
 #: The paper's start posture (Fig. 2) as a condition.
 PAPER_START = {"arm.start_eta0": 0.023}
@@ -496,9 +502,10 @@ def _mechanism(data: dict) -> list[str]:
 
 
 def _diffik_reading(data: dict) -> list[str]:
-    """DiffIK beside the paper's controller, on the random starts."""
+    """DiffIK and the peers beside the paper's controller, on the random starts."""
     stats = data["starts"]["statistics"]
-    if "diffik" not in stats:
+    others = [k for k in ("diffik", *PEERS) if k in stats]
+    if not others:
         return []
 
     def m(k, name):
@@ -507,12 +514,13 @@ def _diffik_reading(data: dict) -> list[str]:
 
     cmp_ = {k: v for k, v in data["compare"].items() if v is not None}
     tick = {k: 1e6 * s["wall_time_s"] / s["ticks"] for k, s in cmp_.items() if s.get("ticks")}
+    shown = ["2", *others]
     lines = [
-        "**DiffIK beside the paper's controller** (means over the random starts; wall time per "
-        "tick from the single runs above):",
+        "**DiffIK and the peers beside the paper's controller** (illustration, no verdict: "
+        "means over the random starts; wall time per tick from the single runs above):",
         "",
-        "| | method 2 | DiffIK |",
-        "|---|---|---|",
+        "| | " + " | ".join(label(_method_key(k)) for k in shown) + " |",
+        "|---" * (len(shown) + 1) + "|",
     ]
     for name, what in (
         ("tracking_error_rms_mm", "tracking error rms [mm]"),
@@ -522,21 +530,26 @@ def _diffik_reading(data: dict) -> list[str]:
         ("beta_z_mean", "beta_z mean"),
         ("fallback_ticks", "fallback ticks"),
     ):
-        lines.append(f"| {what} | {m('2', name)} | {m('diffik', name)} |")
-    if "2" in tick and "diffik" in tick:
-        lines.append(f"| wall per tick [us] | {tick['2']:.0f} | {tick['diffik']:.0f} |")
+        lines.append(f"| {what} | " + " | ".join(m(k, name) for k in shown) + " |")
+    if all(k in tick for k in shown):
+        lines.append("| wall per tick [us] | " + " | ".join(f"{tick[k]:.0f}" for k in shown) + " |")
     b0 = data["data"]["bounds"]["base"]["b0"]
-    below = sum(
-        1 for s in data["data"]["runs"]["base"] if s.get("diffik") and s["diffik"]["eta0_min"] < b0
-    )
+    runs = data["data"]["runs"]["base"]
+    below = {k: sum(1 for s in runs if s.get(k) and s[k]["eta0_min"] < b0) for k in others}
+    counts = ", ".join(f"{label(_method_key(k))} in {n}" for k, n in below.items())
     lines += [
         "",
-        f"DiffIK has no singular-region row: in {below} of the {data['starts']['count']} starts "
-        f"its eta0 went below b0 = {b0:g} (the QP's rows keep the paper's methods above it). It "
-        "holds z_T on the cone's axis (an equality) where the paper's rows allow 30 degrees, "
-        "and it has no task measure, so its ratios are where the posture drifts.",
+        f"DiffIK and the peers have no singular-region row: their eta0 went below b0 = {b0:g} "
+        f"({counts} of the {data['starts']['count']} starts; the QP's rows keep the paper's "
+        "methods above it). They hold z_T on the cone's axis (DiffIK an equality; the peers "
+        "a cost, the rotation about z_C free) where the paper's rows allow 30 degrees, and "
+        "they have no task measure, so their ratios are where the posture drifts.",
     ]
     return lines
+
+
+def _method_key(k: str):
+    return int(k) if k.isdigit() else k
 
 
 def report_markdown(config: Config, data: dict) -> str:
@@ -593,8 +606,9 @@ def report_markdown(config: Config, data: dict) -> str:
     lines += [
         "## The tracing task (Figs. 6-8), from the default start",
         "",
-        f"One run of {config.simulation.duration:g} s per method, the paper's three and "
-        "Drake's DiffIK (illustration; the verdicts above rest on the random starts).",
+        f"One run of {config.simulation.duration:g} s per method, the paper's three, "
+        "Drake's DiffIK and the peers (illustration; the verdicts above rest on the random "
+        "starts).",
         "",
         comparison_table(cmp_),
         "![Fig. 6](compare/fig6_trajectory.png)",

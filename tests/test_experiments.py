@@ -13,7 +13,7 @@ from redres.diagrams.config import Config
 from redres.experiments.claims import VERDICTS
 from redres.experiments.engine import Engine
 from redres.experiments.optimize import MEASURES, task_directions
-from redres.experiments.reproduce import ReproduceSettings, run_reproduce
+from redres.experiments.reproduce import METHODS, ReproduceSettings, run_reproduce
 
 #: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
 pytestmark = pytest.mark.slow
@@ -143,7 +143,7 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
             assert set(c["effect"]) >= {"mean", "ci95", "n", "agree"}
     study = data["conditions"]
     assert study["parameters"] == {"controller.w1": [1e3]}
-    assert study["runs"] == 4 * 3 + 3 * 3
+    assert study["runs"] == len(METHODS) * 3 + 3 * 3  # DiffIK and the peers: base only
     for key, s in study["claims"].items():
         assert set(s["verdicts"]) <= {"base", "w1=1000"}, key
         assert 0 <= s["holds"] <= s["of"]
