@@ -266,23 +266,23 @@ def arm_results(data: dict, arm: str = "pr2") -> dict[str, dict]:
     return {arm: top, **data.get("arms", {})}
 
 
-def peers_table(section: dict) -> str:
+def peers_table(section: dict, arm: str = "pr2") -> str:
     """The peers' section of bench.md: per arm, each call's median and p90 [us] and
-    ours / theirs."""
+    ours / theirs (``arm``: the name of the top level's arm)."""
     if "skipped" in section:
         return f"Peers: skipped ({section['skipped']})."
     lines = [
         "| arm | call | median [us] | p90 [us] | ours / this |",
         "| --- | --- | --- | --- | --- |",
     ]
-    for arm, data in arm_results(section).items():
+    for name_of_arm, data in arm_results(section, arm).items():
         for name in BENCHMARKS:
             if name not in data:
                 continue
             st = data[name]["tick_us"]
             ratio = data.get(f"ratio_tick_vs_{name}")
             r = f"{ratio:.2f}x" if ratio is not None else "-"
-            lines.append(f"| {arm} | {name} | {st['median']:.1f} | {st['p90']:.1f} | {r} |")
+            lines.append(f"| {name_of_arm} | {name} | {st['median']:.1f} | {st['p90']:.1f} | {r} |")
     return "\n".join(lines)
 
 
@@ -305,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         config = load_config(model_path(args.arm)) if args.arm else Config()
         data = run_peers_bench(config, args.count, args.rounds)
-    print(peers_table(data))
+    print(peers_table(data, "pr2" if args.arms else _arm_key(args.arm)))
     if args.out is not None:
         from redres.experiments.provenance import provenance
 
