@@ -220,6 +220,14 @@ def test_compare_from_random_starts_with_the_peers(tmp_path):
             assert all(run[name] is not None for name in TABLE_METRICS), (entry["start"], k)
             assert run["eta0_bound"] == 0.03 and run["wall_time_per_tick_us"] > 0
             assert run["tracking_error_rms_mm"] < 1.0
+            # The figures are the run's summary's, in the units their names say.
+            folder = out / f"start_{entry['start']:02d}" / f"method_{k}"
+            summary = json.loads((folder / "summary.json").read_text())
+            assert run["wall_time_per_tick_us"] == pytest.approx(
+                1e6 * summary["wall_time_s"] / summary["ticks"], rel=1e-12
+            )
+            assert run["unsolved_ticks"] == summary["solver"]["failures"]
+            assert run["eta0_time_below_bound_s"] == summary["eta0"]["time_below_bound_s"]
     # Every method from the same starts.
     q = [e["initial_positions"] for e in data["starts"]]
     assert q[0] != q[1]
