@@ -102,6 +102,8 @@ class TaskState:
       reference: the contact reference of this tick.
       valid: False when an input was not finite; the kinematics and measures are then
         NaN and a controller must not use them (it falls back safely).
+      collision: the tick's ``systems.collision.CollisionState`` (the pairs near the
+        arm), set by a controller that reads a ``collision_state`` port; None: none.
 
     (The static climbs of ``redres optimize`` build states with ``measures`` None: their
     QP pieces read only the kinematics and the reference.)
@@ -111,6 +113,7 @@ class TaskState:
     measures: TaskMeasures
     reference: ContactReference
     valid: bool = True
+    collision: object | None = None
 
     @classmethod
     def placeholder(cls, num_joints: int) -> TaskState:

@@ -1,0 +1,214 @@
+"""Obstacles near the arm: their shapes, their poses and velocities as signals.
+
+Notation (SI units): ``W`` world, ``O`` an obstacle's frame, ``O0`` its rest pose. An
+obstacle moves about its rest pose as the plate does (``systems.plate_motion``)::
+
+    X_WO(t) = X_WO0 X_O0O(t),   X_O0O(t) = (RollPitchYaw(rpy s), xyz s),   s = sin(omega t)
+
+and ``V_WO = (w_WO, v_WO)`` (in W) is its exact derivative (``plate_motion.plate_pose``).
+
+``ObstacleSource`` registers each obstacle's shape with SceneGraph (proximity and
+illustration roles) on a frame of its own, and publishes the poses of those frames for
+SceneGraph, ``X_WO`` and ``V_WO`` (one entry per obstacle, in the order given). A
+perception pipeline can replace it: whatever drives SceneGraph's pose port for these
+frames and the ``V_WO`` input of ``systems.collision.CollisionEvaluator`` is an obstacle
+source.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    Box,
+    Cylinder,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryId,
+    GeometryInstance,
+    MakePhongIllustrationProperties,
+    ProximityProperties,
+    SceneGraph,
+    Shape,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.systems.framework import Context, LeafSystem
+
+from redres.systems.checks import check_choice, check_positive, check_vector
+from redres.systems.plate_motion import PlateMotionParameters, plate_pose
+
+__all__ = [
+    "OBSTACLE_SHAPES",
+    "ObstacleParameters",
+    "ObstacleSource",
+    "obstacle_poses",
+    "validate_obstacles",
+]
+
+#: Each shape and the meaning of its ``size`` list [m].
+OBSTACLE_SHAPES = {
+    "sphere": ("radius",),
+    "box": ("x", "y", "z"),
+    "cylinder": ("radius", "length"),
+}
+
+#: The color obstacles are drawn in (RGBA).
+OBSTACLE_COLOR = np.array([0.85, 0.35, 0.10, 0.8])
+
+
+@dataclass
+class ObstacleParameters:
+    """One obstacle (an entry of the ``obstacles`` list of a configuration).
+
+    ``size`` [m]: sphere ``[radius]``; box ``[x, y, z]`` (its full extents along x_O,
+    y_O, z_O); cylinder ``[radius, length]`` (its axis z_O). ``xyz`` [m], ``rpy`` [rad]:
+    its rest pose ``X_WO0`` in W. ``motion``: an oscillation about it, as ``plate.motion``.
+    """
+
+    name: str = "obstacle"
+    shape: str = "sphere"  # sphere | box | cylinder
+    size: list[float] = field(default_factory=lambda: [0.04])  # [m]
+    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [m]
+    rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad]
+    motion: PlateMotionParameters = field(default_factory=PlateMotionParameters)
+
+    @property
+    def X_WO0(self) -> RigidTransform:
+        """The rest pose in W."""
+        return RigidTransform(RollPitchYaw(np.asarray(self.rpy, float)), np.asarray(self.xyz))
+
+    def geometry(self) -> Shape:
+        """The Drake shape of this obstacle, in its frame O."""
+        if self.shape == "sphere":
+            return Sphere(self.size[0])
+        if self.shape == "box":
+            return Box(*self.size)
+        return Cylinder(self.size[0], self.size[1])
+
+    def validate(self, prefix: str = "obstacles[0]") -> None:
+        """Raises ValueError naming the first field out of range."""
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"{prefix}.name = {self.name!r}: must be a non-empty name")
+        check_choice(self.shape, f"{prefix}.shape", tuple(OBSTACLE_SHAPES))
+        sizes = OBSTACLE_SHAPES[self.shape]
+        if len(self.size) != len(sizes):
+            raise ValueError(
+                f"{prefix}.size = {list(self.size)}: a {self.shape} has {len(sizes)} "
+                f"size entries ({', '.join(sizes)} [m]), got {len(self.size)}"
+            )
+        for i, (value, what) in enumerate(zip(self.size, sizes, strict=True)):
+            check_positive(value, f"{prefix}.size[{i}] ({what} [m])")
+        check_vector(self.xyz, 3, f"{prefix}.xyz")
+        check_vector(self.rpy, 3, f"{prefix}.rpy")
+        self.motion.validate(f"{prefix}.motion")
+
+
+def validate_obstacles(obstacles: Sequence[ObstacleParameters], prefix: str = "obstacles") -> None:
+    """Every obstacle valid, and their names distinct (they name the summary's entries)."""
+    seen = set()
+    for i, obstacle in enumerate(obstacles):
+        obstacle.validate(f"{prefix}[{i}]")
+        if obstacle.name in seen:
+            raise ValueError(
+                f"{prefix}[{i}].name = {obstacle.name!r}: must differ from the other "
+                "obstacles' names"
+            )
+        seen.add(obstacle.name)
+
+
+def obstacle_poses(
+    t: float, obstacles: Sequence[ObstacleParameters]
+) -> tuple[list[RigidTransform], list[SpatialVelocity]]:
+    """``([X_WO], [V_WO])`` of every obstacle at time ``t`` [s]."""
+    poses, velocities = [], []
+    for obstacle in obstacles:
+        X_WO, V_WO = plate_pose(t, obstacle.X_WO0, obstacle.motion)
+        poses.append(X_WO)
+        velocities.append(V_WO)
+    return poses, velocities
+
+
+class ObstacleSource(LeafSystem):
+    """The obstacles' poses and spatial velocities over time, and their geometry's poses.
+
+    .. pydrake_system::
+
+        name: ObstacleSource
+        output_ports:
+        - X_WO
+        - V_WO
+        - geometry_pose
+
+    ``X_WO`` (a list of RigidTransform) and ``V_WO`` (a list of SpatialVelocity, in W),
+    one entry per obstacle in the given order; ``geometry_pose`` (FramePoseVector) for
+    ``scene_graph``'s source port of this system (``source_id``), where the constructor
+    registered each obstacle's shape (proximity and illustration roles) on a frame named
+    ``obstacle_<name>``. ``geometry_ids[i]`` is the GeometryId of obstacle i.
+    """
+
+    def __init__(
+        self, obstacles: Sequence[ObstacleParameters], scene_graph: SceneGraph | None = None
+    ) -> None:
+        super().__init__()
+        validate_obstacles(obstacles)
+        # A copy: later changes to the caller's parameters do not move the obstacles.
+        self._obstacles = [
+            ObstacleParameters(
+                o.name, o.shape, list(o.size), list(o.xyz), list(o.rpy),
+                PlateMotionParameters(list(o.motion.xyz), list(o.motion.rpy), o.motion.omega),
+            )
+            for o in obstacles
+        ]  # fmt: skip
+        self.source_id = None
+        self._frame_ids = []
+        self.geometry_ids: list[GeometryId] = []
+        if scene_graph is not None:
+            self.source_id = scene_graph.RegisterSource("obstacles")
+            for obstacle in self._obstacles:
+                frame_id = scene_graph.RegisterFrame(
+                    self.source_id, GeometryFrame(f"obstacle_{obstacle.name}")
+                )
+                instance = GeometryInstance(RigidTransform(), obstacle.geometry(), obstacle.name)
+                instance.set_proximity_properties(ProximityProperties())
+                instance.set_illustration_properties(
+                    MakePhongIllustrationProperties(OBSTACLE_COLOR)
+                )
+                self.geometry_ids.append(
+                    scene_graph.RegisterGeometry(self.source_id, frame_id, instance)
+                )
+                self._frame_ids.append(frame_id)
+        self.DeclareAbstractOutputPort(
+            "X_WO", lambda: AbstractValue.Make([RigidTransform()]), self._calc_pose
+        )
+        self.DeclareAbstractOutputPort(
+            "V_WO", lambda: AbstractValue.Make([SpatialVelocity.Zero()]), self._calc_velocity
+        )
+        self.DeclareAbstractOutputPort(
+            "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_geometry
+        )
+
+    @property
+    def obstacles(self) -> list[ObstacleParameters]:
+        return list(self._obstacles)
+
+    @property
+    def names(self) -> list[str]:
+        return [o.name for o in self._obstacles]
+
+    def _calc_pose(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(obstacle_poses(context.get_time(), self._obstacles)[0])
+
+    def _calc_velocity(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(obstacle_poses(context.get_time(), self._obstacles)[1])
+
+    def _calc_geometry(self, context: Context, output: AbstractValue) -> None:
+        poses = FramePoseVector()
+        X_WO = self.GetOutputPort("X_WO").Eval(context)
+        for frame_id, X in zip(self._frame_ids, X_WO, strict=True):
+            poses.set_value(frame_id, X)
+        output.set_value(poses)

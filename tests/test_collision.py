@@ -1,0 +1,311 @@
+"""Obstacles and collision rows: the rows against a hand-derived case, the distance
+gradients against central differences, the obstacles' velocity term against the
+distance's time derivative, and bad input."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from pydrake.geometry import Capsule, ProximityProperties, SceneGraph
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import RevoluteJoint, SpatialInertia
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import PassThrough
+from pydrake.systems.rendering import MultibodyPositionToGeometryPose
+
+from redres.models import PR2_LEFT_ARM
+from redres.systems.collision import (
+    CollisionEvaluator,
+    CollisionPairs,
+    CollisionParameters,
+    CollisionRows,
+    CollisionState,
+)
+from redres.systems.obstacles import ObstacleParameters, ObstacleSource, validate_obstacles
+from redres.systems.plate_motion import PlateMotionParameters
+from redres.systems.qp_terms import StackedQp
+
+
+def _scene(add_arm, obstacles, params, end_effector_body=None, connect_velocity=True):
+    """A plant (drawn from an exported input ``q``), the obstacles and the evaluator;
+    returns (diagram, evaluator, plant, scene_graph)."""
+    builder = DiagramBuilder()
+    scene_graph = builder.AddSystem(SceneGraph())
+    plant = MultibodyPlant(0.0)
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
+    add_arm(plant)
+    plant.Finalize()
+    source = builder.AddSystem(ObstacleSource(obstacles, scene_graph))
+    builder.Connect(
+        source.GetOutputPort("geometry_pose"), scene_graph.get_source_pose_port(source.source_id)
+    )
+    pairs = CollisionPairs(
+        plant, scene_graph, params, end_effector_body, source.geometry_ids, source.names
+    )
+    evaluator = builder.AddSystem(CollisionEvaluator(plant, pairs, params))
+    q = builder.AddSystem(PassThrough(plant.num_positions()))
+    builder.ExportInput(q.get_input_port(), "q")
+    to_pose = builder.AddSystem(MultibodyPositionToGeometryPose(plant))
+    builder.Connect(q.get_output_port(), to_pose.get_input_port())
+    builder.Connect(
+        to_pose.get_output_port(), scene_graph.get_source_pose_port(plant.get_source_id())
+    )
+    builder.Connect(q.get_output_port(), evaluator.GetInputPort("position"))
+    builder.Connect(scene_graph.get_query_output_port(), evaluator.GetInputPort("query_object"))
+    if connect_velocity:
+        builder.Connect(source.GetOutputPort("V_WO"), evaluator.GetInputPort("V_WO"))
+    else:
+        builder.ExportInput(evaluator.GetInputPort("V_WO"), "V_WO")
+    return builder.Build(), evaluator, plant, scene_graph
+
+
+# ------------------------------------------------------------ the hand-derived case
+# One link turning about z_W at W's origin, carrying a capsule of radius r whose axis
+# is the link's x from x = 0.1 to 0.5 m; a sphere of radius R at p_S.
+R_CAPSULE, R_SPHERE = 0.05, 0.04
+P_S = np.array([0.3, 0.2, 0.0])
+
+
+def _capsule_arm(plant: MultibodyPlant) -> None:
+    link = plant.AddRigidBody("link", SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1))
+    plant.AddJoint(RevoluteJoint("joint", plant.world_frame(), link.body_frame(), [0.0, 0.0, 1.0]))
+    X_LG = RigidTransform(RotationMatrix.MakeYRotation(math.pi / 2), [0.3, 0.0, 0.0])
+    plant.RegisterCollisionGeometry(
+        link, X_LG, Capsule(R_CAPSULE, 0.4), "capsule", ProximityProperties()
+    )
+
+
+def _hand_derived(q: float, v_S: np.ndarray, gain: float, d_s: float):
+    """(d, dd/dq, the obstacle's term, the row's lower bound) by hand: the sphere's
+    centre projects onto the capsule's axis at s u (u = [cos q, sin q, 0]) inside the
+    segment, so d = |p_S - s u| - r - R and, with c = u x p_S . z = 0.2 cos q - 0.3 sin q
+    > 0, d = c - r - R, dd/dq = -0.2 sin q - 0.3 cos q; the sphere moving at v_S adds
+    e . v_S, e = (p_S - s u) / |p_S - s u| (d grows as the sphere moves away)."""
+    u = np.array([math.cos(q), math.sin(q), 0.0])
+    s = u @ P_S
+    assert 0.1 < s < 0.5
+    c = 0.2 * math.cos(q) - 0.3 * math.sin(q)
+    assert c > 0
+    d = c - R_CAPSULE - R_SPHERE
+    dd_dq = -0.2 * math.sin(q) - 0.3 * math.cos(q)
+    e = (P_S - s * u) / np.linalg.norm(P_S - s * u)
+    own = e @ v_S
+    return d, dd_dq, own, -gain * (d - d_s) - own
+
+
+@pytest.mark.parametrize("q", [0.1, 0.2, -0.1])
+def test_rows_against_the_hand_derived_case(q):
+    params = CollisionParameters(influence_distance=0.2, safety_distance=0.02, gain=2.0, max_rows=3)
+    ball = ObstacleParameters("ball", "sphere", [R_SPHERE], list(P_S))
+    diagram, evaluator, _, _ = _scene(_capsule_arm, [ball], params, connect_velocity=False)
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("q").FixValue(context, [q])
+    v_S = np.array([0.03, -0.05, 0.02])  # [m/s]
+    V_WO = [SpatialVelocity(np.array([0.0, 0.0, 0.7]), v_S)]  # spinning: no effect on d
+    diagram.GetInputPort("V_WO").FixValue(context, V_WO)
+    state = evaluator.GetOutputPort("collision_state").Eval(evaluator.GetMyContextFromRoot(context))
+    d, dd_dq, own, lower = _hand_derived(q, v_S, params.gain, params.safety_distance)
+    assert state.num_pairs == 1
+    assert set(state.names[0]) == {"link", "ball"}
+    assert state.groups == ["ball"]
+    np.testing.assert_allclose(state.distance[0], d, atol=1e-12)
+    np.testing.assert_allclose(state.gradient[0], [dd_dq], atol=1e-12)
+    np.testing.assert_allclose(state.velocity[0], own, atol=1e-12)
+    rows = CollisionRows.from_parameters(params).rows(
+        SimpleNamespace(q=np.array([q]), collision=state), 0.005
+    )
+    np.testing.assert_allclose(rows.A, [[dd_dq], [0.0], [0.0]], atol=1e-12)
+    np.testing.assert_allclose(rows.lower[0], lower, atol=1e-12)
+    assert np.all(rows.lower[1:] == -np.inf) and np.all(rows.upper == np.inf)
+
+
+def test_rows_in_the_stacked_qp_keep_the_distance():
+    """The stacked QP with the rows: pulled towards the sphere by a linear cost, the
+    link turns no faster than the damper allows."""
+    params = CollisionParameters(influence_distance=0.2, safety_distance=0.02, gain=2.0)
+    ball = ObstacleParameters("ball", "sphere", [R_SPHERE], list(P_S))
+    diagram, evaluator, _, _ = _scene(_capsule_arm, [ball], params)
+    context = diagram.CreateDefaultContext()
+    q = 0.1
+    diagram.GetInputPort("q").FixValue(context, [q])
+    state = evaluator.GetOutputPort("collision_state").Eval(evaluator.GetMyContextFromRoot(context))
+    d, dd_dq, _, lower = _hand_derived(q, np.zeros(3), params.gain, params.safety_distance)
+    rows = CollisionRows.from_parameters(params)
+
+    class Pull:  # c^T qdot with c = 10 sign(dd/dq): towards the sphere, at 5 rad/s alone
+        def linear_term(self, state):
+            return np.array([10.0 * math.copysign(1.0, dd_dq)])
+
+    qp = StackedQp(1, [rows], 1.0, [Pull()])
+    assert qp.num_vars == 1 + params.max_rows
+    qp.update(SimpleNamespace(q=np.array([q]), collision=state), 0.005)
+    solution = qp.solve()
+    assert solution.success
+    qdot = solution.x[0]
+    # Unconstrained: qdot = -+5 rad/s; the damper: dd_dq qdot >= lower (slack ~ 0).
+    np.testing.assert_allclose(dd_dq * qdot, lower, rtol=1e-3)
+    assert abs(qdot) < 5.0
+
+
+# ------------------------------------------------------------ gradients on the PR2
+def _pr2(plant: MultibodyPlant) -> None:
+    Parser(plant).AddModels(str(PR2_LEFT_ARM))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link"))
+
+
+def _pair_distance(diagram, scene_graph, context, q, id_A, id_B, t=0.0):
+    context.SetTime(t)
+    diagram.GetInputPort("q").FixValue(context, q)
+    query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+    return query.ComputeSignedDistancePairClosestPoints(id_A, id_B).distance
+
+
+def test_distance_gradients_against_central_differences():
+    """n^T (J_A - J_B) against central differences of the pair's signed distance, and
+    the obstacle's velocity term against d's time derivative, at random postures with
+    a moving sphere placed near a random link."""
+    rng = np.random.default_rng(22)
+    links = ["l_upper_arm_roll_link", "l_elbow_flex_link", "l_forearm_roll_link",
+             "l_wrist_flex_link", "l_gripper_palm_link"]  # fmt: skip
+    params = CollisionParameters(influence_distance=0.15, safety_distance=0.01)
+    checked = boxes = 0
+    probe = MultibodyPlant(0.0)
+    _pr2(probe)
+    probe.Finalize()
+    probe_context = probe.CreateDefaultContext()
+    lower, upper = probe.GetPositionLowerLimits(), probe.GetPositionUpperLimits()
+    lower = np.where(np.isfinite(lower), lower, -math.pi)
+    upper = np.where(np.isfinite(upper), upper, math.pi)
+    for _ in range(12):
+        q = rng.uniform(lower, upper)
+        probe.SetPositions(probe_context, q)
+        link = probe.GetBodyByName(links[rng.integers(len(links))])
+        p_WL = probe.EvalBodyPoseInWorld(probe_context, link).translation()
+        direction = rng.normal(size=3)
+        p_WS = p_WL + 0.12 * direction / np.linalg.norm(direction)
+        motion = PlateMotionParameters(
+            list(rng.uniform(-0.05, 0.05, 3)), list(rng.uniform(-0.5, 0.5, 3)), 1.3
+        )
+        ball = ObstacleParameters("ball", "sphere", [0.03], list(p_WS), motion=motion)
+        # A turning box near the gripper's palm box (box-box distances are exact to
+        # rounding in Drake; a sphere's distance does not see its own rotation).
+        palm = probe.GetBodyByName("l_gripper_palm_link")
+        p_WE = probe.EvalBodyPoseInWorld(probe_context, palm).translation()
+        box = ObstacleParameters(
+            "box", "box", [0.05, 0.04, 0.03], list(p_WE + [0.0, 0.0, 0.13]),
+            list(rng.uniform(-1, 1, 3)), motion,
+        )  # fmt: skip
+        diagram, evaluator, _, scene_graph = _scene(
+            _pr2, [ball, box], params, "l_gripper_tool_frame"
+        )
+        context = diagram.CreateDefaultContext()
+        t = float(rng.uniform(0.0, 5.0))
+        context.SetTime(t)
+        diagram.GetInputPort("q").FixValue(context, q)
+        state = evaluator.GetOutputPort("collision_state").Eval(
+            evaluator.GetMyContextFromRoot(context)
+        )
+        for i in range(state.num_pairs):
+            ids = state.ids[i]
+            if "box" in state.names[i] and "l_gripper_palm_link" not in state.names[i]:
+                continue  # (GJK's distances between a box and a cylinder: to 6e-6 m)
+            boxes += "box" in state.names[i]
+            h = 1e-6
+            fd = np.empty(q.size)
+            for j in range(q.size):
+                dq = np.zeros(q.size)
+                dq[j] = h
+                plus = _pair_distance(diagram, scene_graph, context, q + dq, *ids, t)
+                minus = _pair_distance(diagram, scene_graph, context, q - dq, *ids, t)
+                fd[j] = (plus - minus) / (2 * h)
+            np.testing.assert_allclose(state.gradient[i], fd, atol=2e-6)
+            plus = _pair_distance(diagram, scene_graph, context, q, *ids, t + h)
+            minus = _pair_distance(diagram, scene_graph, context, q, *ids, t - h)
+            np.testing.assert_allclose(state.velocity[i], (plus - minus) / (2 * h), atol=2e-6)
+            checked += 1
+    assert checked >= 12 and boxes >= 6  # pairs checked over the postures
+
+
+def test_nothing_near_and_non_finite_positions():
+    params = CollisionParameters()
+    far = ObstacleParameters("far", "box", [0.1, 0.1, 0.1], [3.0, 3.0, 3.0])
+    diagram, evaluator, _, _ = _scene(_pr2, [far], params, "l_gripper_tool_frame")
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("q").FixValue(context, np.zeros(7))
+    sub = evaluator.GetMyContextFromRoot(context)
+    state = evaluator.GetOutputPort("collision_state").Eval(sub)
+    assert state.num_pairs == 0 and state.valid and state.min_distance == math.inf
+    log = evaluator.GetOutputPort("collision").Eval(sub)
+    assert log[0] == math.inf and log[3] == 0
+    diagram.GetInputPort("q").FixValue(context, np.full(7, np.nan))
+    assert not evaluator.GetOutputPort("collision_state").Eval(sub).valid
+    rows = CollisionRows.from_parameters(params).rows(
+        SimpleNamespace(q=np.zeros(7), collision=CollisionState.empty(7)), 0.005
+    )
+    assert not rows.A.any() and np.all(rows.lower == -np.inf)
+
+
+def test_self_collision_and_adjacent_links():
+    """Self pairs only with self_collision; links within adjacent_links joints never."""
+    q = np.array([0.0, 0.0, 0.0, -2.1, 0.0, -1.5, 0.0])  # elbow and wrist folded
+    seen = {}
+    for self_collision, adjacent in ((False, 1), (True, 1), (True, 3)):
+        params = CollisionParameters(
+            self_collision=self_collision,
+            adjacent_links=adjacent,
+            influence_distance=0.3,
+            safety_distance=0.01,
+        )
+        diagram, evaluator, _, _ = _scene(_pr2, [], params, "l_gripper_tool_frame")
+        context = diagram.CreateDefaultContext()
+        diagram.GetInputPort("q").FixValue(context, q)
+        state = evaluator.GetOutputPort("collision_state").Eval(
+            evaluator.GetMyContextFromRoot(context)
+        )
+        seen[(self_collision, adjacent)] = state
+    assert seen[(False, 1)].num_pairs == 0
+    assert seen[(True, 1)].num_pairs > seen[(True, 3)].num_pairs
+    assert all(g == "self" for g in seen[(True, 1)].groups)
+
+
+# ------------------------------------------------------------ bad input
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        ({"size": [-0.04]}, r"obstacles\[0\]\.size\[0\] \(radius \[m\]\) = -0.04: must be > 0"),
+        ({"shape": "cone"}, r"obstacles\[0\]\.shape = 'cone': must be one of 'sphere'"),
+        ({"shape": "box", "size": [0.1, 0.1]}, r"obstacles\[0\]\.size = \[0.1, 0.1\]: a box has 3"),
+        ({"shape": "cylinder", "size": [0.1]}, r"a cylinder has 2 size entries"),
+        ({"xyz": [0.0, 0.0]}, r"obstacles\[0\]\.xyz = \[0.0, 0.0\]: must have 3 entries"),
+        ({"name": ""}, r"obstacles\[0\]\.name = '': must be a non-empty name"),
+    ],
+)
+def test_bad_obstacles(fields, message):
+    with pytest.raises(ValueError, match=message):
+        validate_obstacles([ObstacleParameters(**fields)])
+
+
+def test_duplicate_obstacle_names():
+    with pytest.raises(ValueError, match=r"obstacles\[1\]\.name = 'ball': must differ"):
+        validate_obstacles([ObstacleParameters("ball"), ObstacleParameters("ball")])
+
+
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        ({"safety_distance": 0.1}, r"controller\.collision\.safety_distance = 0.1: must be < "),
+        ({"influence_distance": -1.0}, r"influence_distance = -1.0: must be > 0"),
+        ({"gain": 0.0}, r"controller\.collision\.gain = 0.0: must be > 0"),
+        ({"max_rows": 0}, r"max_rows = 0: must be an integer >= 1"),
+        ({"excluded_pairs": [["a"]]}, r"excluded_pairs\[0\] = \['a'\]: must be two"),
+    ],
+)
+def test_bad_collision_parameters(fields, message):
+    with pytest.raises(ValueError, match=message):
+        CollisionParameters(**fields).validate()
