@@ -70,6 +70,8 @@ def AddArmModel(plant: MultibodyPlant, config: Config) -> ArmModel:
             end_effector_frame=arm.end_effector_frame,
             locked_positions=arm.locked_positions,
             packages=arm.packages,
+            # The collision shapes, for the distances of systems.collision.
+            collision=bool(config.obstacles) or config.controller.collision.self_collision,
         )
     except KinematicsError as e:
         raise arm_config_error(config, e) from None

@@ -39,6 +39,7 @@ from redres.systems.checks import (
 )
 from redres.systems.descriptions import resolve_model_uri
 from redres.systems.lissajous_reference import LissajousParameters
+from redres.systems.obstacles import ObstacleParameters, validate_obstacles
 from redres.systems.plate_motion import PlateMotionParameters
 from redres.systems.qp_controller import TaskQpParameters
 
@@ -287,6 +288,8 @@ class Config:
     controller: TaskQpParameters = field(default_factory=TaskQpParameters)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
+    # Obstacles near the arm (systems.obstacles); none by default.
+    obstacles: list[ObstacleParameters] = field(default_factory=list)
 
     # ----------------------------------------------------------- derived values
     @property
@@ -535,5 +538,6 @@ def validate_config(config: Config, source: str = "configuration") -> None:
         config.controller.validate("controller")
         config.simulation.validate(config.control_period, "simulation")
         config.recording.validate("recording")
+        validate_obstacles(config.obstacles, "obstacles")
     except ValueError as e:
         raise ConfigError(f"{source}: {e}") from None

@@ -118,6 +118,9 @@ class RunSummary:
     #: (converted, from_cache, kept, left_out) and Drake's parser messages.
     model: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
+    #: distances to obstacles, the plate and the arm itself (diagrams.obstacles.
+    #: CollisionSummary); None when the run checked none.
+    collision: dict | None = None
 
     def to_json(self) -> dict:
         """A JSON-ready dict (no NaN, no inf)."""

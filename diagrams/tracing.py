@@ -53,6 +53,7 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from redres.diagrams.arm import AddArmModel, arm_kinematics, start_posture, with_start_posture
 from redres.diagrams.config import Config, validate_config
 from redres.diagrams.logs import LogChunk, MemoryLogSink, RunLogs
+from redres.diagrams.obstacles import AddObstaclesAndCollision, CollisionSummary, has_collision
 from redres.diagrams.summary import RunSummary, SummaryAccumulator
 from redres.systems.descriptions import ArmModel
 from redres.systems.diffik_controller import DiffIkController
@@ -84,10 +85,12 @@ __all__ = [
 LOG_NAMES = ("position", "commanded_velocity", "velocity", "reference", "measures", "status")
 
 
-def column_names(n: int) -> dict[str, list[str]]:
-    """The column names of each logged signal, for an arm of n joints."""
+def column_names(n: int, collision: list[str] | None = None) -> dict[str, list[str]]:
+    """The column names of each logged signal, for an arm of n joints (and the
+    ``collision`` signal's, when the diagram checks distances)."""
     joints = [f"q{i}" for i in range(n)]
-    return {
+    extra = {"collision": list(collision)} if collision else {}
+    return extra | {
         "position": joints,
         "commanded_velocity": joints,
         "velocity": joints,
@@ -223,7 +226,9 @@ def AddReferenceAndController(
     if c.method == "diffik":
         controller = builder.AddNamedSystem("diffik_controller", DiffIkController(kin, c))
     else:
-        controller = builder.AddNamedSystem("task_qp_controller", TaskQpController(kin, c))
+        controller = builder.AddNamedSystem(
+            "task_qp_controller", TaskQpController(kin, c, collision=has_collision(config))
+        )
     builder.Connect(reference.GetOutputPort("reference"), evaluator.GetInputPort("reference"))
     builder.Connect(evaluator.GetOutputPort("task_state"), controller.GetInputPort("task_state"))
     return TaskSystems(reference, evaluator, controller)
@@ -335,6 +340,7 @@ def BuildTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Traci
     arm = AddArm(builder, config)
     task = AddReferenceAndController(builder, config, arm.kin)
     AddPlateMotion(builder, config, arm.scene_graph, task.reference)
+    collision = AddObstaclesAndCollision(builder, config, arm, task.controller)
     command = task.controller.GetOutputPort("commanded_velocity")
     builder.Connect(command, arm.command)
     builder.Connect(arm.position, task.evaluator.GetInputPort("position"))
@@ -346,6 +352,8 @@ def BuildTracingDiagram(config: Config, meshcat: Meshcat | None = None) -> Traci
         "measures": task.evaluator.GetOutputPort("measures"),
         "status": task.controller.GetOutputPort("status"),
     }
+    if collision is not None:
+        sources["collision"] = collision[1].GetOutputPort("collision")
     AddLoggers(builder, sources, config.control_period)
     if meshcat is not None:
         p_WT0 = arm.kin.evaluate(arm.q0).p_WT
@@ -440,9 +448,12 @@ class _LogDrain:
     """Empties the diagram's loggers into a chunk (their memory does not grow)."""
 
     def __init__(self, diagram: Diagram, context) -> None:
+        names = LOG_NAMES + (
+            ("collision",) if diagram.HasSubsystemNamed("collision_logger") else ()
+        )
         self._logs = {
             name: diagram.GetSubsystemByName(f"{name}_logger").FindMutableLog(context)
-            for name in LOG_NAMES
+            for name in names
         }
         self.last_time = -math.inf  # [s] of the last sample taken
 
@@ -515,9 +526,15 @@ def simulate(
     if visualizer is not None:
         visualizer.StartRecording(set_transforms_while_recording=live)
     n = diagram.GetSubsystemByName("measure_evaluator").num_joints
+    collision = None
+    if diagram.HasSubsystemNamed("collision_evaluator"):
+        evaluator = diagram.GetSubsystemByName("collision_evaluator")
+        collision = CollisionSummary(evaluator, config.controller.collision.safety_distance)
     memory = None
     if log_sink is None:
-        memory = log_sink = MemoryLogSink(column_names(n))
+        memory = log_sink = MemoryLogSink(
+            column_names(n, evaluator.log_names if collision else None)
+        )
     summary = SummaryAccumulator(config, built.arm.model)
     tool_path = _ToolPath(config.recording.frames_per_second, config.control_period)
     context = simulator.get_context()
@@ -528,6 +545,8 @@ def simulate(
         log_sink.add(chunk)
         m = chunk.signals["measures"]
         summary.add(chunk.time, m, chunk.signals["status"])
+        if collision is not None:
+            collision.add(chunk.signals["collision"])
         tool_path.add(m[:, _P_WT])
         if live:
             DrawToolPath(meshcat, tool_path.points())
@@ -579,9 +598,12 @@ def simulate(
     wall = time.perf_counter() - start
     if visualizer is not None and math.isfinite(recording_tick):
         visualizer.StopRecording()
+    finished = summary.finish(complete, wall)
+    if collision is not None:
+        finished.collision = collision.to_json()
     run = TracingRun(
         config=config,
-        summary=summary.finish(complete, wall),
+        summary=finished,
         logs=memory.logs() if memory is not None else None,
         complete=complete,
         wall_time_s=wall,

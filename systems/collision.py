@@ -31,7 +31,6 @@ publishes a ``CollisionState``: each pair's distance, its row's gradient
 ``0 qdot + nu_c >= -inf``, trivially satisfied.
 """
 
-from __future__ import annotations
 
 import math
 from collections import deque
@@ -150,7 +149,7 @@ class CollisionState:
     valid: bool = True
 
     @classmethod
-    def empty(cls, num_joints: int, valid: bool = True) -> CollisionState:
+    def empty(cls, num_joints: int, valid: bool = True) -> "CollisionState":
         return cls(
             np.zeros(0), np.zeros((0, num_joints)), np.zeros(0), [], [],
             np.zeros((0, 3)), np.zeros((0, 3)), [], valid,
@@ -385,8 +384,9 @@ class CollisionEvaluator(LeafSystem):
     SpatialVelocity (in W), one per obstacle (unconnected: obstacles at rest).
     ``V_WP``: the plate's SpatialVelocity (unconnected: at rest). ``collision_state``: a
     ``CollisionState`` (abstract value) for the QP's ``CollisionRows``. ``collision``:
-    ``log_names`` -- COLLISION_LOG_NAMES, then the minimum distance [m] per report
-    group (inf: none within the influence distance), for the loggers and the summary.
+    ``log_names`` -- COLLISION_LOG_NAMES, then per report group its minimum distance
+    [m] (inf: none within the influence distance) and that pair's names (indices of
+    ``labels``, -1: none), for the loggers and the summary.
 
     The witness points' Jacobians are computed with the plant in a plant Context held
     in this system's Context (abstract state, used as scratch: set from ``position``
@@ -414,9 +414,11 @@ class CollisionEvaluator(LeafSystem):
         self.labels = pairs.labels
         self._label_index = {name: i for i, name in enumerate(self.labels)}
         self.report_groups = pairs.report_groups
-        self.log_names = list(COLLISION_LOG_NAMES) + [f"min_{g}" for g in self.report_groups]
+        self.log_names = list(COLLISION_LOG_NAMES)
+        for g in self.report_groups:
+            self.log_names += [f"min_{g}", f"min_{g}_a", f"min_{g}_b"]
         self._group_index = {
-            g: len(COLLISION_LOG_NAMES) + i for i, g in enumerate(self.report_groups)
+            g: len(COLLISION_LOG_NAMES) + 3 * i for i, g in enumerate(self.report_groups)
         }
         self._position_port = self.DeclareVectorInputPort("position", n)
         self._query_port = self.DeclareAbstractInputPort(
@@ -521,17 +523,22 @@ class CollisionEvaluator(LeafSystem):
 
     def _calc_log(self, context: Context, output: BasicVector) -> None:
         state: CollisionState = self._state_port.Eval(context)
-        v = np.full(len(self.log_names), np.inf)
-        v[1:5] = -1.0
+        v = np.full(len(self.log_names), -1.0)
+        v[0] = np.inf
         v[3] = state.num_pairs
         v[4] = min(state.num_pairs, self._max_rows)
+        for j in self._group_index.values():
+            v[j] = np.inf
+        labels = self._label_index
+        # Closest first: each group's first pair is its closest.
+        for i, (d, g) in enumerate(zip(state.distance, state.groups, strict=True)):
+            j = self._group_index[g]
+            if v[j] == np.inf:
+                a, b = state.names[i]
+                v[j : j + 3] = d, labels[a], labels[b]
         if state.num_pairs:
-            v[0] = state.distance[0]
-            v[1] = self._label_index[state.names[0][0]]
-            v[2] = self._label_index[state.names[0][1]]
-            for d, g in zip(state.distance, state.groups, strict=True):
-                j = self._group_index[g]
-                v[j] = min(v[j], d)
+            a, b = state.names[0]
+            v[0:3] = state.distance[0], labels[a], labels[b]
         output.SetFromVector(v)
 
 

@@ -331,11 +331,16 @@ _FILENAME = re.compile(rb"""(\bfilename\s*=\s*)(["'])(.*?)\2""", re.S)
 
 
 def _prepare_text(
-    path: Path, package_map: PackageMap, mesh_cache: Path | None, visuals: bool = True
+    path: Path,
+    package_map: PackageMap,
+    mesh_cache: Path | None,
+    visuals: bool = True,
+    collision: bool = False,
 ) -> _Prepared:
     """The description's text with meshes Drake reads (when ``visuals``), and no
     collision, transmission, gazebo or mimic elements (module docstring); every other
-    byte as in the file."""
+    byte as in the file. ``collision``: the collision elements of primitive shapes are
+    kept (those with a mesh are still removed)."""
     file_type = path.suffix.lower().lstrip(".")
     try:
         data = path.read_bytes()
@@ -347,10 +352,16 @@ def _prepare_text(
     report = MeshReport()
     warnings: list[str] = []
     urdf = file_type == "urdf"
+    # The collision elements that hold a mesh (Drake 1.51 cannot use STL for collision).
+    with_mesh = set()
+    for element in elements:
+        if element.tag == "mesh" and (holder := _inside(element, "collision")) is not None:
+            with_mesh.add(id(holder))
     for element in elements:
         tag = element.tag
         top_level = element.parent is not None and element.parent.parent is None
-        if tag == "collision" or (urdf and top_level and tag in ("transmission", "gazebo")):
+        drop = tag == "collision" and (not collision or id(element) in with_mesh)
+        if drop or (urdf and top_level and tag in ("transmission", "gazebo")):
             edits.append(_blank(data, element))
         elif urdf and tag == "mimic" and element.parent is not None:
             a = element.attrs
@@ -504,8 +515,10 @@ def add_arm_model(
     locked_positions: dict[str, float] | None = None,
     packages: dict[str, str] | None = None,
     mesh_cache: Path | None = None,
+    collision: bool = False,
 ) -> ArmModel:
     """Parses an arm's description into ``plant`` (not finalized) and welds its base to W.
+    ``collision``: keep the description's collision shapes that are primitives.
 
     Args:
       plant: the plant (registered with a SceneGraph for the visuals to be loaded).
@@ -533,7 +546,7 @@ def add_arm_model(
     if path.suffix.lower() in (".urdf", ".sdf"):
         # A plant without a SceneGraph ignores geometry: its meshes need no files then.
         visuals = plant.geometry_source_is_registered()
-        prepared = _prepare_text(path, package_map, mesh_cache, visuals)
+        prepared = _prepare_text(path, package_map, mesh_cache, visuals, collision)
         model.meshes = prepared.meshes
         model.warnings.extend(prepared.warnings)
     parser = Parser(plant)

@@ -22,6 +22,7 @@ finite, the command is **zero joint velocity** (hold still), the tick is counted
 status (``fallback_count``) and nothing non-finite ever leaves the controller.
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -36,6 +37,7 @@ from redres.systems.checks import (
     check_positive,
     check_range,
 )
+from redres.systems.collision import CollisionParameters, CollisionRows, CollisionState
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.measures import computed_weight
 from redres.systems.qp_terms import (
@@ -142,6 +144,9 @@ class TaskQpParameters:
     velocity_limit_scale: float = 1.0  # fraction of the model's velocity limits allowed
     active_tolerance: float = 1e-6  # a row within this of its bound is reported active
     solver: OsqpSettings = field(default_factory=OsqpSettings)
+    # Collision avoidance rows (systems.collision), for a diagram with obstacles or
+    # self_collision on.
+    collision: CollisionParameters = field(default_factory=CollisionParameters)
 
     @property
     def control_period(self) -> float:
@@ -168,6 +173,7 @@ class TaskQpParameters:
         check_range(self.velocity_limit_scale, f"{prefix}.velocity_limit_scale", 0.0, 1.0, True)
         check_nonnegative(self.active_tolerance, f"{prefix}.active_tolerance")
         self.solver.validate(f"{prefix}.solver")
+        self.collision.validate(f"{prefix}.collision")
 
 
 #: The entries of the controller's ``status`` output, in order.
@@ -196,7 +202,11 @@ class TaskQp:
     """The controller's QP and its solve, usable without a Drake context (tests,
     benchmarks, scripts): ``solve(state)`` returns ``(qdot [rad/s], status)``."""
 
-    def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
+    def __init__(
+        self, kin: ArmKinematics, params: TaskQpParameters, solver=None, collision: bool = False
+    ) -> None:
+        """``collision``: the states carry a CollisionState; with
+        ``params.collision.enabled``, the QP has its CollisionRows."""
         self._params = params
         self._n = kin.num_joints
         self._dt = params.control_period
@@ -212,6 +222,10 @@ class TaskQp:
             OrientationRow(params.k2, params.b2, params.w2),
             self.limits,
         ]
+        self.collision_rows = None
+        if collision and params.collision.enabled:
+            self.collision_rows = CollisionRows.from_parameters(params.collision)
+            rows.append(self.collision_rows)
         costs = []
         if params.method in (1, 2):
             costs.append(TaskMeasureCost(params.w_alpha, params.w_beta_for, params.formulation))
@@ -287,8 +301,11 @@ class VelocityController(LeafSystem):
         self.DeclareStateOutputPort("commanded_velocity", self._command_index)
         self.DeclareStateOutputPort("status", self._status_index)
 
+    def _task_state(self, context: Context) -> TaskState:
+        return self._state_port.Eval(context)
+
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        state = self._state_port.Eval(context)
+        state = self._task_state(context)
         previous = context.get_discrete_state(self._status_index).GetAtIndex(_S["fallback_count"])
         qdot, status = self._tick.solve(state, previous)
         discrete_state.get_mutable_vector(self._command_index).SetFromVector(qdot)
@@ -310,11 +327,28 @@ class TaskQpController(VelocityController):
     ``task_state``: the ``TaskState`` of the MeasureEvaluator (kinematics, measures and
     gradients, the reference), an abstract value. ``commanded_velocity``: qdot [rad/s]
     (n), held between ticks (zero before the first tick). ``status``: see
-    ``STATUS_NAMES``.
+    ``STATUS_NAMES``. With ``collision``, one more input ``collision_state`` (the
+    ``CollisionState`` of a ``systems.collision.CollisionEvaluator``), which each tick's
+    state carries to the QP's ``CollisionRows``.
     """
 
-    def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
-        super().__init__(TaskQp(kin, params, solver), kin.num_joints, params.control_period)
+    def __init__(
+        self, kin: ArmKinematics, params: TaskQpParameters, solver=None, collision: bool = False
+    ) -> None:
+        super().__init__(
+            TaskQp(kin, params, solver, collision), kin.num_joints, params.control_period
+        )
+        self._collision_port = None
+        if collision:
+            self._collision_port = self.DeclareAbstractInputPort(
+                "collision_state", AbstractValue.Make(CollisionState.empty(kin.num_joints))
+            )
+
+    def _task_state(self, context: Context) -> TaskState:
+        state = self._state_port.Eval(context)
+        if self._collision_port is None:
+            return state
+        return dataclasses.replace(state, collision=self._collision_port.Eval(context))
 
     @property
     def qp(self) -> TaskQp:

@@ -1,0 +1,118 @@
+"""The obstacles and the collision evaluator of a tracing diagram, and the ``collision``
+section of its summary.
+
+Wiring (``AddObstaclesAndCollision``)::
+
+    obstacle_source --geometry_pose--> scene_graph --query--> collision_evaluator
+    obstacle_source --V_WO--> collision_evaluator; arm --position--> collision_evaluator
+    collision_evaluator --collision_state--> task_qp_controller (when it has the rows)
+"""
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from redres.diagrams.config import Config
+from redres.systems.collision import CollisionEvaluator, CollisionPairs
+from redres.systems.obstacles import ObstacleSource
+
+__all__ = ["AddObstaclesAndCollision", "CollisionSummary", "has_collision"]
+
+
+def has_collision(config: Config) -> bool:
+    """Whether the diagram checks distances: obstacles, or self-collision on."""
+    return bool(config.obstacles) or config.controller.collision.self_collision
+
+
+def AddObstaclesAndCollision(builder: DiagramBuilder, config: Config, arm, controller=None):
+    """The obstacles (``config.obstacles``) and the CollisionEvaluator, wired to the arm's
+    ``position``, ``scene_graph`` and (when it has a ``collision_state`` input) the
+    controller. Call before the diagram is built (it sets SceneGraph's collision
+    filters). Returns ``(source, evaluator)``; None when ``has_collision`` is False."""
+    if not has_collision(config):
+        return None
+    params = config.controller.collision
+    scene_graph = arm.scene_graph
+    source = builder.AddNamedSystem(
+        "obstacle_source", ObstacleSource(config.obstacles, scene_graph)
+    )
+    builder.Connect(
+        source.GetOutputPort("geometry_pose"), scene_graph.get_source_pose_port(source.source_id)
+    )
+    frame_E = arm.plant.GetFrameByName(config.arm.end_effector_frame)
+    pairs = CollisionPairs(
+        arm.plant, scene_graph, params, frame_E.body().name(), source.geometry_ids, source.names
+    )
+    evaluator = builder.AddNamedSystem(
+        "collision_evaluator",
+        CollisionEvaluator(
+            arm.plant, pairs, params, arm.kin.position_indices, arm.kin.velocity_indices
+        ),
+    )
+    builder.Connect(arm.position, evaluator.GetInputPort("position"))
+    builder.Connect(scene_graph.get_query_output_port(), evaluator.GetInputPort("query_object"))
+    builder.Connect(source.GetOutputPort("V_WO"), evaluator.GetInputPort("V_WO"))
+    if controller is not None and controller.HasInputPort("collision_state"):
+        builder.Connect(
+            evaluator.GetOutputPort("collision_state"), controller.GetInputPort("collision_state")
+        )
+    return source, evaluator
+
+
+class CollisionSummary:
+    """The ``collision`` section of summary.json, from the logged ``collision`` signal
+    (the CollisionEvaluator's ``log_names`` columns): ``min_distance_m``, ``min_pair``,
+    ``active_rows_max``, ``below_safety_ticks`` (ticks whose closest pair was nearer
+    than the safety distance) and ``per_obstacle`` (each obstacle, ``plate`` and
+    ``self``: ``min_distance_m``, ``min_link``)."""
+
+    def __init__(self, evaluator: CollisionEvaluator, safety_distance: float) -> None:
+        self._labels = evaluator.labels
+        self._names = evaluator.log_names
+        self._groups = evaluator.report_groups
+        self._safety = safety_distance
+        self._min = math.inf
+        self._pair = None
+        self._rows = 0
+        self._below = 0
+        self._per = {g: (math.inf, None) for g in self._groups}
+
+    def _label(self, index: float) -> str | None:
+        return self._labels[int(index)] if index >= 0 else None
+
+    def add(self, collision: np.ndarray) -> None:
+        """A chunk of the logged signal (N, len(log_names))."""
+        if collision.shape[0] == 0:
+            return
+        d = collision[:, 0]
+        self._below += int(np.count_nonzero(d < self._safety))
+        self._rows = max(self._rows, int(np.max(collision[:, 4])))
+        i = int(np.argmin(d))
+        if d[i] < self._min:
+            self._min = float(d[i])
+            self._pair = [self._label(collision[i, 1]), self._label(collision[i, 2])]
+        for g in self._groups:
+            j = self._names.index(f"min_{g}")
+            k = int(np.argmin(collision[:, j]))
+            if collision[k, j] < self._per[g][0]:
+                a, b = self._label(collision[k, j + 1]), self._label(collision[k, j + 2])
+                link = f"{a}, {b}" if g == "self" else (a if b == g else b)
+                self._per[g] = (float(collision[k, j]), link)
+
+    def to_json(self) -> dict:
+        """inf (no pair ever within the influence distance) is written as None."""
+
+        def finite(x):
+            return x if math.isfinite(x) else None
+
+        return {
+            "min_distance_m": finite(self._min),
+            "min_pair": self._pair,
+            "active_rows_max": self._rows,
+            "below_safety_ticks": self._below,
+            "per_obstacle": {
+                g: {"min_distance_m": finite(d), "min_link": link}
+                for g, (d, link) in self._per.items()
+            },
+        }
