@@ -19,7 +19,7 @@ controller:
     enabled: true
     influence_distance: 0.10    # [m]
     safety_distance: 0.02       # [m]
-    gain: 1.0                   # [1/s]
+    gain: 5.0                   # [1/s] (a 0.2 s time constant: it closes in to within 1 mm)
     self_collision: false
 simulation:
   duration: 10.0

@@ -31,7 +31,6 @@ publishes a ``CollisionState``: each pair's distance, its row's gradient
 ``0 qdot + nu_c >= -inf``, trivially satisfied.
 """
 
-
 import math
 from collections import deque
 from collections.abc import Sequence

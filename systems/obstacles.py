@@ -15,7 +15,6 @@ frames and the ``V_WO`` input of ``systems.collision.CollisionEvaluator`` is an 
 source.
 """
 
-
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 

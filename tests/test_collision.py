@@ -309,3 +309,32 @@ def test_duplicate_obstacle_names():
 def test_bad_collision_parameters(fields, message):
     with pytest.raises(ValueError, match=message):
         CollisionParameters(**fields).validate()
+
+
+# ------------------------------------------------------------ the closed loop
+def test_closed_loop_the_ball_reaches_the_elbow_unless_the_rows_keep_it_away():
+    """models/obstacle_demo.yaml for 3 s (the ball's lowest point at 1.05 s): rows off,
+    the ball overlaps the elbow; rows on, the distance stays above the safety distance
+    (to 1 mm) while the tool traces the curve (feed-forward), eta0 and the cone kept,
+    no fallback."""
+    from redres.diagrams.config import load_config
+    from redres.diagrams.tracing import simulate
+    from redres.models import model_path
+
+    summaries = {}
+    for enabled in (False, True):
+        config = load_config(model_path("obstacle_demo.yaml"))
+        config.simulation.duration = 3.0
+        config.controller.collision.enabled = enabled
+        summaries[enabled] = simulate(config).summary
+    off, on = summaries[False].collision, summaries[True].collision
+    assert off["min_distance_m"] < -0.02
+    assert off["per_obstacle"]["ball"]["min_link"] == "l_elbow_flex_link"
+    assert off["below_safety_ticks"] > 0
+    safety = config.controller.collision.safety_distance
+    assert on["min_distance_m"] > safety - 1e-3
+    assert on["active_rows_max"] >= 1 and on["below_safety_ticks"] < 10
+    s = summaries[True]
+    assert s.tracking_error_after_settle_m.rms < 1e-3
+    assert s.solver.fallback_ticks == 0
+    assert s.eta0.min > config.controller.b0 and s.eta2.min > config.controller.b2
