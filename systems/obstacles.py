@@ -162,6 +162,8 @@ class ObstacleSource(LeafSystem):
             )
             for o in obstacles
         ]  # fmt: skip
+        # The rest poses, computed once (a tick reads them through obstacle_poses).
+        self._rest = [o.X_WO0 for o in self._obstacles]
         self.source_id = None
         self._frame_ids = []
         self.geometry_ids: list[GeometryId] = []
@@ -198,11 +200,22 @@ class ObstacleSource(LeafSystem):
     def names(self) -> list[str]:
         return [o.name for o in self._obstacles]
 
+    def _poses(self, t: float) -> tuple[list[RigidTransform], list[SpatialVelocity]]:
+        poses, velocities = [], []
+        for X_WO0, obstacle in zip(self._rest, self._obstacles, strict=True):
+            if obstacle.motion.moving:
+                X_WO, V_WO = plate_pose(t, X_WO0, obstacle.motion)
+            else:
+                X_WO, V_WO = X_WO0, SpatialVelocity.Zero()
+            poses.append(X_WO)
+            velocities.append(V_WO)
+        return poses, velocities
+
     def _calc_pose(self, context: Context, output: AbstractValue) -> None:
-        output.set_value(obstacle_poses(context.get_time(), self._obstacles)[0])
+        output.set_value(self._poses(context.get_time())[0])
 
     def _calc_velocity(self, context: Context, output: AbstractValue) -> None:
-        output.set_value(obstacle_poses(context.get_time(), self._obstacles)[1])
+        output.set_value(self._poses(context.get_time())[1])
 
     def _calc_geometry(self, context: Context, output: AbstractValue) -> None:
         poses = FramePoseVector()
