@@ -5,6 +5,7 @@ Wiring (``AddObstaclesAndCollision``)::
 
     obstacle_source --geometry_pose--> scene_graph --query--> collision_evaluator
     obstacle_source --V_WO--> collision_evaluator; arm --position--> collision_evaluator
+    plate_motion --V_WP--> collision_evaluator (controller.collision.plate)
     collision_evaluator --collision_state--> task_qp_controller (when it has the rows)
 """
 
@@ -21,17 +22,21 @@ __all__ = ["AddObstaclesAndCollision", "CollisionSummary", "has_collision"]
 
 
 def has_collision(config: Config) -> bool:
-    """Whether the diagram checks distances: obstacles, or self-collision on."""
-    return bool(config.obstacles) or config.controller.collision.self_collision
+    """Whether the diagram checks distances: obstacles, self-collision or the plate."""
+    c = config.controller.collision
+    return bool(config.obstacles) or c.self_collision or c.plate
 
 
-def AddObstaclesAndCollision(builder: DiagramBuilder, config: Config, arm, controller=None):
-    """The obstacles (``config.obstacles``) and the CollisionEvaluator, wired to the arm's
-    ``position``, ``scene_graph`` and (when it has a ``collision_state`` input) the
-    controller. Call before the diagram is built (it sets SceneGraph's collision
-    filters). Returns ``(source, evaluator)``; None when ``has_collision`` is False."""
-    if not has_collision(config):
-        return None
+def AddObstaclesAndCollision(
+    builder: DiagramBuilder, config: Config, arm, kin, controller=None, plate=None
+) -> CollisionEvaluator:
+    """The obstacles (``config.obstacles``, ``obstacle_source``) and the
+    ``collision_evaluator``, wired to the arm's ``position`` and ``scene_graph`` (``arm``:
+    the builders' ``ArmPorts``, its plant holding the collision shapes), to the
+    controller when it has a ``collision_state`` input, and to ``plate`` (the
+    ``PlateMotion``: its box a proximity geometry, its ``V_WP``) with
+    ``controller.collision.plate``. ``kin``: the arm's kinematics (its joints' indices).
+    Call before the diagram is built: it sets SceneGraph's collision filters."""
     params = config.controller.collision
     scene_graph = arm.scene_graph
     source = builder.AddNamedSystem(
@@ -40,24 +45,28 @@ def AddObstaclesAndCollision(builder: DiagramBuilder, config: Config, arm, contr
     builder.Connect(
         source.GetOutputPort("geometry_pose"), scene_graph.get_source_pose_port(source.source_id)
     )
+    plate_ids = []
+    if params.plate and plate is not None and plate.geometry_id is not None:
+        plate_ids.append(plate.geometry_id)
     frame_E = arm.plant.GetFrameByName(config.arm.end_effector_frame)
     pairs = CollisionPairs(
-        arm.plant, scene_graph, params, frame_E.body().name(), source.geometry_ids, source.names
-    )
+        arm.plant, scene_graph, params, frame_E.body().name(), source.geometry_ids,
+        source.names, plate_ids,
+    )  # fmt: skip
     evaluator = builder.AddNamedSystem(
         "collision_evaluator",
-        CollisionEvaluator(
-            arm.plant, pairs, params, arm.kin.position_indices, arm.kin.velocity_indices
-        ),
+        CollisionEvaluator(arm.plant, pairs, params, kin.position_indices, kin.velocity_indices),
     )
     builder.Connect(arm.position, evaluator.GetInputPort("position"))
     builder.Connect(scene_graph.get_query_output_port(), evaluator.GetInputPort("query_object"))
     builder.Connect(source.GetOutputPort("V_WO"), evaluator.GetInputPort("V_WO"))
+    if plate_ids:
+        builder.Connect(plate.GetOutputPort("V_WP"), evaluator.GetInputPort("V_WP"))
     if controller is not None and controller.HasInputPort("collision_state"):
         builder.Connect(
             evaluator.GetOutputPort("collision_state"), controller.GetInputPort("collision_state")
         )
-    return source, evaluator
+    return evaluator
 
 
 class CollisionSummary:

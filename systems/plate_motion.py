@@ -16,6 +16,7 @@ Any other source of a plate pose (a perception pipeline, say) can drive the refe
 the same way.
 """
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -27,6 +28,7 @@ from pydrake.geometry import (
     GeometryFrame,
     GeometryInstance,
     MakePhongIllustrationProperties,
+    ProximityProperties,
     SceneGraph,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -87,7 +89,9 @@ class PlateMotion(LeafSystem):
         - V_WP
         - geometry_pose
 
-    ``X_WP`` (RigidTransform) and ``V_WP`` (SpatialVelocity, in W) for the reference;
+    A plate at rest (``motion.moving`` False) is a constant source: its rest pose and a
+    zero velocity at every time. ``X_WP`` (RigidTransform) and ``V_WP`` (SpatialVelocity,
+    in W) for the reference;
     ``geometry_pose`` (FramePoseVector) for ``scene_graph``'s source port of this
     system (``source_id``), where the constructor registered the plate's box (its top
     face the plate's x-y plane) on a frame named "plate".
@@ -99,12 +103,18 @@ class PlateMotion(LeafSystem):
         motion: PlateMotionParameters,
         scene_graph: SceneGraph | None = None,
         size=(0.4, 0.4, 0.01),
+        proximity: bool = False,
     ) -> None:
+        """``proximity``: the box has the proximity role too (``geometry_id``), for the
+        distances of ``systems.collision``."""
         super().__init__()
         self._X_WP0 = RigidTransform(X_WP0)
-        self._motion = motion
+        self._motion = copy.deepcopy(motion)  # the caller's object may change later
+        # At rest, the pose is the rest pose and the velocity zero, at every time.
+        self._at_rest = None if self._motion.moving else plate_pose(0.0, X_WP0, self._motion)
         self._frame_id = None
         self.source_id = None
+        self.geometry_id = None
         if scene_graph is not None:
             self.source_id = scene_graph.RegisterSource("plate_motion")
             self._frame_id = scene_graph.RegisterFrame(self.source_id, GeometryFrame(PLATE_FRAME))
@@ -113,7 +123,9 @@ class PlateMotion(LeafSystem):
             box.set_illustration_properties(
                 MakePhongIllustrationProperties(np.array([0.80, 0.75, 0.62, 1.0]))
             )
-            scene_graph.RegisterGeometry(self.source_id, self._frame_id, box)
+            if proximity:
+                box.set_proximity_properties(ProximityProperties())
+            self.geometry_id = scene_graph.RegisterGeometry(self.source_id, self._frame_id, box)
         self.DeclareAbstractOutputPort(
             "X_WP", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose
         )
@@ -124,11 +136,21 @@ class PlateMotion(LeafSystem):
             "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_geometry
         )
 
+    @property
+    def rest_pose(self) -> RigidTransform:
+        """``X_WP0``: the plate's pose at rest (the centre of its motion)."""
+        return RigidTransform(self._X_WP0)
+
+    def _pose(self, context: Context) -> tuple[RigidTransform, SpatialVelocity]:
+        if self._at_rest is not None:
+            return self._at_rest
+        return plate_pose(context.get_time(), self._X_WP0, self._motion)
+
     def _calc_pose(self, context: Context, output: AbstractValue) -> None:
-        output.set_value(plate_pose(context.get_time(), self._X_WP0, self._motion)[0])
+        output.set_value(self._pose(context)[0])
 
     def _calc_velocity(self, context: Context, output: AbstractValue) -> None:
-        output.set_value(plate_pose(context.get_time(), self._X_WP0, self._motion)[1])
+        output.set_value(self._pose(context)[1])
 
     def _calc_geometry(self, context: Context, output: AbstractValue) -> None:
         poses = FramePoseVector()
