@@ -15,16 +15,36 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from redres.diagrams.config import Config
-from redres.systems.collision import CollisionEvaluator, CollisionPairs
+from redres.systems.collision import (
+    CollisionEvaluator,
+    CollisionPairs,
+    collision_log_names,
+    collision_report_groups,
+)
 from redres.systems.obstacles import ObstacleSource
 
-__all__ = ["AddObstaclesAndCollision", "CollisionSummary", "has_collision"]
+__all__ = [
+    "AddObstaclesAndCollision",
+    "CollisionSummary",
+    "has_collision",
+    "log_names",
+]
 
 
 def has_collision(config: Config) -> bool:
     """Whether the diagram checks distances: obstacles, self-collision or the plate."""
     c = config.controller.collision
     return bool(config.obstacles) or c.self_collision or c.plate
+
+
+def log_names(config: Config) -> list[str] | None:
+    """The columns of the ``collision`` signal a diagram of ``config`` logs (its
+    ``collision_evaluator``'s ``log_names``); None when it has none."""
+    if not has_collision(config):
+        return None
+    c = config.controller.collision
+    names = [o.name for o in config.obstacles]
+    return collision_log_names(collision_report_groups(names, c.plate, c.self_collision))
 
 
 def AddObstaclesAndCollision(

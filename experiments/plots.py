@@ -149,3 +149,32 @@ def plot_ratios(runs, path: str | Path, title: str = "Transmission ratios") -> P
             ("cos_phi", "cos(phi) [1]", 1.0),
         ],
     )
+
+
+def plot_collision(logs, config, path: str | Path, title: str = "Collision distances") -> Path:
+    """The closest checked pair's signed distance [mm] against time [s], and each
+    obstacle's (``plate``, ``self``) closest pair, against the safety distance; no line
+    where nothing is within the influence distance."""
+    c = config.controller.collision
+    columns = logs.columns["collision"]
+    data = logs["collision"]
+    fig, ax = plt.subplots(1, 1, figsize=(8.0, 4.0))
+    # After the five entries of COLLISION_LOG_NAMES: min_<group>, min_<group>_a, _b.
+    groups = [columns[j][4:] for j in range(5, len(columns), 3)]
+    for i, g in enumerate(groups):
+        d = data[:, columns.index(f"min_{g}")]
+        ax.plot(logs.time, 1e3 * np.where(np.isfinite(d), d, np.nan), lw=1.0,
+                color=_COLORS[i % len(_COLORS)], label=g)  # fmt: skip
+    ax.axhline(1e3 * c.safety_distance, color="r", ls="--", lw=1.0,
+               label=f"safety distance {1e3 * c.safety_distance:g} mm")  # fmt: skip
+    ax.axhline(0.0, color="k", lw=0.8)
+    if logs.time.size:
+        ax.set_xlim(logs.time[0], logs.time[-1])
+    state = "on" if c.enabled else "off (monitored only)"
+    ax.set_title(f"{title}: rows {state}; influence distance {1e3 * c.influence_distance:g} mm")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("signed distance [mm]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path)

@@ -23,6 +23,7 @@ from redres.diagrams.arm import LoadedArm, load_arm
 from redres.diagrams.builders import column_names
 from redres.diagrams.config import Config, dump_config
 from redres.diagrams.logs import LogChunk, NpzLogWriter, RunLogs
+from redres.diagrams.obstacles import log_names as collision_log_names
 from redres.diagrams.run import TracingRun, simulate
 from redres.diagrams.scenario import Scenario, resolve_scenario
 from redres.experiments.outputs import (
@@ -31,7 +32,12 @@ from redres.experiments.outputs import (
     check_free_space,
     write_json,
 )
-from redres.experiments.plots import plot_constraints, plot_ratios, plot_tool_path
+from redres.experiments.plots import (
+    plot_collision,
+    plot_constraints,
+    plot_ratios,
+    plot_tool_path,
+)
 
 __all__ = [
     "DecimatedLogSink",
@@ -169,7 +175,8 @@ def estimate_output_bytes(
     """A generous estimate of what a run writes [bytes]: the raw log parts and the
     compressed logs.npz (at most as large) at the control rate, and the recording of
     ``drawn_bodies`` bodies whose mesh files hold ``mesh_bytes``."""
-    columns = sum(len(c) for c in column_names(num_joints).values()) + 1
+    columns = sum(len(c) for c in column_names(num_joints, collision_log_names(config)).values())
+    columns += 1
     samples = config.simulation.duration * config.controller.control_rate + 1
     total = 2.0 * samples * columns * 8
     if record:
@@ -181,11 +188,14 @@ def estimate_output_bytes(
 
 def write_plots(logs: RunLogs, config: Config, out: Path) -> list[Path]:
     runs = [(f"method {config.controller.method}", logs, config)]
-    return [
+    paths = [
         plot_tool_path(runs, out / "tool_path.png"),
         plot_constraints(runs, out / "constraints.png"),
         plot_ratios(runs, out / "ratios.png"),
     ]
+    if "collision" in logs.columns:
+        paths.append(plot_collision(logs, config, out / "collision.png"))
+    return paths
 
 
 def run_trace(
@@ -209,7 +219,7 @@ def run_trace(
         from pydrake.geometry import Meshcat, MeshcatParams
 
         meshcat = Meshcat(MeshcatParams(host="localhost"))
-    columns = column_names(n)
+    columns = column_names(n, collision_log_names(config))
     try:
         writer = NpzLogWriter(out / "logs.npz", columns, dump_config(config))
     except OSError as e:

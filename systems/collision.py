@@ -298,6 +298,8 @@ class CollisionPairs:
             gid: _bounding_radius(inspector.GetShape(gid)) for gid in geometries
         }
         self.obstacle_names = list(obstacle_names)
+        self._plate = params.plate and bool(plate_ids)
+        self._self = params.self_collision
         self.labels = sorted({g.label for g in geometries.values()})
 
     @staticmethod
@@ -328,10 +330,11 @@ class CollisionPairs:
 
     @property
     def report_groups(self) -> list[str]:
-        """The groups with at least one checked pair, obstacles first."""
-        present = set(self._groups.values())
-        names = [n for n in self.obstacle_names if n in present]
-        return names + [g for g in ("plate", "self") if g in present]
+        """The groups reported: every obstacle, then "plate" (``params.plate``, with a
+        plate geometry) and "self" (``params.self_collision``) -- from the parameters
+        alone, so that a run's log columns are known before its diagram is built
+        (``collision_log_names``)."""
+        return collision_report_groups(self.obstacle_names, self._plate, self._self)
 
 
 def _bounding_radius(shape) -> float:
@@ -350,6 +353,19 @@ def _bounding_radius(shape) -> float:
 
 def _frame_pose(inspector, gid: GeometryId) -> RigidTransform:
     return inspector.GetPoseInFrame(gid)
+
+
+def collision_report_groups(obstacle_names, plate: bool, self_collision: bool) -> list[str]:
+    """The report groups: the obstacles' names, then "plate" and "self" when checked."""
+    return list(obstacle_names) + ["plate"] * bool(plate) + ["self"] * bool(self_collision)
+
+
+def collision_log_names(groups: Sequence[str]) -> list[str]:
+    """The CollisionEvaluator's ``collision`` output entries for these report groups."""
+    names = list(COLLISION_LOG_NAMES)
+    for g in groups:
+        names += [f"min_{g}", f"min_{g}_a", f"min_{g}_b"]
+    return names
 
 
 #: The entries of the CollisionEvaluator's ``collision`` output, before one minimum
@@ -413,9 +429,7 @@ class CollisionEvaluator(LeafSystem):
         self.labels = pairs.labels
         self._label_index = {name: i for i, name in enumerate(self.labels)}
         self.report_groups = pairs.report_groups
-        self.log_names = list(COLLISION_LOG_NAMES)
-        for g in self.report_groups:
-            self.log_names += [f"min_{g}", f"min_{g}_a", f"min_{g}_b"]
+        self.log_names = collision_log_names(self.report_groups)
         self._group_index = {
             g: len(COLLISION_LOG_NAMES) + 3 * i for i, g in enumerate(self.report_groups)
         }
