@@ -14,18 +14,20 @@ import math
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
-from redres.diagrams.config import Config
+from redres.diagrams.config import Config, ConfigError
+from redres.diagrams.drawing import reference_polyline
 from redres.systems.collision import (
     CollisionEvaluator,
     CollisionPairs,
     collision_log_names,
     collision_report_groups,
 )
-from redres.systems.obstacles import ObstacleSource
+from redres.systems.obstacles import ObstacleSource, point_distances
 
 __all__ = [
     "AddObstaclesAndCollision",
     "CollisionSummary",
+    "check_obstacles_clear_of_curve",
     "has_collision",
     "log_names",
 ]
@@ -35,6 +37,25 @@ def has_collision(config: Config) -> bool:
     """Whether the diagram checks distances: obstacles, self-collision or the plate."""
     c = config.controller.collision
     return bool(config.obstacles) or c.self_collision or c.plate
+
+
+def check_obstacles_clear_of_curve(config: Config, source: str = "configuration") -> None:
+    """Raises ConfigError when an obstacle at its rest pose overlaps the reference curve
+    on the plate at rest (the tool's contact points): the rows and the tracking would
+    then conflict for good."""
+    if not config.obstacles:
+        return
+    points = reference_polyline(config, 500)
+    for i, obstacle in enumerate(config.obstacles):
+        d = point_distances(obstacle, obstacle.X_WO0, points)
+        k = int(np.argmin(d))
+        if d[k] < 0.0:
+            p = ", ".join(f"{v:.3f}" for v in points[:, k])
+            raise ConfigError(
+                f"{source}: obstacles[{i}].xyz = {list(obstacle.xyz)}: the {obstacle.shape} "
+                f"{obstacle.name!r} overlaps the reference curve on the plate (at [{p}] m, "
+                f"{-d[k]:.3f} m deep); move it off the curve"
+            )
 
 
 def log_names(config: Config) -> list[str] | None:

@@ -22,6 +22,7 @@ import numpy as np
 
 from redres.diagrams.arm import LoadedArm, load_arm, start_posture, with_start_posture
 from redres.diagrams.config import Config, validate_config
+from redres.diagrams.obstacles import check_obstacles_clear_of_curve
 from redres.models.descriptions import ArmModel
 from redres.systems.kinematics import ArmKinematics
 
@@ -62,6 +63,7 @@ def resolve_scenario(config: Config | Scenario, source: str = "configuration") -
     if isinstance(config, Scenario):
         return config
     validate_config(config, source)
+    check_obstacles_clear_of_curve(config, source)
     config = copy.deepcopy(config)
     arm = load_arm(config.arm)
     q0 = np.asarray(start_posture(config, arm.kin), dtype=float).copy()

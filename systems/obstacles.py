@@ -45,6 +45,7 @@ __all__ = [
     "ObstacleParameters",
     "ObstacleSource",
     "obstacle_poses",
+    "point_distances",
     "validate_obstacles",
 ]
 
@@ -117,6 +118,22 @@ def validate_obstacles(obstacles: Sequence[ObstacleParameters], prefix: str = "o
                 "obstacles' names"
             )
         seen.add(obstacle.name)
+
+
+def point_distances(obstacle: ObstacleParameters, X_WO: RigidTransform, p_W: np.ndarray):
+    """Signed distances [m] (N,) of the points ``p_W`` (3, N) [m] to the obstacle's
+    shape at pose ``X_WO`` (negative inside)."""
+    p_O = X_WO.inverse().multiply(np.asarray(p_W, float).reshape(3, -1))
+    if obstacle.shape == "sphere":
+        return np.linalg.norm(p_O, axis=0) - obstacle.size[0]
+    if obstacle.shape == "box":
+        half = 0.5 * np.asarray(obstacle.size, float)[:, None]
+        q = np.abs(p_O) - half
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=0)
+        return outside + np.minimum(np.max(q, axis=0), 0.0)
+    radius, length = obstacle.size
+    q = np.vstack((np.hypot(p_O[0], p_O[1]) - radius, np.abs(p_O[2]) - 0.5 * length))
+    return np.linalg.norm(np.maximum(q, 0.0), axis=0) + np.minimum(np.max(q, axis=0), 0.0)
 
 
 def obstacle_poses(

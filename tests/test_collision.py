@@ -338,3 +338,137 @@ def test_closed_loop_the_ball_reaches_the_elbow_unless_the_rows_keep_it_away():
     assert s.tracking_error_after_settle_m.rms < 1e-3
     assert s.solver.fallback_ticks == 0
     assert s.eta0.min > config.controller.b0 and s.eta2.min > config.controller.b2
+
+
+def test_self_pair_gradients_against_central_differences():
+    """The self pairs (two joints apart too) near the default posture: n^T (J_A - J_B)
+    against central differences. Drake's cylinder-cylinder distances come from GJK: they
+    wobble by ~1e-7 m as the pair turns in W, 1e-3 m/rad at h = 1e-4 rad (measured), so
+    the tolerance is 2.5e-3 m/rad where the gradients are 0.02 to 0.07 m/rad."""
+    rng = np.random.default_rng(7)
+    params = CollisionParameters(
+        self_collision=True, adjacent_links=1, influence_distance=0.1, safety_distance=0.01
+    )
+    diagram, evaluator, _, scene_graph = _scene(_pr2, [], params, "l_gripper_tool_frame")
+    context = diagram.CreateDefaultContext()
+    checked = 0
+    for _ in range(4):
+        q = np.array([0.3, 0.3, 0.0, -1.2, 0.0, -0.8, 0.0]) + rng.uniform(-0.2, 0.2, 7)
+        diagram.GetInputPort("q").FixValue(context, q)
+        state = evaluator.GetOutputPort("collision_state").Eval(
+            evaluator.GetMyContextFromRoot(context)
+        )
+        for i in range(state.num_pairs):
+            assert state.groups[i] == "self"
+            h = 1e-4
+            fd = np.array([
+                (_pair_distance(diagram, scene_graph, context, q + h * e, *state.ids[i])
+                 - _pair_distance(diagram, scene_graph, context, q - h * e, *state.ids[i]))
+                / (2 * h)
+                for e in np.eye(7)
+            ])  # fmt: skip
+            np.testing.assert_allclose(state.gradient[i], fd, atol=2.5e-3)
+            assert np.max(np.abs(fd)) > 0.01
+            checked += 1
+        diagram.GetInputPort("q").FixValue(context, q)
+    assert checked >= 8
+
+
+def test_self_collision_rows_stop_the_elbow_folding():
+    """At the default posture the upper arm and forearm are 22 mm apart: pulled to fold
+    the elbow at 5 rad/s, the QP folds it only as fast as their damper allows."""
+    params = CollisionParameters(
+        self_collision=True, adjacent_links=1, influence_distance=0.1, safety_distance=0.01,
+        gain=2.0,
+    )  # fmt: skip
+    diagram, evaluator, _, _ = _scene(_pr2, [], params, "l_gripper_tool_frame")
+    context = diagram.CreateDefaultContext()
+    q = np.array([0.3, 0.3, 0.0, -1.2, 0.0, -0.8, 0.0])
+    diagram.GetInputPort("q").FixValue(context, q)
+    state = evaluator.GetOutputPort("collision_state").Eval(evaluator.GetMyContextFromRoot(context))
+    i = state.names.index(("l_upper_arm_roll_link", "l_forearm_roll_link"))
+    g, d = state.gradient[i], state.distance[i]
+    assert g[3] > 0.02  # folding the elbow (q3 down) brings them closer
+
+    class Fold:  # c^T qdot, c = 10 e_3: qdot_3 = -5 rad/s alone
+        def linear_term(self, state):
+            c = np.zeros(7)
+            c[3] = 10.0
+            return c
+
+    qp = StackedQp(7, [CollisionRows.from_parameters(params)], 1.0, [Fold()])
+    qp.update(SimpleNamespace(q=q, collision=state), 0.005)
+    solution = qp.solve(np.zeros(qp.num_vars))
+    assert solution.success
+    qdot = solution.x[:7]
+    lower = -params.gain * (d - params.safety_distance)
+    assert g @ qdot >= lower - 1e-4 * abs(lower)
+    assert -5.0 < qdot[3] < -0.5 * abs(lower) / g[3]
+
+
+@pytest.mark.parametrize("shape, size", [("sphere", [0.05]), ("box", [0.1, 0.06, 0.04]),
+                                         ("cylinder", [0.04, 0.12])])  # fmt: skip
+def test_point_distances_against_drake(shape, size):
+    from pydrake.geometry import GeometryInstance
+
+    rng = np.random.default_rng(3)
+    obstacle = ObstacleParameters("o", shape, size, [0.1, 0.2, 0.3], [0.3, -0.2, 0.5])
+    points = rng.uniform(-0.15, 0.15, (3, 100)) + np.array([[0.1], [0.2], [0.3]])
+    builder = DiagramBuilder()
+    scene_graph = builder.AddSystem(SceneGraph())
+    source = scene_graph.RegisterSource("test")
+    gid = scene_graph.RegisterAnchoredGeometry(
+        source, GeometryInstance(obstacle.X_WO0, obstacle.geometry(), "o")
+    )
+    scene_graph.AssignRole(source, gid, ProximityProperties())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+    expected = [query.ComputeSignedDistanceToPoint(p, 1.0)[0].distance for p in points.T]
+    from redres.systems.obstacles import point_distances
+
+    np.testing.assert_allclose(point_distances(obstacle, obstacle.X_WO0, points), expected,
+                               atol=1e-12)  # fmt: skip
+
+
+def test_plate_pairs_leave_the_gripper_out():
+    """controller.collision.plate: the arm's links against the plate's box, the
+    gripper (the end effector's body and its welds) excluded."""
+    from redres.diagrams.builders import BuildTracingDiagram
+    from redres.diagrams.config import load_config
+    from redres.models import model_path
+
+    config = load_config(model_path("obstacle_demo.yaml"))
+    config.controller.collision.plate = True
+    built = BuildTracingDiagram(config)
+    evaluator = built.diagram.GetSubsystemByName("collision_evaluator")
+    context = built.diagram.CreateDefaultContext()
+    state = evaluator.GetOutputPort("collision_state").Eval(evaluator.GetMyContextFromRoot(context))
+    plate = [names for names, g in zip(state.names, state.groups, strict=True) if g == "plate"]
+    assert plate  # the forearm is 31 mm above the plate at the start
+    gripper = {"l_gripper_palm_link", "l_wrist_roll_link", "l_gripper_tool_frame"}
+    assert not any(gripper & set(names) for names in plate)
+    assert evaluator.log_names[-3:] == ["min_plate", "min_plate_a", "min_plate_b"]
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("obstacles: [{name: b, size: [-0.04]}]", "obstacles[0].size[0] (radius [m]) = -0.04"),
+        ("controller: {collision: {safety_distance: 0.1}}",
+         "controller.collision.safety_distance = 0.1: must be < influence_distance"),
+        ("obstacles: [{name: b, size: [0.03], xyz: [0.690718, 0.25, 0.65]}]",
+         "obstacles[0].xyz = [0.690718, 0.25, 0.65]: the sphere 'b' overlaps the reference"),
+    ],
+)  # fmt: skip
+def test_bad_collision_config_exits_2_with_one_line_and_writes_nothing(text, message, tmp_path):
+    from helpers import redres
+
+    f = tmp_path / "bad.yaml"
+    f.write_text(text + "\n")
+    out = tmp_path / "o"
+    proc = redres("trace", "--config", f, "--out", out)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], proc.stderr
+    assert not out.exists()
