@@ -433,6 +433,16 @@ class CollisionEvaluator(LeafSystem):
         self._group_index = {
             g: len(COLLISION_LOG_NAMES) + 3 * i for i, g in enumerate(self.report_groups)
         }
+        # What a tick with no pair within reach publishes (read only, shared by every
+        # Context: a value, not a state).
+        self._nothing = CollisionState.empty(n)
+        for array in (self._nothing.distance, self._nothing.gradient, self._nothing.velocity):
+            array.flags.writeable = False
+        self._nothing_log = np.full(len(self.log_names), -1.0)
+        self._nothing_log[0] = np.inf
+        self._nothing_log[3:5] = 0.0
+        for j in self._group_index.values():
+            self._nothing_log[j] = np.inf
         self._position_port = self.DeclareVectorInputPort("position", n)
         self._query_port = self.DeclareAbstractInputPort(
             "query_object", AbstractValue.Make(QueryObject())
@@ -458,7 +468,7 @@ class CollisionEvaluator(LeafSystem):
     def _calc_state(self, context: Context, output: AbstractValue) -> None:
         q = self._position_port.Eval(context)
         n = self.num_joints
-        if not np.all(np.isfinite(q)):
+        if not math.isfinite(q @ q):
             output.set_value(CollisionState.empty(n, valid=False))
             return
         query = self._query_port.Eval(context)
@@ -479,7 +489,7 @@ class CollisionEvaluator(LeafSystem):
             if pair.distance <= self._influence and math.isfinite(pair.distance):
                 found.append((pair.distance, group_of(a, b), pair))
         if not found:
-            output.set_value(CollisionState.empty(n))
+            output.set_value(self._nothing)
             return
         found.sort(key=lambda item: item[0])
         plant = self._plant
@@ -536,12 +546,12 @@ class CollisionEvaluator(LeafSystem):
 
     def _calc_log(self, context: Context, output: BasicVector) -> None:
         state: CollisionState = self._state_port.Eval(context)
-        v = np.full(len(self.log_names), -1.0)
-        v[0] = np.inf
+        if not state.num_pairs:
+            output.SetFromVector(self._nothing_log)
+            return
+        v = self._nothing_log.copy()
         v[3] = state.num_pairs
         v[4] = min(state.num_pairs, self._max_rows)
-        for j in self._group_index.values():
-            v[j] = np.inf
         labels = self._label_index
         # Closest first: each group's first pair is its closest.
         for i, (d, g) in enumerate(zip(state.distance, state.groups, strict=True)):
