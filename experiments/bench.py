@@ -563,6 +563,9 @@ def run_bench(out: Path, quick: bool) -> dict:
     }
     data["osqp_settings"] = osqp_settings(20 if quick else 60, 3 if quick else 6)
     data["simulation"] = simulation_benchmarks(quick, jobs=2)
+    from redres.experiments.collision_bench import collision_benchmarks
+
+    data["collision"] = collision_benchmarks(20 if quick else 40, 4 if quick else 8)
     data["bench_wall_s"] = time.perf_counter() - started
     write_json(out / "bench.json", data)
     atomic_write_text(out / "bench.md", benchmarks_markdown(data))
@@ -683,6 +686,10 @@ def bench_table(data: dict) -> str:
             f"| full comparison, 3 methods x {c['simulated_s_each']:g} s, {c['jobs']} jobs: "
             f"wall [s] | {c['wall_s']:.1f} |"
         )
+    if "collision" in data:
+        from redres.experiments.collision_bench import collision_table
+
+        lines += collision_table(data["collision"])
     return "\n".join(lines) + "\n"
 
 

@@ -127,9 +127,10 @@ class CollisionState:
 
     Attributes:
       distance: signed distances d [m] (k,).
-      gradient: ``n^T (J_WCa - J_WCb)`` [m/rad] (k, n): d' = gradient qdot + velocity.
-      velocity: ``n^T (u_WCa - u_WCb)`` [m/s] (k,): what the obstacles' (or the plate's)
-        own motion adds to d'.
+      gradient: ``n^T (J_WCa - J_WCb)`` [m/rad] (r, n), for the r = min(k, max_rows)
+        closest pairs (those that get a row): d' = gradient qdot + velocity.
+      velocity: ``n^T (u_WCa - u_WCb)`` [m/s] (r,): what the obstacles' (or the
+        plate's) own motion adds to d'.
       names: (A, B) per pair: link, obstacle or "plate" names.
       groups: per pair, what it is reported under: the obstacle's name, "plate" or "self".
       p_WCa, p_WCb: the witness points in W [m] (k, 3).
@@ -443,6 +444,28 @@ class CollisionEvaluator(LeafSystem):
         self._nothing_log[3:5] = 0.0
         for j in self._group_index.values():
             self._nothing_log[j] = np.inf
+        self._v_identity = bool(
+            self._v_index.size == plant.num_velocities()
+            and np.array_equal(self._v_index, np.arange(plant.num_velocities()))
+        )
+        # Per geometry: its body's frame and pose in it as (R_BG, p_BG) (arm), and F's
+        # origin in G (obstacles, plate).
+        self._X_BG = {
+            gid: (g.X_BG.rotation().matrix(), np.asarray(g.X_BG.translation()))
+            for gid, g in pairs.geometries.items()
+            if g.kind == "arm"
+        }
+        self._world_frame = plant.world_frame()
+        self._body_frames = {
+            gid: plant.get_body(BodyIndex(g.body)).body_frame()
+            for gid, g in pairs.geometries.items()
+            if g.kind == "arm"
+        }
+        self._p_GFo = {
+            gid: g.X_BG.inverse().translation()
+            for gid, g in pairs.geometries.items()
+            if g.kind in ("obstacle", "plate")
+        }
         self._position_port = self.DeclareVectorInputPort("position", n)
         self._query_port = self.DeclareAbstractInputPort(
             "query_object", AbstractValue.Make(QueryObject())
@@ -498,45 +521,59 @@ class CollisionEvaluator(LeafSystem):
         q_full[self._q_index] = q
         plant.SetPositions(plant_context, q_full)
         k = len(found)
+        r = min(k, self._max_rows)  # the pairs that get a row: their gradients
         distance = np.empty(k)
-        gradient = np.zeros((k, n))
-        velocity = np.zeros(k)
+        gradient = np.zeros((r, n))
+        velocity = np.zeros(r)
         p_WCa = np.empty((k, 3))
         p_WCb = np.empty((k, 3))
         names, groups, ids = [], [], []
         geometries = self._pairs.geometries
+        frames = self._body_frames
+        world = self._world_frame
+        kV = JacobianWrtVariable.kV
+        # None: the plant's velocities are the arm's, in order (no column to pick).
+        v_index = None if self._v_identity else self._v_index
         V_WO = None
         if self._num_obstacles and self._obstacle_port.HasValue(context):
             V_WO = self._obstacle_port.Eval(context)
         V_WP = self._plate_port.Eval(context) if self._plate_port.HasValue(context) else None
         for i, (d, g, pair) in enumerate(found):
-            nhat = np.asarray(pair.nhat_BA_W)
             distance[i] = d
             a, b = geometries[pair.id_A], geometries[pair.id_B]
+            row = i < r
+            nhat = np.asarray(pair.nhat_BA_W) if row else None
             for sign, geometry, gid, p_GC, p_WC in (
                 (1.0, a, pair.id_A, pair.p_ACa, p_WCa[i]),
                 (-1.0, b, pair.id_B, pair.p_BCb, p_WCb[i]),
             ):
                 X_WG = query.GetPoseInWorld(gid)
-                p_WC[:] = X_WG @ p_GC
+                p_WC[:] = X_WG.multiply(p_GC)
+                if not row:
+                    continue
                 if geometry.kind == "arm":
-                    body = plant.get_body(BodyIndex(geometry.body))
+                    R_BG, p_BG = self._X_BG[gid]
                     J = plant.CalcJacobianTranslationalVelocity(
-                        plant_context, JacobianWrtVariable.kV, body.body_frame(),
-                        geometry.X_BG @ p_GC, plant.world_frame(), plant.world_frame(),
-                    )  # fmt: skip
-                    gradient[i] += sign * (nhat @ J[:, self._v_index])
-                else:
-                    V = None
-                    if geometry.kind == "obstacle" and V_WO is not None:
-                        V = V_WO[geometry.obstacle]
-                    elif geometry.kind == "plate" and V_WP is not None:
-                        V = V_WP
-                    if V is not None:
-                        # The velocity of the point of the frame F at Ca (or Cb).
-                        p_WFo = (X_WG @ geometry.X_BG.inverse()).translation()
-                        u = V.translational() + np.cross(V.rotational(), p_WC - p_WFo)
-                        velocity[i] += sign * (nhat @ u)
+                        plant_context, kV, frames[gid], R_BG @ p_GC + p_BG, world, world
+                    )
+                    if v_index is not None:
+                        J = J[:, v_index]
+                    gradient[i] += sign * (nhat @ J)
+                    continue
+                V = None
+                if geometry.kind == "obstacle" and V_WO is not None:
+                    V = V_WO[geometry.obstacle]
+                elif geometry.kind == "plate" and V_WP is not None:
+                    V = V_WP
+                if V is not None:
+                    # The velocity of the point of the frame F at Ca (or Cb):
+                    # u = v_WFo + w_WF x (p_WC - p_WFo), the cross product written out.
+                    w = V.rotational()
+                    x, y, z = p_WC - X_WG.multiply(self._p_GFo[gid])
+                    u = V.translational() + np.array(
+                        (w[1] * z - w[2] * y, w[2] * x - w[0] * z, w[0] * y - w[1] * x)
+                    )
+                    velocity[i] += sign * (nhat @ u)
             names.append((a.label, b.label))
             groups.append(g)
             ids.append((pair.id_A, pair.id_B))
@@ -599,9 +636,9 @@ class CollisionRows(RowPiece):
         lower[:] = -np.inf
         upper[:] = np.inf
         collision = state.collision
-        if collision is None or not collision.num_pairs:
+        if collision is None or not len(collision.velocity):
             return
-        k = min(collision.num_pairs, self.size)
+        k = min(len(collision.velocity), self.size)
         A[:k] = collision.gradient[:k]
         lower[:k] = (
             -self.gain * (collision.distance[:k] - self.safety_distance) - collision.velocity[:k]

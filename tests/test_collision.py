@@ -173,7 +173,7 @@ def test_distance_gradients_against_central_differences():
     rng = np.random.default_rng(22)
     links = ["l_upper_arm_roll_link", "l_elbow_flex_link", "l_forearm_roll_link",
              "l_wrist_flex_link", "l_gripper_palm_link"]  # fmt: skip
-    params = CollisionParameters(influence_distance=0.15, safety_distance=0.01)
+    params = CollisionParameters(influence_distance=0.15, safety_distance=0.01, max_rows=32)
     checked = boxes = 0
     probe = MultibodyPlant(0.0)
     _pr2(probe)
@@ -358,7 +358,7 @@ def test_self_pair_gradients_against_central_differences():
         state = evaluator.GetOutputPort("collision_state").Eval(
             evaluator.GetMyContextFromRoot(context)
         )
-        for i in range(state.num_pairs):
+        for i in range(len(state.gradient)):
             assert state.groups[i] == "self"
             h = 1e-4
             fd = np.array([

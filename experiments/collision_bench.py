@@ -1,0 +1,160 @@
+"""What collision avoidance costs a tick (``redres bench``, "collision").
+
+Measured, interleaved in one run (``bench._interleaved``), per closed-loop tick of the
+default task in kinematic mode, feed-forward on, 20 ticks per call:
+
+  * ``none`` -- no obstacle (the diagram has no collision evaluator);
+  * ``far`` -- one ball 3 m away: the evaluator and the rows' block are there, no pair
+    is within the influence distance (the broad phase's cost);
+  * ``near_1``, ``near_5`` -- 1 and 5 balls 5 cm above the arm's links at the start
+    (a row each, about, as long as the arm stays near);
+  * ``self`` -- self-collision on with ``adjacent_links: 1`` (the PR2 model's links two
+    joints apart are 6 to 53 mm apart at the start: rows);
+
+and Drake's DiffIK call on the same task's consecutive ticks (``bench._diffik``), the
+unit of the ratios. The rows each case had (the summary's ``active_rows_max`` over a
+short run) give the cost per active row: ``(near_5 - far) / (rows(near_5) - rows(far))``.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import DiagramBuilder
+
+from redres.diagrams.arm import AddArmModel
+from redres.diagrams.config import Config
+from redres.diagrams.run import simulate
+from redres.experiments.bench import _ClosedLoop, _diffik, _interleaved, _trajectory
+from redres.systems.obstacles import ObstacleParameters
+
+__all__ = ["collision_benchmarks", "collision_configs", "collision_table"]
+
+#: The links the near balls sit above (5 cm from their collision shapes' tops).
+_LINKS = (
+    ("l_elbow_flex_link", (0.0, 0.0, 0.0)),
+    ("l_upper_arm_roll_link", (0.2, 0.0, 0.0)),
+    ("l_forearm_roll_link", (0.17, 0.0, 0.0)),
+    ("l_wrist_flex_link", (0.0, 0.0, 0.0)),
+    ("l_gripper_palm_link", (0.1, 0.0, 0.0)),
+)
+
+
+def _near_balls(config: Config, count: int) -> list[ObstacleParameters]:
+    """``count`` balls (radius 0.03 m) 0.15 m above points of the arm's links at the
+    start posture (the links' radii are 0.03 to 0.06 m: 6 to 9 cm apart)."""
+    plant, _ = AddMultibodyPlantSceneGraph(DiagramBuilder(), 0.0)
+    AddArmModel(plant, config.arm)
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.asarray(config.arm.initial_positions, float))
+    balls = []
+    for name, p_BQ in _LINKS[:count]:
+        X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(name))
+        p = X_WB @ np.asarray(p_BQ) + np.array([0.0, 0.0, 0.15])
+        balls.append(ObstacleParameters(f"ball_{name}", "sphere", [0.03], list(p)))
+    return balls
+
+
+def collision_configs() -> dict[str, Config]:
+    """The configurations of the module docstring."""
+    base = Config()
+    base.controller.feedforward = True
+    configs = {"none": base}
+    far = copy.deepcopy(base)
+    far.obstacles = [ObstacleParameters("far", "sphere", [0.05], [3.0, 3.0, 3.0])]
+    configs["far"] = far
+    for count in (1, 5):
+        near = copy.deepcopy(base)
+        near.obstacles = _near_balls(base, count)
+        configs[f"near_{count}"] = near
+    self_ = copy.deepcopy(base)
+    self_.controller.collision.self_collision = True
+    self_.controller.collision.adjacent_links = 1
+    self_.controller.collision.safety_distance = 0.005
+    configs["self"] = self_
+    return configs
+
+
+class _Loop(_ClosedLoop):
+    """``bench._ClosedLoop`` on a configuration of its own."""
+
+    def __init__(self, ticks: int, config: Config) -> None:
+        self._ticks = ticks
+        self._config = config
+        self._restart()
+
+
+def collision_benchmarks(count: int, rounds: int, ticks: int = 20) -> dict:
+    """``{"tick_us": {case: stats}, "diffik_tick_us", "ratio_vs_diffik": {case: ...},
+    "ratio_vs_none": {case: ...}, "rows": {case: active_rows_max}, "per_row_us"}``."""
+    configs = collision_configs()
+    benchmarks = {f"collision/{k}": _Loop(ticks, c) for k, c in configs.items()}
+    benchmarks["collision/diffik"] = _diffik(_trajectory(count))
+    stats = _interleaved(benchmarks, count, rounds)
+    ticks_us = {k: stats[f"collision/{k}"] for k in configs}
+    diffik = stats["collision/diffik"]
+    rows = {}
+    for k, c in configs.items():
+        short = copy.deepcopy(c)
+        short.simulation.duration = ticks * count * c.control_period
+        collision = simulate(short).summary.collision
+        rows[k] = collision["active_rows_max"] if collision else 0
+    none = ticks_us["none"]["median"]
+    drows = rows["near_5"] - rows["far"]
+    per_row = (ticks_us["near_5"]["median"] - ticks_us["far"]["median"]) / drows if drows else None
+    return {
+        "tick_us": ticks_us,
+        "diffik_tick_us": diffik,
+        "ratio_vs_diffik": {k: v["median"] / diffik["median"] for k, v in ticks_us.items()},
+        "ratio_vs_none": {k: v["median"] / none for k, v in ticks_us.items()},
+        "rows": rows,
+        "per_row_us": per_row,
+    }
+
+
+_CASES = {
+    "none": "no obstacle",
+    "far": "one ball 3 m away (no pair near)",
+    "near_1": "1 ball near the arm",
+    "near_5": "5 balls near the arm",
+    "self": "self-collision, adjacent_links 1",
+}
+
+
+def collision_table(data: dict) -> list[str]:
+    """bench.md's lines for ``collision_benchmarks``' figures."""
+    lines = [
+        "",
+        "Collision avoidance: the closed-loop kinematic simulation per control tick "
+        "(feed-forward, 20 ticks a call, interleaved), rows = the summary's active_rows_max:",
+        "",
+        "| case | rows | median [us] | p10 | p90 | / no obstacle | / DiffIK |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for key, what in _CASES.items():
+        st = data["tick_us"][key]
+        lines.append(
+            f"| {what} | {data['rows'][key]} | {st['median']:.1f} | {st['p10']:.1f} | "
+            f"{st['p90']:.1f} | {data['ratio_vs_none'][key]:.2f} | "
+            f"{data['ratio_vs_diffik'][key]:.2f} |"
+        )
+    d = data["diffik_tick_us"]
+    lines.append(
+        f"| Drake DoDifferentialInverseKinematics | | {d['median']:.1f} | {d['p10']:.1f} | "
+        f"{d['p90']:.1f} | | 1 |"
+    )
+    if data["per_row_us"] is not None:
+        lines += [
+            "",
+            f"* per active row (5 balls against the far one): {data['per_row_us']:.1f} us",
+        ]
+    return lines
+
+
+if __name__ == "__main__":  # a quick run on its own: python -m redres.experiments.collision_bench
+    import json
+
+    print(json.dumps(collision_benchmarks(20, 4), indent=1))
