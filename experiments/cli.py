@@ -346,6 +346,19 @@ def _summary_table(s: RunSummary) -> str:
             f"{s.wall_time_s:.1f} ({s.real_time_factor or 0:.2f}x)",
         ),
     ]
+    if s.collision is not None:
+        c = s.collision
+        d = c["min_distance_m"]
+        pair = ", ".join(c["min_pair"]) if c["min_pair"] else "none within reach"
+        safety = s.config.get("controller", {}).get("collision", {}).get("safety_distance")
+        rows.insert(-1, (
+            "collision min [mm] (safety), pair",
+            f"{'-' if d is None else format(1e3 * d, '.1f')} ({1e3 * safety:g}), {pair}",
+        ))  # fmt: skip
+        rows.insert(-1, (
+            "collision rows max / ticks below safety",
+            f"{c['active_rows_max']} / {c['below_safety_ticks']}",
+        ))  # fmt: skip
     width = max(len(k) for k, _ in rows)
     lines = [f"{k:<{width}}  {v}" for k, v in rows]
     lines += [f"warning: {w}" for w in s.warnings]
