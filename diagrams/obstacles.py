@@ -92,7 +92,7 @@ def AddObstaclesAndCollision(
     frame_E = arm.plant.GetFrameByName(config.arm.end_effector_frame)
     pairs = CollisionPairs(
         arm.plant, scene_graph, params, frame_E.body().name(), source.geometry_ids,
-        source.names, plate_ids,
+        source.names, plate_ids, plant_contact=config.simulation.mode == "dynamic",
     )  # fmt: skip
     evaluator = builder.AddNamedSystem(
         "collision_evaluator",

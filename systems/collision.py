@@ -228,8 +228,9 @@ class CollisionPairs:
     so that its broad phase drops them; every other choice is made here, on the pairs
     the query returns, so that the dynamic plant's own contact is left as it was. The
     checked pairs that SceneGraph filters (a description's own collision filter groups,
-    e.g. the PR2 model's self-collision filter) are queried one by one
-    (``explicit_pairs``), after a cull on bounding spheres.
+    e.g. the PR2 model's self-collision filter; with ``plant_contact``, every pair of an
+    obstacle or the plate) are queried one by one (``explicit_pairs``), after a cull on
+    bounding spheres.
     """
 
     def __init__(
@@ -241,7 +242,12 @@ class CollisionPairs:
         obstacle_ids: Sequence[GeometryId] = (),
         obstacle_names: Sequence[str] = (),
         plate_ids: Sequence[GeometryId] = (),
+        plant_contact: bool = False,
     ) -> None:
+        """``plant_contact``: the plant computes contact from ``scene_graph`` (a discrete
+        plant in the diagram). It cannot take contact with geometry it does not own, so
+        the obstacles and the plate are then filtered against every geometry in
+        SceneGraph and their checked pairs queried one by one."""
         inspector = scene_graph.model_inspector()
         group, neighbours = _link_groups(plant)
         fixed = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
@@ -285,9 +291,10 @@ class CollisionPairs:
         not_arm = [gid for gid, g in geometries.items() if g.kind != "arm"]
         movable = [gid for gid, g in geometries.items() if g.kind in ("obstacle", "plate")]
         if movable:
+            others = list(geometries) if plant_contact else not_arm
             scene_graph.collision_filter_manager().Apply(
                 CollisionFilterDeclaration().ExcludeBetween(
-                    GeometrySet(movable), GeometrySet(not_arm)
+                    GeometrySet(movable), GeometrySet(others)
                 )
             )
         # The checked pairs SceneGraph filters, and each geometry's bounding radius [m]

@@ -472,3 +472,22 @@ def test_bad_collision_config_exits_2_with_one_line_and_writes_nothing(text, mes
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], proc.stderr
     assert not out.exists()
+
+
+def test_dynamic_mode_the_obstacles_and_the_plate_are_virtual():
+    """A discrete plant takes contact from SceneGraph and cannot take it with geometry it
+    does not own: with the rows off the ball goes through the elbow (and the gripper
+    sits on the plate's box) without the plant seeing them."""
+    from redres.diagrams.config import load_config
+    from redres.diagrams.run import simulate
+    from redres.models import model_path
+
+    config = load_config(model_path("obstacle_demo.yaml"))
+    config.simulation.mode = "dynamic"
+    config.simulation.duration = 1.5
+    config.controller.collision.enabled = False
+    config.controller.collision.plate = True
+    s = simulate(config).summary
+    assert s.collision["per_obstacle"]["ball"]["min_distance_m"] < -0.02
+    assert s.collision["per_obstacle"]["plate"]["min_distance_m"] > 0.0
+    assert s.solver.fallback_ticks == 0
