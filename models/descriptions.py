@@ -55,6 +55,7 @@ from redres.models.meshes import (
     DRAKE_MESH_SUFFIXES,
     MeshConversionError,
     convert_mesh,
+    convex_hull,
 )
 from redres.systems.kinematics import KinematicsError, frame_names, unknown_frame_error
 
@@ -328,8 +329,10 @@ def _prepare_text(
 ) -> _Prepared:
     """The description's text with meshes Drake reads (when ``visuals``), and no
     collision, transmission, gazebo or mimic elements (module docstring); every other
-    byte as in the file. ``collision``: the collision elements of primitive shapes are
-    kept (those with a mesh are still removed)."""
+    byte as in the file. ``collision``: the collision elements are kept, a URDF's
+    collision meshes replaced by their convex hulls (``meshes.convex_hull``, cached) as
+    Drake ``Convex`` shapes; an SDF's collision meshes, and those whose hull cannot be
+    made (with a warning), are removed."""
     file_type = path.suffix.lower().lstrip(".")
     try:
         data = path.read_bytes()
@@ -341,15 +344,24 @@ def _prepare_text(
     report = MeshReport()
     warnings: list[str] = []
     urdf = file_type == "urdf"
-    # The collision elements that hold a mesh (Drake 1.51 cannot use STL for collision).
+    # The collision elements that hold a mesh (Drake 1.51 reads no STL, and a Mesh has
+    # no signed distance): with ``collision``, a URDF's become their convex hulls.
     with_mesh = set()
+    hulled = set()
     for element in elements:
         if element.tag == "mesh" and (holder := _inside(element, "collision")) is not None:
             with_mesh.add(id(holder))
+            if collision and urdf:
+                edit = _hull_edit(data, element, path, package_map, mesh_cache, warnings)
+                if edit is not None:
+                    edits.append(edit)
+                    hulled.add(id(holder))
     for element in elements:
         tag = element.tag
         top_level = element.parent is not None and element.parent.parent is None
-        drop = tag == "collision" and (not collision or id(element) in with_mesh)
+        drop = tag == "collision" and (
+            not collision or (id(element) in with_mesh and id(element) not in hulled)
+        )
         if drop or (urdf and top_level and tag in ("transmission", "gazebo")):
             edits.append(_blank(data, element))
         elif urdf and tag == "mimic" and element.parent is not None:
@@ -378,6 +390,37 @@ def _prepare_text(
             edits.append(_uri_edit(data, element, urdf, target))
     text = _splice(data, edits).decode("utf-8", errors="replace")
     return _Prepared(text, file_type, mimic, report, warnings)
+
+
+def _hull_edit(
+    data: bytes,
+    element: _Element,
+    model_file: Path,
+    package_map: PackageMap,
+    cache: Path | None,
+    warnings: list[str],
+) -> tuple[int, int, bytes] | None:
+    """The edit replacing a URDF collision ``<mesh>`` by its convex hull's OBJ declared
+    convex (its ``scale`` kept); None, with a warning, when the hull cannot be made."""
+    uri = element.attrs.get("filename", "")
+    try:
+        source = resolve_uri(uri, model_file.parent, package_map, model_file)
+        if not source.is_file():
+            raise MeshConversionError(f"no such file: {source}")
+        hull = convex_hull(source, cache).path
+    except (MeshConversionError, KinematicsError) as e:
+        warnings.append(f"collision mesh {uri}: no convex hull ({e}): left out")
+        return None
+    value = xml.sax.saxutils.escape(hull.as_uri(), {'"': "&quot;"})
+    scale = element.attrs.get("scale")
+    scale_attr = f' scale="{xml.sax.saxutils.escape(scale, {chr(34): "&quot;"})}"' if scale else ""
+    new = f'<mesh filename="{value}"{scale_attr}><drake:declare_convex/></mesh>'.encode()
+    # (An empty-element tag <mesh .../> ends with its start tag; _scan's end of it may
+    # reach past the next end tag.)
+    empty = data[element.start_tag_end - 2 : element.start_tag_end] == b"/>"
+    end = element.start_tag_end if empty else element.end
+    newlines = data.count(b"\n", element.start, end)
+    return element.start, end, new + b"\n" * newlines
 
 
 def _is_visual_mesh_uri(element: _Element, urdf: bool) -> bool:

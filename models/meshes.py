@@ -35,6 +35,7 @@ __all__ = [
     "ConvertedMesh",
     "MeshConversionError",
     "convert_mesh",
+    "convex_hull",
     "mesh_cache_dir",
 ]
 
@@ -114,6 +115,53 @@ def convert_mesh(source: str | Path, cache: str | Path | None = None) -> Convert
 
     with _quiet("trimesh"):
         files = _to_obj(source, obj.name)
+    _store(cache, folder, obj, files)
+    return ConvertedMesh(source, obj, False)
+
+
+def convex_hull(source: str | Path, cache: str | Path | None = None) -> ConvertedMesh:
+    """The convex hull of the mesh file ``source`` (STL, DAE, OBJ, ...) as an OBJ file,
+    made once per content: a description's collision mesh as the ``Convex`` shape
+    Drake's distance queries take (Drake 1.51 reads no STL; a ``Mesh`` has no signed
+    distance).
+
+    Raises:
+      MeshConversionError: the file cannot be read, holds no triangles, or the cache
+        cannot be written.
+    """
+    import trimesh
+    from trimesh.exchange.obj import export_obj
+
+    source = Path(source)
+    try:
+        content = source.read_bytes()
+    except OSError as e:
+        raise MeshConversionError(f"cannot read it: {e.strerror or e}") from None
+    cache = Path(cache) if cache is not None else mesh_cache_dir()
+    folder = cache / ("hull-" + _cache_key(source, content))
+    obj = folder / "hull.obj"
+    if obj.is_file():
+        return ConvertedMesh(source, obj, True)
+    with _quiet("trimesh"):
+        try:
+            mesh = trimesh.load(str(source), force="mesh")
+            if len(mesh.faces) == 0:
+                raise MeshConversionError("it holds no triangles")
+            hull = mesh.convex_hull
+            text = export_obj(
+                hull, digits=_DIGITS, header=f"convex hull made by redres of {source.name}"
+            )
+        except MeshConversionError:
+            raise
+        except Exception as e:  # trimesh and qhull raise many types
+            raise MeshConversionError(_reason(e)) from None
+    _store(cache, folder, obj, {obj.name: text.encode()})
+    return ConvertedMesh(source, obj, False)
+
+
+def _store(cache: Path, folder: Path, obj: Path, files: dict[str, bytes]) -> None:
+    """Writes ``files`` into the cache's ``folder`` at once (a temporary folder renamed
+    into place); another process's copy of the same content is kept."""
     try:
         cache.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=cache))
@@ -137,7 +185,6 @@ def convert_mesh(source: str | Path, cache: str | Path | None = None) -> Convert
     except OSError as e:
         shutil.rmtree(tmp, ignore_errors=True)
         raise MeshConversionError(f"cannot write the cache {cache}: {e.strerror or e}") from None
-    return ConvertedMesh(source, obj, False)
 
 
 @contextlib.contextmanager

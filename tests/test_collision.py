@@ -491,3 +491,59 @@ def test_dynamic_mode_the_obstacles_and_the_plate_are_virtual():
     assert s.collision["per_obstacle"]["ball"]["min_distance_m"] < -0.02
     assert s.collision["per_obstacle"]["plate"]["min_distance_m"] > 0.0
     assert s.solver.fallback_ticks == 0
+
+
+def test_a_collision_mesh_becomes_its_convex_hull(tmp_path):
+    """A URDF collision mesh (STL, which Drake 1.51 cannot read) is loaded as the
+    Convex shape of its hull, its scale kept: the distance to a sphere is the scaled
+    box's."""
+    import trimesh
+    from pydrake.geometry import Convex
+
+    from redres.models.descriptions import add_arm_model
+
+    # A U-shaped (non-convex) solid, open towards +x: its hull is the box x in [0, 0.1],
+    # y in [-0.05, 0.05], z in [-0.05, 0.05].
+    def box(extents, centre):
+        return trimesh.creation.box(extents, trimesh.transformations.translation_matrix(centre))
+
+    parts = [
+        box([0.1, 0.04, 0.1], [0.05, -0.03, 0.0]),
+        box([0.1, 0.04, 0.1], [0.05, 0.03, 0.0]),
+        box([0.04, 0.1, 0.1], [0.02, 0.0, 0.0]),
+    ]
+    trimesh.util.concatenate(parts).export(tmp_path / "l.stl")
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(
+        """<?xml version="1.0"?>
+<robot name="one" xmlns:drake="http://drake.mit.edu">
+  <link name="base"/>
+  <link name="link">
+    <inertial><mass value="1"/>
+      <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><geometry><mesh filename="l.stl" scale="2 2 2"/></geometry></collision>
+  </link>
+  <joint name="j" type="revolute"><parent link="base"/><child link="link"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>
+"""
+    )
+
+    def arm(plant):
+        add_arm_model(plant, urdf, end_effector_frame="link", mesh_cache=tmp_path / "cache",
+                      collision=True)  # fmt: skip
+
+    # The hull scaled by 2: x in [0, 0.2], y and z in [-0.1, 0.1]; a ball (r 0.03) at
+    # x = 0.3 is 0.07 away from its face x = 0.2 (from the U itself: 0.072, to the
+    # corners (0.2, +-0.02) of its opening).
+    ball = ObstacleParameters("ball", "sphere", [0.03], [0.3, 0.0, 0.0])
+    params = CollisionParameters(influence_distance=0.2, safety_distance=0.01)
+    diagram, evaluator, plant, scene_graph = _scene(arm, [ball], params, "link")
+    (gid,) = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("link"))
+    assert isinstance(scene_graph.model_inspector().GetShape(gid), Convex)
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("q").FixValue(context, [0.0])
+    state = evaluator.GetOutputPort("collision_state").Eval(evaluator.GetMyContextFromRoot(context))
+    assert state.num_pairs == 1
+    np.testing.assert_allclose(state.distance[0], 0.07, atol=1e-6)
+    assert list((tmp_path / "cache").glob("hull-*/hull.obj"))
