@@ -6,6 +6,7 @@ Notation: W world (robot base), E end-effector frame, T tool tip (``X_ET``), P p
 Data flows plate -> reference -> measure evaluator -> controller -> arm::
 
     plate_motion --X_WP, V_WP--> lissajous_reference --reference--> measure_evaluator
+        (path_reference, the user's path, instead of lissajous_reference with path:)
     measure_evaluator --task_state--> task_qp_controller --commanded_velocity--> arm
     arm --position--> measure_evaluator
 
@@ -46,11 +47,13 @@ from redres.diagrams.arm import AddArmModel
 from redres.diagrams.config import ArmConfig, Config, PlateConfig, SimulationConfig
 from redres.diagrams.drawing import AddVisualization, drawn_body_origins, reference_polyline
 from redres.diagrams.obstacles import AddObstaclesAndCollision, has_collision
+from redres.diagrams.reference import path_law
 from redres.diagrams.scenario import Scenario, resolve_scenario
 from redres.systems.controllers import controller_variant
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.lissajous_reference import LissajousParameters, LissajousReference
 from redres.systems.measure_evaluator import MEASURE_NAMES, MeasureEvaluator
+from redres.systems.path_reference import PathParameters, PathReference, PathTimeLaw
 from redres.systems.plate_motion import PlateMotion
 from redres.systems.qp_controller import STATUS_NAMES, TaskQpParameters
 
@@ -59,6 +62,7 @@ __all__ = [
     "AddArm",
     "AddController",
     "AddDynamicArm",
+    "AddPathReference",
     "AddKinematicArm",
     "AddLoggers",
     "AddMeasureEvaluator",
@@ -241,6 +245,22 @@ def AddReference(
     return reference
 
 
+def AddPathReference(
+    builder: DiagramBuilder,
+    path: PathParameters,
+    plate: PlateMotion,
+    law: PathTimeLaw | None = None,
+) -> PathReference:
+    """The user's path (``path`` section) as the reference on the plate whose pose and
+    velocity ``plate`` gives; ``law``: its time law if already computed."""
+    reference = builder.AddNamedSystem(
+        "path_reference", PathReference(path, plate.rest_pose, law=law)
+    )
+    builder.Connect(plate.GetOutputPort("X_WP"), reference.GetInputPort("X_WP"))
+    builder.Connect(plate.GetOutputPort("V_WP"), reference.GetInputPort("V_WP"))
+    return reference
+
+
 def AddMeasureEvaluator(
     builder: DiagramBuilder, kin: ArmKinematics, controller: TaskQpParameters
 ) -> MeasureEvaluator:
@@ -256,14 +276,21 @@ def AddController(
     builder: DiagramBuilder,
     kin: ArmKinematics,
     controller: TaskQpParameters,
+    scenario: Scenario | None = None,
     collision: bool = False,
 ):
     """The controller of ``controller.method`` (``systems.controllers``), built from its
     own parameters and named as its variant says (``task_qp_controller``,
-    ``diffik_controller``, ...). ``collision``: a variant that has collision rows gets
-    its ``collision_state`` input (the others only have their distances monitored)."""
+    ``diffik_controller``, ...). The peers that load the arm themselves
+    (``diffik_system``, ``pink``) need the run's ``scenario``. ``collision``: a variant
+    that has collision rows gets its ``collision_state`` input (the others only have
+    their distances monitored)."""
     variant = controller_variant(controller.method)
     params = variant.parameters(controller)
+    if variant.needs_scenario:
+        if scenario is None:
+            raise ValueError(f"controller.method = {controller.method!r} needs the scenario")
+        return builder.AddNamedSystem(variant.name, variant.make(kin, params, scenario))
     if collision and variant.collision:
         return builder.AddNamedSystem(variant.name, variant.make(kin, params, collision=True))
     return builder.AddNamedSystem(variant.name, variant.make(kin, params))
@@ -296,11 +323,12 @@ def BuildTracingDiagram(
     ``diagrams.scenario.resolve_scenario``).
 
     Named subsystems: ``plant``, ``scene_graph``, ``plate_motion``,
-    ``lissajous_reference``, ``measure_evaluator``, the controller (``task_qp_controller``
-    or its variant's name), ``kinematic_arm`` or the dynamic mode's ``joint_controller``,
-    the loggers ``<name>_logger`` for LOG_NAMES, and ``meshcat_visualizer`` when
-    ``meshcat`` is given. With obstacles or self-collision (``obstacles.has_collision``):
-    ``obstacle_source``, ``collision_evaluator`` and ``collision_logger`` too.
+    ``lissajous_reference`` (``path_reference`` with ``path:``), ``measure_evaluator``,
+    the controller (``task_qp_controller`` or its variant's name), ``kinematic_arm`` or
+    the dynamic mode's ``joint_controller``, the loggers ``<name>_logger`` for LOG_NAMES,
+    and ``meshcat_visualizer`` when ``meshcat`` is given. With obstacles, self-collision
+    or the plate checked (``obstacles.has_collision``): ``obstacle_source``,
+    ``collision_evaluator`` and ``collision_logger`` too.
     """
     scenario = resolve_scenario(scenario)
     config = scenario.config
@@ -310,9 +338,12 @@ def BuildTracingDiagram(
     plate = AddPlate(
         builder, config.plate, arm.scene_graph, collision and config.controller.collision.plate
     )
-    reference = AddReference(builder, config.lissajous, plate)
+    if config.path is None:
+        reference = AddReference(builder, config.lissajous, plate)
+    else:  # the user's path; its time law computed when the config was validated
+        reference = AddPathReference(builder, config.path, plate, path_law(config))
     evaluator = AddMeasureEvaluator(builder, scenario.kin, config.controller)
-    controller = AddController(builder, scenario.kin, config.controller, collision)
+    controller = AddController(builder, scenario.kin, config.controller, scenario, collision)
     builder.Connect(reference.GetOutputPort("reference"), evaluator.GetInputPort("reference"))
     builder.Connect(evaluator.GetOutputPort("task_state"), controller.GetInputPort("task_state"))
     command = controller.GetOutputPort("commanded_velocity")

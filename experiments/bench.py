@@ -38,6 +38,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from redres.diagrams.config import Config
 from redres.diagrams.tracing import MakeTracingDiagram
+from redres.experiments import peers_bench
 from redres.experiments.outputs import atomic_write_text, write_json
 from redres.experiments.provenance import provenance
 from redres.systems import _fast_kernels
@@ -566,6 +567,9 @@ def run_bench(out: Path, quick: bool) -> dict:
     from redres.experiments.collision_bench import collision_benchmarks
 
     data["collision"] = collision_benchmarks(20 if quick else 40, 4 if quick else 8)
+    # The peers users would weigh, each beside our TaskQp tick on the same states
+    # (experiments.peers_bench; issue 24).
+    data["peers"] = peers_bench.bench_section(quick)
     data["bench_wall_s"] = time.perf_counter() - started
     write_json(out / "bench.json", data)
     atomic_write_text(out / "bench.md", benchmarks_markdown(data))
@@ -755,4 +759,11 @@ def benchmarks_markdown(data: dict) -> str:
         "",
         bench_table(data),
     ]
+    if "peers" in data:
+        lines += [
+            "",
+            "## Peers, each call as its users pay it (experiments/peers_bench.py)",
+            "",
+            peers_bench.peers_table(data["peers"]),
+        ]
     return "\n".join(lines)

@@ -13,45 +13,25 @@ import copy
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from redres.diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
-from redres.diagrams.scenario import Scenario, resolve_scenario
-from redres.diagrams.summary import RunSummary
-from redres.experiments.bench import run_bench
-from redres.experiments.compare import (
-    comparison_table,
-    parse_methods,
-    run_compare,
-    run_starts,
-    starts_table,
-)
-from redres.experiments.diagram_picture import (
-    GraphvizError,
-    install_hint,
-    write_diagram_picture,
-)
-from redres.experiments.engine import Engine, EngineError
-from redres.experiments.live import (
-    DEFAULT_HOST,
-    MeshcatError,
-    exposure_warning,
-    start_live_meshcat,
-    wait_until_interrupted,
-)
-from redres.experiments.optimize import run_optimize
-from redres.experiments.outputs import OutputError, prepare_output_directory
-from redres.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
-from redres.experiments.sweep import SweepSpec, parse_grid, parse_random, plan, run_sweep
-from redres.experiments.trace_job import ProgressBar, run_trace, trace_output_bytes
+from redres.experiments.errors import EngineError, MeshcatError, OutputError, UsageError
+from redres.experiments.live import DEFAULT_HOST
+from redres.systems.qp_controller import METHODS
 
+if TYPE_CHECKING:
+    from redres.diagrams.scenario import Scenario
+    from redres.diagrams.summary import RunSummary
+    from redres.experiments.engine import Engine
+
+# Each command imports what it runs when it runs (matplotlib, Dask, scipy, the diagram
+# builders): `redres config` or a bad argument answers without them, and `redres trace`
+# does not wait for the modules of the other commands.
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
-
-
-class UsageError(ValueError):
-    """Bad input that is not a configuration field (e.g. an output directory)."""
 
 
 # ------------------------------------------------------------------ arguments
@@ -116,6 +96,8 @@ def _load_scenario(args) -> Scenario:
     try:
         # The start posture is solved here (initial_positions: auto, start_eta0), so
         # that a posture that cannot be found is an error before anything is written.
+        from redres.diagrams.scenario import resolve_scenario
+
         return resolve_scenario(config)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
@@ -144,6 +126,8 @@ def _engine(args) -> Engine:
     """The engine of the command: an existing cluster is joined at once (an unreachable
     scheduler is an error before anything is written); a local one starts at the first
     run, after the outputs are checked."""
+    from redres.experiments.engine import Engine
+
     engine = Engine(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
     return engine.connect() if args.scheduler else engine
 
@@ -173,7 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
     _add_config_arguments(p)
     p.add_argument(
-        "--method", type=_method, metavar="M", help="0, 1, 2 (paper, VI-B) or diffik (Drake's)"
+        "--method",
+        type=_method,
+        metavar="M",
+        help="0, 1, 2 (paper, VI-B); peers: diffik, diffik_system (Drake's), pink",
     )
     p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
@@ -210,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--methods",
         default="0,1,2",
         metavar="LIST",
-        help="comma-separated methods among 0, 1, 2, diffik (default 0,1,2)",
+        help="comma-separated methods among 0, 1, 2, diffik, diffik_system, pink (default 0,1,2)",
     )
     _add_engine_arguments(p)
     p.add_argument("--out", metavar="DIR", default="results/compare", help="output directory")
@@ -308,9 +295,9 @@ def build_parser() -> argparse.ArgumentParser:
 def _method(text: str):
     if text in ("0", "1", "2"):
         return int(text)
-    if text == "diffik":
+    if text in METHODS:  # the peers: diffik, diffik_system, pink
         return text
-    raise argparse.ArgumentTypeError(f"{text!r}: must be 0, 1, 2 or diffik")
+    raise argparse.ArgumentTypeError(f"{text!r}: must be one of {', '.join(map(str, METHODS))}")
 
 
 # ------------------------------------------------------------------- commands
@@ -366,6 +353,13 @@ def _summary_table(s: RunSummary) -> str:
 
 
 def _cmd_diagram(args) -> int:
+    from redres.experiments.diagram_picture import (
+        GraphvizError,
+        install_hint,
+        write_diagram_picture,
+    )
+    from redres.experiments.outputs import prepare_output_directory
+
     config = _load(args)
     out = prepare_output_directory(args.out, args.force)
     try:
@@ -395,6 +389,14 @@ def _check_live_arguments(args) -> None:
 
 
 def _cmd_trace(args) -> int:
+    from redres.experiments.live import (
+        exposure_warning,
+        start_live_meshcat,
+        wait_until_interrupted,
+    )
+    from redres.experiments.outputs import prepare_output_directory
+    from redres.experiments.trace_job import ProgressBar, run_trace, trace_output_bytes
+
     _check_live_arguments(args)
     scenario = _load_scenario(args)
     config = scenario.config
@@ -428,6 +430,14 @@ def _cmd_trace(args) -> int:
 
 
 def _cmd_compare(args) -> int:
+    from redres.experiments.compare import (
+        comparison_table,
+        parse_methods,
+        run_compare,
+        run_starts,
+        starts_table,
+    )
+
     config = _load(args)
     try:
         methods = parse_methods(args.methods)
@@ -452,6 +462,8 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
+    from redres.experiments.sweep import SweepSpec, parse_grid, parse_random, plan, run_sweep
+
     config = _load(args)
     spec = SweepSpec(
         grid=dict(parse_grid(g) for g in args.grid),
@@ -474,6 +486,9 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_optimize(args) -> int:
+    from redres.experiments.optimize import run_optimize
+    from redres.experiments.outputs import prepare_output_directory
+
     config = _load(args)
     out = args.out or f"results/optimize_{args.measure}_{args.gradient}"
     out = prepare_output_directory(out, args.force)
@@ -497,6 +512,8 @@ def _print_claims(data: dict, out) -> None:
 
 
 def _cmd_reproduce(args) -> int:
+    from redres.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
+
     config = _load(args)
     if args.report_only:
         if not (Path(args.out) / "reproduce.json").is_file():
@@ -520,6 +537,9 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_bench(args) -> int:
+    from redres.experiments.bench import run_bench
+    from redres.experiments.outputs import prepare_output_directory
+
     out = prepare_output_directory(args.out, args.force)
     data = run_bench(out, args.quick)
     print((out / "bench.md").read_text())

@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from redres.experiments.outputs import atomic_write  # noqa: E402
-from redres.systems.measure_evaluator import MEASURE_NAMES  # noqa: E402
+from redres.systems.measure_evaluator import MEASURE_INDEX  # noqa: E402
 from redres.systems.plate_motion import plate_pose  # noqa: E402
 
 __all__ = ["PLOTTED_SIGNALS", "plot_constraints", "plot_ratios", "plot_tool_path", "save_figure"]
@@ -23,7 +23,7 @@ __all__ = ["PLOTTED_SIGNALS", "plot_constraints", "plot_ratios", "plot_tool_path
 #: The logged signals the plots read (``logs.npz`` names).
 PLOTTED_SIGNALS = ("reference", "measures")
 
-_M = {name: i for i, name in enumerate(MEASURE_NAMES)}
+_M = MEASURE_INDEX
 _COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 
 
@@ -58,7 +58,8 @@ def _draw_paths(ax, runs, moving_frame: bool) -> None:
 
     config0 = runs[0][2]
     curve = _in_plate(reference_polyline(config0).T, config0) * 1e3
-    ax.plot(curve[:, 0], curve[:, 1], color="0.75", lw=4, label="reference (closed curve)")
+    whole = "closed curve" if config0.path is None else "path"
+    ax.plot(curve[:, 0], curve[:, 1], color="0.75", lw=4, label=f"reference ({whole})")
     t0 = runs[0][1].time if moving_frame else None
     ref = _in_plate(runs[0][1].p_WC, config0, t0) * 1e3
     ax.plot(ref[:, 0], ref[:, 1], color="k", lw=1.2, ls="--", label="reference (this run)")

@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.containers import namedview
 from pydrake.common.value import AbstractValue
 from pydrake.solvers import OsqpSolver, SolverOptions
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
@@ -41,6 +42,7 @@ from redres.systems.checks import (
 from redres.systems.collision import CollisionParameters, CollisionRows, CollisionState
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.measures import TaskMeasureWeights
+from redres.systems.peer_parameters import DiffIkSystemParameters, PinkParameters
 from redres.systems.qp_terms import (
     JointLimitRows,
     OrientationRow,
@@ -53,7 +55,9 @@ from redres.systems.task_state import TaskState
 
 __all__ = [
     "METHODS",
+    "STATUS_INDEX",
     "STATUS_NAMES",
+    "StatusView",
     "OsqpSettings",
     "TaskQp",
     "TaskQpController",
@@ -62,8 +66,10 @@ __all__ = [
 ]
 
 #: The paper's three methods, and Drake's own differential IK as a peer
-#: (``systems.diffik_controller``).
-METHODS = (0, 1, 2, "diffik")
+#: (``systems.diffik_controller``); the peers a user would weigh (issue 24): Drake's
+#: DifferentialInverseKinematicsSystem (``systems.diffik_system_controller``) and pink
+#: (``systems.pink_controller``, the ``peers`` extra).
+METHODS = (0, 1, 2, "diffik", "diffik_system", "pink")
 
 
 @dataclass
@@ -105,7 +111,7 @@ class OsqpSettings:
 
 @dataclass
 class TaskQpParameters:
-    """The QP of method.md and its gains, bounds and weights (the ``controller``
+    """The QP (``systems.qp_terms``) and its gains, bounds and weights (the ``controller``
     section of a run's configuration). Where the paper gives a value, it is the
     default; where it gives none (gains, bounds, slack and joint weights), the comment
     says why we chose ours."""
@@ -148,6 +154,9 @@ class TaskQpParameters:
     # Collision avoidance rows (systems.collision), for a diagram with obstacles or
     # self_collision on.
     collision: CollisionParameters = field(default_factory=CollisionParameters)
+    # The peers' own sections (systems.peer_parameters), read only by their method.
+    diffik_system: DiffIkSystemParameters = field(default_factory=DiffIkSystemParameters)
+    pink: PinkParameters = field(default_factory=PinkParameters)
 
     @property
     def control_period(self) -> float:
@@ -181,6 +190,11 @@ class TaskQpParameters:
         check_nonnegative(self.active_tolerance, f"{prefix}.active_tolerance")
         self.solver.validate(f"{prefix}.solver")
         self.collision.validate(f"{prefix}.collision")
+        if self.method == "diffik_system":
+            self.diffik_system.validate(f"{prefix}.diffik_system")
+            self.diffik_system.check_against(self, f"{prefix}.diffik_system")
+        if self.method == "pink":  # pink's section names a solver: checked when used
+            self.pink.validate(f"{prefix}.pink")
 
 
 #: The entries of the controller's ``status`` output, in order.
@@ -197,12 +211,16 @@ STATUS_NAMES = (
     "solver_iterations",  # OSQP iterations
     "w_beta",  # this tick's weight of beta_z in eta3 (measure_weights; in the QP for 1, 2)
 )
-_S = {name: i for i, name in enumerate(STATUS_NAMES)}
+#: The one name -> index map of the status vector.
+STATUS_INDEX: dict[str, int] = {name: i for i, name in enumerate(STATUS_NAMES)}
+_S = STATUS_INDEX
+#: The status vector by name: ``StatusView(status).fallback_count`` (Drake's namedview).
+StatusView = namedview("StatusView", STATUS_NAMES)
 
 
 def status_index(name: str) -> int:
     """Index of ``name`` in the status vector."""
-    return _S[name]
+    return STATUS_INDEX[name]
 
 
 class TaskQp:

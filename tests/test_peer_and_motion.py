@@ -27,6 +27,9 @@ from redres.systems.plate_motion import PlateMotion, PlateMotionParameters, plat
 from redres.systems.qp_controller import status_index
 from redres.systems.task_state import ContactReference, evaluate_task_state
 
+#: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
+pytestmark = pytest.mark.slow
+
 CONFIG = Config()
 Q0 = np.array(CONFIG.arm.initial_positions)
 
@@ -208,7 +211,7 @@ def test_with_feedforward_a_moving_plate_is_tracked_as_well_as_a_static_one():
     assert moving.warnings == []
 
 
-@pytest.mark.parametrize("method", [0, 1, 2, "diffik"])
+@pytest.mark.parametrize("method", [0, 1, 2, "diffik", "diffik_system", "pink"])
 def test_every_method_runs_on_a_moving_plate(method):
     c = _moving(0.03, feedforward=False, method=method, duration=10.0)
     s, speed = _run(c)
