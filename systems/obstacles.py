@@ -199,14 +199,27 @@ class ObstacleSource(LeafSystem):
                     scene_graph.RegisterGeometry(self.source_id, frame_id, instance)
                 )
                 self._frame_ids.append(frame_id)
+        # Obstacles all at rest: the outputs depend on nothing, Drake computes them once
+        # per context (as PlateMotion does); else on time only.
+        moving = any(o.motion.moving for o in self._obstacles)
+        depends = {self.time_ticket() if moving else self.nothing_ticket()}
         self.DeclareAbstractOutputPort(
-            "X_WO", lambda: AbstractValue.Make([RigidTransform()]), self._calc_pose
+            "X_WO",
+            lambda: AbstractValue.Make([RigidTransform()]),
+            self._calc_pose,
+            prerequisites_of_calc=depends,
         )
         self.DeclareAbstractOutputPort(
-            "V_WO", lambda: AbstractValue.Make([SpatialVelocity.Zero()]), self._calc_velocity
+            "V_WO",
+            lambda: AbstractValue.Make([SpatialVelocity.Zero()]),
+            self._calc_velocity,
+            prerequisites_of_calc=depends,
         )
         self.DeclareAbstractOutputPort(
-            "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_geometry
+            "geometry_pose",
+            lambda: AbstractValue.Make(FramePoseVector()),
+            self._calc_geometry,
+            prerequisites_of_calc=depends,
         )
 
     @property
