@@ -547,3 +547,51 @@ def test_a_collision_mesh_becomes_its_convex_hull(tmp_path):
     assert state.num_pairs == 1
     np.testing.assert_allclose(state.distance[0], 0.07, atol=1e-6)
     assert list((tmp_path / "cache").glob("hull-*/hull.obj"))
+
+
+def test_two_contexts_with_obstacles_advanced_in_alternation_are_each_as_if_alone():
+    """Nothing of the collision systems lives outside the Context (the evaluator's plant
+    context is its own abstract state): two contexts of the demo's diagram, one with the
+    arm 0.05 rad off, advanced in alternation, log what each logs alone."""
+    from pydrake.systems.analysis import Simulator
+
+    from redres.diagrams.builders import BuildTracingDiagram
+    from redres.diagrams.config import load_config
+    from redres.models import model_path
+
+    built = BuildTracingDiagram(load_config(model_path("obstacle_demo.yaml")))
+    diagram = built.diagram
+    period = built.scenario.config.control_period
+
+    def second():
+        context = diagram.CreateDefaultContext()
+        arm = diagram.GetSubsystemByName("kinematic_arm")
+        q = built.scenario.q0
+        q[0] += 0.05
+        arm.set_integral_value(arm.GetMyMutableContextFromRoot(context), q)
+        return context
+
+    def logged(simulator):
+        context = simulator.get_context()
+        return [
+            diagram.GetSubsystemByName(f"{name}_logger").FindLog(context).data().copy()
+            for name in ("collision", "commanded_velocity")
+        ]
+
+    stops = [20 * k * period for k in range(1, 13)]  # to 1.2 s: the ball's lowest at 1.05 s
+    alone = []
+    for context in (diagram.CreateDefaultContext(), second()):
+        simulator = Simulator(diagram, context)
+        for t in stops:
+            simulator.AdvanceTo(t)
+        alone.append(logged(simulator))
+    a = Simulator(diagram, diagram.CreateDefaultContext())
+    b = Simulator(diagram, second())
+    for t in stops:
+        b.AdvanceTo(t)
+        a.AdvanceTo(t)
+    for together, by_itself in zip((logged(a), logged(b)), alone, strict=True):
+        for x, y in zip(together, by_itself, strict=True):
+            np.testing.assert_array_equal(x, y)
+    assert alone[0][0][3].max() >= 1  # pairs near in the first context's run
+    assert not np.array_equal(alone[0][1], alone[1][1])  # the two runs differ
