@@ -152,6 +152,13 @@ def _fmt(x, scale=1.0, digits=4) -> str:
     return "n/a" if x is None else f"{scale * x:.{digits}f}"
 
 
+def _collision_cell(s) -> str:
+    c = s.collision
+    if c is None:
+        return "n/a"
+    return f"{_fmt(c['min_distance_m'], 1e3, 1)} / {c['below_safety_ticks']}"
+
+
 def comparison_table(summaries: dict) -> str:
     """A markdown table of the methods' summaries."""
     rows = [
@@ -178,6 +185,8 @@ def comparison_table(summaries: dict) -> str:
         ),
         ("simulated [s] / wall [s]", lambda s: f"{s.duration_s:.1f} / {s.wall_time_s:.1f}"),
     ]
+    if any(s is not None and s.collision is not None for s in summaries.values()):
+        rows.insert(-2, ("collision min [mm] / ticks below safety", _collision_cell))
     header = "| | " + " | ".join(label(k) for k in summaries) + " |"
     lines = [header, "|---" * (len(summaries) + 1) + "|"]
     for name, f in rows:
