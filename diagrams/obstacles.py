@@ -101,6 +101,7 @@ def AddObstaclesAndCollision(
     builder.Connect(arm.position, evaluator.GetInputPort("position"))
     builder.Connect(scene_graph.get_query_output_port(), evaluator.GetInputPort("query_object"))
     builder.Connect(source.GetOutputPort("V_WO"), evaluator.GetInputPort("V_WO"))
+    builder.Connect(source.GetOutputPort("X_WO"), evaluator.GetInputPort("X_WO"))
     if plate_ids:
         builder.Connect(plate.GetOutputPort("V_WP"), evaluator.GetInputPort("V_WP"))
     if controller is not None and controller.HasInputPort("collision_state"):

@@ -305,6 +305,12 @@ class CollisionPairs:
         self.bounding_radius = {
             gid: _bounding_radius(inspector.GetShape(gid)) for gid in geometries
         }
+        # The arm's reach (a sphere holding it at every configuration): the evaluator
+        # skips SceneGraph's query when every obstacle is beyond it and nothing else is
+        # checked (``obstacles_only``).
+        self.reach = _reach_sphere(plant, geometries, self.bounding_radius)
+        self.obstacles_only = all(g not in ("plate", "self") for g in self._groups.values())
+        self.obstacle_radius = [self.bounding_radius[gid] for gid in obstacle_ids]
         self.obstacle_names = list(obstacle_names)
         self._plate = params.plate and bool(plate_ids)
         self._self = params.self_collision
@@ -343,6 +349,52 @@ class CollisionPairs:
         alone, so that a run's log columns are known before its diagram is built
         (``collision_log_names``)."""
         return collision_report_groups(self.obstacle_names, self._plate, self._self)
+
+
+def _reach_sphere(plant: MultibodyPlant, geometries: dict, radius: dict):
+    """``(p_WA, R)``: a sphere in W holding every arm geometry at every configuration of
+    a serial chain of revolute joints -- centred on the first joint's origin (fixed: its
+    parent is welded to W), its radius the joint-to-joint lengths along the chain, then
+    the geometry's centre from its link's joint and its bounding radius. None when the
+    moving joints are not such a chain."""
+    group, _ = _link_groups(plant)
+    fixed = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices()]
+    joints = [j for j in joints if j.num_positions() > 0]
+    if not joints or any(j.num_positions() != 1 or "revolute" not in j.type_name() for j in joints):
+        return None
+    by_parent = {group[int(j.parent_body().index())]: j for j in joints}
+    if len(by_parent) != len(joints):
+        return None  # a branch: not a serial chain
+    first = [j for j in joints if int(j.parent_body().index()) in fixed]
+    if len(first) != 1:
+        return None
+    context = plant.CreateDefaultContext()
+
+    def p_W(frame) -> np.ndarray:
+        return np.asarray(frame.CalcPoseInWorld(context).translation())
+
+    p_WA = p_W(first[0].frame_on_parent())
+    reach = {}  # link group (a joint's child) -> (the joint's origin in W, reach to it)
+    joint, length = first[0], 0.0
+    while joint is not None:
+        origin = p_W(joint.frame_on_child())
+        child = group[int(joint.child_body().index())]
+        reach[child] = (origin, length)
+        joint = by_parent.get(child)
+        if joint is not None:
+            length += float(np.linalg.norm(p_W(joint.frame_on_parent()) - origin))
+    R = 0.0
+    for gid, g in geometries.items():
+        if g.kind != "arm":
+            continue
+        if g.link not in reach:
+            return None
+        origin, length = reach[g.link]
+        X_WB = plant.get_body(BodyIndex(g.body)).body_frame().CalcPoseInWorld(context)
+        p_WG = np.asarray(X_WB.multiply(g.X_BG.translation()))
+        R = max(R, length + float(np.linalg.norm(p_WG - origin)) + radius[gid])
+    return p_WA, R
 
 
 def _bounding_radius(shape) -> float:
@@ -397,6 +449,7 @@ class CollisionEvaluator(LeafSystem):
         - position
         - query_object
         - V_WO (optional)
+        - X_WO (optional)
         - V_WP (optional)
         output_ports:
         - collision_state
@@ -405,6 +458,9 @@ class CollisionEvaluator(LeafSystem):
     ``position``: the arm's q [rad] (n), the positions SceneGraph's poses were computed
     from. ``query_object``: SceneGraph's QueryObject. ``V_WO``: a list of
     SpatialVelocity (in W), one per obstacle (unconnected: obstacles at rest).
+    ``X_WO``: their poses (a list of RigidTransform), for a cull before SceneGraph's
+    query: when every obstacle is beyond the arm's reach (``CollisionPairs.reach``) and
+    nothing else is checked, SceneGraph is not asked (unconnected: always asked).
     ``V_WP``: the plate's SpatialVelocity (unconnected: at rest). ``collision_state``: a
     ``CollisionState`` (abstract value) for the QP's ``CollisionRows``. ``collision``:
     ``log_names`` -- COLLISION_LOG_NAMES, then per report group its minimum distance
@@ -480,6 +536,15 @@ class CollisionEvaluator(LeafSystem):
         self._obstacle_port = self.DeclareAbstractInputPort(
             "V_WO", AbstractValue.Make([SpatialVelocity.Zero()])
         )
+        self._obstacle_pose_port = self.DeclareAbstractInputPort(
+            "X_WO", AbstractValue.Make([RigidTransform()])
+        )
+        # The broad phase before the broad phase: obstacles all beyond the arm's reach,
+        # nothing else checked -- SceneGraph is not asked (nor its poses updated).
+        self._cull = pairs.reach is not None and pairs.obstacles_only and self._num_obstacles > 0
+        if self._cull:
+            self._p_WA, reach = pairs.reach
+            self._clearance = reach + np.asarray(pairs.obstacle_radius) + self._influence
         self._plate_port = self.DeclareAbstractInputPort(
             "V_WP", AbstractValue.Make(SpatialVelocity.Zero())
         )
@@ -501,6 +566,18 @@ class CollisionEvaluator(LeafSystem):
         if not math.isfinite(q @ q):
             output.set_value(CollisionState.empty(n, valid=False))
             return
+        if self._cull and self._obstacle_pose_port.HasValue(context):
+            X_WO = self._obstacle_pose_port.Eval(context)
+            p_WA = self._p_WA
+            far = True
+            for X, clearance in zip(X_WO, self._clearance, strict=True):
+                d = X.translation() - p_WA
+                if d @ d <= clearance * clearance:
+                    far = False
+                    break
+            if far:
+                output.set_value(self._nothing)
+                return
         query = self._query_port.Eval(context)
         found = []
         group_of = self._pairs.group

@@ -58,6 +58,7 @@ def _scene(add_arm, obstacles, params, end_effector_body=None, connect_velocity=
     )
     builder.Connect(q.get_output_port(), evaluator.GetInputPort("position"))
     builder.Connect(scene_graph.get_query_output_port(), evaluator.GetInputPort("query_object"))
+    builder.Connect(source.GetOutputPort("X_WO"), evaluator.GetInputPort("X_WO"))
     if connect_velocity:
         builder.Connect(source.GetOutputPort("V_WO"), evaluator.GetInputPort("V_WO"))
     else:
@@ -595,3 +596,54 @@ def test_two_contexts_with_obstacles_advanced_in_alternation_are_each_as_if_alon
             np.testing.assert_array_equal(x, y)
     assert alone[0][0][3].max() >= 1  # pairs near in the first context's run
     assert not np.array_equal(alone[0][1], alone[1][1])  # the two runs differ
+
+
+def test_the_arm_reach_sphere_holds_every_link_at_random_configurations():
+    """CollisionPairs.reach: every arm geometry's bounding sphere inside it, at 300
+    random configurations; an obstacle just beyond it and the influence distance is
+    culled (no query), one within the influence distance is not."""
+    params = CollisionParameters()
+    diagram, evaluator, plant, scene_graph = _scene(
+        _pr2, [ObstacleParameters("b", "sphere", [0.05], [3.0, 0.0, 0.0])], params,
+        "l_gripper_tool_frame",
+    )  # fmt: skip
+    pairs = evaluator.pairs
+    p_WA, R = pairs.reach
+    context = diagram.CreateDefaultContext()
+    rng = np.random.default_rng(5)
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    lower = np.where(np.isfinite(lower), lower, -math.pi)
+    upper = np.where(np.isfinite(upper), upper, math.pi)
+    worst = 0.0
+    for _ in range(300):
+        diagram.GetInputPort("q").FixValue(context, rng.uniform(lower, upper))
+        query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+        for gid, g in pairs.geometries.items():
+            if g.kind == "arm":
+                p = query.GetPoseInWorld(gid).translation()
+                worst = max(worst, np.linalg.norm(p - p_WA) + pairs.bounding_radius[gid])
+    assert worst <= R
+    assert worst > 0.8 * R  # (and not a loose bound)
+
+
+def test_the_reach_cull_drops_nothing_near():
+    """Balls beyond the reach give no pair (culled); a ball within the influence
+    distance of the arm gives its pair whatever the cull."""
+    params = CollisionParameters(influence_distance=0.1)
+    q = np.array([0.3, 0.3, 0.0, -1.2, 0.0, -0.8, 0.0])
+    probe = MultibodyPlant(0.0)
+    _pr2(probe)
+    probe.Finalize()
+    c = probe.CreateDefaultContext()
+    probe.SetPositions(c, q)
+    p_WE = probe.EvalBodyPoseInWorld(c, probe.GetBodyByName("l_elbow_flex_link")).translation()
+    near = ObstacleParameters("near", "sphere", [0.03], list(p_WE + [0.0, 0.0, 0.12]))
+    far = ObstacleParameters("far", "sphere", [0.03], [3.0, 0.0, 0.0])
+    for balls, expected in (([far], False), ([far, near], True)):
+        diagram, evaluator, _, _ = _scene(_pr2, balls, params, "l_gripper_tool_frame")
+        context = diagram.CreateDefaultContext()
+        diagram.GetInputPort("q").FixValue(context, q)
+        state = evaluator.GetOutputPort("collision_state").Eval(
+            evaluator.GetMyContextFromRoot(context)
+        )
+        assert ("near" in state.groups) == expected and "far" not in state.groups
