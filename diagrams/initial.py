@@ -100,19 +100,10 @@ def solve_start_configuration(
     plant = kin.plant
     if plant.num_positions() != kin.num_joints:
         raise ValueError("solve_start_configuration needs a plant holding only the arm")
+    p_WC = np.asarray(p_WC, dtype=float)
     ik = InverseKinematics(plant, with_joint_limits=False)
     q = ik.q()
-    X_ET: RigidTransform = kin.X_ET
-    frame_E = kin.end_effector_frame
-    W = plant.world_frame()
-    p_WC = np.asarray(p_WC, dtype=float)
-    ik.AddPositionConstraint(
-        frame_E, X_ET.translation(), W, p_WC - position_tolerance, p_WC + position_tolerance
-    )
-    if orientation:
-        ik.AddAngleBetweenVectorsConstraint(
-            W, np.asarray(z_C, float), frame_E, X_ET.rotation().matrix()[:, 2], 0.0, max_tilt
-        )
+    _add_tool_constraints(ik, kin, p_WC, z_C, position_tolerance, max_tilt if orientation else None)
     lower = kin.position_lower_limits + limit_margin
     upper = kin.position_upper_limits - limit_margin
     prog = ik.get_mutable_prog()
@@ -126,22 +117,44 @@ def solve_start_configuration(
         prog.AddQuadraticErrorCost(1e-4 * np.eye(kin.num_joints), nominal, q)
     else:
         prog.AddQuadraticErrorCost(np.eye(kin.num_joints), nominal, q)
-    seed = np.clip(np.asarray(q_seed, dtype=float), lower, upper)
-    prog.SetInitialGuess(q, seed)
+    prog.SetInitialGuess(q, np.clip(np.asarray(q_seed, dtype=float), lower, upper))
     result = Solve(prog)
     q_sol = _wrap_continuous(kin, result.GetSolution(q), nominal)
     ok = bool(result.is_success()) and bool(np.all(np.isfinite(q_sol)))
-    if ok:  # check independently of the solver's own tolerances
-        X_WT = kin.tool_pose(q_sol)
-        tilt = np.arccos(np.clip(X_WT.rotation().matrix()[:, 2] @ z_C, -1, 1))
-        ok = (
-            np.linalg.norm(X_WT.translation() - p_WC) <= 10 * position_tolerance
-            and (not orientation or tilt <= max_tilt + 1e-6)
-            and kin.within_limits(q_sol, tolerance=1e-9)
-        )
-        if ok and eta0 is not None:
-            ok = abs(measures.manipulability(kin.evaluate(q_sol).J) - eta0) <= eta0_tolerance
+    # Checked independently of the solver's own tolerances.
+    ok = ok and _meets(
+        kin, q_sol, p_WC, z_C, 10 * position_tolerance, max_tilt if orientation else None
+    )
+    if ok and eta0 is not None:
+        ok = abs(measures.manipulability(kin.evaluate(q_sol).J) - eta0) <= eta0_tolerance
     return q_sol, bool(ok)
+
+
+def _add_tool_constraints(ik, kin, p_WC, z_C, position_tolerance, max_tilt) -> None:
+    """T within ``position_tolerance`` [m] of ``p_WC``; with ``max_tilt`` [rad] (None:
+    free), z_T within it of ``z_C``."""
+    X_ET: RigidTransform = kin.X_ET
+    frame_E = kin.end_effector_frame
+    W = kin.plant.world_frame()
+    ik.AddPositionConstraint(
+        frame_E, X_ET.translation(), W, p_WC - position_tolerance, p_WC + position_tolerance
+    )
+    if max_tilt is not None:
+        ik.AddAngleBetweenVectorsConstraint(
+            W, np.asarray(z_C, float), frame_E, X_ET.rotation().matrix()[:, 2], 0.0, max_tilt
+        )
+
+
+def _meets(kin, q, p_WC, z_C, position_tolerance, max_tilt) -> bool:
+    """Whether ``q`` [rad] puts T within ``position_tolerance`` [m] of ``p_WC``, z_T
+    within ``max_tilt`` [rad] of ``z_C`` (None: not checked), inside the limits."""
+    X_WT = kin.tool_pose(q)
+    tilt = np.arccos(np.clip(X_WT.rotation().matrix()[:, 2] @ z_C, -1, 1))
+    return bool(
+        np.linalg.norm(X_WT.translation() - p_WC) <= position_tolerance
+        and (max_tilt is None or tilt <= max_tilt + 1e-6)
+        and kin.within_limits(q, tolerance=1e-9)
+    )
 
 
 def random_start_configurations(

@@ -271,10 +271,17 @@ class StackedQp:
         solver_options: SolverOptions | None = None,
         solver=None,
     ) -> None:
-        n = num_joints
-        self._n = n
+        self._n = num_joints
         self._pieces = list(rows)
         self._costs = list(linear_costs)
+        hessian = self._lay_out_rows(joint_velocity_weight)
+        self._build_program(hessian, solver_options, solver)
+        self._lay_out_report()
+
+    def _lay_out_rows(self, joint_velocity_weight) -> np.ndarray:
+        """The stacked rows and each piece's views of them, its slacks' columns (the
+        identity, set once); returns the Hessian's diagonal (2 Q, then 2 w per slack)."""
+        n = self._n
         slack_sizes = [p.size if p.slack_weight is not None else 0 for p in self._pieces]
         nx = n + sum(slack_sizes)
         m = sum(p.size for p in self._pieces)
@@ -284,7 +291,6 @@ class StackedQp:
         self._upper = np.zeros(m)
         hessian = np.zeros(nx)
         hessian[:n] = 2.0 * np.broadcast_to(np.asarray(joint_velocity_weight, float), (n,))
-        # Views of each piece's rows; its slacks' columns are the identity, set once.
         self._views = []
         self._slacks: list[slice | None] = []
         row, col = 0, n
@@ -300,13 +306,20 @@ class StackedQp:
             else:
                 self._slacks.append(None)
             row += piece.size
+        self._equality = np.concatenate([np.full(p.size, p.equality) for p in self._pieces])
+        self._bounds_only: list[bool] | None = None  # set at the first update
+        return hessian
+
+    def _build_program(self, hessian: np.ndarray, solver_options, solver) -> None:
+        """The one MathematicalProgram: a constant QuadraticCost, the linear term a
+        LinearCost of its own (updated each tick without the Hessian), one
+        LinearConstraint of every row."""
+        nx = self.num_vars
         prog = MathematicalProgram()
         x = prog.NewContinuousVariables(nx, "x")
         self.prog = prog
         self._H = np.diag(hessian)
         self._b = np.zeros(nx)
-        # The Hessian is constant: a QuadraticCost set once; the linear term, which
-        # changes every tick, a LinearCost of its own (updated without the Hessian).
         prog.AddQuadraticCost(self._H, np.zeros(nx), x, is_convex=True)
         self._cost = prog.AddLinearCost(self._b, 0.0, x).evaluator() if self._costs else None
         self._constraint = prog.AddLinearConstraint(self._A, self._lower, self._upper, x)
@@ -315,10 +328,10 @@ class StackedQp:
         self._options = SolverOptions() if solver_options is None else solver_options
         self._result = MathematicalProgramResult()
         self._zero = np.zeros(nx)
-        self._bounds_only: list[bool] | None = None  # set at the first update
-        self._equality = np.concatenate([np.full(p.size, p.equality) for p in self._pieces])
-        # What report() reads: each reported slack's columns (hard rows: none, reported
-        # as 0) and, for each row, the reporting piece it belongs to (-1: none).
+
+    def _lay_out_report(self) -> None:
+        """What report() reads: each reported slack's columns (hard rows: none, reported
+        as 0) and, for each row, the reporting piece it belongs to (-1: none)."""
         slack_reports = [
             (p.slack_status, cols)
             for p, cols in zip(self._pieces, self._slacks, strict=True)
