@@ -633,9 +633,19 @@ def _row(name: str, st: dict) -> str:
 
 def bench_table(data: dict) -> str:
     """bench.md: every figure of bench.json as tables."""
+    lines = _provenance_lines(data)
+    lines += _per_call_rows(data)
+    lines += _tick_pieces_rows(data)
+    lines += _ratio_bullets(data)
+    lines += _osqp_rows(data)
+    lines += _simulation_rows(data)
+    return "\n".join(lines) + "\n"
+
+
+def _provenance_lines(data: dict) -> list[str]:
     p = data["provenance"]
     v = p["versions"]
-    lines = [
+    return [
         f"Measured {p['date']} at commit {p['commit'][:10]}{' (dirty)' if p['dirty'] else ''} "
         f"on {p['machine']['cpu_count']} cores ({p['machine']['processor']}), Python "
         f"{v['python']}, Drake {v['drake']}, numpy {v['numpy']}, numba {v['numba']}; "
@@ -643,9 +653,11 @@ def bench_table(data: dict) -> str:
         + (" (--quick)" if data["quick"] else "")
         + ".",
         "",
-        "| per call [us] | median | p10 | p90 |",
-        "|---|---|---|---|",
     ]
+
+
+def _per_call_rows(data: dict) -> list[str]:
+    lines = ["| per call [us] | median | p10 | p90 |", "|---|---|---|---|"]
     for k, val in data["jacobian_derivative_us"].items():
         lines.append(_row(f"dJ/dq: {k}", val))
     for k, val in data["measures_us"].items():
@@ -655,20 +667,25 @@ def bench_table(data: dict) -> str:
         _row("Drake DoDifferentialInverseKinematics, same configurations", data["diffik_tick_us"]),
         _row("controller tick, random configurations", data["controller_tick_random_us"]),
         _row("Drake DoDifferentialInverseKinematics, same", data["diffik_tick_random_us"]),
+        _row("closed-loop kinematic simulation, per control tick", data["simulation_tick_us"]),
     ]
-    lines.append(
-        _row("closed-loop kinematic simulation, per control tick", data["simulation_tick_us"])
-    )
+    return lines
+
+
+#: The pieces of a closed-loop tick that bench.json times alone.
+_PIECES = {
+    "the evaluator's task state (kinematics, measures, gradients; compiled)": "task_state",
+    "the measures vector it logs": "measures_vector",
+    "the QP: pieces' rows, coefficient updates, OSQP through Drake, status": "qp",
+    "the Lissajous reference": "reference",
+}
+
+
+def _tick_pieces_rows(data: dict) -> list[str]:
     pieces = data["pieces_us"]
     tick = data["simulation_tick_us"]["median"]
-    named = {
-        "the evaluator's task state (kinematics, measures, gradients; compiled)": "task_state",
-        "the measures vector it logs": "measures_vector",
-        "the QP: pieces' rows, coefficient updates, OSQP through Drake, status": "qp",
-        "the Lissajous reference": "reference",
-    }
-    rest = tick - sum(pieces[k]["median"] for k in named.values())
-    lines += [
+    rest = tick - sum(pieces[k]["median"] for k in _PIECES.values())
+    lines = [
         "",
         "Where the time of a closed-loop tick goes (medians of each piece alone, same run;"
         " the rest is the simulation tick minus the pieces: Drake's simulator, the loggers,"
@@ -677,14 +694,17 @@ def bench_table(data: dict) -> str:
         "| piece | per tick [us] | share |",
         "|---|---|---|",
     ]
-    for what, key in named.items():
-        lines.append(
-            f"| {what} | {pieces[key]['median']:.1f} | {100 * pieces[key]['median'] / tick:.0f} % |"
-        )
+    for what, key in _PIECES.items():
+        median = pieces[key]["median"]
+        lines.append(f"| {what} | {median:.1f} | {100 * median / tick:.0f} % |")
     lines.append(f"| the rest | {rest:.1f} | {100 * rest / tick:.0f} % |")
     lines.append(f"| **closed-loop simulation tick** | **{tick:.1f}** | 100 % |")
+    return lines
+
+
+def _ratio_bullets(data: dict) -> list[str]:
     ws = data["warm_start"]
-    lines += [
+    lines = [
         "",
         f"* controller tick / DiffIK: **{data['ratio_tick_vs_diffik']:.2f}x** on consecutive "
         f"ticks of the closed loop, {data['ratio_tick_vs_diffik_random']:.2f}x on random "
@@ -703,6 +723,20 @@ def bench_table(data: dict) -> str:
             f"{ws[f'scaling_{sc}_from_zero']['mean_iterations']:.1f} from zero"
             for sc in (1, 10)
         ),
+    ]
+    if "startup" in data:
+        st = data["startup"]
+        lines.append(
+            f"* start-up of `redres trace` (fresh processes, median of {st['rounds']}): "
+            f"importing the command line {st['cli_import_s']:.2f} s, the command to the end "
+            f"of its first chunk of ticks {st['trace_to_first_chunk_s']:.2f} s, a 0.2 s "
+            f"run's whole command {st['trace_0_2_s_command_s']:.2f} s"
+        )
+    return lines
+
+
+def _osqp_rows(data: dict) -> list[str]:
+    lines = [
         "",
         "OSQP settings along consecutive closed-loop ticks (warm-started), the command "
         "against a QP solved to 1e-10:",
@@ -717,8 +751,12 @@ def bench_table(data: dict) -> str:
             f"{o['controller_tick_us']['median']:.1f} | {o['mean_iterations']:.1f} | "
             f"{o['max_command_deviation_rad_s']:.1e} |"
         )
+    return lines
+
+
+def _simulation_rows(data: dict) -> list[str]:
     sim = data["simulation"]
-    lines += ["", "| simulation | figure |", "|---|---|"]
+    lines = ["", "| simulation | figure |", "|---|---|"]
     for mode in ("kinematic", "dynamic"):
         r = sim[f"real_time_factor_{mode}"]
         lines.append(
@@ -741,7 +779,7 @@ def bench_table(data: dict) -> str:
             f"| full comparison, 3 methods x {c['simulated_s_each']:g} s, {c['jobs']} jobs: "
             f"wall [s] | {c['wall_s']:.1f} |"
         )
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def benchmarks_markdown(data: dict) -> str:
