@@ -163,3 +163,33 @@ def test_commands_are_those_of_the_controller_before_the_stacked_qp(method):
     np.testing.assert_array_equal(run.logs.time, before["time"])
     bound = c.controller.solver.eps_rel * np.max(np.abs(old))
     assert np.max(np.abs(run.logs["commanded_velocity"] - old)) <= bound
+
+
+#: The runs of ``tests/data/commands_before_context_step.npz``, recorded with the code
+#: of commit b7abcd1 (before the library/application split, the scenario, the guess in
+#: the Context): 60 s of method 2, and 10 s each of DiffIK, a moving plate with
+#: feed-forward, and dynamic mode.
+_RECORDED = {
+    "m2": ({}, 60.0),
+    "diffik": ({"controller__method": "diffik"}, 10.0),
+    "moving_ff": ({"controller__feedforward": True}, 10.0),
+    "dynamic": ({"simulation__mode": "dynamic"}, 10.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_RECORDED))
+def test_commands_are_those_of_the_code_before_the_context_step(name):
+    """The same commands to the bit (1e-12 allowed): the state moved into the Context,
+    the parameters copied, the plate's pose from a PlateMotion always, the QP's linear
+    term a cost of its own -- none of it changes an operation's order."""
+    before = np.load(DATA / "commands_before_context_step.npz")[name]
+    changes, duration = _RECORDED[name]
+    c = _config(**changes)
+    c.simulation.duration = duration
+    if name == "moving_ff":
+        c.plate.motion.xyz = [0.02, 0.0, 0.01]
+        c.plate.motion.rpy = [0.0, 0.05, 0.0]
+        c.plate.motion.omega = 0.5
+    commands = simulate(c).logs["commanded_velocity"]
+    assert commands.shape == before.shape
+    assert np.max(np.abs(commands - before)) <= 1e-12
