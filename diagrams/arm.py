@@ -55,10 +55,12 @@ def arm_config_error(arm: ArmConfig, e: KinematicsError) -> ConfigError:
     return ConfigError(f"arm.{e.subject} = {value!r}: {e}")
 
 
-def AddArmModel(plant: MultibodyPlant, arm: ArmConfig) -> ArmModel:
+def AddArmModel(plant: MultibodyPlant, arm: ArmConfig, collision: bool = False) -> ArmModel:
     """Parses the arm section's description into ``plant`` (not finalized): its base
     welded to W, every joint off the chain to the end-effector frame held fixed
-    (``redres.models.descriptions``). Returns what was loaded (warnings included)."""
+    (``redres.models.descriptions``). Returns what was loaded (warnings included).
+    ``collision``: with the description's primitive collision shapes (for the distances
+    of ``systems.collision``)."""
     try:
         return add_arm_model(
             plant,
@@ -67,6 +69,7 @@ def AddArmModel(plant: MultibodyPlant, arm: ArmConfig) -> ArmModel:
             end_effector_frame=arm.end_effector_frame,
             locked_positions=arm.locked_positions,
             packages=arm.packages,
+            collision=collision,
         )
     except KinematicsError as e:
         raise arm_config_error(arm, e) from None

@@ -21,6 +21,7 @@ from redres.diagrams.config import Config
 from redres.diagrams.drawing import DrawMovingCurve, DrawToolPath, FinishRecording
 from redres.diagrams.interrupt import StopOnInterrupt
 from redres.diagrams.logs import LogChunk, MemoryLogSink, RunLogs
+from redres.diagrams.obstacles import CollisionSummary
 from redres.diagrams.scenario import Scenario, resolve_scenario
 from redres.diagrams.summary import RunSummary, SummaryAccumulator
 from redres.systems.measure_evaluator import P_WT_COLUMNS
@@ -51,9 +52,12 @@ class _LogDrain:
     """Empties the diagram's loggers into a chunk (their memory does not grow)."""
 
     def __init__(self, diagram: Diagram, context) -> None:
+        names = LOG_NAMES
+        if diagram.HasSubsystemNamed("collision_logger"):
+            names += ("collision",)
         self._logs = {
             name: diagram.GetSubsystemByName(f"{name}_logger").FindMutableLog(context)
-            for name in LOG_NAMES
+            for name in names
         }
         self.last_time = -math.inf  # [s] of the last sample taken
 
@@ -127,9 +131,14 @@ def simulate(
     if visualizer is not None:
         visualizer.StartRecording(set_transforms_while_recording=live)
     n = diagram.GetSubsystemByName("measure_evaluator").num_joints
+    collision = collision_names = None
+    if diagram.HasSubsystemNamed("collision_evaluator"):
+        evaluator = diagram.GetSubsystemByName("collision_evaluator")
+        collision_names = evaluator.log_names
+        collision = CollisionSummary(evaluator, config.controller.collision.safety_distance)
     memory = None
     if log_sink is None:
-        memory = log_sink = MemoryLogSink(column_names(n))
+        memory = log_sink = MemoryLogSink(column_names(n, collision_names))
     summary = SummaryAccumulator(config, scenario.model)
     tool_path = _ToolPath(config.recording.frames_per_second, config.control_period)
     context = simulator.get_context()
@@ -140,6 +149,8 @@ def simulate(
         log_sink.add(chunk)
         m = chunk.signals["measures"]
         summary.add(chunk.time, m, chunk.signals["status"])
+        if collision is not None:
+            collision.add(chunk.signals["collision"])
         tool_path.add(m[:, _P_WT])
         if live:
             DrawToolPath(meshcat, tool_path.points())
@@ -191,9 +202,12 @@ def simulate(
     wall = time.perf_counter() - start
     if visualizer is not None and math.isfinite(recording_tick):
         visualizer.StopRecording()
+    finished = summary.finish(complete, wall)
+    if collision is not None:
+        finished.collision = collision.to_json()
     run = TracingRun(
         config=config,
-        summary=summary.finish(complete, wall),
+        summary=finished,
         logs=memory.logs() if memory is not None else None,
         complete=complete,
         wall_time_s=wall,

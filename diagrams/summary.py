@@ -119,6 +119,9 @@ class RunSummary:
     #: (converted, from_cache, kept, left_out) and Drake's parser messages.
     model: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
+    #: distances to obstacles, the plate and the arm itself (diagrams.obstacles.
+    #: CollisionSummary); None when the run checked none.
+    collision: dict | None = None
     #: kind (lissajous | path), length_m, duration_s (one traversal), corners (stops)
     reference: dict = field(default_factory=dict)
 

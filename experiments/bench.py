@@ -617,6 +617,9 @@ def run_bench(out: Path, quick: bool) -> dict:
     }
     data["osqp_settings"] = osqp_settings(20 if quick else 60, 3 if quick else 6)
     data["simulation"] = simulation_benchmarks(quick, jobs=2)
+    from redres.experiments.collision_bench import collision_benchmarks
+
+    data["collision"] = collision_benchmarks(20 if quick else 40, 4 if quick else 8)
     data["startup"] = startup_benchmarks(3 if quick else 5)
     # The peers users would weigh, each beside our TaskQp tick on the same states
     # (experiments.peers_bench; issue 24).
@@ -639,6 +642,10 @@ def bench_table(data: dict) -> str:
     lines += _ratio_bullets(data)
     lines += _osqp_rows(data)
     lines += _simulation_rows(data)
+    if "collision" in data:
+        from redres.experiments.collision_bench import collision_table
+
+        lines += collision_table(data["collision"])
     return "\n".join(lines) + "\n"
 
 
