@@ -144,16 +144,34 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_config_parser(sub)
+    _add_diagram_parser(sub)
+    _add_trace_parser(sub)
+    _add_compare_parser(sub)
+    _add_sweep_parser(sub)
+    _add_optimize_parser(sub)
+    _add_reproduce_parser(sub)
+    _add_bench_parser(sub)
+    return parser
 
+
+def _add_config_parser(sub) -> None:
+    """``redres config`` and its arguments."""
     p = sub.add_parser("config", help="print the full effective configuration as YAML")
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
 
+
+def _add_diagram_parser(sub) -> None:
+    """``redres diagram`` and its arguments."""
     p = sub.add_parser("diagram", help="the tracing diagram as a picture (Graphviz)")
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
     p.add_argument("--mode", choices=["dynamic", "kinematic"], help="joint-level tracking")
     p.add_argument("--out", metavar="DIR", default="results/diagram", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_trace_parser(sub) -> None:
+    """``redres trace`` and its arguments."""
     p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
     _add_config_arguments(p)
     p.add_argument(
@@ -191,6 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
         "machine only; another address exposes the scene to the network)",
     )
 
+
+def _add_compare_parser(sub) -> None:
+    """``redres compare`` and its arguments."""
     p = sub.add_parser("compare", help="the methods on the same task, on a Dask cluster")
     _add_config_arguments(p)
     p.add_argument(
@@ -211,6 +232,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_sweep_parser(sub) -> None:
+    """``redres sweep`` and its arguments."""
     p = sub.add_parser("sweep", help="runs over a grid of configuration keys, on a Dask cluster")
     _add_config_arguments(p)
     p.add_argument(
@@ -235,6 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="run only what --out lacks")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_optimize_parser(sub) -> None:
+    """``redres optimize`` and its arguments."""
     p = sub.add_parser("optimize", help="climb one measure with the tool held (Figs. 4-5)")
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
     p.add_argument("--measure", required=True, choices=["eta0", "alpha_x", "alpha_z", "beta_z"])
@@ -255,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_reproduce_parser(sub) -> None:
+    """``redres reproduce`` and its arguments."""
     p = sub.add_parser("reproduce", help="every experiment of the paper, and REPORT.md")
     _add_config_arguments(p)
     p.add_argument("--out", metavar="DIR", default="results/reproduce", help="output directory")
@@ -285,11 +315,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_bench_parser(sub) -> None:
+    """``redres bench`` and its arguments."""
     p = sub.add_parser("bench", help="benchmarks against Drake's DiffIK and AutoDiffXd")
     p.add_argument("--quick", action="store_true", help="about half a minute")
     p.add_argument("--out", metavar="DIR", default="results/bench", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
-    return parser
 
 
 def _method(text: str):
