@@ -29,6 +29,8 @@ from redres.diagrams.reference import reference_point
 from redres.models.descriptions import ArmModel, add_arm_model
 from redres.systems import measures
 from redres.systems.kinematics import ArmKinematics, KinematicsError
+from redres.systems.qp_controller import TaskQpParameters
+from redres.systems.task_state import ContactReference
 
 __all__ = [
     "START_ETA0_TOLERANCE",
@@ -41,6 +43,7 @@ __all__ = [
     "drawn_body_count",
     "load_arm",
     "start_posture",
+    "solve_start_posture",
     "start_tilt",
     "with_start_posture",
 ]
@@ -126,9 +129,10 @@ def arm_kinematics(arm: ArmConfig | Config, plant: MultibodyPlant | None = None)
     return kin
 
 
-def check_initial_positions(config: Config, kin: ArmKinematics) -> np.ndarray:
+def check_initial_positions(arm: ArmConfig | Config, kin: ArmKinematics) -> np.ndarray:
     """``arm.initial_positions`` [rad] as an array: the arm's length, within its limits."""
-    q0 = np.asarray(config.arm.initial_positions, dtype=float)
+    arm = arm.arm if isinstance(arm, Config) else arm
+    q0 = np.asarray(arm.initial_positions, dtype=float)
     n = kin.num_joints
     if q0.shape != (n,):
         raise ConfigError(
@@ -145,15 +149,12 @@ def check_initial_positions(config: Config, kin: ArmKinematics) -> np.ndarray:
     return q0
 
 
-def start_tilt(config: Config) -> float:
+def start_tilt(config: Config | TaskQpParameters) -> float:
     """[rad] the largest angle between z_T and the plate normal a solved start posture
     may have: half the cone's (``acos(controller.b2) / 2``), so that the cone row
-    starts clear of its bound."""
-    return 0.5 * math.acos(min(1.0, config.controller.b2))
-
-
-def _curve_start(config: Config):
-    return reference_point(config, 0.0)  # the Lissajous curve's or the path's
+    starts clear of its bound. Takes the configuration or its ``controller`` section."""
+    controller = config.controller if isinstance(config, Config) else config
+    return 0.5 * math.acos(min(1.0, controller.b2))
 
 
 def _fails(field: str, value, what: str, reference) -> ConfigError:
@@ -162,11 +163,23 @@ def _fails(field: str, value, what: str, reference) -> ConfigError:
 
 
 def start_posture(config: Config, kin: ArmKinematics) -> np.ndarray:
-    """The start posture q(0) [rad] of ``config``:
+    """The start posture q(0) [rad] of ``config``: :func:`solve_start_posture` of its
+    ``arm`` section, from the reference's start (the Lissajous curve's or the path's)
+    within the ``controller`` section's :func:`start_tilt`."""
+    return solve_start_posture(
+        config.arm, kin, reference_point(config, 0.0), start_tilt(config.controller)
+    )
+
+
+def solve_start_posture(
+    arm: ArmConfig, kin: ArmKinematics, start: ContactReference, max_tilt: float
+) -> np.ndarray:
+    """The start posture q(0) [rad] of the ``arm`` section, the reference starting at
+    ``start`` (p_WC [m], z_C), z_T within ``max_tilt`` [rad] of z_C:
 
     * ``arm.initial_positions`` as given (its length and limits checked), or
     * with ``initial_positions: auto``, the least singular posture found with the tool
-      tip on the curve's start and z_T within :func:`start_tilt` of the plate normal
+      tip on the reference's start and z_T within ``max_tilt`` of the plate normal
       (``initial.solve_least_singular_start``); and then
     * with ``arm.start_eta0``, the posture nearest that one with eta0 = start_eta0
       (within START_ETA0_TOLERANCE; ``initial.solve_start_with_eta0``), unless the
@@ -175,40 +188,37 @@ def start_posture(config: Config, kin: ArmKinematics) -> np.ndarray:
     Raises:
       ConfigError: no such posture was found; the message says what failed.
     """
-    arm = config.arm
-    reference = _curve_start(config)
-    tilt = start_tilt(config)
     if arm.auto_start:
-        found: EtaStart = solve_least_singular_start(kin, reference.p_WC, reference.z_C, tilt)
+        found: EtaStart = solve_least_singular_start(kin, start.p_WC, start.z_C, max_tilt)
         if found.q is None:
             raise _fails(
                 "initial_positions",
                 arm.initial_positions,
                 f"no start posture found from {found.tried} seeds: {found.failure}",
-                reference,
+                start,
             )
         q0 = found.q
     else:
-        q0 = check_initial_positions(config, kin)
-    if arm.start_eta0 is None or _is_start_with_eta0(config, kin, q0, reference, tilt):
+        q0 = check_initial_positions(arm, kin)
+    if arm.start_eta0 is None or _is_start_with_eta0(arm, kin, q0, start, max_tilt):
         return q0
     found = solve_start_with_eta0(
-        kin, reference.p_WC, reference.z_C, q0, arm.start_eta0, tilt, START_ETA0_TOLERANCE
+        kin, start.p_WC, start.z_C, q0, arm.start_eta0, max_tilt, START_ETA0_TOLERANCE
     )
     if found.q is None:
-        raise _fails("start_eta0", arm.start_eta0, f"not reachable: {found.failure}", reference)
+        raise _fails("start_eta0", arm.start_eta0, f"not reachable: {found.failure}", start)
     return found.q
 
 
-def _is_start_with_eta0(config, kin, q0, reference, tilt) -> bool:
-    """True when ``q0`` already has the tool on the curve's start, in the tilt, and
+def _is_start_with_eta0(arm: ArmConfig, kin, q0, start, max_tilt) -> bool:
+    """True when ``q0`` already has the tool on the reference's start, in the tilt, and
     eta0 = start_eta0 (a configuration whose posture was solved before)."""
     eta0 = measures.manipulability(kin.evaluate(q0).J)
-    if abs(eta0 - config.arm.start_eta0) > START_ETA0_TOLERANCE:
+    if abs(eta0 - arm.start_eta0) > START_ETA0_TOLERANCE:
         return False
     X_WT = kin.tool_pose(q0)
-    tilt_q0 = np.arccos(np.clip(X_WT.rotation().matrix()[:, 2] @ reference.z_C, -1, 1))
-    return bool(np.linalg.norm(X_WT.translation() - reference.p_WC) <= 1e-5 and tilt_q0 <= tilt)
+    tilt_q0 = np.arccos(np.clip(X_WT.rotation().matrix()[:, 2] @ start.z_C, -1, 1))
+    return bool(np.linalg.norm(X_WT.translation() - start.p_WC) <= 1e-5 and tilt_q0 <= max_tilt)
 
 
 def with_start_posture(config: Config, q0: np.ndarray) -> Config:
