@@ -99,6 +99,127 @@ _P_WT = P_WT_COLUMNS
 CHUNK_WALL_TIME = 0.25
 
 
+class _RunOutputs:
+    """Where each chunk of a run goes: the log sink (memory by default), the summary,
+    the collision summary, the tool's path for the recording (redrawn live)."""
+
+    def __init__(self, diagram: Diagram, scenario: Scenario, log_sink, live_meshcat) -> None:
+        config = scenario.config
+        n = diagram.GetSubsystemByName("measure_evaluator").num_joints
+        self.collision = None
+        collision_names = None
+        if diagram.HasSubsystemNamed("collision_evaluator"):
+            evaluator = diagram.GetSubsystemByName("collision_evaluator")
+            collision_names = evaluator.log_names
+            safety = config.controller.collision.safety_distance
+            self.collision = CollisionSummary(evaluator, safety)
+        self.memory = None
+        if log_sink is None:
+            self.memory = log_sink = MemoryLogSink(column_names(n, collision_names))
+        self._sink = log_sink
+        self.summary = SummaryAccumulator(config, scenario.model)
+        self.tool_path = _ToolPath(config.recording.frames_per_second, config.control_period)
+        self._live = live_meshcat
+        self._drain: _LogDrain | None = None
+
+    def start(self, diagram: Diagram, context) -> None:
+        self._drain = _LogDrain(diagram, context)
+
+    def hand_over(self) -> None:
+        """The loggers' samples since the last call, to every output."""
+        chunk = self._drain.take()
+        self._sink.add(chunk)
+        m = chunk.signals["measures"]
+        self.summary.add(chunk.time, m, chunk.signals["status"])
+        if self.collision is not None:
+            self.collision.add(chunk.signals["collision"])
+        self.tool_path.add(m[:, _P_WT])
+        if self._live is not None:
+            DrawToolPath(self._live, self.tool_path.points())
+
+    def hand_over_final(self, diagram: Diagram, context) -> None:
+        """The final state too (the status of the last tick is published at the end
+        time), unless the loggers' periodic publish already fell on it."""
+        if self._drain.last_time < context.get_time() - 1e-9:
+            diagram.ForcedPublish(context)
+            self.hand_over()
+
+    def finish(self, config: Config, complete: bool, wall: float) -> TracingRun:
+        finished = self.summary.finish(complete, wall)
+        if self.collision is not None:
+            finished.collision = self.collision.to_json()
+        return TracingRun(
+            config=config,
+            summary=finished,
+            logs=self.memory.logs() if self.memory is not None else None,
+            complete=complete,
+            wall_time_s=wall,
+        )
+
+
+class _Recording:
+    """The Meshcat recording of a run (``visualizer`` None: none), which ends at the
+    control tick ``recording.max_duration`` is on (or with the run)."""
+
+    def __init__(self, visualizer, live: bool, max_duration: float, period: float) -> None:
+        self._visualizer = visualizer
+        self.end_tick = math.inf
+        if visualizer is not None:
+            visualizer.StartRecording(set_transforms_while_recording=live)
+            self.end_tick = math.ceil(max_duration / period - 1e-9)
+
+    def chunk_end(self, k: int) -> int:
+        """Where a chunk that would end at tick ``k`` ends: at the recording's end too."""
+        return min(k, self.end_tick)
+
+    def after_chunk(self, k: int, t: float, summary: SummaryAccumulator) -> None:
+        if k >= self.end_tick:
+            self._visualizer.StopRecording()
+            self.end_tick = math.inf
+            summary.warn(
+                f"the recording covers the first {t:g} s of the run (recording.max_duration)"
+            )
+
+    def stop(self) -> None:
+        if self._visualizer is not None and math.isfinite(self.end_tick):
+            self._visualizer.StopRecording()
+
+
+def _advance_in_chunks(
+    simulator: Simulator,
+    duration: float,
+    period: float,
+    recording: _Recording,
+    outputs: _RunOutputs,
+    progress: Callable[[float, float], None] | None,
+) -> bool:
+    """Advances to ``duration`` [s] in chunks of whole control ticks sized to
+    CHUNK_WALL_TIME, handing each chunk over; returns False when Ctrl-C stopped it.
+
+    Chunks end on control ticks (k h, where Drake stops for the controller's update
+    anyway), so the integration steps, and so the run's numbers, do not depend on how
+    fast the machine went (the chunks are sized by wall time)."""
+    with StopOnInterrupt() as stop:
+        ticks = 20  # control ticks per chunk, adapted to CHUNK_WALL_TIME
+        k = 0
+        t = 0.0
+        try:
+            while t < duration - 1e-12 and not stop.requested:
+                k = recording.chunk_end(k + ticks)
+                t = min(duration, k * period)
+                began = time.perf_counter()
+                simulator.AdvanceTo(t)
+                spent = time.perf_counter() - began
+                outputs.hand_over()
+                recording.after_chunk(k, t, outputs.summary)
+                if progress is not None:
+                    progress(t, duration)
+                ticks = min(max(round(ticks * CHUNK_WALL_TIME / max(spent, 1e-6)), 1), 4 * ticks)
+        except KeyboardInterrupt:
+            stop.requested = True
+    return not stop.requested
+
+
 def simulate(
     config: Config | Scenario,
     meshcat: Meshcat | None = None,
@@ -118,100 +239,31 @@ def simulate(
     Ctrl-C stops the run cleanly between chunks: what was simulated is returned with
     ``complete = False``.
     """
+    if live and meshcat is None:
+        raise ValueError("simulate(live=True) needs a meshcat to show the run in")
     scenario = resolve_scenario(config)
     # The scenario's config: the summary records the start posture the run had.
     config = scenario.config
-    built = BuildTracingDiagram(scenario, meshcat)
-    diagram = built.diagram
+    diagram = BuildTracingDiagram(scenario, meshcat).diagram
     simulator = Simulator(diagram)
     ApplySimulatorConfig(config.simulation.simulator, simulator)
-    if live and meshcat is None:
-        raise ValueError("simulate(live=True) needs a meshcat to show the run in")
     visualizer = diagram.GetSubsystemByName("meshcat_visualizer") if meshcat else None
-    if visualizer is not None:
-        visualizer.StartRecording(set_transforms_while_recording=live)
-    n = diagram.GetSubsystemByName("measure_evaluator").num_joints
-    collision = collision_names = None
-    if diagram.HasSubsystemNamed("collision_evaluator"):
-        evaluator = diagram.GetSubsystemByName("collision_evaluator")
-        collision_names = evaluator.log_names
-        collision = CollisionSummary(evaluator, config.controller.collision.safety_distance)
-    memory = None
-    if log_sink is None:
-        memory = log_sink = MemoryLogSink(column_names(n, collision_names))
-    summary = SummaryAccumulator(config, scenario.model)
-    tool_path = _ToolPath(config.recording.frames_per_second, config.control_period)
-    context = simulator.get_context()
-    drain = _LogDrain(diagram, context)
-
-    def hand_over() -> None:
-        chunk = drain.take()
-        log_sink.add(chunk)
-        m = chunk.signals["measures"]
-        summary.add(chunk.time, m, chunk.signals["status"])
-        if collision is not None:
-            collision.add(chunk.signals["collision"])
-        tool_path.add(m[:, _P_WT])
-        if live:
-            DrawToolPath(meshcat, tool_path.points())
-
-    duration = config.simulation.duration
     period = config.control_period
-    recording_ends = config.recording.max_duration
+    recording = _Recording(visualizer, live, config.recording.max_duration, period)
+    outputs = _RunOutputs(diagram, scenario, log_sink, meshcat if live else None)
+    context = simulator.get_context()
+    outputs.start(diagram, context)
     start = time.perf_counter()
     simulator.Initialize()
     if meshcat is not None and config.plate.motion.moving:
         DrawMovingCurve(meshcat, config)
-    # Chunks end on control ticks (k h, where Drake stops for the controller's update
-    # anyway), so the integration steps, and so the run's numbers, do not depend on how
-    # fast the machine went (the chunks are sized by wall time).
-    recording_tick = math.ceil(recording_ends / period - 1e-9)
-    with StopOnInterrupt() as stop:
-        ticks = 20  # control ticks per chunk, adapted to CHUNK_WALL_TIME
-        k = 0
-        t = 0.0
-        try:
-            while t < duration - 1e-12 and not stop.requested:
-                k += ticks
-                # Each chunk ends at the recording's end too (once), so that it ends there.
-                if visualizer is not None:
-                    k = min(k, recording_tick)
-                t = min(duration, k * period)
-                began = time.perf_counter()
-                simulator.AdvanceTo(t)
-                spent = time.perf_counter() - began
-                hand_over()
-                if visualizer is not None and k >= recording_tick:
-                    visualizer.StopRecording()
-                    recording_tick = math.inf
-                    summary.warn(
-                        f"the recording covers the first {t:g} s of the run "
-                        "(recording.max_duration)"
-                    )
-                if progress is not None:
-                    progress(t, duration)
-                ticks = min(max(round(ticks * CHUNK_WALL_TIME / max(spent, 1e-6)), 1), 4 * ticks)
-        except KeyboardInterrupt:
-            stop.requested = True
-    complete = not stop.requested
-    # Log the final state too (the status of the last tick is published at the end
-    # time), unless the loggers' periodic publish already fell on it.
-    if drain.last_time < context.get_time() - 1e-9:
-        diagram.ForcedPublish(context)
-        hand_over()
-    wall = time.perf_counter() - start
-    if visualizer is not None and math.isfinite(recording_tick):
-        visualizer.StopRecording()
-    finished = summary.finish(complete, wall)
-    if collision is not None:
-        finished.collision = collision.to_json()
-    run = TracingRun(
-        config=config,
-        summary=finished,
-        logs=memory.logs() if memory is not None else None,
-        complete=complete,
-        wall_time_s=wall,
+    complete = _advance_in_chunks(
+        simulator, config.simulation.duration, period, recording, outputs, progress
     )
+    outputs.hand_over_final(diagram, context)
+    wall = time.perf_counter() - start
+    recording.stop()
+    run = outputs.finish(config, complete, wall)
     if meshcat is not None:
-        run.recording_html = FinishRecording(meshcat, diagram, tool_path.points())
+        run.recording_html = FinishRecording(meshcat, diagram, outputs.tool_path.points())
     return run
