@@ -556,8 +556,43 @@ def add_arm_model(
     if not path.is_file():
         raise KinematicsError(f"model file not found: {path}")
     path = path.resolve()
-    package_map = make_package_map(path, packages)
     model = ArmModel(path=path)
+    prepared = _parse_into(plant, path, packages, mesh_cache, collision, model)
+    mimic = prepared.mimic if prepared is not None else {}
+    if base_frame is not None and not plant.HasFrameNamed(base_frame):
+        raise KinematicsError(
+            f"unknown base frame '{base_frame}' in model file {path}; the model has: "
+            + ", ".join(sorted(frame_names(plant))),
+            "base_frame",
+        )
+    if end_effector_frame is not None:
+        if not plant.HasFrameNamed(end_effector_frame):
+            raise unknown_frame_error(plant, end_effector_frame)
+        model.locked_positions = _lock_joints(
+            plant, model.instances, base_frame, end_effector_frame, locked_positions, mimic
+        )
+    elif locked_positions:
+        raise KinematicsError(
+            "locked positions need the end-effector frame (to know the arm's chain)",
+            "locked_positions",
+        )
+    model.base_frame = _weld_base(plant, model.instances, path, base_frame)
+    return model
+
+
+def _parse_into(
+    plant: MultibodyPlant,
+    path: Path,
+    packages: dict[str, str] | None,
+    mesh_cache: Path | None,
+    collision: bool,
+    model: ArmModel,
+) -> _Prepared | None:
+    """The description at ``path`` parsed into ``plant`` through its package map (a
+    URDF or SDF prepared first: meshes converted, collision shapes kept or removed);
+    what was loaded and Drake's messages written into ``model``. Returns the prepared
+    text (None for a file Drake parses as it is)."""
+    package_map = make_package_map(path, packages)
     prepared = None
     if path.suffix.lower() in (".urdf", ".sdf"):
         # A plant without a SceneGraph ignores geometry: its meshes need no files then.
@@ -580,26 +615,7 @@ def add_arm_model(
             raise KinematicsError(f"could not parse model file {path}: {first}") from None
     model.parser_messages = [_one_line(_in_file(m, path)) for m in log.messages]
     model.instances = list(instances)
-    mimic = prepared.mimic if prepared is not None else {}
-    if base_frame is not None and not plant.HasFrameNamed(base_frame):
-        raise KinematicsError(
-            f"unknown base frame '{base_frame}' in model file {path}; the model has: "
-            + ", ".join(sorted(frame_names(plant))),
-            "base_frame",
-        )
-    if end_effector_frame is not None:
-        if not plant.HasFrameNamed(end_effector_frame):
-            raise unknown_frame_error(plant, end_effector_frame)
-        model.locked_positions = _lock_joints(
-            plant, model.instances, base_frame, end_effector_frame, locked_positions, mimic
-        )
-    elif locked_positions:
-        raise KinematicsError(
-            "locked positions need the end-effector frame (to know the arm's chain)",
-            "locked_positions",
-        )
-    model.base_frame = _weld_base(plant, model.instances, path, base_frame)
-    return model
+    return prepared
 
 
 def _inboard_joints(plant: MultibodyPlant) -> dict[int, object]:
