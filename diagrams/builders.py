@@ -46,6 +46,7 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from redres.diagrams.arm import AddArmModel
 from redres.diagrams.config import ArmConfig, Config, PlateConfig, SimulationConfig
 from redres.diagrams.drawing import AddVisualization, drawn_body_origins, reference_polyline
+from redres.diagrams.obstacles import AddObstaclesAndCollision, has_collision
 from redres.diagrams.reference import path_law
 from redres.diagrams.scenario import Scenario, resolve_scenario
 from redres.systems.controllers import controller_variant
@@ -78,10 +79,11 @@ __all__ = [
 LOG_NAMES = ("position", "commanded_velocity", "velocity", "reference", "measures", "status")
 
 
-def column_names(n: int) -> dict[str, list[str]]:
-    """The column names of each logged signal, for an arm of n joints."""
+def column_names(n: int, collision: list[str] | None = None) -> dict[str, list[str]]:
+    """The column names of each logged signal, for an arm of n joints (and of the
+    ``collision`` signal, ``CollisionEvaluator.log_names``, when the diagram has one)."""
     joints = [f"q{i}" for i in range(n)]
-    return {
+    columns = {
         "position": joints,
         "commanded_velocity": joints,
         "velocity": joints,
@@ -90,6 +92,9 @@ def column_names(n: int) -> dict[str, list[str]]:
         "measures": list(MEASURE_NAMES),
         "status": list(STATUS_NAMES),
     }
+    if collision:
+        columns["collision"] = list(collision)
+    return columns
 
 
 # ------------------------------------------------------------------------- arm
@@ -104,10 +109,10 @@ class ArmPorts:
     command: InputPort  # the commanded velocity [rad/s]
 
 
-def _add_arm_plant(plant: MultibodyPlant, arm: ArmConfig) -> None:
-    """The arm's description parsed into ``plant``, the tool tip drawn (visual only),
-    the plant finalized."""
-    AddArmModel(plant, arm)
+def _add_arm_plant(plant: MultibodyPlant, arm: ArmConfig, collision: bool = False) -> None:
+    """The arm's description parsed into ``plant`` (with its primitive collision shapes
+    when ``collision``), the tool tip drawn (visual only), the plant finalized."""
+    AddArmModel(plant, arm, collision)
     frame_E = plant.GetFrameByName(arm.end_effector_frame)
     plant.RegisterVisualGeometry(
         frame_E.body(), frame_E.GetFixedPoseInBodyFrame() @ arm.tool.X_ET, Sphere(0.008),
@@ -117,7 +122,11 @@ def _add_arm_plant(plant: MultibodyPlant, arm: ArmConfig) -> None:
 
 
 def AddKinematicArm(
-    builder: DiagramBuilder, arm: ArmConfig, q0: np.ndarray, time_step: float
+    builder: DiagramBuilder,
+    arm: ArmConfig,
+    q0: np.ndarray,
+    time_step: float,
+    collision: bool = False,
 ) -> ArmPorts:
     """Ideal velocity tracking: q is the integral of the command, from ``q0`` [rad]; the
     plant (named ``plant``) only draws the arm."""
@@ -127,7 +136,7 @@ def AddKinematicArm(
     # plant_configuration in both modes.
     plant.set_name("plant")
     plant.RegisterAsSourceForSceneGraph(scene_graph)
-    _add_arm_plant(plant, arm)
+    _add_arm_plant(plant, arm, collision)
     n = len(q0)
     integrator = builder.AddNamedSystem("kinematic_arm", Integrator(n))
     integrator.set_default_integral_value(q0)
@@ -148,14 +157,18 @@ def AddKinematicArm(
 
 
 def AddDynamicArm(
-    builder: DiagramBuilder, arm: ArmConfig, q0: np.ndarray, simulation: SimulationConfig
+    builder: DiagramBuilder,
+    arm: ArmConfig,
+    q0: np.ndarray,
+    simulation: SimulationConfig,
+    collision: bool = False,
 ) -> ArmPorts:
     """A discrete plant with gravity whose joints track ``[q_d, qdot_cmd]`` with Drake's
     ``InverseDynamicsController`` (gains ``simulation.joint_control``); ``q_d`` is the
     integral of the command from ``q0`` [rad]."""
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, simulation.time_step)
     plant.set_name("plant")
-    _add_arm_plant(plant, arm)
+    _add_arm_plant(plant, arm, collision)
     n = len(q0)
     plant.SetDefaultPositions(q0)
     desired = builder.AddNamedSystem("desired_position", Integrator(n))
@@ -189,21 +202,30 @@ def AddDynamicArm(
 
 
 def AddArm(
-    builder: DiagramBuilder, arm: ArmConfig, simulation: SimulationConfig, q0: np.ndarray
+    builder: DiagramBuilder,
+    arm: ArmConfig,
+    simulation: SimulationConfig,
+    q0: np.ndarray,
+    collision: bool = False,
 ) -> ArmPorts:
     """The arm in ``simulation.mode`` (``AddKinematicArm`` or ``AddDynamicArm``), at
-    ``q0`` [rad]; its ``command`` input is not yet connected."""
+    ``q0`` [rad]; its ``command`` input is not yet connected. ``collision``: with its
+    primitive collision shapes."""
     if simulation.mode == "dynamic":
-        return AddDynamicArm(builder, arm, q0, simulation)
-    return AddKinematicArm(builder, arm, q0, simulation.time_step)
+        return AddDynamicArm(builder, arm, q0, simulation, collision)
+    return AddKinematicArm(builder, arm, q0, simulation.time_step, collision)
 
 
 # ------------------------------------------------------------------------ task
-def AddPlate(builder: DiagramBuilder, plate: PlateConfig, scene_graph: SceneGraph) -> PlateMotion:
+def AddPlate(
+    builder: DiagramBuilder, plate: PlateConfig, scene_graph: SceneGraph, proximity: bool = False
+) -> PlateMotion:
     """The plate: the one source of its pose ``X_WP`` and velocity ``V_WP`` (constant at
-    rest, ``plate.motion`` when it moves), its box drawn where it is."""
+    rest, ``plate.motion`` when it moves), its box drawn where it is (and, with
+    ``proximity``, a proximity geometry: ``geometry_id``)."""
     source = builder.AddNamedSystem(
-        "plate_motion", PlateMotion(plate.X_WP, plate.motion, scene_graph, plate.size)
+        "plate_motion",
+        PlateMotion(plate.X_WP, plate.motion, scene_graph, plate.size, proximity),
     )
     builder.Connect(
         source.GetOutputPort("geometry_pose"), scene_graph.get_source_pose_port(source.source_id)
@@ -255,17 +277,22 @@ def AddController(
     kin: ArmKinematics,
     controller: TaskQpParameters,
     scenario: Scenario | None = None,
+    collision: bool = False,
 ):
     """The controller of ``controller.method`` (``systems.controllers``), built from its
     own parameters and named as its variant says (``task_qp_controller``,
     ``diffik_controller``, ...). The peers that load the arm themselves
-    (``diffik_system``, ``pink``) need the run's ``scenario``."""
+    (``diffik_system``, ``pink``) need the run's ``scenario``. ``collision``: a variant
+    that has collision rows gets its ``collision_state`` input (the others only have
+    their distances monitored)."""
     variant = controller_variant(controller.method)
     params = variant.parameters(controller)
     if variant.needs_scenario:
         if scenario is None:
             raise ValueError(f"controller.method = {controller.method!r} needs the scenario")
         return builder.AddNamedSystem(variant.name, variant.make(kin, params, scenario))
+    if collision and variant.collision:
+        return builder.AddNamedSystem(variant.name, variant.make(kin, params, collision=True))
     return builder.AddNamedSystem(variant.name, variant.make(kin, params))
 
 
@@ -299,19 +326,24 @@ def BuildTracingDiagram(
     ``lissajous_reference`` (``path_reference`` with ``path:``), ``measure_evaluator``,
     the controller (``task_qp_controller`` or its variant's name), ``kinematic_arm`` or
     the dynamic mode's ``joint_controller``, the loggers ``<name>_logger`` for LOG_NAMES,
-    and ``meshcat_visualizer`` when ``meshcat`` is given.
+    and ``meshcat_visualizer`` when ``meshcat`` is given. With obstacles, self-collision
+    or the plate checked (``obstacles.has_collision``): ``obstacle_source``,
+    ``collision_evaluator`` and ``collision_logger`` too.
     """
     scenario = resolve_scenario(scenario)
     config = scenario.config
     builder = DiagramBuilder()
-    arm = AddArm(builder, config.arm, config.simulation, scenario.q0)
-    plate = AddPlate(builder, config.plate, arm.scene_graph)
+    collision = has_collision(config)
+    arm = AddArm(builder, config.arm, config.simulation, scenario.q0, collision)
+    plate = AddPlate(
+        builder, config.plate, arm.scene_graph, collision and config.controller.collision.plate
+    )
     if config.path is None:
         reference = AddReference(builder, config.lissajous, plate)
     else:  # the user's path; its time law computed when the config was validated
         reference = AddPathReference(builder, config.path, plate, path_law(config))
     evaluator = AddMeasureEvaluator(builder, scenario.kin, config.controller)
-    controller = AddController(builder, scenario.kin, config.controller, scenario)
+    controller = AddController(builder, scenario.kin, config.controller, scenario, collision)
     builder.Connect(reference.GetOutputPort("reference"), evaluator.GetInputPort("reference"))
     builder.Connect(evaluator.GetOutputPort("task_state"), controller.GetInputPort("task_state"))
     command = controller.GetOutputPort("commanded_velocity")
@@ -325,6 +357,11 @@ def BuildTracingDiagram(
         "measures": evaluator.GetOutputPort("measures"),
         "status": controller.GetOutputPort("status"),
     }
+    if collision:
+        collision_evaluator = AddObstaclesAndCollision(
+            builder, config, arm, scenario.kin, controller, plate
+        )
+        sources["collision"] = collision_evaluator.GetOutputPort("collision")
     AddLoggers(builder, sources, config.control_period)
     if meshcat is not None:
         # A moving plate's curve is drawn on the plate once the run starts (drawing).

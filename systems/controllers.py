@@ -36,11 +36,14 @@ class ControllerVariant:
       parameters: the variant's own parameters, from the ``controller`` section (a copy:
         editing the section afterwards changes nothing built from them).
       make: builds the controller system from the arm's kinematics and those parameters.
+      collision: ``make`` takes ``collision=True`` (a ``collision_state`` input and the
+        collision rows, ``systems.collision``).
     """
 
     name: str
     parameters: Callable[[TaskQpParameters], object]
     make: Callable[..., LeafSystem]
+    collision: bool = False
     # The peers that load the arm's description themselves (into Drake's planning
     # RobotDiagram, into Pinocchio) and start at the start posture: ``make(kin,
     # parameters, scenario)`` with the run's resolved scenario (``config``, ``q0``).
@@ -80,7 +83,7 @@ def _make_pink(kin: ArmKinematics, controller: TaskQpParameters, scenario) -> Le
     return PinkController(arm, controller.pink, controller, scenario.q0)
 
 
-_TASK_QP = ControllerVariant("task_qp_controller", copy.deepcopy, TaskQpController)
+_TASK_QP = ControllerVariant("task_qp_controller", copy.deepcopy, TaskQpController, collision=True)
 
 #: The variant of each ``controller.method``.
 CONTROLLERS: dict[int | str, ControllerVariant] = {

@@ -28,6 +28,7 @@ from pydrake.geometry import (
     GeometryFrame,
     GeometryInstance,
     MakePhongIllustrationProperties,
+    ProximityProperties,
     SceneGraph,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -102,7 +103,10 @@ class PlateMotion(LeafSystem):
         motion: PlateMotionParameters,
         scene_graph: SceneGraph | None = None,
         size=(0.4, 0.4, 0.01),
+        proximity: bool = False,
     ) -> None:
+        """``proximity``: the box has the proximity role too (``geometry_id``), for the
+        distances of ``systems.collision``."""
         super().__init__()
         self._X_WP0 = RigidTransform(X_WP0)
         self._motion = copy.deepcopy(motion)  # the caller's object may change later
@@ -110,6 +114,7 @@ class PlateMotion(LeafSystem):
         self._at_rest = None if self._motion.moving else plate_pose(0.0, X_WP0, self._motion)
         self._frame_id = None
         self.source_id = None
+        self.geometry_id = None
         if scene_graph is not None:
             self.source_id = scene_graph.RegisterSource("plate_motion")
             self._frame_id = scene_graph.RegisterFrame(self.source_id, GeometryFrame(PLATE_FRAME))
@@ -118,7 +123,9 @@ class PlateMotion(LeafSystem):
             box.set_illustration_properties(
                 MakePhongIllustrationProperties(np.array([0.80, 0.75, 0.62, 1.0]))
             )
-            scene_graph.RegisterGeometry(self.source_id, self._frame_id, box)
+            if proximity:
+                box.set_proximity_properties(ProximityProperties())
+            self.geometry_id = scene_graph.RegisterGeometry(self.source_id, self._frame_id, box)
         # At rest the outputs depend on nothing: Drake computes them once per context.
         depends = {self.nothing_ticket() if self._at_rest is not None else self.time_ticket()}
         self.DeclareAbstractOutputPort(
