@@ -267,6 +267,8 @@ class Engine:
             complete = False
             for future in futures:
                 future.cancel()
+            if local:
+                _harvest_finished(outcomes)
         finally:
             if local:
                 _remove_partial_jobs(jobs)
@@ -281,6 +283,22 @@ def _quiet_dask() -> None:
 
     dask.config.set({"distributed.logging.distributed": "critical"})
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+
+def _harvest_finished(outcomes: list[JobOutcome]) -> None:
+    """After Ctrl-C: the jobs whose worker had put their files in place (the result
+    file is renamed in last, so it is there only when the job is complete) before their
+    result reached this process count as finished, so that a run the disk holds is
+    never reported missing."""
+    for outcome in outcomes:
+        if outcome.summary is not None or outcome.error is not None:
+            continue
+        path = outcome.job.out / outcome.job.result_file
+        if path.is_file():
+            try:
+                outcome.summary = outcome.job.result(path.read_bytes())
+            except (OSError, ValueError):
+                pass  # not readable: reported as not finished
 
 
 def _remove_partial_jobs(jobs) -> None:

@@ -259,8 +259,8 @@ def test_injected_solver_failures_in_the_loop_are_counted_and_safe(monkeypatch):
     solver = _FlakySolver()
     original = qc.TaskQp.__init__
 
-    def init(self, kin, params, solver_arg=None):
-        original(self, kin, params, solver)
+    def init(self, kin, params, solver_arg=None, *rest):
+        original(self, kin, params, solver, *rest)
 
     monkeypatch.setattr(qc.TaskQp, "__init__", init)
     run = simulate(_hard(simulation__duration=2.0))
