@@ -30,7 +30,7 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.framework import BasicVector, Context
 
 from redres.systems.checks import check_finite, check_positive
-from redres.systems.plate_motion import ZERO_3, PlateFollower
+from redres.systems.plate_motion import ZERO_3, PlateFollower, write_contact_reference
 from redres.systems.task_state import REFERENCE_SIZE, ContactReference
 
 __all__ = ["LissajousParameters", "LissajousReference", "lissajous_point"]
@@ -120,21 +120,7 @@ def _lissajous_vector(
         ax, ay = -p.a * p.omega_x**2 * cx, -p.b * p.omega_y**2 * cy
         norm = math.hypot(ax, ay)
         tx, ty = (-ax / norm, -ay / norm) if norm > 0 else (1.0, 0.0)
-    R = R_WP.tolist()
-    # In P: x_C = (tx, ty, 0), y_C = z x x = (-ty, tx, 0), z_C = (0, 0, 1).
-    for i in range(3):
-        r0, r1, r2 = R[i]
-        rp = r0 * x + r1 * y  # (R_WP p_PC)_i
-        out[i] = p_WP[i] + rp
-        out[3 + i] = v_WP[i] + r0 * vx + r1 * vy
-        out[6 + i] = r0 * tx + r1 * ty
-        out[9 + i] = -r0 * ty + r1 * tx
-        out[12 + i] = r2
-    if w_WP is not _ZERO:  # the plate turns: + w_WP x (R_WP p_PC)
-        rp = [R[i][0] * x + R[i][1] * y for i in range(3)]
-        out[3] += w_WP[1] * rp[2] - w_WP[2] * rp[1]
-        out[4] += w_WP[2] * rp[0] - w_WP[0] * rp[2]
-        out[5] += w_WP[0] * rp[1] - w_WP[1] * rp[0]
+    write_contact_reference(R_WP, p_WP, w_WP, v_WP, (x, y), (vx, vy), (tx, ty), out)
 
 
 class LissajousReference(PlateFollower):

@@ -65,7 +65,7 @@ from redres.systems.checks import (
     check_range,
     check_vector,
 )
-from redres.systems.plate_motion import ZERO_3, PlateFollower
+from redres.systems.plate_motion import ZERO_3, PlateFollower, write_contact_reference
 from redres.systems.task_state import REFERENCE_SIZE, ContactReference
 
 __all__ = [
@@ -621,19 +621,7 @@ def _path_vector(
     """Writes ``[p_WC, v_WC, x_C, y_C, z_C]`` into ``out`` (15,) (as the Lissajous
     reference does, for the path's point, velocity and tangent in P)."""
     x, y, vx, vy, tx, ty = law.evaluate(t)
-    R = R_WP.tolist()
-    for i in range(3):
-        r0, r1, r2 = R[i]
-        out[i] = p_WP[i] + r0 * x + r1 * y
-        out[3 + i] = v_WP[i] + r0 * vx + r1 * vy
-        out[6 + i] = r0 * tx + r1 * ty
-        out[9 + i] = -r0 * ty + r1 * tx
-        out[12 + i] = r2
-    if w_WP is not _ZERO:  # the plate turns: + w_WP x (R_WP p_PC)
-        rp = [R[i][0] * x + R[i][1] * y for i in range(3)]
-        out[3] += w_WP[1] * rp[2] - w_WP[2] * rp[1]
-        out[4] += w_WP[2] * rp[0] - w_WP[0] * rp[2]
-        out[5] += w_WP[0] * rp[1] - w_WP[1] * rp[0]
+    write_contact_reference(R_WP, p_WP, w_WP, v_WP, (x, y), (vx, vy), (tx, ty), out)
 
 
 def path_point(

@@ -37,7 +37,14 @@ from pydrake.systems.framework import Context, LeafSystem, ValueProducer
 
 from redres.systems.checks import check_finite, check_vector
 
-__all__ = ["ZERO_3", "PlateFollower", "PlateMotion", "PlateMotionParameters", "plate_pose"]
+__all__ = [
+    "ZERO_3",
+    "PlateFollower",
+    "PlateMotion",
+    "PlateMotionParameters",
+    "plate_pose",
+    "write_contact_reference",
+]
 
 #: The name of the plate's frame in SceneGraph (and of its path in Meshcat).
 PLATE_FRAME = "plate"
@@ -231,3 +238,39 @@ class PlateFollower(LeafSystem):
 
     def _plate(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         return self._plate_entry.Eval(context)
+
+
+def write_contact_reference(
+    R_WP: np.ndarray,
+    p_WP: np.ndarray,
+    w_WP: np.ndarray,
+    v_WP: np.ndarray,
+    p_PC: tuple[float, float],
+    v_PC: tuple[float, float],
+    t_PC: tuple[float, float],
+    out: np.ndarray,
+) -> None:
+    """Writes ``[p_WC, v_WC, x_C, y_C, z_C]`` into ``out`` (15,) for a point on the plate
+    at ``p_PC`` (x, y) [m] moving at ``v_PC`` [m/s] with the unit tangent ``t_PC``, all in
+    P, on the plate at ``(R_WP, p_WP)`` moving with ``(w_WP, v_WP)`` (``ZERO_3``: not).
+
+    ``p_WC = p_WP + R_WP p_PC``; ``v_WC = v_WP + w_WP x (R_WP p_PC) + R_WP v_PC``;
+    x_C = R_WP (tx, ty, 0), y_C = R_WP (-ty, tx, 0) (z x x), z_C = R_WP (0, 0, 1). Scalar
+    arithmetic: this runs every tick."""
+    x, y = p_PC
+    vx, vy = v_PC
+    tx, ty = t_PC
+    R = R_WP.tolist()
+    for i in range(3):
+        r0, r1, r2 = R[i]
+        rp = r0 * x + r1 * y  # (R_WP p_PC)_i
+        out[i] = p_WP[i] + rp
+        out[3 + i] = v_WP[i] + r0 * vx + r1 * vy
+        out[6 + i] = r0 * tx + r1 * ty
+        out[9 + i] = -r0 * ty + r1 * tx
+        out[12 + i] = r2
+    if w_WP is not ZERO_3:  # the plate turns: + w_WP x (R_WP p_PC)
+        rp = [R[i][0] * x + R[i][1] * y for i in range(3)]
+        out[3] += w_WP[1] * rp[2] - w_WP[2] * rp[1]
+        out[4] += w_WP[2] * rp[0] - w_WP[0] * rp[2]
+        out[5] += w_WP[0] * rp[1] - w_WP[1] * rp[0]
