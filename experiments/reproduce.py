@@ -34,14 +34,18 @@ import numpy as np
 from redres.diagrams.config import Config, dump_config
 from redres.diagrams.summary import RunSummary
 from redres.experiments.claims import (
-    FAILS,
-    HOLDS,
+    DIRECTION_ONLY,
     INCONCLUSIVE,
+    NEGLIGIBLE,
     NOT_COMPARABLE,
+    NOT_REPRODUCED,
+    OPPOSITE,
     PAPER,
+    REPRODUCED,
     VERDICTS,
     ConditionData,
     evaluate_claims,
+    rule_text,
 )
 from redres.experiments.compare import (
     comparison_table,
@@ -279,6 +283,9 @@ def run_reproduce(
         "data": {
             "conditions": conditions,
             "bounds": {name: _bounds(c) for name, c in condition_configs.items()},
+            "formulations": {
+                name: c.controller.formulation for name, c in condition_configs.items()
+            },
             "runs": results["runs"],
             "climbs": results["climbs"],
         },
@@ -325,8 +332,15 @@ def _climb_record(result: dict) -> dict:
 def judge(data: dict) -> dict:
     """The claims (from the base condition) and the conditions study, from ``data``."""
     d = data["data"]
+    formulations = d.get("formulations", {})  # absent in a reproduce.json before issue 21
+
+    def formulation(name: str) -> str:
+        return formulations.get(name, "velocity")
+
     base_claims = evaluate_claims(
-        ConditionData(d["runs"]["base"], d["climbs"].get("base", []), d["bounds"]["base"])
+        ConditionData(
+            d["runs"]["base"], d["climbs"].get("base", []), d["bounds"]["base"], formulation("base")
+        )
     )
     # The conditions study compares like with like: every condition, the base included,
     # on the same first condition_starts starts.
@@ -334,22 +348,33 @@ def judge(data: dict) -> dict:
     verdicts: dict[str, dict] = {}
     for name in d["conditions"]:
         claims = evaluate_claims(
-            ConditionData(d["runs"][name][:k], d["climbs"].get(name, [])[:k], d["bounds"][name])
+            ConditionData(
+                d["runs"][name][:k],
+                d["climbs"].get(name, [])[:k],
+                d["bounds"][name],
+                formulation(name),
+            )
         )
         for c in claims:
             verdicts.setdefault(c.key, {})[name] = (c.verdict, c.effect)
     study = {}
     for key, by_condition in verdicts.items():
-        holds = [n for n, (v, _) in by_condition.items() if v == HOLDS]
+        reproduced = [n for n, (v, _) in by_condition.items() if v == REPRODUCED]
         study[key] = {
-            "holds": len(holds),
+            "reproduced": len(reproduced),
             "of": len(by_condition),
-            "where": holds,
+            "where": reproduced,
             "verdicts": {n: v for n, (v, _) in by_condition.items()},
             "effects": {
                 n: None
                 if e is None
-                else {"mean": e.mean, "ci95": e.ci95, "n": e.n, "agree": e.agree}
+                else {
+                    "mean": e.mean,
+                    "ci95": e.ci95,
+                    "n": e.n,
+                    "agree": e.agree,
+                    "relative": {"mean": e.relative.mean, "ci95": e.relative.ci95},
+                }
                 for n, (_, e) in by_condition.items()
             },  # fmt: skip
         }
@@ -367,7 +392,15 @@ def judge(data: dict) -> dict:
 
 
 # ------------------------------------------------------------------ report
-_COLOURS = {HOLDS: "tab:green", FAILS: "tab:red", INCONCLUSIVE: "0.55", NOT_COMPARABLE: "0.8"}
+_COLOURS = {
+    REPRODUCED: "tab:green",
+    DIRECTION_ONLY: "tab:olive",
+    NEGLIGIBLE: "tab:blue",
+    OPPOSITE: "tab:red",
+    NOT_REPRODUCED: "tab:orange",
+    INCONCLUSIVE: "0.55",
+    NOT_COMPARABLE: "0.8",
+}
 
 
 def write_condition_figures(out: Path, data: dict) -> None:
@@ -383,12 +416,15 @@ def write_condition_figures(out: Path, data: dict) -> None:
             colour = _COLOURS[study["verdicts"][name]]
             if e is None or e["mean"] is None:
                 continue
+            if key != "fig8_weight_ratio" and e.get("relative", {}).get("mean") is not None:
+                e = e["relative"]
             if e["ci95"] is not None:
                 ax.plot([x, x], e["ci95"], color=colour, lw=3)
             ax.plot(x, e["mean"], "o", color=colour, ms=6)
         ax.axhline(0.0 if key != "fig8_weight_ratio" else 0.15, color="k", lw=0.8, ls="--")
         ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
-        ax.set_title(f"{key}: effect and 95 % interval per condition", fontsize=10)
+        what = "value" if key == "fig8_weight_ratio" else "relative effect"
+        ax.set_title(f"{key}: {what} and 95 % interval per condition", fontsize=10)
         handles = [
             plt.Line2D([], [], color=c, marker="o", lw=3, label=v) for v, c in _COLOURS.items()
         ]
@@ -404,9 +440,17 @@ def _cell(text) -> str:
 
 
 def _claims_table(claims: list[dict]) -> str:
-    lines = ["| | claim | paper | ours | verdict |", "|---|---|---|---|---|"]
+    lines = [
+        "| | claim | paper | ours | ε | verdict | formulation |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for c in claims:
-        cells = [c["figure"], c["claim"], c["paper"], c["ours"], f"**{c['verdict']}**"]
+        if c["key"] == "fig8_weight_ratio":
+            eps = "[0.10, 0.20]"
+        else:
+            eps = "tolerance" if c.get("margin") is None else f"{100 * c['margin']:.3g} %"
+        cells = [c["figure"], c["claim"], c["paper"], c["ours"], eps, f"**{c['verdict']}**",
+                 c.get("formulation", "velocity")]  # fmt: skip
         lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
     return "\n".join(lines)
 
@@ -414,37 +458,49 @@ def _claims_table(claims: list[dict]) -> str:
 def _conditions_section(data: dict) -> list[str]:
     study = data["conditions"]["claims"]
     names = list(data["data"]["conditions"])
-    short = {HOLDS: "holds", FAILS: "no", INCONCLUSIVE: "?", NOT_COMPARABLE: "n/c"}
+    short = {
+        REPRODUCED: "rep",
+        DIRECTION_ONLY: "dir",
+        NEGLIGIBLE: "negl",
+        OPPOSITE: "opp",
+        NOT_REPRODUCED: "no",
+        INCONCLUSIVE: "?",
+        NOT_COMPARABLE: "n/c",
+    }
     lines = [
         "## Under which conditions",
         "",
         f"Each condition changes one parameter the paper does not give (or the start "
         f"posture) and runs the tracing task from the first {data['settings']['condition_starts']}"
         " random starts, methods 0, 1 and 2, judged by the same rule (the static climbs only "
-        "where the start posture changes). Cells: holds / no (does not hold) / ? "
-        "(inconclusive) / n/c (not comparable).",
+        "where the start posture changes). Cells: rep (reproduced) / dir (direction only) / "
+        "negl (negligible) / opp (opposite) / no (not reproduced) / ? (inconclusive) / n/c "
+        "(not comparable).",
         "",
-        "| claim | " + " | ".join(_cell(n) for n in names) + " | holds in |",
+        "| claim | " + " | ".join(_cell(n) for n in names) + " | reproduced in |",
         "|---" * (len(names) + 2) + "|",
     ]
     for key, s in study.items():
         cells = [short[s["verdicts"][n]] if n in s["verdicts"] else "-" for n in names]
-        lines.append(f"| {key} | " + " | ".join(cells) + f" | {s['holds']} of {s['of']} |")
+        lines.append(f"| {key} | " + " | ".join(cells) + f" | {s['reproduced']} of {s['of']} |")
     lines.append("")
     all_hold = [
-        n for n in names if all(s["verdicts"].get(n, HOLDS) == HOLDS for s in study.values())
+        n
+        for n in names
+        if all(s["verdicts"].get(n, REPRODUCED) == REPRODUCED for s in study.values())
     ]
     if all_hold:
         lines.append(
-            "**A setting in which every claim holds at once:** " + ", ".join(all_hold) + "."
-        )
+            "**A setting in which every claim is reproduced at once:** " + ", ".join(all_hold)
+            + "."
+        )  # fmt: skip
     else:
-        counts = {n: sum(1 for s in study.values() if s["verdicts"].get(n) == HOLDS)
+        counts = {n: sum(1 for s in study.values() if s["verdicts"].get(n) == REPRODUCED)
                   for n in names}  # fmt: skip
         best = max(counts.values())
         lines.append(
-            "**No setting of this grid makes every claim hold at once.** The most claims "
-            f"hold ({best} of {len(study)}) in: "
+            "**No setting of this grid reproduces every claim at once.** The most claims "
+            f"are reproduced ({best} of {len(study)}) in: "
             + ", ".join(n for n, c in counts.items() if c == best)
             + "."
         )
@@ -542,6 +598,7 @@ def _diffik_reading(data: dict) -> list[str]:
 def report_markdown(config: Config, data: dict) -> str:
     claims = data["claims"]
     counts = {v: sum(1 for c in claims if c["verdict"] == v) for v in VERDICTS}
+    tally = ", ".join(f"{n} {v}" for v, n in counts.items() if n)
     p = data["provenance"]
     st = data["settings"]
     cmp_ = {k: None if v is None else RunSummary.from_json(v) for k, v in data["compare"].items()}
@@ -553,8 +610,7 @@ def report_markdown(config: Config, data: dict) -> str:
         f"Generated by `redres reproduce` at commit {p['commit'][:10]}"
         f"{' (dirty tree)' if p['dirty'] else ''} on {p['date']} ({p['machine']['cpu_count']} "
         f"cores, Drake {p['versions'].get('drake')}), from `reproduce.json`. "
-        f"{counts[HOLDS]} claims hold, {counts[FAILS]} do not, {counts[INCONCLUSIVE]} are "
-        f"inconclusive, {counts[NOT_COMPARABLE]} are not comparable. Wall time "
+        f"Verdicts: {tally or 'none'}. Wall time "
         f"{data['timings_s']['total_s']:.0f} s.",
         "",
         "What differs from the paper, by construction: the arm is our PR2 left-arm model "
@@ -565,18 +621,12 @@ def report_markdown(config: Config, data: dict) -> str:
         "model's scale, so the claims are compared as the paper states them (which is "
         "larger, which holds).",
         "",
-        "**The verdict rule.** Each comparative claim is judged on its paired effect over "
-        f"{st['starts']} random start postures (the static claims over the first "
-        f"{st['climb_starts']}): the per-start difference of the two quantities compared, its "
-        "mean with a 95 % Student-t interval (sample std, ddof = 1) and how many starts go "
-        "the paper's way. **holds**: the interval excludes zero in the paper's direction; "
-        "**does not hold**: it excludes zero the other way; **inconclusive** otherwise; "
-        "**not comparable**: fewer than 3 usable starts. Runs that did not complete or fell "
-        "back are never used (counted where left out). The weight ratio of Fig. 8 holds when "
-        "the 95 % interval of its mean lies in [0.10, 0.20]; the bounds of Fig. 7 hold when "
-        "every run stays above them within the solver's tolerance. Tracing runs from the "
-        f"starts last {st['starts_duration_s']:g} s; climbs stop at {st['climb_iterations']} "
-        "steps at most (reported where reached).",
+        rule_text(),
+        "",
+        f"The comparative claims are judged over {st['starts']} random start postures (the "
+        f"static claims over the first {st['climb_starts']}). Tracing runs from the starts "
+        f"last {st['starts_duration_s']:g} s; climbs stop at {st['climb_iterations']} steps at "
+        "most (reported where reached).",
         "",
         "## The claims",
         "",

@@ -139,14 +139,16 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
     assert len(keys) == 11 and "fig7_tracking_method_2" in keys
     for c in data["claims"]:
         assert c["verdict"] in VERDICTS
+        assert {"paper_relative", "margin", "p_adjusted", "formulation"} <= set(c)
         if c["key"] != "fig7_bounds_hold":
-            assert set(c["effect"]) >= {"mean", "ci95", "n", "agree"}
+            assert set(c["effect"]) >= {"mean", "ci95", "n", "agree", "relative"}
+            assert set(c["effect"]["relative"]) == {"mean", "ci95"}
     study = data["conditions"]
     assert study["parameters"] == {"controller.w1": [1e3]}
     assert study["runs"] == 4 * 3 + 3 * 3
     for key, s in study["claims"].items():
         assert set(s["verdicts"]) <= {"base", "w1=1000"}, key
-        assert 0 <= s["holds"] <= s["of"]
+        assert 0 <= s["reproduced"] <= s["of"]
     report = (out / "REPORT.md").read_text()
     assert "## Under which conditions" in report and "**The verdict rule.**" in report
     for c in data["claims"]:
