@@ -246,7 +246,9 @@ def AddMeasureEvaluator(
     weights = controller.measure_weights()
     return builder.AddNamedSystem(
         "measure_evaluator",
-        MeasureEvaluator(kin, weights.w_alpha, weights.w_beta, controller.formulation),
+        MeasureEvaluator(
+            kin, weights.w_alpha, weights.w_beta, controller.formulation, controller.measure_point
+        ),
     )
 
 

@@ -21,9 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from redres.diagrams.arm import LoadedArm, load_arm, start_posture, with_start_posture
-from redres.diagrams.config import Config, validate_config
+from redres.diagrams.config import Config, ConfigError, validate_config
 from redres.models.descriptions import ArmModel
 from redres.systems.kinematics import ArmKinematics
+from redres.systems.measure_point import resolve_measure_point
 
 __all__ = ["Scenario", "resolve_scenario"]
 
@@ -64,5 +65,9 @@ def resolve_scenario(config: Config | Scenario, source: str = "configuration") -
     validate_config(config, source)
     config = copy.deepcopy(config)
     arm = load_arm(config.arm)
+    try:  # the frame the measures are taken at, checked against the model
+        resolve_measure_point(arm.kin, config.controller.measure_point)
+    except ValueError as e:
+        raise ConfigError(f"{source}: {e}") from None
     q0 = np.asarray(start_posture(config, arm.kin), dtype=float).copy()
     return Scenario(with_start_posture(config, q0), arm, q0)

@@ -12,6 +12,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from redres.systems.kinematics import ArmKinematics
+from redres.systems.measure_point import resolve_measure_point
 from redres.systems.measures import Formulation, TaskMeasureWeights
 from redres.systems.task_state import (
     REFERENCE_SIZE,
@@ -103,6 +104,10 @@ class MeasureEvaluator(LeafSystem):
     ``eta3`` in ``measures`` uses ``w_alpha`` and ``w_beta`` (None: the computed weight,
     as method 2 does) in the given formulation; a diagram passes its controller's
     ``TaskQpParameters.measure_weights()``, the one rule the QP uses too.
+
+    ``measure_point``: ``"tool"`` (the default), the measures' J_t at the tool tip; or a
+    frame of the model, at whose origin the measures (and their gradients) are taken
+    (``systems.measure_point``); the kinematics, hence tracking, stay the tool's.
     """
 
     def __init__(
@@ -111,9 +116,11 @@ class MeasureEvaluator(LeafSystem):
         w_alpha: float = 200.0,
         w_beta: float | None = None,
         formulation: Formulation = "velocity",
+        measure_point: str = "tool",
     ) -> None:
         super().__init__()
         self._chain = kin.chain
+        self._point = resolve_measure_point(kin, measure_point)
         self._weights = TaskMeasureWeights(
             float(w_alpha), None if w_beta is None else float(w_beta)
         )
@@ -132,7 +139,7 @@ class MeasureEvaluator(LeafSystem):
     def _calc_task_state(self, context: Context, output: AbstractValue) -> None:
         reference = ContactReference.from_vector(self._reference_port.Eval(context))
         q = self._position_port.Eval(context)
-        output.set_value(evaluate_task_state(self._chain, q, reference))
+        output.set_value(evaluate_task_state(self._chain, q, reference, self._point))
 
     def _calc_measures(self, context: Context, output: BasicVector) -> None:
         state = self._state_port.Eval(context)

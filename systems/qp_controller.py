@@ -146,6 +146,11 @@ class TaskQpParameters:
     velocity_limit_scale: float = 1.0  # fraction of the model's velocity limits allowed
     active_tolerance: float = 1e-6  # a row within this of its bound is reported active
     solver: OsqpSettings = field(default_factory=OsqpSettings)
+    # Where the measures' J_t (eta0, alpha, beta, gamma, cos(phi), their gradients) is
+    # taken: "tool" (the tool tip T) or the name of a frame of the model, at whose origin,
+    # in W (systems.measure_point; the PR2's wrist centre: "l_wrist_roll_link"). The
+    # paper leaves it open (J_be = J_bt); tracking stays at the tool tip.
+    measure_point: str = "tool"
 
     @property
     def control_period(self) -> float:
@@ -177,6 +182,11 @@ class TaskQpParameters:
         check_nonnegative(self.position_limit_margin, f"{prefix}.position_limit_margin")
         check_range(self.velocity_limit_scale, f"{prefix}.velocity_limit_scale", 0.0, 1.0, True)
         check_nonnegative(self.active_tolerance, f"{prefix}.active_tolerance")
+        if not isinstance(self.measure_point, str) or not self.measure_point:
+            raise ValueError(
+                f"{prefix}.measure_point = {self.measure_point!r}: must be 'tool' or the name "
+                "of a frame of the model"
+            )
         self.solver.validate(f"{prefix}.solver")
 
 

@@ -144,24 +144,34 @@ def _invalid(n: int, q: np.ndarray, reference: ContactReference) -> TaskState:
 
 
 def evaluate_task_state(
-    chain: KinematicChain, q: np.ndarray, reference: ContactReference
+    chain: KinematicChain, q: np.ndarray, reference: ContactReference, point=None
 ) -> TaskState:
     """The tick's kinematics and every measure with its gradient at joint positions q
     [rad], in one compiled call (``_fast_kernels.task_state``), the measures through the
     one dispatcher between that fast path and the SVD reference
-    (``measures.choose_task_measures``)."""
+    (``measures.choose_task_measures``). ``point``: None, the measures at the tool tip;
+    a ``measure_point.MeasurePoint``, at that frame's origin (the kinematics stay the
+    tool's)."""
     q = np.ascontiguousarray(q, dtype=float)
     n = chain.num_joints
     if q.shape != (n,):
         raise ValueError(f"q must have shape ({n},), got {q.shape}")
-    finite, X, J, H, ok, values, grads = _fast_kernels.task_state(
-        chain.fixed, chain.axes, chain.precedes, q, reference._v
-    )
+    if point is None:
+        finite, X, J, H, ok, values, grads = _fast_kernels.task_state(
+            chain.fixed, chain.axes, chain.precedes, q, reference._v
+        )
+        J_M, H_M = J, H
+    else:
+        from redres.systems.measure_point import task_state_at
+
+        finite, X, J, H, ok, values, grads, J_M, H_M = task_state_at(
+            chain.fixed, chain.axes, chain.precedes, q, reference._v, point.joints, point.X_FM
+        )
     if not finite:
         return _invalid(n, q, reference)
     R_WT = X[:3, :3]
     kin = ArmKinematicsResult(q.copy(), X[:3, 3], R_WT, J, H)
     measures = choose_task_measures(
-        ok, values, grads, J, H, reference.x_C, reference.z_C, R_WT[:, 2]
+        ok, values, grads, J_M, H_M, reference.x_C, reference.z_C, R_WT[:, 2]
     )
     return TaskState(kin, measures, reference)
