@@ -259,6 +259,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="RAD",
         help="forward-difference step of --gradient numeric [rad] (0.01)",
     )
+    p.add_argument(
+        "--numeric-method",
+        default="climb",
+        choices=["climb", "fixed_step", "coordinate"],
+        help="the reading of --gradient numeric: the climb with backtracking (default), "
+        "steps of fixed length --step along the normalised forward-difference gradient, or "
+        "the gradient-free search one joint at a time by +-STEP (the tool re-projected)",
+    )
     p.add_argument("--max-iterations", type=_positive_int, default=50000, metavar="N")
     p.add_argument(
         "--out",
@@ -465,8 +473,9 @@ def _cmd_optimize(args) -> int:
     out = args.out or f"results/optimize_{args.measure}_{args.gradient}"
     out = prepare_output_directory(out, args.force)
     r = run_optimize(
-        config, args.measure, args.gradient, args.step, out, max_iterations=args.max_iterations
-    )
+        config, args.measure, args.gradient, args.step, out, args.numeric_method,
+        max_iterations=args.max_iterations,
+    )  # fmt: skip
     print(
         f"max {r.measure} with the {r.gradient} gradient: {r.initial[r.measure]:.6g} -> "
         f"{r.final[r.measure]:.6g} in {r.iterations} steps ({r.stopped_because}); "

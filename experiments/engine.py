@@ -84,6 +84,7 @@ class ClimbJob:
     gradient: str = "analytic"
     step: float = 0.01
     max_iterations: int = 50000
+    numeric_method: str = "climb"  # the reading of gradient "numeric" (optimize)
 
     result_file = "optimize.json"
 
@@ -91,7 +92,7 @@ class ClimbJob:
         from redres.experiments.optimize import run_optimize
 
         run_optimize(
-            self.config, self.measure, self.gradient, self.step, tmp,
+            self.config, self.measure, self.gradient, self.step, tmp, self.numeric_method,
             max_iterations=self.max_iterations,
         )  # fmt: skip
 

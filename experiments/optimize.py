@@ -16,7 +16,19 @@ until the measure stops improving (the step h has shrunk below ``min_step_size``
 measure with a fixed joint step ``step`` [rad].
 
 Measures: ``eta0`` (manipulability), ``alpha_x`` and ``alpha_z`` (translational velocity
-transmission ratios along x_C and z_C [m/rad]), ``beta_z`` (rotational, about z_C).
+transmission ratios along x_C and z_C [m/rad]), ``beta_z`` (rotational, about z_C); taken
+at ``controller.measure_point`` (the tool tip by default, ``systems.measure_point``).
+
+The paper's "numerical method with a fixed step size delta theta = 0.01" has more than one
+reading; ``--numeric-method`` chooses (``NUMERIC_METHODS``):
+
+  * ``climb`` -- the climb above with the forward-difference gradient (step 0.01 rad);
+  * ``fixed_step`` -- steps of fixed length ``step`` [rad] along the normalised
+    forward-difference gradient, projected by the same QP so that the tool is held,
+    until a step no longer improves the measure (no backtracking);
+  * ``coordinate`` -- gradient-free: from the 2n postures with one joint changed by
+    +-``step`` [rad] and the tool re-projected onto its start (Gauss-Newton on the other
+    joints), the best one if it improves the measure; stop when none does.
 """
 
 from __future__ import annotations
@@ -33,13 +45,25 @@ from redres.experiments.outputs import write_json
 from redres.experiments.plots import save_figure
 from redres.systems import measures as m
 from redres.systems.kinematics import ArmKinematics
+from redres.systems.measure_point import resolve_measure_point
 from redres.systems.qp_terms import GradientCost, JointLimitRows, StackedQp, TrackingRows
 from redres.systems.task_state import ContactReference, TaskState
 
-__all__ = ["MEASURES", "OptimizeResult", "climb", "measure_values", "run_optimize"]
+__all__ = [
+    "MEASURES",
+    "NUMERIC_METHODS",
+    "OptimizeResult",
+    "climb",
+    "coordinate_search",
+    "fixed_step_climb",
+    "measure_values",
+    "run_optimize",
+]
 
 MEASURES = ("eta0", "alpha_x", "alpha_z", "beta_z")
 GRADIENTS = ("analytic", "numeric")
+#: The readings of the paper's numeric method (``--numeric-method``).
+NUMERIC_METHODS = ("climb", "fixed_step", "coordinate")
 
 
 #: Which field of ``TaskMeasures`` each measure is, and along which pair of directions
@@ -52,41 +76,50 @@ _FIELDS = {
 }
 
 
-def _task_measures(kin: ArmKinematics, q: np.ndarray, x_C, z_C, along_z: bool, gradients: bool):
+def _task_measures(
+    kin: ArmKinematics, q: np.ndarray, x_C, z_C, along_z: bool, gradients: bool, point=None
+):
     """The tick's measures at q (``measures.evaluate_task_measures``, the compiled path
-    with its SVD fallback), for the directions (x_C, z_C), or (z_C, z_C)."""
+    with its SVD fallback), for the directions (x_C, z_C), or (z_C, z_C); J taken at
+    ``point`` (a ``measure_point.MeasurePoint``; None: the tool tip)."""
     r = kin.evaluate(q)
     u = z_C if along_z else x_C
-    return m.evaluate_task_measures(r.J, r.H, u, z_C, r.R_WT[:, 2], gradients)
+    if point is None:
+        J, H = r.J, r.H
+    else:
+        _, J, H = point.evaluate(kin.chain, q)
+    return m.evaluate_task_measures(J, H, u, z_C, r.R_WT[:, 2], gradients)
 
 
-def measure_values(kin: ArmKinematics, q: np.ndarray, x_C, z_C) -> dict[str, float]:
+def measure_values(kin: ArmKinematics, q: np.ndarray, x_C, z_C, point=None) -> dict[str, float]:
     """The four measures at q."""
-    tm = _task_measures(kin, q, x_C, z_C, False, False)
-    tz = _task_measures(kin, q, x_C, z_C, True, False)
+    tm = _task_measures(kin, q, x_C, z_C, False, False, point)
+    tz = _task_measures(kin, q, x_C, z_C, True, False, point)
     return {"eta0": tm.eta0, "alpha_x": tm.alpha_x, "alpha_z": tz.alpha_x, "beta_z": tm.beta_z}
 
 
-def _value(kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C) -> float:
+def _value(kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C, point=None) -> float:
     name_, along_z = _FIELDS[name]
-    return getattr(_task_measures(kin, q, x_C, z_C, along_z, False), name_)
+    return getattr(_task_measures(kin, q, x_C, z_C, along_z, False, point), name_)
 
 
-def analytic_gradient(kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C) -> np.ndarray:
+def analytic_gradient(
+    kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C, point=None
+) -> np.ndarray:
     name_, along_z = _FIELDS[name]
-    return getattr(_task_measures(kin, q, x_C, z_C, along_z, True), f"{name_}_gradient")
+    return getattr(_task_measures(kin, q, x_C, z_C, along_z, True, point), f"{name_}_gradient")
 
 
 def numeric_gradient(
-    kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C, step: float
+    kin: ArmKinematics, q: np.ndarray, name: str, x_C, z_C, step: float, point=None
 ) -> np.ndarray:
     """Forward differences ``(f(q + h e_i) - f(q)) / h`` with a fixed step h [rad]."""
-    f0 = _value(kin, q, name, x_C, z_C)
+    f0 = _value(kin, q, name, x_C, z_C, point)
     g = np.empty(q.size)
     for i in range(q.size):
         dq = q.copy()
         dq[i] += step
-        g[i] = (_value(kin, dq, name, x_C, z_C) - f0) / step
+        g[i] = (_value(kin, dq, name, x_C, z_C, point) - f0) / step
     return g
 
 
@@ -103,12 +136,16 @@ class OptimizeResult:
     tool_displacement_m: float
     stopped_because: str
     history: list[float] = field(default_factory=list)
+    numeric_method: str = "climb"
+    measure_point: str = "tool"
 
     def to_json(self) -> dict:
         return {
             "measure": self.measure,
             "gradient": self.gradient,
             "step_rad": self.step,
+            "numeric_method": self.numeric_method,
+            "measure_point": self.measure_point,
             "initial": self.initial,
             "final": self.final,
             "improvement": self.final[self.measure] - self.initial[self.measure],
@@ -134,6 +171,7 @@ def climb(
     hold_gain: float = 0.5,
     max_iterations: int = 50000,
     position_limit_margin: float = 0.02,
+    point=None,
 ) -> OptimizeResult:
     """Climbs ``measure`` from ``q0`` [rad] with the tool tip held (see the module doc).
 
@@ -163,12 +201,12 @@ def climb(
 
     def grad(q):
         if gradient == "analytic":
-            return analytic_gradient(kin, q, measure, x_C, z_C)
-        return numeric_gradient(kin, q, measure, x_C, z_C, step)
+            return analytic_gradient(kin, q, measure, x_C, z_C, point)
+        return numeric_gradient(kin, q, measure, x_C, z_C, step, point)
 
     q = np.asarray(q0, dtype=float).copy()
     p0 = kin.evaluate(q).p_WT.copy()
-    value = _value(kin, q, measure, x_C, z_C)
+    value = _value(kin, q, measure, x_C, z_C, point)
     history = [value]
     displacement = 0.0
     h = initial_step_size
@@ -194,7 +232,7 @@ def climb(
             stopped = "solver_failure"
             break
         q_new = q + h * solution.x[: kin.num_joints]
-        new = _value(kin, q_new, measure, x_C, z_C)
+        new = _value(kin, q_new, measure, x_C, z_C, point)
         if new > value:
             q, value = q_new, new
             history.append(value)
@@ -202,20 +240,163 @@ def climb(
             h = min(1.5 * h, initial_step_size)
         else:
             h *= 0.5
+    return _result(kin, q0, q, x_C, z_C, measure, gradient, step, iterations, displacement,
+                   stopped, history, "climb", point)  # fmt: skip
+
+
+def _result(kin, q0, q, x_C, z_C, measure, gradient, step, iterations, displacement, stopped,
+            history, method, point) -> OptimizeResult:  # fmt: skip
     every = max(1, len(history) // 500)
+    q0 = np.asarray(q0, dtype=float)
     return OptimizeResult(
         measure=measure,
         gradient=gradient,
         step=step,
-        initial_positions=np.asarray(q0, dtype=float),
+        initial_positions=q0,
         final_positions=q,
-        initial=measure_values(kin, np.asarray(q0, dtype=float), x_C, z_C),
-        final=measure_values(kin, q, x_C, z_C),
+        initial=measure_values(kin, q0, x_C, z_C, point),
+        final=measure_values(kin, q, x_C, z_C, point),
         iterations=iterations,
         tool_displacement_m=displacement,
         stopped_because=stopped,
         history=[float(v) for v in history[::every]],
+        numeric_method=method if gradient == "numeric" else "climb",
+        measure_point="tool" if point is None else point.name,
     )
+
+
+def _check(measure: str, step: float) -> None:
+    if measure not in MEASURES:
+        raise ValueError(f"measure = {measure!r}: must be one of {', '.join(MEASURES)}")
+    if not step > 0:
+        raise ValueError(f"step = {step}: must be > 0")
+
+
+def fixed_step_climb(
+    kin: ArmKinematics,
+    q0: np.ndarray,
+    x_C: np.ndarray,
+    z_C: np.ndarray,
+    measure: str,
+    step: float = 0.01,
+    max_iterations: int = 50000,
+    position_limit_margin: float = 0.02,
+    point=None,
+) -> OptimizeResult:
+    """The reading "fixed step": each step has length ``step`` [rad], along the
+    normalised forward-difference gradient (difference step ``step`` too) as the QP of
+    ``climb`` projects it onto the motions that hold the tool (``J_t qdot = 0``, the
+    joint limits); then the tool's second-order drift is taken back by Gauss-Newton on
+    every joint (``_reproject``, a change of O(step^2)). The climb stops at the first step
+    that does not improve the measure (that step is not taken)."""
+    _check(measure, step)
+    ascent = GradientCost()
+    hold = TrackingRows(gain=1.0, slack_weight=None, feedforward=False)
+    limits = JointLimitRows(
+        kin.position_lower_limits, kin.position_upper_limits, kin.velocity_limits,
+        position_limit_margin,
+    )  # fmt: skip
+    program = StackedQp(kin.num_joints, [hold, limits], 1.0, [ascent])
+    q = np.asarray(q0, dtype=float).copy()
+    p0 = kin.evaluate(q).p_WT.copy()
+    value = _value(kin, q, measure, x_C, z_C, point)
+    history, displacement, stopped, iterations = [value], 0.0, "max_iterations", 0
+    while iterations < max_iterations:
+        iterations += 1
+        g = numeric_gradient(kin, q, measure, x_C, z_C, step, point)
+        norm = float(np.linalg.norm(g))
+        if norm == 0.0:
+            stopped = "zero_gradient"
+            break
+        ascent.gradient = g / norm
+        r = kin.evaluate(q)
+        # The hold row's right-hand side -gain (p_WT - p_WC) is zero with p_WC = p_WT.
+        state = TaskState(r, None, ContactReference(r.p_WT, np.zeros(3), np.eye(3)))
+        program.update(state, step)
+        solution = program.solve()
+        if not solution.success:
+            stopped = "solver_failure"
+            break
+        qdot = solution.x[: kin.num_joints]
+        length = float(np.linalg.norm(qdot))
+        if length == 0.0:
+            stopped = "zero_gradient"
+            break
+        q_new = _reproject(kin, q + (step / length) * qdot, p0, None)  # length `step` [rad]
+        if q_new is None:
+            stopped = "solver_failure"
+            break
+        new = _value(kin, q_new, measure, x_C, z_C, point)
+        if not new > value:
+            stopped = "no_improvement"
+            break
+        q, value = q_new, new
+        history.append(value)
+        displacement = max(displacement, float(np.linalg.norm(kin.evaluate(q).p_WT - p0)))
+    return _result(kin, q0, q, x_C, z_C, measure, "numeric", step, iterations, displacement,
+                   stopped, history, "fixed_step", point)  # fmt: skip
+
+
+def _reproject(kin: ArmKinematics, q: np.ndarray, p0: np.ndarray, held: int | None,
+               tolerance: float = 1e-10, iterations: int = 8) -> np.ndarray | None:  # fmt: skip
+    """q with the tool tip moved back onto p0 [m] by (least-norm) Gauss-Newton steps on
+    every joint but ``held`` (None: every joint); None when it does not get within
+    ``tolerance`` [m]."""
+    q = q.copy()
+    free = np.arange(q.size) != (-1 if held is None else held)
+    for _ in range(iterations):
+        r = kin.evaluate(q)
+        e = r.p_WT - p0
+        if float(np.linalg.norm(e)) <= tolerance:
+            return q
+        dq, *_ = np.linalg.lstsq(r.J_t[:, free], -e, rcond=None)
+        q[free] += dq
+    return q if float(np.linalg.norm(kin.evaluate(q).p_WT - p0)) <= tolerance else None
+
+
+def coordinate_search(
+    kin: ArmKinematics,
+    q0: np.ndarray,
+    x_C: np.ndarray,
+    z_C: np.ndarray,
+    measure: str,
+    step: float = 0.01,
+    max_iterations: int = 50000,
+    position_limit_margin: float = 0.02,
+    point=None,
+) -> OptimizeResult:
+    """The gradient-free reading: each iteration tries every joint at +-``step`` [rad],
+    the tool tip re-projected onto its start by the other joints (``_reproject``), within
+    the position limits less the margin; it moves to the best candidate if that improves
+    the measure and stops when none does."""
+    _check(measure, step)
+    lower = kin.position_lower_limits + position_limit_margin
+    upper = kin.position_upper_limits - position_limit_margin
+    q = np.asarray(q0, dtype=float).copy()
+    p0 = kin.evaluate(q).p_WT.copy()
+    value = _value(kin, q, measure, x_C, z_C, point)
+    history, displacement, stopped, iterations = [value], 0.0, "max_iterations", 0
+    while iterations < max_iterations:
+        iterations += 1
+        best, best_q = value, None
+        for i in range(q.size):
+            for sign in (1.0, -1.0):
+                candidate = q.copy()
+                candidate[i] += sign * step
+                candidate = _reproject(kin, candidate, p0, i)
+                if candidate is None or np.any(candidate < lower) or np.any(candidate > upper):
+                    continue
+                v = _value(kin, candidate, measure, x_C, z_C, point)
+                if v > best:
+                    best, best_q = v, candidate
+        if best_q is None:
+            stopped = "no_improvement"
+            break
+        q, value = best_q, best
+        history.append(value)
+        displacement = max(displacement, float(np.linalg.norm(kin.evaluate(q).p_WT - p0)))
+    return _result(kin, q0, q, x_C, z_C, measure, "numeric", step, iterations, displacement,
+                   stopped, history, "coordinate", point)  # fmt: skip
 
 
 def task_directions(config: Config) -> tuple[np.ndarray, np.ndarray]:
@@ -225,13 +406,31 @@ def task_directions(config: Config) -> tuple[np.ndarray, np.ndarray]:
 
 
 def run_optimize(
-    config: Config, measure: str, gradient: str, step: float, out: Path, **kw
+    config: Config,
+    measure: str,
+    gradient: str,
+    step: float,
+    out: Path,
+    numeric_method: str = "climb",
+    **kw,
 ) -> OptimizeResult:
-    """Climbs from the config's initial positions; writes optimize.json and posture.png."""
+    """Climbs from the config's initial positions, the measures at the config's
+    ``controller.measure_point``; ``numeric_method`` (``NUMERIC_METHODS``) chooses the
+    reading of ``gradient = "numeric"``. Writes optimize.json and posture.png."""
+    if numeric_method not in NUMERIC_METHODS:
+        raise ValueError(
+            f"numeric_method = {numeric_method!r}: must be one of {', '.join(NUMERIC_METHODS)}"
+        )
     kin = arm_kinematics(config)
     q0 = start_posture(config, kin)
     x_C, z_C = task_directions(config)
-    result = climb(kin, q0, x_C, z_C, measure, gradient, step, **kw)
+    point = resolve_measure_point(kin, config.controller.measure_point)
+    if gradient == "numeric" and numeric_method == "fixed_step":
+        result = fixed_step_climb(kin, q0, x_C, z_C, measure, step, point=point, **kw)
+    elif gradient == "numeric" and numeric_method == "coordinate":
+        result = coordinate_search(kin, q0, x_C, z_C, measure, step, point=point, **kw)
+    else:
+        result = climb(kin, q0, x_C, z_C, measure, gradient, step, point=point, **kw)
     write_json(out / "optimize.json", result.to_json())
     plot_postures(kin, config, result, out / "posture.png")
     return result

@@ -24,6 +24,7 @@ import numpy as np
 
 from redres.systems import _fast_kernels
 from redres.systems.kinematics import ArmKinematicsResult, KinematicChain
+from redres.systems.measure_point import task_state_at
 from redres.systems.measures import TaskMeasures, choose_task_measures
 
 __all__ = ["REFERENCE_SIZE", "ContactReference", "TaskState", "evaluate_task_state"]
@@ -162,8 +163,6 @@ def evaluate_task_state(
         )
         J_M, H_M = J, H
     else:
-        from redres.systems.measure_point import task_state_at
-
         finite, X, J, H, ok, values, grads, J_M, H_M = task_state_at(
             chain.fixed, chain.axes, chain.precedes, q, reference._v, point.joints, point.X_FM
         )
