@@ -84,14 +84,28 @@ class OsqpSettings:
     # closed loop, 1 pass converges in as many iterations, with the same command to
     # 1e-8 rad/s, and saves ~5 us of setup per tick (redres bench, "osqp_settings").
     scaling: int = 1
+    # Check the termination criteria every this many iterations (OSQP's own default, 25:
+    # a tick then stops at 25 iterations at the earliest). 1 checks every iteration; with
+    # eps 1e-7 and polishing on, it is the precise setting of the conditions study
+    # (PRECISE, in experiments.reproduce).
+    check_termination: int = 25
 
     def validate(self, prefix: str) -> None:
+        if self.check_termination < 1:
+            raise ValueError(f"{prefix}.check_termination = {self.check_termination}: must be >= 1")
         check_positive(self.eps_abs, f"{prefix}.eps_abs")
         check_positive(self.eps_rel, f"{prefix}.eps_rel")
         if self.max_iter < 1:
             raise ValueError(f"{prefix}.max_iter = {self.max_iter}: must be >= 1")
         if self.scaling < 0:
             raise ValueError(f"{prefix}.scaling = {self.scaling}: must be >= 0")
+
+    @classmethod
+    def precise(cls) -> "OsqpSettings":
+        """The precise setting: tolerances 1e-7, polishing on, the termination checked
+        every iteration (and room for the iterations that takes)."""
+        return cls(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polishing=True,
+                   check_termination=1)  # fmt: skip
 
     def solver_options(self) -> SolverOptions:
         options = SolverOptions()
@@ -101,6 +115,8 @@ class OsqpSettings:
         options.SetOption(sid, "max_iter", int(self.max_iter))
         options.SetOption(sid, "polishing", int(self.polishing))
         options.SetOption(sid, "scaling", int(self.scaling))
+        if self.check_termination != 25:  # 25: OSQP's default, left as it always was
+            options.SetOption(sid, "check_termination", int(self.check_termination))
         return options
 
 
