@@ -41,6 +41,7 @@ from redres.experiments.claims import (
     NOT_REPRODUCED,
     OPPOSITE,
     PAPER,
+    PAPER_RELATIVE,
     REPRODUCED,
     VERDICTS,
     ConditionData,
@@ -72,14 +73,35 @@ from redres.experiments.trace_job import trace_output_bytes
 
 __all__ = ["CLIMBS", "DEFAULT", "FULL", "ReproduceSettings", "rebuild_report", "run_reproduce"]
 
-#: The static climbs: (measure, gradient).
+#: The static climbs: (measure, gradient[, the reading of the numeric method]).
 CLIMBS = (
     ("eta0", "analytic"),
     ("eta0", "numeric"),
     ("alpha_x", "analytic"),
     ("alpha_z", "analytic"),
     ("beta_z", "analytic"),
+    # Fig. 4's other readings of "a fixed step size of 0.01" (optimize.NUMERIC_METHODS).
+    ("eta0", "numeric", "fixed_step"),
+    ("eta0", "numeric", "coordinate"),
 )
+#: The readings of Fig. 4 compared in the report: climb key -> what it is.
+FIG4_READINGS = {
+    "eta0_analytic": "analytic gradient, climb",
+    "eta0_numeric": "forward differences, climb",
+    "eta0_fixed_step": "forward differences, fixed steps of 0.01 rad",
+    "eta0_coordinate": "no gradient, one joint by +-0.01 rad",
+}
+#: The precise solver setting as one condition (OsqpSettings.precise()).
+PRECISE_SOLVER = {
+    "controller.solver.eps_abs": 1e-7,
+    "controller.solver.eps_rel": 1e-7,
+    "controller.solver.max_iter": 20000,
+    "controller.solver.polishing": True,
+    "controller.solver.check_termination": 1,
+}
+PAPER_RELATIVE_FIG4 = PAPER_RELATIVE["fig4_analytic_beats_numeric"]
+#: The PR2's wrist centre (where its wrist axes meet), as a measure point.
+WRIST_CENTRE = "l_wrist_roll_link"
 #: The methods of the tracing runs: the paper's three and Drake's DiffIK beside them.
 METHODS = (0, 1, 2, "diffik")
 CONDITION_METHODS = (0, 1, 2)
@@ -107,6 +129,11 @@ class ReproduceSettings:
         }
     )
     paper_start: bool = True  # the condition "start posture at the paper's eta0 = 0.023"
+    #: Frames of the model the measures are taken at, one condition each (skipped when the
+    #: arm has no such frame); with ``measure_point_force`` also in the force formulation.
+    measure_points: tuple = (WRIST_CENTRE,)
+    measure_point_force: bool = False
+    precise_solver: bool = True  # the condition "solver=precise" (PRECISE_SOLVER)
 
 
 DEFAULT = ReproduceSettings()
@@ -122,11 +149,12 @@ FULL = ReproduceSettings(
         "controller.w_alpha": [2.0, 20.0, 2000.0, 20000.0],
         "controller.formulation": ["force"],
     },
+    measure_point_force=True,
 )
 
 
-def _climb_key(measure: str, gradient: str) -> str:
-    return f"{measure}_{gradient}"
+def _climb_key(measure: str, gradient: str, method: str = "climb") -> str:
+    return f"{measure}_{gradient}" if method == "climb" else f"{measure}_{method}"
 
 
 def _bounds(config: Config) -> dict:
@@ -167,11 +195,11 @@ class _Plan:
 
 def _climb_jobs(plan: _Plan, config: Config, out: Path, name: str, start: int | None,
                 iterations: int) -> None:  # fmt: skip
-    for measure, gradient in CLIMBS:
-        key = _climb_key(measure, gradient)
+    for measure, gradient, *method in CLIMBS:
+        key = _climb_key(measure, gradient, *method)
         plan.add(
             ClimbJob(f"{name} start {start} climb {key}", config, out / key, measure, gradient,
-                     max_iterations=iterations),
+                     max_iterations=iterations, numeric_method=(method or ["climb"])[0]),
             "climb", name, start, key,
         )  # fmt: skip
 
@@ -184,7 +212,27 @@ def _conditions(config: Config, settings: ReproduceSettings) -> dict[str, dict]:
             out[_condition_name({key: v})] = {key: v}
     if settings.paper_start:
         out[_condition_name(PAPER_START)] = dict(PAPER_START)
+    if settings.measure_points:
+        from redres.diagrams.arm import arm_kinematics
+
+        plant = arm_kinematics(config).plant
+        for frame in settings.measure_points:
+            if not plant.HasFrameNamed(frame):
+                continue
+            out[f"measure_point={frame}"] = {"controller.measure_point": frame}
+            if settings.measure_point_force:
+                out[f"measure_point={frame}, formulation=force"] = {
+                    "controller.measure_point": frame,
+                    "controller.formulation": "force",
+                }
+    if settings.precise_solver:
+        out["solver=precise"] = dict(PRECISE_SOLVER)
     return out
+
+
+def _condition_climbs(params: dict) -> bool:
+    """The conditions that change the static climbs: the start posture, the measure point."""
+    return "arm.start_eta0" in params or "controller.measure_point" in params
 
 
 def _start_config(config: Config, q0) -> Config:
@@ -228,11 +276,12 @@ def run_reproduce(
                      f"method_{k}", record),
             "compare", "base", None, str(k),
         )  # fmt: skip
-    for measure, gradient in CLIMBS:
-        key = _climb_key(measure, gradient)
+    for measure, gradient, *method in CLIMBS:
+        key = _climb_key(measure, gradient, *method)
         plan.add(
             ClimbJob(f"default start climb {key}", config, out / f"optimize_{key}", measure,
-                     gradient, max_iterations=settings.climb_iterations),
+                     gradient, max_iterations=settings.climb_iterations,
+                     numeric_method=(method or ["climb"])[0]),
             "default_climb", "base", None, key,
         )  # fmt: skip
     for job in starts_jobs(runs_config, out / "starts", starts, METHODS):
@@ -248,7 +297,7 @@ def run_reproduce(
         for job in starts_jobs(c, folder, starts[: settings.condition_starts], CONDITION_METHODS):
             i = int(job.out.parent.name.split("_")[1])
             plan.add(job, "run", name, i, job.out.name.split("_", 1)[1])
-        if "arm.start_eta0" in conditions[name]:  # the start posture changes the climbs
+        if _condition_climbs(conditions[name]):  # the climbs change too
             for i, q0 in enumerate(starts[: settings.condition_starts]):
                 _climb_jobs(plan, _start_config(c, q0), folder / "climbs" / f"start_{i:02d}",
                             name, i, settings.climb_iterations)  # fmt: skip
@@ -294,7 +343,8 @@ def run_reproduce(
     data |= judge(data)
     write_json(out / "reproduce.json", data)
     write_condition_figures(out, data)
-    atomic_write_text(out / "REPORT.md", report_markdown(config, data))
+    fig4 = write_fig4_readings(out, data)
+    atomic_write_text(out / "REPORT.md", report_markdown(config, data, fig4))
     return data
 
 
@@ -324,7 +374,8 @@ def _collect(plan: _Plan, outcomes, conditions, settings, n_starts) -> dict:
 
 def _climb_record(result: dict) -> dict:
     keep = ("measure", "gradient", "initial", "final", "iterations", "stopped_because",
-            "tool_displacement_m", "initial_positions")  # fmt: skip
+            "tool_displacement_m", "initial_positions", "numeric_method",
+            "measure_point")  # fmt: skip
     return {k: result[k] for k in keep if k in result}
 
 
@@ -504,9 +555,56 @@ def _conditions_section(data: dict) -> list[str]:
             + ", ".join(n for n, c in counts.items() if c == best)
             + "."
         )
-    lines += ["", *_mechanism(data), ""]
+    lines += ["", *_mechanism(data), "", *_dependence(data), ""]
     for key in study:
         lines += [f"![{key}](conditions/{key}.png)", ""]
+    return lines
+
+
+def _dependence(data: dict) -> list[str]:
+    """Which verdicts change with the solver's precision and with the measure point, each
+    against the base on the same starts."""
+    study = data["conditions"]["claims"]
+    names = list(data["data"]["conditions"])
+    lines = []
+
+    def changed(name):
+        return [
+            f"{key} ({s['verdicts']['base']} → {s['verdicts'][name]})"
+            for key, s in study.items()
+            if name in s["verdicts"] and s["verdicts"].get("base") != s["verdicts"][name]
+        ]
+
+    if "solver=precise" in names:
+        c = changed("solver=precise")
+        lines.append(
+            "**Depends on the solver:** with OSQP at eps 1e-7, polishing and the termination "
+            "checked every iteration (solver=precise), "
+            + (
+                ("the verdicts that change: " + "; ".join(c) + ".") if c else "no verdict changes."
+            )  # fmt: skip
+        )
+    for name in names:
+        if not name.startswith("measure_point="):
+            continue
+        c = changed(name)
+        ratio = study.get("fig8_weight_ratio", {})
+        e, e0 = ratio.get("effects", {}).get(name), ratio.get("effects", {}).get("base")
+        said = ""
+        if e and e0 and e["mean"] is not None and e0["mean"] is not None:
+            said = (
+                f" Fig. 8's w_beta / w_alpha: mean {e0['mean']:.3f} at the tool tip "
+                f"({ratio['verdicts']['base']}), {e['mean']:.3f} here "
+                f"({ratio['verdicts'][name]}; the paper's 0.15)."
+            )
+        lines += [
+            "",
+            f"**Where J is taken ({name}):** "
+            + (
+                ("the verdicts that change: " + "; ".join(c) + ".") if c else "no verdict changes."
+            )  # fmt: skip
+            + said,
+        ]
     return lines
 
 
@@ -595,7 +693,98 @@ def _diffik_reading(data: dict) -> list[str]:
     return lines
 
 
-def report_markdown(config: Config, data: dict) -> str:
+def _fig4_finals(data: dict, condition: str) -> dict[str, list]:
+    """Per reading, per start whose every reading ran, the final eta0."""
+    out = {k: [] for k in FIG4_READINGS}
+    for climbs in data["data"]["climbs"].get(condition, []):
+        if not all(climbs.get(k) for k in FIG4_READINGS):
+            continue
+        for k in FIG4_READINGS:
+            out[k].append(climbs[k]["final"]["eta0"])
+    return out
+
+
+def write_fig4_readings(out: Path, data: dict) -> list[str]:
+    """climbs/fig4_readings.png (the final eta0 of each reading, one panel per condition
+    that climbed) and the report's section on them."""
+    import matplotlib.pyplot as plt
+
+    conditions = [n for n in ("base", _condition_name(PAPER_START))
+                  if n in data["data"]["climbs"]]  # fmt: skip
+    finals = {n: _fig4_finals(data, n) for n in conditions}
+    finals = {n: f for n, f in finals.items() if f["eta0_analytic"]}
+    if not finals or "eta0_fixed_step" not in next(iter(finals.values())):
+        return []
+    fig, axes = plt.subplots(1, len(finals), figsize=(5.5 * len(finals), 3.6), squeeze=False)
+    for ax, (name, f) in zip(axes[0], finals.items(), strict=True):
+        values = np.concatenate([np.asarray(v) for v in f.values()])
+        bins = np.linspace(values.min(), values.max() + 1e-9, 25)
+        for k, what in FIG4_READINGS.items():
+            ax.hist(f[k], bins=bins, histtype="step", lw=2, label=what)
+        ax.axvline(PAPER["fig4_eta0_analytic"], color="k", ls="--", lw=0.8)
+        ax.axvline(PAPER["fig4_eta0_numeric"], color="k", ls=":", lw=0.8)
+        ax.set_xlabel("final eta0 (dashed: the paper's analytic, dotted: its numeric)")
+        ax.set_ylabel("starts")
+        ax.set_title(f"Fig. 4's readings, {name} ({len(f['eta0_analytic'])} starts)", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    (out / "climbs").mkdir(parents=True, exist_ok=True)
+    save_figure(fig, out / "climbs" / "fig4_readings.png")
+    lines = [
+        "## Fig. 4's readings and the local optima",
+        "",
+        '"A numerical method with a fixed step size of 0.01" read three ways beside the '
+        "analytic climb (optimize.NUMERIC_METHODS); the relative gap is (analytic − reading) "
+        "/ reading per start (the paper's: +59 %).",
+        "",
+        "| condition | reading | starts | final eta0 median (min … max) | gap mean | gap max | "
+        "starts with gap > 10 % |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    verdict = []
+    for name, f in finals.items():
+        a = np.asarray(f["eta0_analytic"])
+        for k, what in FIG4_READINGS.items():
+            v = np.asarray(f[k])
+            gap = (a - v) / np.abs(v)
+            gaps = "" if k == "eta0_analytic" else f"{100 * gap.mean():+.3g} %"
+            top = "" if k == "eta0_analytic" else f"{100 * gap.max():+.3g} %"
+            big = "" if k == "eta0_analytic" else f"{int(np.sum(gap > 0.1))}"
+            lines.append(
+                f"| {name} | {what} | {v.size} | {np.median(v):.4f} ({v.min():.4f} … "
+                f"{v.max():.4f}) | {gaps} | {top} | {big} |"
+            )
+        optima = sorted({float(f"{x:.3g}") for x in a})
+        g_climb = np.abs((a - np.asarray(f["eta0_numeric"])) / np.asarray(f["eta0_numeric"]))
+        others = ("eta0_fixed_step", "eta0_coordinate")
+        g_other = [(a - np.asarray(f[k])) / np.asarray(f[k]) for k in others]
+        paper_size = sum(int(np.sum(g >= PAPER_RELATIVE_FIG4 / 2)) for g in g_other)
+        verdict.append(
+            f"In {name}, the forward-difference climb ends within {100 * g_climb.max():.2g} % of "
+            f"the analytic climb from every start, while the analytic climb alone ends in "
+            f"{len(optima)} optima ({', '.join(f'{x:g}' for x in optima)}); the fixed-step and "
+            f"coordinate readings end at least half the paper's gap below it in {paper_size} of "
+            f"{2 * a.size} climbs."
+        )
+    lines += ["", *verdict, ""]
+    if all(
+        np.max(np.abs(np.subtract(f["eta0_analytic"], f["eta0_numeric"]))) < 0.01 * np.min(
+            f["eta0_numeric"]
+        )
+        for f in finals.values()
+    ):  # fmt: skip
+        lines += [
+            "**So the paper's 0.0886 vs 0.0558 is not a gradient-accuracy effect here:** the "
+            "forward-difference gradient climbs to the analytic one's optimum; a gap of that "
+            "size arises only where a reading stops early (fixed steps that overshoot, single "
+            "joint moves that cannot follow a ridge) or in another local optimum.",
+            "",
+        ]
+    lines += ["![Fig. 4's readings](climbs/fig4_readings.png)", ""]
+    return lines
+
+
+def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -> str:
     claims = data["claims"]
     counts = {v: sum(1 for c in claims if c["verdict"] == v) for v in VERDICTS}
     tally = ", ".join(f"{n} {v}" for v, n in counts.items() if n)
@@ -666,8 +855,10 @@ def report_markdown(config: Config, data: dict) -> str:
             lines.append(f"| {key} | failed | | | | | | | | |")
             continue
         f = r["final"]
+        reading = r.get("numeric_method", "climb")
+        gradient = r["gradient"] if reading == "climb" else f"{r['gradient']} ({reading})"
         lines.append(
-            f"| {r['measure']} | {r['gradient']} | {r['initial'][r['measure']]:.5f} | "
+            f"| {r['measure']} | {gradient} | {r['initial'][r['measure']]:.5f} | "
             f"{f[r['measure']]:.5f} | {f['eta0']:.4f} | {f['alpha_x']:.4f} | "
             f"{f['alpha_z']:.4f} | {f['beta_z']:.4f} | {r['iterations']} "
             f"({r['stopped_because']}) | {1e3 * r['tool_displacement_m']:.4f} |"
@@ -675,6 +866,7 @@ def report_markdown(config: Config, data: dict) -> str:
     lines.append("")
     for key in data["optimize"]:
         lines += [f"![{key}](optimize_{key}/posture.png)", ""]
+    lines += fig4 or []
     s = data["starts"]
     lines += [
         "## The random starts",
@@ -703,5 +895,6 @@ def rebuild_report(config: Config, out: Path) -> dict:
     data |= judge(data)
     write_json(out / "reproduce.json", data)
     write_condition_figures(out, data)
-    atomic_write_text(out / "REPORT.md", report_markdown(config, data))
+    fig4 = write_fig4_readings(out, data)
+    atomic_write_text(out / "REPORT.md", report_markdown(config, data, fig4))
     return data

@@ -144,13 +144,25 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
             assert set(c["effect"]) >= {"mean", "ci95", "n", "agree", "relative"}
             assert set(c["effect"]["relative"]) == {"mean", "ci95"}
     study = data["conditions"]
-    assert study["parameters"] == {"controller.w1": [1e3]}
-    assert study["runs"] == 4 * 3 + 3 * 3
+    assert study["parameters"]["controller.w1"] == [1e3]
+    assert study["parameters"]["controller.measure_point"] == ["l_wrist_roll_link"]
+    assert study["parameters"]["controller.solver.check_termination"] == [1]
+    assert study["runs"] == 4 * 3 + 3 * 3 * 3  # w1, the wrist centre, the precise solver
+    names = {"base", "w1=1000", "measure_point=l_wrist_roll_link", "solver=precise"}
     for key, s in study["claims"].items():
-        assert set(s["verdicts"]) <= {"base", "w1=1000"}, key
+        assert set(s["verdicts"]) <= names, key
         assert 0 <= s["reproduced"] <= s["of"]
+    # The wrist centre changes the climbs too: Figs. 2, 4, 5 are judged there.
+    wrist = "measure_point=l_wrist_roll_link"
+    assert wrist in study["claims"]["fig5_beta_z"]["verdicts"]
+    assert {c["measure_point"] for c in data["data"]["climbs"][wrist][0].values()} == {
+        "l_wrist_roll_link"
+    }
     report = (out / "REPORT.md").read_text()
     assert "## Under which conditions" in report and "**The verdict rule.**" in report
+    assert "**Depends on the solver:**" in report and "**Where J is taken (" in report
+    assert "## Fig. 4's readings and the local optima" in report
+    assert (out / "climbs" / "fig4_readings.png").is_file()
     for c in data["claims"]:
         assert c["claim"] in report.replace("\\|", "|")
         assert (out / "conditions" / f"{c['key']}.png").is_file()
