@@ -346,7 +346,8 @@ def _pieces(s: _Setup) -> dict[str, Callable[[int], object]]:
     }
 
 
-#: The OSQP settings compared (eps_abs = eps_rel, polishing, scaling passes).
+#: The OSQP settings compared (eps_abs = eps_rel, polishing, scaling passes[, check the
+#: termination every this many iterations: OSQP's 25 when not given]).
 OSQP_SETTINGS = (
     (1e-4, False, 1),
     (1e-4, False, 10),
@@ -355,6 +356,7 @@ OSQP_SETTINGS = (
     (1e-6, False, 1),
     (1e-6, True, 10),
     (1e-8, False, 1),
+    (1e-7, True, 1, 1),  # OsqpSettings.precise(): the conditions study's "solver=precise"
 )
 
 
@@ -366,10 +368,11 @@ def osqp_settings(count: int, rounds: int) -> list[dict]:
     chain = s.kin.chain
     states = [evaluate_task_state(chain, q, r) for q, r in zip(s.qs, s.references, strict=True)]
 
-    def solver(eps, polishing, scaling):
+    def solver(eps, polishing, scaling, check=25):
         settings = dataclasses.replace(
-            base.solver, eps_abs=eps, eps_rel=eps, polishing=polishing, scaling=scaling
-        )
+            base.solver, eps_abs=eps, eps_rel=eps, polishing=polishing, scaling=scaling,
+            check_termination=check, max_iter=max(base.solver.max_iter, 20000 if check == 1 else 0),
+        )  # fmt: skip
         return TaskQp(s.kin, dataclasses.replace(base, solver=settings))
 
     tight = solver(1e-10, True, 10)
@@ -377,7 +380,8 @@ def osqp_settings(count: int, rounds: int) -> list[dict]:
     solvers = {st: solver(*st) for st in OSQP_SETTINGS}
     stats = _interleaved({st: _controller_tick(s, qp) for st, qp in solvers.items()}, count, rounds)
     out = []
-    for (eps, polishing, scaling), qp in solvers.items():
+    for key, qp in solvers.items():
+        eps, polishing, scaling, *check = key
         solved = [qp.solve(st) for st in states]
         deviation = max(
             float(np.max(np.abs(qd - e))) for (qd, _), e in zip(solved, exact, strict=True)
@@ -388,7 +392,8 @@ def osqp_settings(count: int, rounds: int) -> list[dict]:
                 "eps_rel": eps,
                 "polishing": polishing,
                 "scaling": scaling,
-                "controller_tick_us": stats[(eps, polishing, scaling)],
+                "check_termination": (check or [25])[0],
+                "controller_tick_us": stats[key],
                 "max_command_deviation_rad_s": deviation,
                 "mean_iterations": float(
                     np.mean([st[status_index("solver_iterations")] for _, st in solved])
@@ -649,13 +654,14 @@ def bench_table(data: dict) -> str:
         "OSQP settings along consecutive closed-loop ticks (warm-started), the command "
         "against a QP solved to 1e-10:",
         "",
-        "| OSQP eps | polishing | scaling | tick median [us] | mean iterations "
+        "| OSQP eps | polishing | scaling | check every | tick median [us] | mean iterations "
         "| max command deviation [rad/s] |",
-        "|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|",
     ]
     for o in data["osqp_settings"]:
         lines.append(
             f"| {o['eps_abs']:g} | {o['polishing']} | {o['scaling']} | "
+            f"{o.get('check_termination', 25)} | "
             f"{o['controller_tick_us']['median']:.1f} | {o['mean_iterations']:.1f} | "
             f"{o['max_command_deviation_rad_s']:.1e} |"
         )

@@ -39,5 +39,5 @@ def test_bench_quick_writes_a_valid_bench_json(tmp_path):
     assert data["diffik_status"].endswith("kSolutionFound")
     for mode in ("kinematic", "dynamic"):
         assert data["simulation"][f"real_time_factor_{mode}"]["real_time_factor"] > 0
-    assert len(data["osqp_settings"]) == 7
+    assert len(data["osqp_settings"]) == 8
     assert "controller tick / DiffIK" in (out / "bench.md").read_text()
