@@ -436,8 +436,22 @@ def judge(data: dict) -> dict:
     for params in d["conditions"].values():
         for k, v in params.items():
             parameters.setdefault(k, []).append(v)
+    # The other formulation beside the base (section 5 of issue 21): the tracing claims on
+    # the force condition's runs, the static claims (no eta3 in them) on the base climbs.
+    force = next(
+        (n for n, params in d["conditions"].items()
+         if params == {"controller.formulation": "force"}), None,
+    )  # fmt: skip
+    other = []
+    if force is not None and formulation("base") == "velocity":
+        other = evaluate_claims(
+            ConditionData(
+                d["runs"][force], d["climbs"].get("base", []), d["bounds"][force], "force"
+            )
+        )
     return {
         "claims": [c.to_json() for c in base_claims or []],
+        "claims_other_formulation": [c.to_json() for c in other],
         "conditions": {"parameters": parameters, "runs": n_runs, "claims": study},
     }
 
@@ -490,10 +504,14 @@ def _cell(text) -> str:
     return str(text).replace("|", "\\|")
 
 
-def _claims_table(claims: list[dict]) -> str:
+def _claims_table(claims: list[dict], other: list[dict] | None = None) -> str:
+    """The main table; with ``other`` (the same claims in the force formulation), a second
+    verdict column."""
+    by_key = {c["key"]: c for c in other or []}
+    force = " | verdict, force formulation" if by_key else ""
     lines = [
-        "| | claim | paper | ours | ε | verdict | formulation |",
-        "|---|---|---|---|---|---|---|",
+        f"| | claim | paper | ours | ε | verdict | formulation{force} |",
+        "|---|---|---|---|---|---|---" + ("|---" if by_key else "") + "|",
     ]
     for c in claims:
         if c["key"] == "fig8_weight_ratio":
@@ -502,6 +520,10 @@ def _claims_table(claims: list[dict]) -> str:
             eps = "tolerance" if c.get("margin") is None else f"{100 * c['margin']:.3g} %"
         cells = [c["figure"], c["claim"], c["paper"], c["ours"], eps, f"**{c['verdict']}**",
                  c.get("formulation", "velocity")]  # fmt: skip
+        if by_key:
+            o = by_key.get(c["key"])
+            n = "" if o is None or o.get("effect") is None else f" (n = {o['effect']['n']})"
+            cells.append("-" if o is None else f"**{o['verdict']}**{n}")
         lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
     return "\n".join(lines)
 
@@ -819,8 +841,19 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
         "",
         "## The claims",
         "",
-        _claims_table(claims),
+        _claims_table(claims, data.get("claims_other_formulation")),
         "",
+        *(
+            [
+                "The last column judges the same claims in the force formulation: the tracing "
+                "claims on the runs of the condition formulation=force (its starts: the first "
+                f"{st['condition_starts']}), the static ones (no eta3 in them) on the same "
+                "climbs.",
+                "",
+            ]
+            if data.get("claims_other_formulation")
+            else []
+        ),
         "### Why, claim by claim",
         "",
     ]

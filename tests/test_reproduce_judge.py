@@ -1,0 +1,40 @@
+"""The verdicts and the report again from the committed --full run's reproduce.json
+(docs/reproduce/), running nothing: the new rule's fields, both formulations, the rule
+stated once."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+from helpers import ROOT
+
+from redres.diagrams.config import Config
+from redres.experiments.claims import VERDICTS
+from redres.experiments.reproduce import rebuild_report
+
+COMMITTED = ROOT / "docs" / "reproduce" / "reproduce.json"
+
+
+def test_the_committed_run_judged_by_the_new_rule(tmp_path):
+    shutil.copy(COMMITTED, tmp_path / "reproduce.json")
+    data = rebuild_report(Config(), tmp_path)
+    claims = {c["key"]: c for c in data["claims"]}
+    assert len(claims) == 11
+    for c in claims.values():
+        assert c["verdict"] in VERDICTS and c["formulation"] == "velocity"
+    # The two verdicts the issue names: Fig. 4's 0.0014 % gap is negligible, not "holds";
+    # the tracking intervals within 0.1 % of method 0 are negligible, not "inconclusive".
+    assert claims["fig4_analytic_beats_numeric"]["verdict"] == "negligible"
+    assert claims["fig7_tracking_method_1"]["verdict"] == "negligible"
+    force = data["claims_other_formulation"]
+    assert [c["key"] for c in force] == list(claims)
+    assert {c["formulation"] for c in force} == {"force"}
+    report = (tmp_path / "REPORT.md").read_text()
+    assert report.count("**The verdict rule.**") == 1
+    assert "verdict, force formulation" in report
+    written = json.loads((tmp_path / "reproduce.json").read_text())["claims"]
+    assert [c["verdict"] for c in written] == [c["verdict"] for c in data["claims"]]
+    assert written[1]["effect"]["relative"]["ci95"] == list(
+        claims[written[1]["key"]]["effect"]["relative"]["ci95"]
+    )
