@@ -8,8 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 from controller_checks import CONFIG, Q0, task_state
-from helpers import ARM_CASES
+from helpers import ARM_CASES, random_configurations
+from pydrake.math import RotationMatrix
 
+from redres.systems import measures as m
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.qp_controller import OsqpSettings, TaskQp, TaskQpParameters, status_index
 
@@ -27,14 +29,29 @@ def _scaled(params: TaskQpParameters, factor: float) -> TaskQpParameters:
 
 
 def _states(kin, count=6, seed=3):
-    """Postures near the default start, the reference a few mm off the tool tip."""
+    """Postures near the default start, the reference a few mm off the tool tip; then one
+    inside the singular region (eta0 < b0: the eta0 row and its slack w0 act) and one with
+    the plate normal 40 degrees from z_T (outside the 30-degree cone: w2 acts)."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
         q = Q0 + rng.uniform(-0.2, 0.2, size=Q0.size)
         p_WC = kin.evaluate(q).p_WT + rng.uniform(-0.005, 0.005, size=3)
         out.append(task_state(kin, q, p_WC, rng.uniform(-0.02, 0.02, size=3)))
+    for q in random_configurations(kin, 400, seed):
+        if kin.within_limits(q, -0.05) and 0.005 < m.manipulability(kin.evaluate(q).J) < 0.02:
+            out.append(task_state(kin, q, kin.evaluate(q).p_WT, np.zeros(3), _cone(kin, q, 0.0)))
+            break
+    else:
+        raise AssertionError("no posture inside the singular region found")
+    out.append(task_state(kin, Q0, kin.evaluate(Q0).p_WT, np.zeros(3), _cone(kin, Q0, 40.0)))
     return out
+
+
+def _cone(kin, q, degrees):
+    """R_WC whose z_C is ``degrees`` from the tool's z_T."""
+    R_WT = kin.evaluate(q).R_WT
+    return R_WT @ RotationMatrix.MakeXRotation(np.radians(degrees)).matrix()
 
 
 def _command(kin, params, state):
