@@ -6,12 +6,15 @@ quantities from the same start posture: A, the one the paper says is larger (or 
 and B, its reference (e.g. the rms tracking error of method 1 and of method 0). Per usable
 start its *relative effect* is ``r = (A - B) / |B|``; over the n usable starts, the mean of
 r and its 95 % interval ``mean +- t(0.975, n - 1) s / sqrt(n)`` (Student's t, s the sample
-standard deviation, ddof = 1). The *direction test* is the one-sided one-sample t-test of
-r in the paper's direction; its p values are adjusted by Holm's step-down method over the
-comparative claims of one condition, and the test passes when the adjusted p is below
-``ALPHA`` = 0.05. ``MARGINS`` fixes the negligibility margin eps of each claim: 1 % for the
-transmission ratios and eta0, 5 % of method 0's rms for tracking. The labels, the first
-that applies:
+standard deviation, ddof = 1). The *direction test* is the one-sided paired t-test of the
+differences A - B in the paper's direction (A - B and r have the same sign at every start;
+the differences are not dominated by starts whose B is small, as r can be: Fig. 2's r
+ranges from +5 % to +1722 % over the committed run's starts, the largest from starts
+inside the singular region); its p values are adjusted by Holm's step-down method over
+the comparative claims of one condition, and the test passes when the adjusted p is below
+``ALPHA`` = 0.05. ``MARGINS`` fixes the negligibility margin eps of each claim: 1 % for
+the transmission ratios and eta0, 5 % of method 0's rms for tracking. The labels, the
+first that applies:
 
   * **not comparable** -- fewer than ``MIN_STARTS`` = 3 usable starts;
   * **negligible** -- the interval of r lies inside [-eps, +eps];
@@ -138,7 +141,8 @@ def rule_text() -> str:
         "**The verdict rule.** A comparative claim compares A with its reference B from the "
         "same start; per usable start its relative effect is r = (A − B) / |B|, and over "
         "the starts the mean of r with its 95 % Student-t interval (ddof = 1). The direction "
-        "test is the one-sided t-test of r in the paper's direction, its p adjusted by Holm's "
+        "test is the one-sided paired t-test of A − B in the paper's direction, its p "
+        "adjusted by Holm's "
         f"method over the comparative claims of the condition, passing at p < {ALPHA:g}. "
         f"Margins ε fixed in code: {100 * MARGIN_RATIO:g} % for eta0 and the ratios, "
         f"{100 * MARGIN_TRACKING:g} % of method 0's rms for tracking. Labels, the first that "
@@ -172,7 +176,7 @@ class Interval:
 class Effect:
     """A paired effect over the starts: absolute (``mean``, ``ci95``, in the quantities'
     units) and relative (``relative``: of r = (A - B) / |B|), with the one-sided p of the
-    direction test on r (or, for the weight ratio, the values themselves)."""
+    direction test (the paired t-test of A - B; None for the claims about a value)."""
 
     mean: float | None
     ci95: tuple[float, float] | None
@@ -284,7 +288,7 @@ def paired_effect(
         int(np.count_nonzero(direction * d > 0)),
         excluded,
         _interval(r),
-        direction_p(r, direction),
+        direction_p(d, direction),  # the sign of A - B: the paired t-test on d
     )
 
 

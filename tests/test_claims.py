@@ -411,3 +411,15 @@ def test_a_climb_stopped_at_its_cap_is_reported():
     reason = _claims(data)["fig5_alpha_z"].reason
     assert "4 of the climbs stopped at their iteration cap" in reason  # its own, per start
     assert "iteration cap" not in _claims(data)["fig4_analytic_beats_numeric"].reason
+
+
+def test_the_direction_test_is_on_the_differences_not_on_r():
+    """Fig. 2's shape: eta0 rises at every start by about 0.05, from 0.1 or, at two starts
+    inside the singular region, from 0.003 (r = +1700 %). The t-test of r would not pass
+    (its spread); the paired test of the differences does."""
+    d = [0.05, 0.055, 0.045, 0.05, 0.052, 0.048, 0.05, 0.051, 0.049, 0.05]
+    b = [0.1] * 8 + [0.003, 0.003]
+    e = paired_effect(d, +1, references=b)
+    r = np.asarray(d) / np.asarray(b)
+    assert direction_p(r, +1) > 0.05 and e.p_direction < 1e-9
+    assert comparative_verdict(e, +1, 0.01, None, e.p_direction)[0] == REPRODUCED
