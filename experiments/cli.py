@@ -13,45 +13,25 @@ import copy
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from redres.diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
-from redres.diagrams.scenario import Scenario, resolve_scenario
-from redres.diagrams.summary import RunSummary
-from redres.experiments.bench import run_bench
-from redres.experiments.compare import (
-    comparison_table,
-    parse_methods,
-    run_compare,
-    run_starts,
-    starts_table,
-)
-from redres.experiments.diagram_picture import (
-    GraphvizError,
-    install_hint,
-    write_diagram_picture,
-)
-from redres.experiments.engine import Engine, EngineError
-from redres.experiments.live import (
-    DEFAULT_HOST,
-    MeshcatError,
-    exposure_warning,
-    start_live_meshcat,
-    wait_until_interrupted,
-)
-from redres.experiments.optimize import run_optimize
-from redres.experiments.outputs import OutputError, prepare_output_directory
-from redres.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
-from redres.experiments.sweep import SweepSpec, parse_grid, parse_random, plan, run_sweep
-from redres.experiments.trace_job import ProgressBar, run_trace, trace_output_bytes
+from redres.experiments.errors import EngineError, MeshcatError, OutputError, UsageError
+from redres.experiments.live import DEFAULT_HOST
+from redres.systems.qp_controller import METHODS
 
+if TYPE_CHECKING:
+    from redres.diagrams.scenario import Scenario
+    from redres.diagrams.summary import RunSummary
+    from redres.experiments.engine import Engine
+
+# Each command imports what it runs when it runs (matplotlib, Dask, scipy, the diagram
+# builders): `redres config` or a bad argument answers without them, and `redres trace`
+# does not wait for the modules of the other commands.
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
-
-
-class UsageError(ValueError):
-    """Bad input that is not a configuration field (e.g. an output directory)."""
 
 
 # ------------------------------------------------------------------ arguments
@@ -116,6 +96,8 @@ def _load_scenario(args) -> Scenario:
     try:
         # The start posture is solved here (initial_positions: auto, start_eta0), so
         # that a posture that cannot be found is an error before anything is written.
+        from redres.diagrams.scenario import resolve_scenario
+
         return resolve_scenario(config)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
@@ -144,6 +126,8 @@ def _engine(args) -> Engine:
     """The engine of the command: an existing cluster is joined at once (an unreachable
     scheduler is an error before anything is written); a local one starts at the first
     run, after the outputs are checked."""
+    from redres.experiments.engine import Engine
+
     engine = Engine(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
     return engine.connect() if args.scheduler else engine
 
@@ -160,20 +144,41 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_config_parser(sub)
+    _add_diagram_parser(sub)
+    _add_trace_parser(sub)
+    _add_compare_parser(sub)
+    _add_sweep_parser(sub)
+    _add_optimize_parser(sub)
+    _add_reproduce_parser(sub)
+    _add_bench_parser(sub)
+    return parser
 
+
+def _add_config_parser(sub) -> None:
+    """``redres config`` and its arguments."""
     p = sub.add_parser("config", help="print the full effective configuration as YAML")
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
 
+
+def _add_diagram_parser(sub) -> None:
+    """``redres diagram`` and its arguments."""
     p = sub.add_parser("diagram", help="the tracing diagram as a picture (Graphviz)")
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
     p.add_argument("--mode", choices=["dynamic", "kinematic"], help="joint-level tracking")
     p.add_argument("--out", metavar="DIR", default="results/diagram", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_trace_parser(sub) -> None:
+    """``redres trace`` and its arguments."""
     p = sub.add_parser("trace", help="simulate one tracing run and write its outputs")
     _add_config_arguments(p)
     p.add_argument(
-        "--method", type=_method, metavar="M", help="0, 1, 2 (paper, VI-B) or diffik (Drake's)"
+        "--method",
+        type=_method,
+        metavar="M",
+        help="0, 1, 2 (paper, VI-B); peers: diffik, diffik_system (Drake's), pink",
     )
     p.add_argument("--out", metavar="DIR", default="results/trace", help="output directory")
     p.add_argument("--no-record", action="store_true", help="no Meshcat recording")
@@ -204,13 +209,16 @@ def build_parser() -> argparse.ArgumentParser:
         "machine only; another address exposes the scene to the network)",
     )
 
+
+def _add_compare_parser(sub) -> None:
+    """``redres compare`` and its arguments."""
     p = sub.add_parser("compare", help="the methods on the same task, on a Dask cluster")
     _add_config_arguments(p)
     p.add_argument(
         "--methods",
         default="0,1,2",
         metavar="LIST",
-        help="comma-separated methods among 0, 1, 2, diffik (default 0,1,2)",
+        help="comma-separated methods among 0, 1, 2, diffik, diffik_system, pink (default 0,1,2)",
     )
     _add_engine_arguments(p)
     p.add_argument("--out", metavar="DIR", default="results/compare", help="output directory")
@@ -224,6 +232,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_sweep_parser(sub) -> None:
+    """``redres sweep`` and its arguments."""
     p = sub.add_parser("sweep", help="runs over a grid of configuration keys, on a Dask cluster")
     _add_config_arguments(p)
     p.add_argument(
@@ -248,6 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="run only what --out lacks")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_optimize_parser(sub) -> None:
+    """``redres optimize`` and its arguments."""
     p = sub.add_parser("optimize", help="climb one measure with the tool held (Figs. 4-5)")
     p.add_argument("--config", metavar="FILE", help="YAML merged over the defaults")
     p.add_argument("--measure", required=True, choices=["eta0", "alpha_x", "alpha_z", "beta_z"])
@@ -276,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_reproduce_parser(sub) -> None:
+    """``redres reproduce`` and its arguments."""
     p = sub.add_parser("reproduce", help="every experiment of the paper, and REPORT.md")
     _add_config_arguments(p)
     p.add_argument("--out", metavar="DIR", default="results/reproduce", help="output directory")
@@ -306,19 +323,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-record", action="store_true", help="no Meshcat recordings")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
+
+def _add_bench_parser(sub) -> None:
+    """``redres bench`` and its arguments."""
     p = sub.add_parser("bench", help="benchmarks against Drake's DiffIK and AutoDiffXd")
     p.add_argument("--quick", action="store_true", help="about half a minute")
     p.add_argument("--out", metavar="DIR", default="results/bench", help="output directory")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
-    return parser
 
 
 def _method(text: str):
     if text in ("0", "1", "2"):
         return int(text)
-    if text == "diffik":
+    if text in METHODS:  # the peers: diffik, diffik_system, pink
         return text
-    raise argparse.ArgumentTypeError(f"{text!r}: must be 0, 1, 2 or diffik")
+    raise argparse.ArgumentTypeError(f"{text!r}: must be one of {', '.join(map(str, METHODS))}")
 
 
 # ------------------------------------------------------------------- commands
@@ -354,6 +373,19 @@ def _summary_table(s: RunSummary) -> str:
             f"{s.wall_time_s:.1f} ({s.real_time_factor or 0:.2f}x)",
         ),
     ]
+    if s.collision is not None:
+        c = s.collision
+        d = c["min_distance_m"]
+        pair = ", ".join(c["min_pair"]) if c["min_pair"] else "none within reach"
+        safety = s.config.get("controller", {}).get("collision", {}).get("safety_distance")
+        rows.insert(-1, (
+            "collision min [mm] (safety), pair",
+            f"{'-' if d is None else format(1e3 * d, '.1f')} ({1e3 * safety:g}), {pair}",
+        ))  # fmt: skip
+        rows.insert(-1, (
+            "collision rows max / ticks below safety",
+            f"{c['active_rows_max']} / {c['below_safety_ticks']}",
+        ))  # fmt: skip
     width = max(len(k) for k, _ in rows)
     lines = [f"{k:<{width}}  {v}" for k, v in rows]
     lines += [f"warning: {w}" for w in s.warnings]
@@ -361,6 +393,13 @@ def _summary_table(s: RunSummary) -> str:
 
 
 def _cmd_diagram(args) -> int:
+    from redres.experiments.diagram_picture import (
+        GraphvizError,
+        install_hint,
+        write_diagram_picture,
+    )
+    from redres.experiments.outputs import prepare_output_directory
+
     config = _load(args)
     out = prepare_output_directory(args.out, args.force)
     try:
@@ -390,6 +429,14 @@ def _check_live_arguments(args) -> None:
 
 
 def _cmd_trace(args) -> int:
+    from redres.experiments.live import (
+        exposure_warning,
+        start_live_meshcat,
+        wait_until_interrupted,
+    )
+    from redres.experiments.outputs import prepare_output_directory
+    from redres.experiments.trace_job import ProgressBar, run_trace, trace_output_bytes
+
     _check_live_arguments(args)
     scenario = _load_scenario(args)
     config = scenario.config
@@ -423,6 +470,14 @@ def _cmd_trace(args) -> int:
 
 
 def _cmd_compare(args) -> int:
+    from redres.experiments.compare import (
+        comparison_table,
+        parse_methods,
+        run_compare,
+        run_starts,
+        starts_table,
+    )
+
     config = _load(args)
     try:
         methods = parse_methods(args.methods)
@@ -447,6 +502,8 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
+    from redres.experiments.sweep import SweepSpec, parse_grid, parse_random, plan, run_sweep
+
     config = _load(args)
     spec = SweepSpec(
         grid=dict(parse_grid(g) for g in args.grid),
@@ -469,6 +526,9 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_optimize(args) -> int:
+    from redres.experiments.optimize import run_optimize
+    from redres.experiments.outputs import prepare_output_directory
+
     config = _load(args)
     out = args.out or f"results/optimize_{args.measure}_{args.gradient}"
     out = prepare_output_directory(out, args.force)
@@ -493,6 +553,8 @@ def _print_claims(data: dict, out) -> None:
 
 
 def _cmd_reproduce(args) -> int:
+    from redres.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
+
     config = _load(args)
     if args.report_only:
         if not (Path(args.out) / "reproduce.json").is_file():
@@ -516,6 +578,9 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_bench(args) -> int:
+    from redres.experiments.bench import run_bench
+    from redres.experiments.outputs import prepare_output_directory
+
     out = prepare_output_directory(args.out, args.force)
     data = run_bench(out, args.quick)
     print((out / "bench.md").read_text())

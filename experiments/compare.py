@@ -2,7 +2,10 @@
 ``--starts K``, from K random start configurations (Drake IK), with statistics.
 
 Methods: the paper's 0, 1 and 2 (the default) and ``diffik``, Drake's own differential
-IK (``systems.diffik_controller``), e.g. ``--methods 0,1,2,diffik``.
+IK (``systems.diffik_controller``), e.g. ``--methods 0,1,2,diffik``; the peers
+``diffik_system`` (Drake's DifferentialInverseKinematicsSystem) and ``pink`` likewise
+(``--methods 2,diffik,diffik_system,pink``; ``experiments.peers_table`` turns such
+starts.json files into the README's peer table).
 
 Layout of ``--out DIR``::
 
@@ -36,6 +39,7 @@ from redres.diagrams.logs import RunLogs
 from redres.diagrams.reference import reference_point
 from redres.diagrams.summary import RunSummary
 from redres.experiments.engine import Engine, JobProgress, TraceJob, report_failure
+from redres.experiments.metrics import STARTS_METRICS
 from redres.experiments.outputs import (
     atomic_write_text,
     prepare_output_directory,
@@ -50,6 +54,7 @@ from redres.experiments.plots import (
 )
 from redres.experiments.provenance import provenance
 from redres.experiments.trace_job import PLOT_SAMPLES, trace_output_bytes
+from redres.systems.qp_controller import METHODS
 
 __all__ = [
     "DEFAULT_METHODS",
@@ -71,8 +76,10 @@ def parse_methods(text: str) -> tuple:
     methods = []
     for item in (t.strip() for t in text.split(",")):
         value = int(item) if item.isdigit() else item
-        if value not in (0, 1, 2, "diffik"):
-            raise ValueError(f"--methods {text}: {item!r} is not a method (0, 1, 2, diffik)")
+        if value not in METHODS:
+            raise ValueError(
+                f"--methods {text}: {item!r} is not a method ({', '.join(map(str, METHODS))})"
+            )
         if value not in methods:
             methods.append(value)
     if not methods:
@@ -80,8 +87,11 @@ def parse_methods(text: str) -> tuple:
     return tuple(methods)
 
 
+_PEER_LABELS = {"diffik": "DiffIK", "diffik_system": "Drake DiffIK system", "pink": "pink"}
+
+
 def label(method) -> str:
-    return "DiffIK" if method == "diffik" else f"method {method}"
+    return _PEER_LABELS.get(method, f"method {method}")
 
 
 def method_config(config: Config, method) -> Config:
@@ -146,6 +156,13 @@ def _fmt(x, scale=1.0, digits=4) -> str:
     return "n/a" if x is None else f"{scale * x:.{digits}f}"
 
 
+def _collision_cell(s) -> str:
+    c = s.collision
+    if c is None:
+        return "n/a"
+    return f"{_fmt(c['min_distance_m'], 1e3, 1)} / {c['below_safety_ticks']}"
+
+
 def comparison_table(summaries: dict) -> str:
     """A markdown table of the methods' summaries."""
     rows = [
@@ -172,6 +189,8 @@ def comparison_table(summaries: dict) -> str:
         ),
         ("simulated [s] / wall [s]", lambda s: f"{s.duration_s:.1f} / {s.wall_time_s:.1f}"),
     ]
+    if any(s is not None and s.collision is not None for s in summaries.values()):
+        rows.insert(-2, ("collision min [mm] / ticks below safety", _collision_cell))
     header = "| | " + " | ".join(label(k) for k in summaries) + " |"
     lines = [header, "|---" * (len(summaries) + 1) + "|"]
     for name, f in rows:
@@ -181,33 +200,6 @@ def comparison_table(summaries: dict) -> str:
 
 
 # -------------------------------------------------------------------- starts
-def _mm(x: float | None) -> float | None:
-    return None if x is None else 1e3 * x
-
-
-#: What starts.json keeps of each run, by name.
-STARTS_METRICS = {
-    "tracking_error_rms_mm": lambda s: _mm(s.tracking_error_m.rms),
-    "tracking_error_max_mm": lambda s: _mm(s.tracking_error_m.max),
-    # None when the run is shorter than the settle time
-    "tracking_error_after_settle_rms_mm": lambda s: _mm(s.tracking_error_after_settle_m.rms),
-    "eta0_initial": lambda s: s.eta0.initial,
-    "eta0_min": lambda s: s.eta0.min,
-    "eta2_min": lambda s: s.eta2.min,
-    "eta0_final": lambda s: s.eta0.final,
-    "eta2_final": lambda s: s.eta2.final,
-    "nu1_norm_max": lambda s: s.slack.nu1_norm_max,
-    "alpha_x_mean": lambda s: s.alpha_x.mean,
-    "beta_z_mean": lambda s: s.beta_z.mean,
-    "gamma_x_mean": lambda s: s.gamma_x.mean,
-    "gamma_z_mean": lambda s: s.gamma_z.mean,
-    "cos_phi_mean": lambda s: s.cos_phi.mean,
-    "w_beta_over_w_alpha_mean": lambda s: s.w_beta_over_w_alpha.mean,
-    "fallback_ticks": lambda s: s.solver.fallback_ticks,
-    "complete": lambda s: s.complete,
-}
-
-
 def start_configurations(config: Config, count: int, seed: int) -> list[np.ndarray]:
     """``count`` IK solutions with the tool on the curve's start, from random seeds."""
     kin = arm_kinematics(config)
@@ -264,6 +256,7 @@ def starts_data(config: Config, seed: int, starts, methods, metrics, complete) -
         "seed": seed,
         "count": len(starts),
         "methods": [str(k) for k in methods],
+        "arm": config.arm.model,
         "duration_s": config.simulation.duration,
         "complete": complete,
         "statistics": stats,
@@ -327,10 +320,10 @@ def starts_table(data: dict) -> str:
             continue
         cells = []
         for k in methods:
-            s = stats[k][name]
+            s = stats[k].get(name)  # absent from a starts.json written before the metric
             cells.append(
                 "n/a"
-                if s["mean"] is None
+                if s is None or s["mean"] is None
                 else f"{s['mean']:.4g} ± {s['std']:.2g} ({s['min']:.4g} … {s['max']:.4g})"
             )
         lines.append(f"| {name} | " + " | ".join(cells) + " |")

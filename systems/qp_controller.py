@@ -23,6 +23,7 @@ status (``fallback_count``) and nothing non-finite ever leaves the controller.
 """
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -38,8 +39,10 @@ from redres.systems.checks import (
     check_positive,
     check_range,
 )
+from redres.systems.collision import CollisionParameters, CollisionRows, CollisionState
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.measures import TaskMeasureWeights
+from redres.systems.peer_parameters import DiffIkSystemParameters, PinkParameters
 from redres.systems.qp_terms import (
     JointLimitRows,
     OrientationRow,
@@ -63,8 +66,10 @@ __all__ = [
 ]
 
 #: The paper's three methods, and Drake's own differential IK as a peer
-#: (``systems.diffik_controller``).
-METHODS = (0, 1, 2, "diffik")
+#: (``systems.diffik_controller``); the peers a user would weigh (issue 24): Drake's
+#: DifferentialInverseKinematicsSystem (``systems.diffik_system_controller``) and pink
+#: (``systems.pink_controller``, the ``peers`` extra).
+METHODS = (0, 1, 2, "diffik", "diffik_system", "pink")
 
 
 @dataclass
@@ -167,6 +172,12 @@ class TaskQpParameters:
     # in W (systems.measure_point; the PR2's wrist centre: "l_wrist_roll_link"). The
     # paper leaves it open (J_be = J_bt); tracking stays at the tool tip.
     measure_point: str = "tool"
+    # Collision avoidance rows (systems.collision), for a diagram with obstacles or
+    # self_collision on.
+    collision: CollisionParameters = field(default_factory=CollisionParameters)
+    # The peers' own sections (systems.peer_parameters), read only by their method.
+    diffik_system: DiffIkSystemParameters = field(default_factory=DiffIkSystemParameters)
+    pink: PinkParameters = field(default_factory=PinkParameters)
 
     @property
     def control_period(self) -> float:
@@ -204,6 +215,12 @@ class TaskQpParameters:
                 "of a frame of the model"
             )
         self.solver.validate(f"{prefix}.solver")
+        self.collision.validate(f"{prefix}.collision")
+        if self.method == "diffik_system":
+            self.diffik_system.validate(f"{prefix}.diffik_system")
+            self.diffik_system.check_against(self, f"{prefix}.diffik_system")
+        if self.method == "pink":  # pink's section names a solver: checked when used
+            self.pink.validate(f"{prefix}.pink")
 
 
 #: The entries of the controller's ``status`` output, in order.
@@ -247,7 +264,11 @@ class TaskQp:
     ``TaskQpParameters`` afterwards changes nothing here.
     """
 
-    def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
+    def __init__(
+        self, kin: ArmKinematics, params: TaskQpParameters, solver=None, collision: bool = False
+    ) -> None:
+        """``collision``: the states carry a CollisionState; with
+        ``params.collision.enabled``, the QP has its CollisionRows."""
         params = copy.deepcopy(params)
         self._params = params
         self._n = kin.num_joints
@@ -266,6 +287,10 @@ class TaskQp:
             OrientationRow(params.k2, params.b2, params.w2),
             self.limits,
         ]
+        self.collision_rows = None
+        if collision and params.collision.enabled:
+            self.collision_rows = CollisionRows.from_parameters(params.collision)
+            rows.append(self.collision_rows)
         costs = []
         if params.optimises_task_measure:
             costs.append(TaskMeasureCost(self._weights, params.formulation))
@@ -278,6 +303,8 @@ class TaskQp:
             solver,
         )
         self._report_index = np.array([_S[k] for k in self.program.report_names], dtype=int)
+        # Views of the joint limits' bounds, which every update writes in place.
+        self._qdot_bounds = self.program.qdot_bounds(self.limits)
         self._success = _S["solver_success"]
         self._iterations = _S["solver_iterations"]
         self._last = self.initial_guess()
@@ -313,14 +340,14 @@ class TaskQp:
         solution = program.solve(guess)
         if not solution.success:
             return self._fallback(status)
-        x = solution.x
-        lower, upper = program.qdot_bounds(self.limits)
+        x = solution.x  # a new array of Drake's (the next tick's guess)
+        lower, upper = self._qdot_bounds
         # OSQP meets bounds to its tolerance; the command meets them exactly.
         qdot = np.minimum(np.maximum(x[: self._n], lower), upper)
         status[self._success] = 1.0
         status[self._iterations] = solution.iterations
         status[self._report_index] = program.report(x, self._active_tolerance)
-        return qdot, status, x.copy()
+        return qdot, status, x
 
     def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
         """:meth:`step` from the last solution this object found (for scripts):
@@ -364,8 +391,11 @@ class VelocityController(LeafSystem):
         self.DeclareStateOutputPort("commanded_velocity", self._command_index)
         self.DeclareStateOutputPort("status", self._status_index)
 
+    def _task_state(self, context: Context) -> TaskState:
+        return self._state_port.Eval(context)
+
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        state = self._state_port.Eval(context)
+        state = self._task_state(context)
         previous = context.get_discrete_state(self._status_index).GetAtIndex(_S["fallback_count"])
         guess = None
         if self._guess_index is not None:
@@ -392,11 +422,28 @@ class TaskQpController(VelocityController):
     ``task_state``: the ``TaskState`` of the MeasureEvaluator (kinematics, measures and
     gradients, the reference), an abstract value. ``commanded_velocity``: qdot [rad/s]
     (n), held between ticks (zero before the first tick). ``status``: see
-    ``STATUS_NAMES``.
+    ``STATUS_NAMES``. With ``collision``, one more input ``collision_state`` (the
+    ``CollisionState`` of a ``systems.collision.CollisionEvaluator``), which each tick's
+    state carries to the QP's ``CollisionRows``.
     """
 
-    def __init__(self, kin: ArmKinematics, params: TaskQpParameters, solver=None) -> None:
-        super().__init__(TaskQp(kin, params, solver), kin.num_joints, params.control_period)
+    def __init__(
+        self, kin: ArmKinematics, params: TaskQpParameters, solver=None, collision: bool = False
+    ) -> None:
+        super().__init__(
+            TaskQp(kin, params, solver, collision), kin.num_joints, params.control_period
+        )
+        self._collision_port = None
+        if collision:
+            self._collision_port = self.DeclareAbstractInputPort(
+                "collision_state", AbstractValue.Make(CollisionState.empty(kin.num_joints))
+            )
+
+    def _task_state(self, context: Context) -> TaskState:
+        state = self._state_port.Eval(context)
+        if self._collision_port is None:
+            return state
+        return dataclasses.replace(state, collision=self._collision_port.Eval(context))
 
     @property
     def qp(self) -> TaskQp:

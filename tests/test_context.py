@@ -30,7 +30,7 @@ def _second_context(diagram, built):
     return context
 
 
-@pytest.mark.parametrize("method", [2, "diffik"])
+@pytest.mark.parametrize("method", [2, "diffik", "diffik_system", "pink"])
 def test_two_contexts_advanced_in_alternation_are_each_as_if_alone(method):
     config = Config()
     config.controller.method = method
