@@ -320,10 +320,10 @@ def starts_table(data: dict) -> str:
             continue
         cells = []
         for k in methods:
-            s = stats[k][name]
+            s = stats[k].get(name)  # absent from a starts.json written before the metric
             cells.append(
                 "n/a"
-                if s["mean"] is None
+                if s is None or s["mean"] is None
                 else f"{s['mean']:.4g} ± {s['std']:.2g} ({s['min']:.4g} … {s['max']:.4g})"
             )
         lines.append(f"| {name} | " + " | ".join(cells) + " |")

@@ -36,14 +36,19 @@ import numpy as np
 from redres.diagrams.config import Config, dump_config
 from redres.diagrams.summary import RunSummary
 from redres.experiments.claims import (
-    FAILS,
-    HOLDS,
+    DIRECTION_ONLY,
     INCONCLUSIVE,
+    NEGLIGIBLE,
     NOT_COMPARABLE,
+    NOT_REPRODUCED,
+    OPPOSITE,
     PAPER,
+    PAPER_RELATIVE,
+    REPRODUCED,
     VERDICTS,
     ConditionData,
     evaluate_claims,
+    rule_text,
 )
 from redres.experiments.compare import (
     comparison_table,
@@ -70,14 +75,35 @@ from redres.experiments.trace_job import trace_output_bytes
 
 __all__ = ["CLIMBS", "DEFAULT", "FULL", "ReproduceSettings", "rebuild_report", "run_reproduce"]
 
-#: The static climbs: (measure, gradient).
+#: The static climbs: (measure, gradient[, the reading of the numeric method]).
 CLIMBS = (
     ("eta0", "analytic"),
     ("eta0", "numeric"),
     ("alpha_x", "analytic"),
     ("alpha_z", "analytic"),
     ("beta_z", "analytic"),
+    # Fig. 4's other readings of "a fixed step size of 0.01" (optimize.NUMERIC_METHODS).
+    ("eta0", "numeric", "fixed_step"),
+    ("eta0", "numeric", "coordinate"),
 )
+#: The readings of Fig. 4 compared in the report: climb key -> what it is.
+FIG4_READINGS = {
+    "eta0_analytic": "analytic gradient, climb",
+    "eta0_numeric": "forward differences, climb",
+    "eta0_fixed_step": "forward differences, fixed steps of 0.01 rad",
+    "eta0_coordinate": "no gradient, one joint by +-0.01 rad",
+}
+#: The precise solver setting as one condition (OsqpSettings.precise()).
+PRECISE_SOLVER = {
+    "controller.solver.eps_abs": 1e-7,
+    "controller.solver.eps_rel": 1e-7,
+    "controller.solver.max_iter": 20000,
+    "controller.solver.polishing": True,
+    "controller.solver.check_termination": 1,
+}
+PAPER_RELATIVE_FIG4 = PAPER_RELATIVE["fig4_analytic_beats_numeric"]
+#: The PR2's wrist centre (where its wrist axes meet), as a measure point.
+WRIST_CENTRE = "l_wrist_roll_link"
 #: The peers users would weigh (issue 24), run beside the paper's methods as
 #: illustration (no claim reads them): Drake's DifferentialInverseKinematicsSystem and,
 #: when the ``peers`` extra is installed, pink.
@@ -109,6 +135,11 @@ class ReproduceSettings:
         }
     )
     paper_start: bool = True  # the condition "start posture at the paper's eta0 = 0.023"
+    #: Frames of the model the measures are taken at, one condition each (skipped when the
+    #: arm has no such frame); with ``measure_point_force`` also in the force formulation.
+    measure_points: tuple = (WRIST_CENTRE,)
+    measure_point_force: bool = False
+    precise_solver: bool = True  # the condition "solver=precise" (PRECISE_SOLVER)
 
 
 DEFAULT = ReproduceSettings()
@@ -124,11 +155,12 @@ FULL = ReproduceSettings(
         "controller.w_alpha": [2.0, 20.0, 2000.0, 20000.0],
         "controller.formulation": ["force"],
     },
+    measure_point_force=True,
 )
 
 
-def _climb_key(measure: str, gradient: str) -> str:
-    return f"{measure}_{gradient}"
+def _climb_key(measure: str, gradient: str, method: str = "climb") -> str:
+    return f"{measure}_{gradient}" if method == "climb" else f"{measure}_{method}"
 
 
 def _bounds(config: Config) -> dict:
@@ -169,11 +201,11 @@ class _Plan:
 
 def _climb_jobs(plan: _Plan, config: Config, out: Path, name: str, start: int | None,
                 iterations: int) -> None:  # fmt: skip
-    for measure, gradient in CLIMBS:
-        key = _climb_key(measure, gradient)
+    for measure, gradient, *method in CLIMBS:
+        key = _climb_key(measure, gradient, *method)
         plan.add(
             ClimbJob(f"{name} start {start} climb {key}", config, out / key, measure, gradient,
-                     max_iterations=iterations),
+                     max_iterations=iterations, numeric_method=(method or ["climb"])[0]),
             "climb", name, start, key,
         )  # fmt: skip
 
@@ -186,7 +218,27 @@ def _conditions(config: Config, settings: ReproduceSettings) -> dict[str, dict]:
             out[_condition_name({key: v})] = {key: v}
     if settings.paper_start:
         out[_condition_name(PAPER_START)] = dict(PAPER_START)
+    if settings.measure_points:
+        from redres.diagrams.arm import arm_kinematics
+
+        plant = arm_kinematics(config).plant
+        for frame in settings.measure_points:
+            if not plant.HasFrameNamed(frame):
+                continue
+            out[f"measure_point={frame}"] = {"controller.measure_point": frame}
+            if settings.measure_point_force:
+                out[f"measure_point={frame}, formulation=force"] = {
+                    "controller.measure_point": frame,
+                    "controller.formulation": "force",
+                }
+    if settings.precise_solver:
+        out["solver=precise"] = dict(PRECISE_SOLVER)
     return out
+
+
+def _condition_climbs(params: dict) -> bool:
+    """The conditions that change the static climbs: the start posture, the measure point."""
+    return "arm.start_eta0" in params or "controller.measure_point" in params
 
 
 def _start_config(config: Config, q0) -> Config:
@@ -230,11 +282,12 @@ def run_reproduce(
                      f"method_{k}", record),
             "compare", "base", None, str(k),
         )  # fmt: skip
-    for measure, gradient in CLIMBS:
-        key = _climb_key(measure, gradient)
+    for measure, gradient, *method in CLIMBS:
+        key = _climb_key(measure, gradient, *method)
         plan.add(
             ClimbJob(f"default start climb {key}", config, out / f"optimize_{key}", measure,
-                     gradient, max_iterations=settings.climb_iterations),
+                     gradient, max_iterations=settings.climb_iterations,
+                     numeric_method=(method or ["climb"])[0]),
             "default_climb", "base", None, key,
         )  # fmt: skip
     for job in starts_jobs(runs_config, out / "starts", starts, METHODS):
@@ -250,7 +303,7 @@ def run_reproduce(
         for job in starts_jobs(c, folder, starts[: settings.condition_starts], CONDITION_METHODS):
             i = int(job.out.parent.name.split("_")[1])
             plan.add(job, "run", name, i, job.out.name.split("_", 1)[1])
-        if "arm.start_eta0" in conditions[name]:  # the start posture changes the climbs
+        if _condition_climbs(conditions[name]):  # the climbs change too
             for i, q0 in enumerate(starts[: settings.condition_starts]):
                 _climb_jobs(plan, _start_config(c, q0), folder / "climbs" / f"start_{i:02d}",
                             name, i, settings.climb_iterations)  # fmt: skip
@@ -285,6 +338,9 @@ def run_reproduce(
         "data": {
             "conditions": conditions,
             "bounds": {name: _bounds(c) for name, c in condition_configs.items()},
+            "formulations": {
+                name: c.controller.formulation for name, c in condition_configs.items()
+            },
             "runs": results["runs"],
             "climbs": results["climbs"],
         },
@@ -293,7 +349,8 @@ def run_reproduce(
     data |= judge(data)
     write_json(out / "reproduce.json", data)
     write_condition_figures(out, data)
-    atomic_write_text(out / "REPORT.md", report_markdown(config, data))
+    fig4 = write_fig4_readings(out, data)
+    atomic_write_text(out / "REPORT.md", report_markdown(config, data, fig4))
     return data
 
 
@@ -323,7 +380,8 @@ def _collect(plan: _Plan, outcomes, conditions, settings, n_starts) -> dict:
 
 def _climb_record(result: dict) -> dict:
     keep = ("measure", "gradient", "initial", "final", "iterations", "stopped_because",
-            "tool_displacement_m", "initial_positions")  # fmt: skip
+            "tool_displacement_m", "initial_positions", "numeric_method",
+            "measure_point")  # fmt: skip
     return {k: result[k] for k in keep if k in result}
 
 
@@ -331,8 +389,15 @@ def _climb_record(result: dict) -> dict:
 def judge(data: dict) -> dict:
     """The claims (from the base condition) and the conditions study, from ``data``."""
     d = data["data"]
+    formulations = d.get("formulations", {})  # absent in a reproduce.json before issue 21
+
+    def formulation(name: str) -> str:
+        return formulations.get(name, "velocity")
+
     base_claims = evaluate_claims(
-        ConditionData(d["runs"]["base"], d["climbs"].get("base", []), d["bounds"]["base"])
+        ConditionData(
+            d["runs"]["base"], d["climbs"].get("base", []), d["bounds"]["base"], formulation("base")
+        )
     )
     # The conditions study compares like with like: every condition, the base included,
     # on the same first condition_starts starts.
@@ -340,22 +405,33 @@ def judge(data: dict) -> dict:
     verdicts: dict[str, dict] = {}
     for name in d["conditions"]:
         claims = evaluate_claims(
-            ConditionData(d["runs"][name][:k], d["climbs"].get(name, [])[:k], d["bounds"][name])
+            ConditionData(
+                d["runs"][name][:k],
+                d["climbs"].get(name, [])[:k],
+                d["bounds"][name],
+                formulation(name),
+            )
         )
         for c in claims:
             verdicts.setdefault(c.key, {})[name] = (c.verdict, c.effect)
     study = {}
     for key, by_condition in verdicts.items():
-        holds = [n for n, (v, _) in by_condition.items() if v == HOLDS]
+        reproduced = [n for n, (v, _) in by_condition.items() if v == REPRODUCED]
         study[key] = {
-            "holds": len(holds),
+            "reproduced": len(reproduced),
             "of": len(by_condition),
-            "where": holds,
+            "where": reproduced,
             "verdicts": {n: v for n, (v, _) in by_condition.items()},
             "effects": {
                 n: None
                 if e is None
-                else {"mean": e.mean, "ci95": e.ci95, "n": e.n, "agree": e.agree}
+                else {
+                    "mean": e.mean,
+                    "ci95": e.ci95,
+                    "n": e.n,
+                    "agree": e.agree,
+                    "relative": {"mean": e.relative.mean, "ci95": e.relative.ci95},
+                }
                 for n, (_, e) in by_condition.items()
             },  # fmt: skip
         }
@@ -366,14 +442,36 @@ def judge(data: dict) -> dict:
     for params in d["conditions"].values():
         for k, v in params.items():
             parameters.setdefault(k, []).append(v)
+    # The other formulation beside the base (section 5 of issue 21): the tracing claims on
+    # the force condition's runs, the static claims (no eta3 in them) on the base climbs.
+    force = next(
+        (n for n, params in d["conditions"].items()
+         if params == {"controller.formulation": "force"}), None,
+    )  # fmt: skip
+    other = []
+    if force is not None and formulation("base") == "velocity":
+        other = evaluate_claims(
+            ConditionData(
+                d["runs"][force], d["climbs"].get("base", []), d["bounds"][force], "force"
+            )
+        )
     return {
         "claims": [c.to_json() for c in base_claims or []],
+        "claims_other_formulation": [c.to_json() for c in other],
         "conditions": {"parameters": parameters, "runs": n_runs, "claims": study},
     }
 
 
 # ------------------------------------------------------------------ report
-_COLOURS = {HOLDS: "tab:green", FAILS: "tab:red", INCONCLUSIVE: "0.55", NOT_COMPARABLE: "0.8"}
+_COLOURS = {
+    REPRODUCED: "tab:green",
+    DIRECTION_ONLY: "tab:olive",
+    NEGLIGIBLE: "tab:blue",
+    OPPOSITE: "tab:red",
+    NOT_REPRODUCED: "tab:orange",
+    INCONCLUSIVE: "0.55",
+    NOT_COMPARABLE: "0.8",
+}
 
 
 def write_condition_figures(out: Path, data: dict) -> None:
@@ -389,12 +487,15 @@ def write_condition_figures(out: Path, data: dict) -> None:
             colour = _COLOURS[study["verdicts"][name]]
             if e is None or e["mean"] is None:
                 continue
+            if key != "fig8_weight_ratio" and e.get("relative", {}).get("mean") is not None:
+                e = e["relative"]
             if e["ci95"] is not None:
                 ax.plot([x, x], e["ci95"], color=colour, lw=3)
             ax.plot(x, e["mean"], "o", color=colour, ms=6)
         ax.axhline(0.0 if key != "fig8_weight_ratio" else 0.15, color="k", lw=0.8, ls="--")
         ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
-        ax.set_title(f"{key}: effect and 95 % interval per condition", fontsize=10)
+        what = "value" if key == "fig8_weight_ratio" else "relative effect"
+        ax.set_title(f"{key}: {what} and 95 % interval per condition", fontsize=10)
         handles = [
             plt.Line2D([], [], color=c, marker="o", lw=3, label=v) for v, c in _COLOURS.items()
         ]
@@ -409,10 +510,26 @@ def _cell(text) -> str:
     return str(text).replace("|", "\\|")
 
 
-def _claims_table(claims: list[dict]) -> str:
-    lines = ["| | claim | paper | ours | verdict |", "|---|---|---|---|---|"]
+def _claims_table(claims: list[dict], other: list[dict] | None = None) -> str:
+    """The main table; with ``other`` (the same claims in the force formulation), a second
+    verdict column."""
+    by_key = {c["key"]: c for c in other or []}
+    force = " | verdict, force formulation" if by_key else ""
+    lines = [
+        f"| | claim | paper | ours | ε | verdict | formulation{force} |",
+        "|---|---|---|---|---|---|---" + ("|---" if by_key else "") + "|",
+    ]
     for c in claims:
-        cells = [c["figure"], c["claim"], c["paper"], c["ours"], f"**{c['verdict']}**"]
+        if c["key"] == "fig8_weight_ratio":
+            eps = "[0.10, 0.20]"
+        else:
+            eps = "tolerance" if c.get("margin") is None else f"{100 * c['margin']:.3g} %"
+        cells = [c["figure"], c["claim"], c["paper"], c["ours"], eps, f"**{c['verdict']}**",
+                 c.get("formulation", "velocity")]  # fmt: skip
+        if by_key:
+            o = by_key.get(c["key"])
+            n = "" if o is None or o.get("effect") is None else f" (n = {o['effect']['n']})"
+            cells.append("-" if o is None else f"**{o['verdict']}**{n}")
         lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
     return "\n".join(lines)
 
@@ -420,43 +537,102 @@ def _claims_table(claims: list[dict]) -> str:
 def _conditions_section(data: dict) -> list[str]:
     study = data["conditions"]["claims"]
     names = list(data["data"]["conditions"])
-    short = {HOLDS: "holds", FAILS: "no", INCONCLUSIVE: "?", NOT_COMPARABLE: "n/c"}
+    short = {
+        REPRODUCED: "rep",
+        DIRECTION_ONLY: "dir",
+        NEGLIGIBLE: "negl",
+        OPPOSITE: "opp",
+        NOT_REPRODUCED: "no",
+        INCONCLUSIVE: "?",
+        NOT_COMPARABLE: "n/c",
+    }
     lines = [
         "## Under which conditions",
         "",
         f"Each condition changes one parameter the paper does not give (or the start "
         f"posture) and runs the tracing task from the first {data['settings']['condition_starts']}"
         " random starts, methods 0, 1 and 2, judged by the same rule (the static climbs only "
-        "where the start posture changes). Cells: holds / no (does not hold) / ? "
-        "(inconclusive) / n/c (not comparable).",
+        "where the start posture changes). Cells: rep (reproduced) / dir (direction only) / "
+        "negl (negligible) / opp (opposite) / no (not reproduced) / ? (inconclusive) / n/c "
+        "(not comparable).",
         "",
-        "| claim | " + " | ".join(_cell(n) for n in names) + " | holds in |",
+        "| claim | " + " | ".join(_cell(n) for n in names) + " | reproduced in |",
         "|---" * (len(names) + 2) + "|",
     ]
     for key, s in study.items():
         cells = [short[s["verdicts"][n]] if n in s["verdicts"] else "-" for n in names]
-        lines.append(f"| {key} | " + " | ".join(cells) + f" | {s['holds']} of {s['of']} |")
+        lines.append(f"| {key} | " + " | ".join(cells) + f" | {s['reproduced']} of {s['of']} |")
     lines.append("")
     all_hold = [
-        n for n in names if all(s["verdicts"].get(n, HOLDS) == HOLDS for s in study.values())
+        n
+        for n in names
+        if all(s["verdicts"].get(n, REPRODUCED) == REPRODUCED for s in study.values())
     ]
     if all_hold:
         lines.append(
-            "**A setting in which every claim holds at once:** " + ", ".join(all_hold) + "."
-        )
+            "**A setting in which every claim is reproduced at once:** " + ", ".join(all_hold)
+            + "."
+        )  # fmt: skip
     else:
-        counts = {n: sum(1 for s in study.values() if s["verdicts"].get(n) == HOLDS)
+        counts = {n: sum(1 for s in study.values() if s["verdicts"].get(n) == REPRODUCED)
                   for n in names}  # fmt: skip
         best = max(counts.values())
         lines.append(
-            "**No setting of this grid makes every claim hold at once.** The most claims "
-            f"hold ({best} of {len(study)}) in: "
+            "**No setting of this grid reproduces every claim at once.** The most claims "
+            f"are reproduced ({best} of {len(study)}) in: "
             + ", ".join(n for n, c in counts.items() if c == best)
             + "."
         )
-    lines += ["", *_mechanism(data), ""]
+    lines += ["", *_mechanism(data), "", *_dependence(data), ""]
     for key in study:
         lines += [f"![{key}](conditions/{key}.png)", ""]
+    return lines
+
+
+def _dependence(data: dict) -> list[str]:
+    """Which verdicts change with the solver's precision and with the measure point, each
+    against the base on the same starts."""
+    study = data["conditions"]["claims"]
+    names = list(data["data"]["conditions"])
+    lines = []
+
+    def changed(name):
+        return [
+            f"{key} ({s['verdicts']['base']} → {s['verdicts'][name]})"
+            for key, s in study.items()
+            if name in s["verdicts"] and s["verdicts"].get("base") != s["verdicts"][name]
+        ]
+
+    if "solver=precise" in names:
+        c = changed("solver=precise")
+        lines.append(
+            "**Depends on the solver:** with OSQP at eps 1e-7, polishing and the termination "
+            "checked every iteration (solver=precise), "
+            + (
+                ("the verdicts that change: " + "; ".join(c) + ".") if c else "no verdict changes."
+            )  # fmt: skip
+        )
+    for name in names:
+        if not name.startswith("measure_point="):
+            continue
+        c = changed(name)
+        ratio = study.get("fig8_weight_ratio", {})
+        e, e0 = ratio.get("effects", {}).get(name), ratio.get("effects", {}).get("base")
+        said = ""
+        if e and e0 and e["mean"] is not None and e0["mean"] is not None:
+            said = (
+                f" Fig. 8's w_beta / w_alpha: mean {e0['mean']:.3f} at the tool tip "
+                f"({ratio['verdicts']['base']}), {e['mean']:.3f} here "
+                f"({ratio['verdicts'][name]}; the paper's 0.15)."
+            )
+        lines += [
+            "",
+            f"**Where J is taken ({name}):** "
+            + (
+                ("the verdicts that change: " + "; ".join(c) + ".") if c else "no verdict changes."
+            )  # fmt: skip
+            + said,
+        ]
     return lines
 
 
@@ -548,13 +724,105 @@ def _diffik_reading(data: dict) -> list[str]:
     return lines
 
 
+def _fig4_finals(data: dict, condition: str) -> dict[str, list]:
+    """Per reading, per start whose every reading ran, the final eta0."""
+    out = {k: [] for k in FIG4_READINGS}
+    for climbs in data["data"]["climbs"].get(condition, []):
+        if not all(climbs.get(k) for k in FIG4_READINGS):
+            continue
+        for k in FIG4_READINGS:
+            out[k].append(climbs[k]["final"]["eta0"])
+    return out
+
+
+def write_fig4_readings(out: Path, data: dict) -> list[str]:
+    """climbs/fig4_readings.png (the final eta0 of each reading, one panel per condition
+    that climbed) and the report's section on them."""
+    import matplotlib.pyplot as plt
+
+    conditions = [n for n in ("base", _condition_name(PAPER_START))
+                  if n in data["data"]["climbs"]]  # fmt: skip
+    finals = {n: _fig4_finals(data, n) for n in conditions}
+    finals = {n: f for n, f in finals.items() if f["eta0_analytic"]}
+    if not finals or "eta0_fixed_step" not in next(iter(finals.values())):
+        return []
+    fig, axes = plt.subplots(1, len(finals), figsize=(5.5 * len(finals), 3.6), squeeze=False)
+    for ax, (name, f) in zip(axes[0], finals.items(), strict=True):
+        values = np.concatenate([np.asarray(v) for v in f.values()])
+        bins = np.linspace(values.min(), values.max() + 1e-9, 25)
+        for k, what in FIG4_READINGS.items():
+            ax.hist(f[k], bins=bins, histtype="step", lw=2, label=what)
+        ax.axvline(PAPER["fig4_eta0_analytic"], color="k", ls="--", lw=0.8)
+        ax.axvline(PAPER["fig4_eta0_numeric"], color="k", ls=":", lw=0.8)
+        ax.set_xlabel("final eta0 (dashed: the paper's analytic, dotted: its numeric)")
+        ax.set_ylabel("starts")
+        ax.set_title(f"Fig. 4's readings, {name} ({len(f['eta0_analytic'])} starts)", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    (out / "climbs").mkdir(parents=True, exist_ok=True)
+    save_figure(fig, out / "climbs" / "fig4_readings.png")
+    lines = [
+        "## Fig. 4's readings and the local optima",
+        "",
+        '"A numerical method with a fixed step size of 0.01" read three ways beside the '
+        "analytic climb (optimize.NUMERIC_METHODS); the relative gap is (analytic − reading) "
+        "/ reading per start (the paper's: +59 %).",
+        "",
+        "| condition | reading | starts | final eta0 median (min … max) | gap mean | gap max | "
+        "starts with gap > 10 % |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    verdict = []
+    for name, f in finals.items():
+        a = np.asarray(f["eta0_analytic"])
+        for k, what in FIG4_READINGS.items():
+            v = np.asarray(f[k])
+            gap = (a - v) / np.abs(v)
+            gaps = "" if k == "eta0_analytic" else f"{100 * gap.mean():+.3g} %"
+            top = "" if k == "eta0_analytic" else f"{100 * gap.max():+.3g} %"
+            big = "" if k == "eta0_analytic" else f"{int(np.sum(gap > 0.1))}"
+            lines.append(
+                f"| {name} | {what} | {v.size} | {np.median(v):.4f} ({v.min():.4f} … "
+                f"{v.max():.4f}) | {gaps} | {top} | {big} |"
+            )
+        optima = sorted({float(f"{x:.3g}") for x in a})
+        g_climb = np.abs((a - np.asarray(f["eta0_numeric"])) / np.asarray(f["eta0_numeric"]))
+        others = ("eta0_fixed_step", "eta0_coordinate")
+        g_other = [(a - np.asarray(f[k])) / np.asarray(f[k]) for k in others]
+        paper_size = sum(int(np.sum(g >= PAPER_RELATIVE_FIG4 / 2)) for g in g_other)
+        verdict.append(
+            f"In {name}, the forward-difference climb ends within {100 * g_climb.max():.2g} % of "
+            f"the analytic climb from every start, while the analytic climb alone ends in "
+            f"{len(optima)} optima ({', '.join(f'{x:g}' for x in optima)}); the fixed-step and "
+            f"coordinate readings end at least half the paper's gap below it in {paper_size} of "
+            f"{2 * a.size} climbs."
+        )
+    lines += ["", *verdict, ""]
+    if all(
+        np.max(np.abs(np.subtract(f["eta0_analytic"], f["eta0_numeric"]))) < 0.01 * np.min(
+            f["eta0_numeric"]
+        )
+        for f in finals.values()
+    ):  # fmt: skip
+        lines += [
+            "**So the paper's 0.0886 vs 0.0558 is not a gradient-accuracy effect here:** the "
+            "forward-difference gradient climbs to the analytic one's optimum; a gap of that "
+            "size arises only where a reading stops early (fixed steps that overshoot, single "
+            "joint moves that cannot follow a ridge) or in another local optimum.",
+            "",
+        ]
+    lines += ["![Fig. 4's readings](climbs/fig4_readings.png)", ""]
+    return lines
+
+
 def _method_key(k: str):
     return int(k) if k.isdigit() else k
 
 
-def report_markdown(config: Config, data: dict) -> str:
+def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -> str:
     claims = data["claims"]
     counts = {v: sum(1 for c in claims if c["verdict"] == v) for v in VERDICTS}
+    tally = ", ".join(f"{n} {v}" for v, n in counts.items() if n)
     p = data["provenance"]
     st = data["settings"]
     cmp_ = {k: None if v is None else RunSummary.from_json(v) for k, v in data["compare"].items()}
@@ -566,8 +834,7 @@ def report_markdown(config: Config, data: dict) -> str:
         f"Generated by `redres reproduce` at commit {p['commit'][:10]}"
         f"{' (dirty tree)' if p['dirty'] else ''} on {p['date']} ({p['machine']['cpu_count']} "
         f"cores, Drake {p['versions'].get('drake')}), from `reproduce.json`. "
-        f"{counts[HOLDS]} claims hold, {counts[FAILS]} do not, {counts[INCONCLUSIVE]} are "
-        f"inconclusive, {counts[NOT_COMPARABLE]} are not comparable. Wall time "
+        f"Verdicts: {tally or 'none'}. Wall time "
         f"{data['timings_s']['total_s']:.0f} s.",
         "",
         "What differs from the paper, by construction: the arm is our PR2 left-arm model "
@@ -578,23 +845,28 @@ def report_markdown(config: Config, data: dict) -> str:
         "model's scale, so the claims are compared as the paper states them (which is "
         "larger, which holds).",
         "",
-        "**The verdict rule.** Each comparative claim is judged on its paired effect over "
-        f"{st['starts']} random start postures (the static claims over the first "
-        f"{st['climb_starts']}): the per-start difference of the two quantities compared, its "
-        "mean with a 95 % Student-t interval (sample std, ddof = 1) and how many starts go "
-        "the paper's way. **holds**: the interval excludes zero in the paper's direction; "
-        "**does not hold**: it excludes zero the other way; **inconclusive** otherwise; "
-        "**not comparable**: fewer than 3 usable starts. Runs that did not complete or fell "
-        "back are never used (counted where left out). The weight ratio of Fig. 8 holds when "
-        "the 95 % interval of its mean lies in [0.10, 0.20]; the bounds of Fig. 7 hold when "
-        "every run stays above them within the solver's tolerance. Tracing runs from the "
-        f"starts last {st['starts_duration_s']:g} s; climbs stop at {st['climb_iterations']} "
-        "steps at most (reported where reached).",
+        rule_text(),
+        "",
+        f"The comparative claims are judged over {st['starts']} random start postures (the "
+        f"static claims over the first {st['climb_starts']}). Tracing runs from the starts "
+        f"last {st['starts_duration_s']:g} s; climbs stop at {st['climb_iterations']} steps at "
+        "most (reported where reached).",
         "",
         "## The claims",
         "",
-        _claims_table(claims),
+        _claims_table(claims, data.get("claims_other_formulation")),
         "",
+        *(
+            [
+                "The last column judges the same claims in the force formulation: the tracing "
+                "claims on the runs of the condition formulation=force (its starts: the first "
+                f"{st['condition_starts']}), the static ones (no eta3 in them) on the same "
+                "climbs.",
+                "",
+            ]
+            if data.get("claims_other_formulation")
+            else []
+        ),
         "### Why, claim by claim",
         "",
     ]
@@ -630,8 +902,10 @@ def report_markdown(config: Config, data: dict) -> str:
             lines.append(f"| {key} | failed | | | | | | | | |")
             continue
         f = r["final"]
+        reading = r.get("numeric_method", "climb")
+        gradient = r["gradient"] if reading == "climb" else f"{r['gradient']} ({reading})"
         lines.append(
-            f"| {r['measure']} | {r['gradient']} | {r['initial'][r['measure']]:.5f} | "
+            f"| {r['measure']} | {gradient} | {r['initial'][r['measure']]:.5f} | "
             f"{f[r['measure']]:.5f} | {f['eta0']:.4f} | {f['alpha_x']:.4f} | "
             f"{f['alpha_z']:.4f} | {f['beta_z']:.4f} | {r['iterations']} "
             f"({r['stopped_because']}) | {1e3 * r['tool_displacement_m']:.4f} |"
@@ -639,6 +913,7 @@ def report_markdown(config: Config, data: dict) -> str:
     lines.append("")
     for key in data["optimize"]:
         lines += [f"![{key}](optimize_{key}/posture.png)", ""]
+    lines += fig4 or []
     s = data["starts"]
     lines += [
         "## The random starts",
@@ -667,5 +942,6 @@ def rebuild_report(config: Config, out: Path) -> dict:
     data |= judge(data)
     write_json(out / "reproduce.json", data)
     write_condition_figures(out, data)
-    atomic_write_text(out / "REPORT.md", report_markdown(config, data))
+    fig4 = write_fig4_readings(out, data)
+    atomic_write_text(out / "REPORT.md", report_markdown(config, data, fig4))
     return data

@@ -89,14 +89,28 @@ class OsqpSettings:
     # closed loop, 1 pass converges in as many iterations, with the same command to
     # 1e-8 rad/s, and saves ~5 us of setup per tick (redres bench, "osqp_settings").
     scaling: int = 1
+    # Check the termination criteria every this many iterations (OSQP's own default, 25:
+    # a tick then stops at 25 iterations at the earliest). 1 checks every iteration; with
+    # eps 1e-7 and polishing on, it is the precise setting of the conditions study
+    # (PRECISE, in experiments.reproduce).
+    check_termination: int = 25
 
     def validate(self, prefix: str) -> None:
+        if self.check_termination < 1:
+            raise ValueError(f"{prefix}.check_termination = {self.check_termination}: must be >= 1")
         check_positive(self.eps_abs, f"{prefix}.eps_abs")
         check_positive(self.eps_rel, f"{prefix}.eps_rel")
         if self.max_iter < 1:
             raise ValueError(f"{prefix}.max_iter = {self.max_iter}: must be >= 1")
         if self.scaling < 0:
             raise ValueError(f"{prefix}.scaling = {self.scaling}: must be >= 0")
+
+    @classmethod
+    def precise(cls) -> "OsqpSettings":
+        """The precise setting: tolerances 1e-7, polishing on, the termination checked
+        every iteration (and room for the iterations that takes)."""
+        return cls(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polishing=True,
+                   check_termination=1)  # fmt: skip
 
     def solver_options(self) -> SolverOptions:
         options = SolverOptions()
@@ -106,6 +120,8 @@ class OsqpSettings:
         options.SetOption(sid, "max_iter", int(self.max_iter))
         options.SetOption(sid, "polishing", int(self.polishing))
         options.SetOption(sid, "scaling", int(self.scaling))
+        if self.check_termination != 25:  # 25: OSQP's default, left as it always was
+            options.SetOption(sid, "check_termination", int(self.check_termination))
         return options
 
 
@@ -151,6 +167,11 @@ class TaskQpParameters:
     velocity_limit_scale: float = 1.0  # fraction of the model's velocity limits allowed
     active_tolerance: float = 1e-6  # a row within this of its bound is reported active
     solver: OsqpSettings = field(default_factory=OsqpSettings)
+    # Where the measures' J_t (eta0, alpha, beta, gamma, cos(phi), their gradients) is
+    # taken: "tool" (the tool tip T) or the name of a frame of the model, at whose origin,
+    # in W (systems.measure_point; the PR2's wrist centre: "l_wrist_roll_link"). The
+    # paper leaves it open (J_be = J_bt); tracking stays at the tool tip.
+    measure_point: str = "tool"
     # Collision avoidance rows (systems.collision), for a diagram with obstacles or
     # self_collision on.
     collision: CollisionParameters = field(default_factory=CollisionParameters)
@@ -188,6 +209,11 @@ class TaskQpParameters:
         check_nonnegative(self.position_limit_margin, f"{prefix}.position_limit_margin")
         check_range(self.velocity_limit_scale, f"{prefix}.velocity_limit_scale", 0.0, 1.0, True)
         check_nonnegative(self.active_tolerance, f"{prefix}.active_tolerance")
+        if not isinstance(self.measure_point, str) or not self.measure_point:
+            raise ValueError(
+                f"{prefix}.measure_point = {self.measure_point!r}: must be 'tool' or the name "
+                "of a frame of the model"
+            )
         self.solver.validate(f"{prefix}.solver")
         self.collision.validate(f"{prefix}.collision")
         if self.method == "diffik_system":
