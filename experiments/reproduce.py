@@ -142,7 +142,9 @@ class ReproduceSettings:
     precise_solver: bool = True  # the condition "solver=precise" (PRECISE_SOLVER)
 
 
-DEFAULT = ReproduceSettings()
+#: The README's main command: about today's time on 2 cores. The precise-solver
+#: condition (every claim judged with the solves 1000 times finer) is --full's.
+DEFAULT = ReproduceSettings(precise_solver=False)
 FULL = ReproduceSettings(
     starts=20,
     starts_duration=None,

@@ -5,7 +5,7 @@ study), shown in the report's DiffIK reading, and read by no claim. Nothing is r
 import copy
 
 import pytest
-from test_claims import BOUNDS, _climbs, _run
+from claims_data import BOUNDS, _climbs, _run
 
 from redres.diagrams.config import Config
 from redres.experiments import reproduce
