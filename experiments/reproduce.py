@@ -837,7 +837,7 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
         f"{' (dirty tree)' if p['dirty'] else ''} on {p['date']} ({p['machine']['cpu_count']} "
         f"cores, Drake {p['versions'].get('drake')}), from `reproduce.json`. "
         f"Verdicts: {tally or 'none'}. Wall time "
-        f"{data['timings_s']['total_s']:.0f} s.",
+        f"{data['timings_s']['total_s']:.0f} s." + _judged_again(data),
         "",
         "What differs from the paper, by construction: the arm is our PR2 left-arm model "
         "(public kinematics, primitive links, torso fixed at 0.0 m), simulated in Drake in "
@@ -936,12 +936,29 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
     return "\n".join(lines)
 
 
+def _judged_again(data: dict) -> str:
+    """The sentence of a report judged again (``--report-only``) by other code than the
+    runs', else nothing."""
+    judged = data.get("judged")
+    if not judged or judged.get("commit") == data["provenance"].get("commit"):
+        return ""
+    return (
+        f" The verdicts were judged again from those runs (`redres reproduce --report-only`, "
+        f"nothing rerun) at commit {judged['commit'][:10]}"
+        f"{' (dirty tree)' if judged.get('dirty') else ''} on {judged['date']}: the rule "
+        "below is that commit's; the conditions added since (where J is taken, the "
+        "precise solver, Fig. 4's other readings) are not in these runs."
+    )
+
+
 def rebuild_report(config: Config, out: Path) -> dict:
     """REPORT.md, the verdicts and the figures again from the reproduce.json of an
     earlier run in ``out`` (e.g. after the claims' wording changed), running nothing."""
     out = Path(out)
     data = json.loads((out / "reproduce.json").read_text())
     data |= judge(data)
+    # The runs keep their provenance; the verdicts say which code judged them.
+    data["judged"] = provenance()
     write_json(out / "reproduce.json", data)
     write_condition_figures(out, data)
     fig4 = write_fig4_readings(out, data)
