@@ -161,3 +161,23 @@ def test_each_system_copies_its_parameters_at_construction():
     expected = qp.step(state, 0.0, qp.initial_guess())[0]
     params.k1, params.w_alpha, params.method = 50.0, 2e4, 1
     np.testing.assert_array_equal(qp.step(state, 0.0, qp.initial_guess())[0], expected)
+
+
+def test_a_trace_parses_the_description_once_per_plant(tmp_path, monkeypatch):
+    """`redres trace` builds two plants -- the scenario's (the start posture solved on it)
+    and the diagram's -- and parses the arm's description once for each (four parses
+    before the scenario was resolved once)."""
+    import redres.models.descriptions as descriptions
+    from redres.experiments.cli import main
+
+    parses = []
+    parse = descriptions._parse_into
+
+    def counted(*args, **kwargs):
+        parses.append(args[1])
+        return parse(*args, **kwargs)
+
+    monkeypatch.setattr(descriptions, "_parse_into", counted)
+    out = tmp_path / "trace"
+    assert main(["trace", "--duration", "0.05", "--no-record", "--out", str(out)]) == 0
+    assert len(parses) == 2
