@@ -158,6 +158,24 @@ class OptimizeResult:
         }
 
 
+def _hold_program(
+    kin: ArmKinematics, position_limit_margin: float
+) -> tuple[StackedQp, TrackingRows, GradientCost]:
+    """The climbs' QP: a step up the measure's normalised gradient (``GradientCost``,
+    its gradient set each step) with the tool tip held (hard ``TrackingRows``, its gain
+    set each step) within the joint limits less ``position_limit_margin`` [rad]; Drake's
+    default OSQP options, each step solved from zero (as the climbs always were)."""
+    ascent = GradientCost()
+    hold = TrackingRows(gain=1.0, slack_weight=None, feedforward=False)
+    limits = JointLimitRows(
+        kin.position_lower_limits,
+        kin.position_upper_limits,
+        kin.velocity_limits,
+        position_limit_margin,
+    )
+    return StackedQp(kin.num_joints, [hold, limits], 1.0, [ascent]), hold, ascent
+
+
 def climb(
     kin: ArmKinematics,
     q0: np.ndarray,
@@ -188,16 +206,7 @@ def climb(
         raise ValueError(f"gradient = {gradient!r}: must be 'analytic' or 'numeric'")
     if not step > 0:
         raise ValueError(f"step = {step}: must be > 0")
-    ascent = GradientCost()
-    hold = TrackingRows(gain=1.0, slack_weight=None, feedforward=False)
-    limits = JointLimitRows(
-        kin.position_lower_limits,
-        kin.position_upper_limits,
-        kin.velocity_limits,
-        position_limit_margin,
-    )
-    # Drake's default OSQP options, each step solved from zero (as the climbs always were).
-    program = StackedQp(kin.num_joints, [hold, limits], 1.0, [ascent])
+    program, hold, ascent = _hold_program(kin, position_limit_margin)
 
     def grad(q):
         if gradient == "analytic":
@@ -290,13 +299,7 @@ def fixed_step_climb(
     every joint (``_reproject``, a change of O(step^2)). The climb stops at the first step
     that does not improve the measure (that step is not taken)."""
     _check(measure, step)
-    ascent = GradientCost()
-    hold = TrackingRows(gain=1.0, slack_weight=None, feedforward=False)
-    limits = JointLimitRows(
-        kin.position_lower_limits, kin.position_upper_limits, kin.velocity_limits,
-        position_limit_margin,
-    )  # fmt: skip
-    program = StackedQp(kin.num_joints, [hold, limits], 1.0, [ascent])
+    program, _, ascent = _hold_program(kin, position_limit_margin)
     q = np.asarray(q0, dtype=float).copy()
     p0 = kin.evaluate(q).p_WT.copy()
     value = _value(kin, q, measure, x_C, z_C, point)
