@@ -96,8 +96,11 @@ def AddObstaclesAndCollision(
     )  # fmt: skip
     evaluator = builder.AddNamedSystem(
         "collision_evaluator",
-        CollisionEvaluator(arm.plant, pairs, params, kin.position_indices, kin.velocity_indices),
-    )
+        CollisionEvaluator(
+            arm.plant, pairs, params, kin.position_indices, kin.velocity_indices,
+            static_X_WO=source.static_poses,
+        ),
+    )  # fmt: skip
     builder.Connect(arm.position, evaluator.GetInputPort("position"))
     builder.Connect(scene_graph.get_query_output_port(), evaluator.GetInputPort("query_object"))
     builder.Connect(source.GetOutputPort("V_WO"), evaluator.GetInputPort("V_WO"))

@@ -479,7 +479,14 @@ class CollisionEvaluator(LeafSystem):
         params: CollisionParameters,
         position_indices: Sequence[int] | None = None,
         velocity_indices: Sequence[int] | None = None,
+        static_X_WO: Sequence[RigidTransform] | None = None,
     ) -> None:
+        """``static_X_WO``: the obstacles' poses when they never move (the ``X_WO``
+        input then carries these, e.g. an ObstacleSource of obstacles at rest). When
+        they are all beyond the arm's reach and nothing else is checked, no pair can
+        ever come near: the outputs then depend on nothing (Drake computes them once
+        per Context) and publish that no pair is near -- a run with obstacles far away
+        costs its controller about what a run without any does."""
         super().__init__()
         self._plant = plant
         self._pairs = pairs
@@ -549,12 +556,39 @@ class CollisionEvaluator(LeafSystem):
             "V_WP", AbstractValue.Make(SpatialVelocity.Zero())
         )
         self._scratch = self.DeclareAbstractState(AbstractValue.Make(plant.CreateDefaultContext()))
+        self.never_near = bool(self._cull and static_X_WO is not None) and self._all_far(
+            static_X_WO
+        )
+        if self.never_near:
+            nothing = {self.nothing_ticket()}
+            self._state_port = self.DeclareAbstractOutputPort(
+                "collision_state",
+                lambda: AbstractValue.Make(CollisionState.empty(n)),
+                lambda context, output: output.set_value(self._nothing),
+                prerequisites_of_calc=nothing,
+            )
+            self.DeclareVectorOutputPort(
+                "collision",
+                len(self.log_names),
+                lambda context, output: output.SetFromVector(self._nothing_log),
+                prerequisites_of_calc=nothing,
+            )
+            return
         self._state_port = self.DeclareAbstractOutputPort(
             "collision_state",
             lambda: AbstractValue.Make(CollisionState.empty(n)),
             self._calc_state,
         )
         self.DeclareVectorOutputPort("collision", len(self.log_names), self._calc_log)
+
+    def _all_far(self, X_WO: Sequence[RigidTransform]) -> bool:
+        """Every obstacle beyond the arm's reach by its radius and the influence
+        distance (``CollisionPairs.reach``)."""
+        for X, clearance in zip(X_WO, self._clearance, strict=True):
+            d = X.translation() - self._p_WA
+            if d @ d <= clearance * clearance:
+                return False
+        return True
 
     @property
     def pairs(self) -> CollisionPairs:
@@ -567,15 +601,7 @@ class CollisionEvaluator(LeafSystem):
             output.set_value(CollisionState.empty(n, valid=False))
             return
         if self._cull and self._obstacle_pose_port.HasValue(context):
-            X_WO = self._obstacle_pose_port.Eval(context)
-            p_WA = self._p_WA
-            far = True
-            for X, clearance in zip(X_WO, self._clearance, strict=True):
-                d = X.translation() - p_WA
-                if d @ d <= clearance * clearance:
-                    far = False
-                    break
-            if far:
+            if self._all_far(self._obstacle_pose_port.Eval(context)):
                 output.set_value(self._nothing)
                 return
         query = self._query_port.Eval(context)

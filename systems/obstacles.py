@@ -230,6 +230,14 @@ class ObstacleSource(LeafSystem):
     def names(self) -> list[str]:
         return [o.name for o in self._obstacles]
 
+    @property
+    def static_poses(self) -> list[RigidTransform] | None:
+        """The obstacles' poses ``X_WO`` when they are all at rest (the ``X_WO`` output
+        then never changes); None when one moves."""
+        if any(o.motion.moving for o in self._obstacles):
+            return None
+        return list(self._rest)
+
     def _poses(self, t: float) -> tuple[list[RigidTransform], list[SpatialVelocity]]:
         poses, velocities = [], []
         for X_WO0, obstacle in zip(self._rest, self._obstacles, strict=True):

@@ -234,6 +234,14 @@ class TaskQp:
     that tick one QP in sequence: it keeps the last solution on this object and returns
     ``(qdot, status)``; no system calls it.
 
+    With collision rows (``collision`` and ``params.collision.enabled``) there are two
+    programs: ``program`` (every row) for the ticks with a pair within the influence
+    distance, and ``clear_program`` (the same without the collision block, whose
+    slacks are the full program's last variables) for the ticks without: such a tick
+    is solved as a run without obstacles solves it, bit for bit, from the head of the
+    one guess (``num_guess`` is the full program's size; the collision slacks start
+    from zero).
+
     The parameters are copied at construction: editing the caller's
     ``TaskQpParameters`` afterwards changes nothing here.
     """
@@ -268,20 +276,42 @@ class TaskQp:
         costs = []
         if params.optimises_task_measure:
             costs.append(TaskMeasureCost(self._weights, params.formulation))
-        self.program = StackedQp(
-            self._n,
-            rows,
-            params.joint_velocity_weight,
-            costs,
-            params.solver.solver_options(),
-            solver,
-        )
-        self._report_index = np.array([_S[k] for k in self.program.report_names], dtype=int)
-        # Views of the joint limits' bounds, which every update writes in place.
-        self._qdot_bounds = self.program.qdot_bounds(self.limits)
+
+        def program(pieces) -> StackedQp:
+            return StackedQp(
+                self._n,
+                pieces,
+                params.joint_velocity_weight,
+                costs,
+                params.solver.solver_options(),
+                solver,
+            )
+
+        self.program = program(rows)
+        self._full = self._layout(self.program)
+        # With collision rows: the same program without them, solved on the ticks with
+        # no pair within the influence distance (most ticks, and every tick of obstacles
+        # far away): the rows' empty block (max_rows rows and slacks) would cost OSQP
+        # time for nothing. The collision slacks are the last variables of the full
+        # program, so its guess's head is this one's guess (one guess in the Context).
+        self.clear_program = None
+        self._clear = None
+        if self.collision_rows is not None:
+            self.clear_program = program(rows[:-1])
+            self._clear = self._layout(self.clear_program)
+            self._no_collision_slacks = np.zeros(
+                self.program.num_vars - self.clear_program.num_vars
+            )
         self._success = _S["solver_success"]
         self._iterations = _S["solver_iterations"]
         self._last = self.initial_guess()
+
+    def _layout(self, program: StackedQp):
+        """What a tick reads of ``program``: the program, the status entries its report
+        fills, and the views of the joint limits' bounds (written in place by every
+        update)."""
+        report_index = np.array([_S[k] for k in program.report_names], dtype=int)
+        return program, report_index, program.qdot_bounds(self.limits)
 
     @property
     def params(self) -> TaskQpParameters:
@@ -309,18 +339,24 @@ class TaskQp:
         if not state.valid:
             return self._fallback(status)
         status[_S["w_beta"]] = self._weights.w_beta_at(state.measures.cos_phi)
-        program = self.program
+        clear = self._clear is not None and (
+            state.collision is None or not state.collision.num_pairs
+        )
+        program, report_index, (lower, upper) = self._clear if clear else self._full
         program.update(state, self._dt)
+        if clear and guess is not None:
+            guess = guess[: program.num_vars]
         solution = program.solve(guess)
         if not solution.success:
             return self._fallback(status)
         x = solution.x  # a new array of Drake's (the next tick's guess)
-        lower, upper = self._qdot_bounds
         # OSQP meets bounds to its tolerance; the command meets them exactly.
         qdot = np.minimum(np.maximum(x[: self._n], lower), upper)
         status[self._success] = 1.0
         status[self._iterations] = solution.iterations
-        status[self._report_index] = program.report(x, self._active_tolerance)
+        status[report_index] = program.report(x, self._active_tolerance)
+        if clear:  # the next guess has the full program's size: no collision slack
+            x = np.concatenate((x, self._no_collision_slacks))
         return qdot, status, x
 
     def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
@@ -417,7 +453,10 @@ class TaskQpController(VelocityController):
         state = self._state_port.Eval(context)
         if self._collision_port is None:
             return state
-        return dataclasses.replace(state, collision=self._collision_port.Eval(context))
+        collision = self._collision_port.Eval(context)
+        if not collision.num_pairs:
+            return state  # no pair near: the QP without its collision rows (TaskQp.step)
+        return dataclasses.replace(state, collision=collision)
 
     @property
     def qp(self) -> TaskQp:

@@ -4,6 +4,10 @@ recording, and Drake's CollisionConstraint for ``controller.method: diffik_syste
 
 from __future__ import annotations
 
+import copy
+
+import numpy as np
+
 from redres.diagrams.config import Config
 from redres.diagrams.run import simulate
 
@@ -53,3 +57,53 @@ def test_closed_loop_the_self_rows_keep_the_folding_forearm_off_the_upper_arm():
     assert s.solver.fallback_ticks == 0
     config = _folding_config(True)
     assert s.eta0.min > config.controller.b0 and s.eta2.min > config.controller.b2
+
+
+def _commands(config: Config):
+    run = simulate(config)
+    return run.logs.signals["commanded_velocity"], run
+
+
+def test_obstacles_never_near_command_what_no_obstacle_commands_bit_for_bit():
+    """With no pair within the influence distance the QP is solved without its collision
+    block (TaskQp's clear program, from the head of the one guess): a ball at rest 3 m
+    away (the evaluator never near: outputs computed once), one moving far away and one
+    within the arm's reach but never within the influence distance (SceneGraph asked
+    every tick) command exactly what the run without obstacles commands; the evaluator
+    reports no pair."""
+    from redres.diagrams.builders import BuildTracingDiagram
+    from redres.systems.obstacles import ObstacleParameters
+    from redres.systems.plate_motion import PlateMotionParameters
+
+    base = Config()
+    base.controller.feedforward = True
+    base.simulation.duration = 1.0
+    reference, _ = _commands(base)
+    moving = PlateMotionParameters([0.0, 0.3, 0.0], [0.0, 0.0, 0.0], 2.0)
+    cases = {
+        "at rest far": ObstacleParameters("far", "sphere", [0.05], [3.0, 3.0, 3.0]),
+        "moving far": ObstacleParameters("far", "sphere", [0.05], [3.0, 3.0, 3.0], motion=moving),
+        "within reach": ObstacleParameters("behind", "box", [0.1, 0.1, 0.1], [-0.4, 0.0, 1.2]),
+    }
+    for what, obstacle in cases.items():
+        config = copy.deepcopy(base)
+        config.obstacles = [obstacle]
+        evaluator = BuildTracingDiagram(config).diagram.GetSubsystemByName("collision_evaluator")
+        assert evaluator.never_near == (what == "at rest far"), what
+        p_WA, reach = evaluator.pairs.reach
+        assert (np.linalg.norm(obstacle.xyz - p_WA) < reach) == (what == "within reach")
+        commands, run = _commands(config)
+        np.testing.assert_array_equal(commands, reference, err_msg=what)
+        assert run.summary.collision["min_distance_m"] is None, what
+    # A ball within the influence distance changes the commands (the rows are there).
+    config = copy.deepcopy(base)
+    config.obstacles = _near_ball(base)
+    commands, run = _commands(config)
+    assert run.summary.collision["active_rows_max"] >= 1
+    assert not np.array_equal(commands, reference)
+
+
+def _near_ball(config: Config):
+    from redres.experiments.collision_bench import _near_balls
+
+    return _near_balls(config, 1)
