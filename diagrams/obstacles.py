@@ -98,7 +98,7 @@ def AddObstaclesAndCollision(
         "collision_evaluator",
         CollisionEvaluator(
             arm.plant, pairs, params, kin.position_indices, kin.velocity_indices,
-            static_X_WO=source.static_poses,
+            origin_bounds=source.origin_bounds,
         ),
     )  # fmt: skip
     builder.Connect(arm.position, evaluator.GetInputPort("position"))

@@ -479,14 +479,15 @@ class CollisionEvaluator(LeafSystem):
         params: CollisionParameters,
         position_indices: Sequence[int] | None = None,
         velocity_indices: Sequence[int] | None = None,
-        static_X_WO: Sequence[RigidTransform] | None = None,
+        origin_bounds: Sequence[tuple[np.ndarray, float]] | None = None,
     ) -> None:
-        """``static_X_WO``: the obstacles' poses when they never move (the ``X_WO``
-        input then carries these, e.g. an ObstacleSource of obstacles at rest). When
-        they are all beyond the arm's reach and nothing else is checked, no pair can
-        ever come near: the outputs then depend on nothing (Drake computes them once
-        per Context) and publish that no pair is near -- a run with obstacles far away
-        costs its controller about what a run without any does."""
+        """``origin_bounds``: per obstacle, a ball ``(p_WO0 [m], r [m])`` its frame's
+        origin never leaves (what the ``X_WO`` input will carry stays in it, e.g.
+        ``ObstacleSource.origin_bounds``). When every obstacle is beyond the arm's reach
+        wherever it is in its ball and nothing else is checked, no pair can ever come
+        near: the outputs then depend on nothing (Drake computes them once per Context)
+        and publish that no pair is near -- a run with obstacles far away costs its
+        controller about what a run without any does."""
         super().__init__()
         self._plant = plant
         self._pairs = pairs
@@ -556,8 +557,9 @@ class CollisionEvaluator(LeafSystem):
             "V_WP", AbstractValue.Make(SpatialVelocity.Zero())
         )
         self._scratch = self.DeclareAbstractState(AbstractValue.Make(plant.CreateDefaultContext()))
-        self.never_near = bool(self._cull and static_X_WO is not None) and self._all_far(
-            static_X_WO
+        self.never_near = bool(self._cull and origin_bounds is not None) and all(
+            float(np.linalg.norm(np.asarray(p) - self._p_WA)) > clearance + r
+            for (p, r), clearance in zip(origin_bounds, self._clearance, strict=True)
         )
         if self.never_near:
             nothing = {self.nothing_ticket()}

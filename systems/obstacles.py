@@ -15,6 +15,7 @@ frames and the ``V_WO`` input of ``systems.collision.CollisionEvaluator`` is an 
 source.
 """
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -231,12 +232,15 @@ class ObstacleSource(LeafSystem):
         return [o.name for o in self._obstacles]
 
     @property
-    def static_poses(self) -> list[RigidTransform] | None:
-        """The obstacles' poses ``X_WO`` when they are all at rest (the ``X_WO`` output
-        then never changes); None when one moves."""
-        if any(o.motion.moving for o in self._obstacles):
-            return None
-        return list(self._rest)
+    def origin_bounds(self) -> list[tuple[np.ndarray, float]]:
+        """Per obstacle ``(p_WO0, r)`` [m]: a ball in W holding its frame's origin at
+        every time -- its rest position and the motion's amplitude
+        (``p_WO = p_WO0 + R_WO0 (xyz s)``, ``|s| <= 1``; zero at rest)."""
+        bounds = []
+        for X_WO0, o in zip(self._rest, self._obstacles, strict=True):
+            r = float(np.linalg.norm(o.motion.xyz)) if o.motion.moving else 0.0
+            bounds.append((np.asarray(X_WO0.translation()), r))
+        return bounds
 
     def _poses(self, t: float) -> tuple[list[RigidTransform], list[SpatialVelocity]]:
         poses, velocities = [], []
@@ -250,7 +254,18 @@ class ObstacleSource(LeafSystem):
         return poses, velocities
 
     def _calc_pose(self, context: Context, output: AbstractValue) -> None:
-        output.set_value(self._poses(context.get_time())[0])
+        # The poses alone (plate_pose's pose, the same operations; the velocities are
+        # V_WO's to compute when asked).
+        t = context.get_time()
+        poses = []
+        for X_WO0, obstacle in zip(self._rest, self._obstacles, strict=True):
+            motion = obstacle.motion
+            if motion.moving:
+                s = math.sin(motion.omega * t)
+                angles = RollPitchYaw(np.asarray(motion.rpy, dtype=float) * s)
+                X_WO0 = X_WO0 @ RigidTransform(angles, np.asarray(motion.xyz, dtype=float) * s)
+            poses.append(X_WO0)
+        output.set_value(poses)
 
     def _calc_velocity(self, context: Context, output: AbstractValue) -> None:
         output.set_value(self._poses(context.get_time())[1])

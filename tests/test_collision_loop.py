@@ -67,9 +67,9 @@ def _commands(config: Config):
 def test_obstacles_never_near_command_what_no_obstacle_commands_bit_for_bit():
     """With no pair within the influence distance the QP is solved without its collision
     block (TaskQp's clear program, from the head of the one guess): a ball at rest 3 m
-    away (the evaluator never near: outputs computed once), one moving far away and one
-    within the arm's reach but never within the influence distance (SceneGraph asked
-    every tick) command exactly what the run without obstacles commands; the evaluator
+    away and one moving far away (the evaluator never near: outputs computed once) and
+    one within the arm's reach but never within the influence distance (SceneGraph
+    asked every tick) command exactly what the run without obstacles commands; the evaluator
     reports no pair."""
     from redres.diagrams.builders import BuildTracingDiagram
     from redres.systems.obstacles import ObstacleParameters
@@ -89,7 +89,7 @@ def test_obstacles_never_near_command_what_no_obstacle_commands_bit_for_bit():
         config = copy.deepcopy(base)
         config.obstacles = [obstacle]
         evaluator = BuildTracingDiagram(config).diagram.GetSubsystemByName("collision_evaluator")
-        assert evaluator.never_near == (what == "at rest far"), what
+        assert evaluator.never_near == (what != "within reach"), what
         p_WA, reach = evaluator.pairs.reach
         assert (np.linalg.norm(obstacle.xyz - p_WA) < reach) == (what == "within reach")
         commands, run = _commands(config)
