@@ -49,6 +49,7 @@ from redres.diagrams.drawing import AddVisualization, drawn_body_origins, refere
 from redres.diagrams.obstacles import AddObstaclesAndCollision, has_collision
 from redres.diagrams.reference import path_law
 from redres.diagrams.scenario import Scenario, resolve_scenario
+from redres.diagrams.witness import AddWitnessSegments
 from redres.systems.controllers import controller_variant
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.lissajous_reference import LissajousParameters, LissajousReference
@@ -375,6 +376,11 @@ def BuildTracingDiagram(
             builder, arm.scene_graph, meshcat, config.recording, curve, focus,
             drawn_body_origins(arm.plant, scenario.q0),
         )  # fmt: skip
+        if collision:  # the pairs near the arm: their witness segments (diagrams.witness)
+            AddWitnessSegments(
+                builder, meshcat, collision_evaluator, config.controller.collision.max_rows,
+                config.recording.frames_per_second,
+            )  # fmt: skip
     diagram = builder.Build()
     diagram.set_name("tracing")
     return TracingDiagram(diagram, scenario, arm)

@@ -838,6 +838,10 @@ def benchmarks_markdown(data: dict) -> str:
             f"most 40 s | {c['wall_s']:.1f} s (the whole `redres compare` command, Dask cluster "
             "included) |"
         )
+    if "collision" in data:  # issue 22's target (experiments.collision_bench)
+        from redres.experiments.collision_bench import collision_target_rows
+
+        lines += collision_target_rows(data["collision"])
     lines += [
         "",
         'What stands between the tick and 1.0x: the table "where the time goes" below. The '

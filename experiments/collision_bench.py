@@ -1,11 +1,18 @@
 """What collision avoidance costs a tick (``redres bench``, "collision").
 
-Measured, interleaved in one run (``bench._interleaved``), per closed-loop tick of the
-default task in kinematic mode, feed-forward on, 20 ticks per call:
+Measured, interleaved in one run (as ``bench._interleaved``; wall and CPU time), per
+closed-loop tick of the default task in kinematic mode, feed-forward on, 20 ticks per
+call:
 
   * ``none`` -- no obstacle (the diagram has no collision evaluator);
-  * ``far`` -- one ball 3 m away: the evaluator and the rows' block are there, no pair
-    is within the influence distance (the broad phase's cost);
+  * ``far`` -- one ball at rest 3 m away: beyond the arm's reach for good, the
+    evaluator's outputs are computed once (``CollisionEvaluator.never_near``) and the
+    QP is solved without its collision block (``TaskQp.clear_program``);
+  * ``far_moving`` -- the same ball moving (0.3 m along y_W at 2 rad/s): beyond the
+    reach wherever it moves, the same;
+  * ``reach`` -- a box (0.1 m) within the arm's reach, behind and above the shoulder,
+    never within the influence distance: SceneGraph's distance query every tick, no
+    pair, the QP without its collision block;
   * ``near_1``, ``near_5`` -- 1 and 5 balls 5 cm above the arm's links at the start
     (a row each, about, as long as the arm stays near);
   * ``self`` -- self-collision on with ``adjacent_links: 1`` (the PR2 model's links two
@@ -19,6 +26,7 @@ short run) give the cost per active row: ``(near_5 - far) / (rows(near_5) - rows
 from __future__ import annotations
 
 import copy
+import time
 
 import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -27,10 +35,11 @@ from pydrake.systems.framework import DiagramBuilder
 from redres.diagrams.arm import AddArmModel
 from redres.diagrams.config import Config
 from redres.diagrams.run import simulate
-from redres.experiments.bench import _ClosedLoop, _diffik, _interleaved, _trajectory
+from redres.experiments.bench import _ClosedLoop, _diffik, _stats, _trajectory
 from redres.systems.obstacles import ObstacleParameters
+from redres.systems.plate_motion import PlateMotionParameters
 
-__all__ = ["collision_benchmarks", "collision_configs", "collision_table"]
+__all__ = ["collision_benchmarks", "collision_configs", "collision_table", "collision_target_rows"]
 
 #: The links the near balls sit above (5 cm from their collision shapes' tops).
 _LINKS = (
@@ -66,6 +75,12 @@ def collision_configs() -> dict[str, Config]:
     far = copy.deepcopy(base)
     far.obstacles = [ObstacleParameters("far", "sphere", [0.05], [3.0, 3.0, 3.0])]
     configs["far"] = far
+    moving = copy.deepcopy(far)
+    moving.obstacles[0].motion = PlateMotionParameters([0.0, 0.3, 0.0], [0.0, 0.0, 0.0], 2.0)
+    configs["far_moving"] = moving
+    reach = copy.deepcopy(base)
+    reach.obstacles = [ObstacleParameters("behind", "box", [0.1, 0.1, 0.1], [-0.4, 0.0, 1.2])]
+    configs["reach"] = reach
     for count in (1, 5):
         near = copy.deepcopy(base)
         near.obstacles = _near_balls(base, count)
@@ -87,15 +102,46 @@ class _Loop(_ClosedLoop):
         self._restart()
 
 
+def _rounds(benchmarks: dict, count: int, rounds: int) -> tuple[dict, dict]:
+    """As ``bench._interleaved`` (batches of every benchmark interleaved over rounds,
+    after a warm-up), the per-call times [us] of each batch in wall time and in this
+    process's CPU time (``time.process_time``: what the other sessions of a shared
+    machine take is not counted): ``({name: [wall]}, {name: [cpu]})``."""
+    for f in benchmarks.values():
+        for i in range(min(count, 5)):
+            f(i)
+    wall = {name: [] for name in benchmarks}
+    cpu = {name: [] for name in benchmarks}
+    for _ in range(rounds):
+        for name, f in benchmarks.items():
+            calls = 0
+            start, start_cpu = time.perf_counter(), time.process_time()
+            for i in range(count):
+                n = f(i)
+                calls += n if isinstance(n, int) else 1
+            wall[name].append((time.perf_counter() - start) / calls * 1e6)
+            cpu[name].append((time.process_time() - start_cpu) / calls * 1e6)
+    return wall, cpu
+
+
+def _per_round(samples: dict, cases) -> dict:
+    """Each round's time over the same round's no-obstacle time: {case: stats}."""
+    base = np.asarray(samples["collision/none"])
+    return {k: _stats(np.asarray(samples[f"collision/{k}"]) / base) for k in cases if k != "none"}
+
+
 def collision_benchmarks(count: int, rounds: int, ticks: int = 20) -> dict:
-    """``{"tick_us": {case: stats}, "diffik_tick_us", "ratio_vs_diffik": {case: ...},
-    "ratio_vs_none": {case: ...}, "rows": {case: active_rows_max}, "per_row_us"}``."""
+    """``{"tick_us": {case: stats}, "tick_cpu_us": {case: stats}, "diffik_tick_us",
+    "ratio_vs_diffik": {case: ...}, "ratio_vs_none": {case: ...},
+    "ratio_vs_none_per_round": {case: stats}, "cpu_ratio_vs_none_per_round": {case:
+    stats}, "rows": {case: active_rows_max}, "per_row_us"}`` (wall time unless named
+    cpu)."""
     configs = collision_configs()
     benchmarks = {f"collision/{k}": _Loop(ticks, c) for k, c in configs.items()}
     benchmarks["collision/diffik"] = _diffik(_trajectory(count))
-    stats = _interleaved(benchmarks, count, rounds)
-    ticks_us = {k: stats[f"collision/{k}"] for k in configs}
-    diffik = stats["collision/diffik"]
+    wall, cpu = _rounds(benchmarks, count, rounds)
+    ticks_us = {k: _stats(wall[f"collision/{k}"]) for k in configs}
+    diffik = _stats(wall["collision/diffik"])
     rows = {}
     for k, c in configs.items():
         short = copy.deepcopy(c)
@@ -107,9 +153,14 @@ def collision_benchmarks(count: int, rounds: int, ticks: int = 20) -> dict:
     per_row = (ticks_us["near_5"]["median"] - ticks_us["far"]["median"]) / drows if drows else None
     return {
         "tick_us": ticks_us,
+        "tick_cpu_us": {k: _stats(cpu[f"collision/{k}"]) for k in configs},
         "diffik_tick_us": diffik,
         "ratio_vs_diffik": {k: v["median"] / diffik["median"] for k, v in ticks_us.items()},
         "ratio_vs_none": {k: v["median"] / none for k, v in ticks_us.items()},
+        # Each round's time over the same round's no-obstacle time: {median, p10, p90}
+        # (on a shared machine steadier than the ratio of medians), wall and CPU time.
+        "ratio_vs_none_per_round": _per_round(wall, configs),
+        "cpu_ratio_vs_none_per_round": _per_round(cpu, configs),
         "rows": rows,
         "per_row_us": per_row,
     }
@@ -117,7 +168,9 @@ def collision_benchmarks(count: int, rounds: int, ticks: int = 20) -> dict:
 
 _CASES = {
     "none": "no obstacle",
-    "far": "one ball 3 m away (no pair near)",
+    "far": "one ball at rest 3 m away (no pair near)",
+    "far_moving": "one ball moving 3 m away (no pair near)",
+    "reach": "a box within the arm's reach, never within the influence distance",
     "near_1": "1 ball near the arm",
     "near_5": "5 balls near the arm",
     "self": "self-collision, adjacent_links 1",
@@ -135,6 +188,8 @@ def collision_table(data: dict) -> list[str]:
         "|---|---|---|---|---|---|---|",
     ]
     for key, what in _CASES.items():
+        if key not in data["tick_us"]:  # (a bench.json of before the case)
+            continue
         st = data["tick_us"][key]
         lines.append(
             f"| {what} | {data['rows'][key]} | {st['median']:.1f} | {st['p10']:.1f} | "
@@ -146,12 +201,51 @@ def collision_table(data: dict) -> list[str]:
         f"| Drake DoDifferentialInverseKinematics | | {d['median']:.1f} | {d['p10']:.1f} | "
         f"{d['p90']:.1f} | | 1 |"
     )
+    for key, clock in (("ratio_vs_none_per_round", "wall"), ("cpu_ratio_vs_none_per_round", "CPU")):
+        if key not in data:
+            continue
+        lines += [
+            "",
+            f"* each round's tick over the same round's no-obstacle tick, {clock} time "
+            "(median, p10-p90): "
+            + "; ".join(
+                f"{_CASES[k].split(' (')[0]} {v['median']:.2f}x ({v['p10']:.2f}-{v['p90']:.2f})"
+                for k, v in data[key].items()
+                if k in _CASES
+            ),
+        ]
     if data["per_row_us"] is not None:
         lines += [
             "",
             f"* per active row (5 balls against the far one): {data['per_row_us']:.1f} us",
         ]
     return lines
+
+
+def collision_target_rows(data: dict) -> list[str]:
+    """docs/benchmarks.md's rows of the targets table for ``collision_benchmarks``'
+    figures (issue 22: obstacles far away within 10 % of no obstacle)."""
+    r = data.get("ratio_vs_none_per_round")
+    c = data.get("cpu_ratio_vs_none_per_round")
+    if not r or not c:
+        return []
+
+    def measured(k: str) -> str:
+        return (
+            f"{c[k]['median']:.2f}x in CPU time (p10-p90 {c[k]['p10']:.2f}-{c[k]['p90']:.2f}), "
+            f"{r[k]['median']:.2f}x in wall time (ratio of medians "
+            f"{data['ratio_vs_none'][k]:.2f}x)"
+        )
+
+    far = "; ".join(f"{_CASES[k].split(' (')[0]}: {measured(k)}" for k in ("far", "far_moving"))
+    rows = [f"| the tick with obstacles far away within 1.10x the tick without | {far} |"]
+    if "reach" in r:
+        rows.append(
+            "| (beyond the target: an obstacle within the arm's reach, never within the "
+            f"influence distance) | {measured('reach')}: SceneGraph's distance query every "
+            "tick |"
+        )
+    return rows
 
 
 if __name__ == "__main__":  # a quick run on its own: python -m redres.experiments.collision_bench
