@@ -111,6 +111,8 @@ def AddObstaclesAndCollision(
         builder.Connect(
             evaluator.GetOutputPort("collision_state"), controller.GetInputPort("collision_state")
         )
+    if controller is not None and controller.HasInputPort("X_WO"):  # diffik_system's
+        builder.Connect(source.GetOutputPort("X_WO"), controller.GetInputPort("X_WO"))
     return evaluator
 
 

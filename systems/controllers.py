@@ -70,9 +70,12 @@ def _make_diffik_system(kin: ArmKinematics, controller: TaskQpParameters, scenar
 
     config = scenario.config
     arm = DiffIkSystemArm(**_arm_description(config))
+    # The obstacles, when the rows are on: Drake's CollisionConstraint on the same shapes.
+    obstacles = config.obstacles if controller.collision.enabled else []
     return DiffIkSystemController(
-        arm, controller.diffik_system, controller, scenario.q0, config.X_WP.rotation()
-    )
+        arm, controller.diffik_system, controller, scenario.q0, config.X_WP.rotation(),
+        obstacles,
+    )  # fmt: skip
 
 
 def _make_pink(kin: ArmKinematics, controller: TaskQpParameters, scenario) -> LeafSystem:

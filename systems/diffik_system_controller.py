@@ -35,8 +35,22 @@ Drake user would configure it for this task, each choice for a reason:
     speed beyond it). This is Drake's way to respect position limits: it attenuates the
     velocity bound near a limit; no row on ``q + dt qdot``.
   * **CartesianVelocityLimitConstraint** only when ``cartesian_velocity_limit`` is
-    given (the slow curve needs none); **no CollisionConstraint** (the descriptions are
-    loaded without collision geometry; the obstacles issue will add it).
+    given (the slow curve needs none).
+  * **CollisionConstraint** when the run has obstacles and ``controller.collision``'s
+    rows are on (``enabled``): the description's collision shapes (loaded as the
+    diagram loads them) and the obstacles (``systems.peer_obstacles``: welded at rest,
+    on six joints of their own when they move, posed from the ``X_WO`` input each
+    tick) are the checker's geometry; Drake keeps every robot-obstacle pair within
+    ``influence_distance`` above ``safety_distance``, one step ahead
+    (``phi_s <= phi + dphi/dq v dt``). Without ``self_collision`` the robot's own pairs
+    are filtered out of the checker (the diagram's rows check none either); with it,
+    the checker's own filters apply (adjacent bodies, the description's filter groups),
+    not ``adjacent_links``. The plate is not in the checker. Drake's constraint has no
+    term for an obstacle's own velocity (the QP rows' ``n^T u``): a moving obstacle
+    closes in by what it moves in a tick before the next one pushes back (measured on
+    the demo: 0.8 mm below the safety distance). The tracking is a cost weighted
+    ``cartesian_qp_weight`` against the posture's: at Drake's advised 100, the tool
+    leaves the curve while the elbow dodges (44 mm on the demo; 0.46 mm at 1e4).
   * A ``SceneGraphCollisionChecker`` of the arm alone (Drake's system requires one; it
     holds the plant), with one implicit context (the controller calls it from one
     thread).
@@ -69,11 +83,12 @@ import copy
 import ctypes
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.value import Value
+from pydrake.common.value import AbstractValue, Value
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import DifferentialInverseKinematicsSystem
 from pydrake.multibody.math import SpatialVelocity
@@ -85,10 +100,12 @@ from pydrake.planning import (
     RobotDiagramBuilder,
     SceneGraphCollisionChecker,
 )
-from pydrake.systems.framework import BusValue
+from pydrake.systems.framework import BusValue, Context
 
 from redres.models.descriptions import add_arm_model
 from redres.systems.kinematics import ArmKinematics
+from redres.systems.obstacles import ObstacleParameters
+from redres.systems.peer_obstacles import ObstacleBodies, add_obstacle_bodies
 from redres.systems.peer_parameters import DiffIkSystemParameters
 from redres.systems.qp_controller import (
     STATUS_NAMES,
@@ -135,10 +152,14 @@ def make_diffik_system(
     params: DiffIkSystemParameters,
     controller: TaskQpParameters,
     R_WP: RotationMatrix,
-) -> tuple[DifferentialInverseKinematicsSystem, list[int], str]:
+    obstacles: Sequence[ObstacleParameters] = (),
+) -> tuple[DifferentialInverseKinematicsSystem, list[int], str, ObstacleBodies | None]:
     """Drake's system for ``arm`` (see the module docstring): the system, where each of
-    the arm's chain joints (base to tip) sits in its plant's q and v, and the goal
-    frame's scoped name."""
+    the arm's chain joints (base to tip) sits in its plant's q and v, the goal frame's
+    scoped name, and the obstacles' bodies (None without obstacles). With
+    ``obstacles``, the arm's collision shapes and the obstacles (``systems.peer_obstacles``)
+    are collision geometry of its plant and a CollisionConstraint
+    (``controller.collision``'s safety and influence distances) keeps them apart."""
     builder = RobotDiagramBuilder(time_step=0.0)
     plant = builder.plant()
     model = add_arm_model(
@@ -148,18 +169,27 @@ def make_diffik_system(
         end_effector_frame=arm.end_effector_frame,
         locked_positions=arm.locked_positions,
         packages=arm.packages,
+        collision=bool(obstacles),
     )
     frame_E = plant.GetFrameByName(arm.end_effector_frame)
     tool = plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, frame_E, RigidTransform(arm.X_ET)))
     task = plant.AddFrame(FixedOffsetFrame(TASK_FRAME, plant.world_frame(), RigidTransform(R_WP)))
+    bodies = add_obstacle_bodies(plant, obstacles) if obstacles else None
     plant.Finalize()
     chain = ArmKinematics(plant, frame_E).joints
     index = [j.position_start() for j in chain]
-    if plant.num_positions() != len(chain) or plant.num_velocities() != len(chain):
+    extra = 0 if bodies is None else 6 * len(bodies.moving)
+    if (
+        plant.num_positions() != len(chain) + extra
+        or plant.num_velocities() != plant.num_positions()
+        or sorted(index) != list(range(len(chain)))
+    ):
         raise ValueError(
             f"arm.model = {str(arm.model)!r}: diffik_system needs a plant whose positions "
-            f"are the arm's {len(chain)} joints (it has {plant.num_positions()})"
+            f"are the arm's {len(chain)} joints (it has {plant.num_positions() - extra})"
         )
+    if bodies is not None:
+        bodies.finalize()
     robot = builder.Build()
     checker = SceneGraphCollisionChecker(
         CollisionCheckerParams(
@@ -172,14 +202,24 @@ def make_diffik_system(
     )
     plant = checker.plant()
     n = plant.num_positions()
+    if bodies is not None and not controller.collision.self_collision:
+        # The arm against the obstacles only (as the diagram's rows without
+        # self_collision): every pair of the robot's bodies filtered.
+        robot_bodies = [b for i in model.instances for b in plant.GetBodyIndices(i)]
+        for a_index, a in enumerate(robot_bodies):
+            for b in robot_bodies[a_index + 1 :]:
+                checker.SetCollisionFilteredBetween(a, b, True)
     scale = controller.velocity_limit_scale
+    # The limits of the active dofs (the arm's; with moving obstacles the plant has
+    # their joints too, after the arm's).
+    arm_dofs = slice(0, len(index))
     limits = JointLimits(
-        position_lower=plant.GetPositionLowerLimits(),
-        position_upper=plant.GetPositionUpperLimits(),
-        velocity_lower=scale * plant.GetVelocityLowerLimits(),
-        velocity_upper=scale * plant.GetVelocityUpperLimits(),
-        acceleration_lower=np.full(n, -np.inf),
-        acceleration_upper=np.full(n, np.inf),
+        position_lower=plant.GetPositionLowerLimits()[arm_dofs],
+        position_upper=plant.GetPositionUpperLimits()[arm_dofs],
+        velocity_lower=scale * plant.GetVelocityLowerLimits()[arm_dofs],
+        velocity_upper=scale * plant.GetVelocityUpperLimits()[arm_dofs],
+        acceleration_lower=np.full(len(index), -np.inf),
+        acceleration_upper=np.full(len(index), np.inf),
     )
     goal = tool.scoped_name().to_string()
     mask = [1.0, 1.0, 0.0 if params.free_rotation_about_normal else 1.0, 1.0, 1.0, 1.0]
@@ -216,17 +256,29 @@ def make_diffik_system(
                 )
             )
         )
+    if bodies is not None:
+        c = controller.collision
+        recipe.AddIngredient(
+            _DiffIk.CollisionConstraint(
+                _DiffIk.CollisionConstraint.Config(
+                    safety_distance=c.safety_distance, influence_distance=c.influence_distance
+                )
+            )
+        )
+    active = np.zeros(n, dtype=bool)
+    active[index] = True
+    dofs = DofMask(n, True) if bodies is None else DofMask(list(active))
     inf = np.inf
     system = _DiffIk(
         recipe=recipe,
         task_frame=task.scoped_name().to_string(),
         collision_checker=checker,
-        active_dof=DofMask(n, True),
+        active_dof=dofs,
         time_step=controller.control_period,
         K_VX=1.0,  # unused: desired velocities, not poses
         Vd_TG_limit=SpatialVelocity([inf, inf, inf], [inf, inf, inf]),
     )
-    return system, index, goal
+    return system, index, goal, bodies
 
 
 def _one_thread():
@@ -260,7 +312,10 @@ class DiffIkSystemTick:
     ``solve(state)`` returns ``(qdot [rad/s], status)`` with STATUS_NAMES.
 
     ``nominal_posture`` [rad] (n, chain order): the JointCenteringCost's posture (the
-    start posture). ``quiet``: see the module docstring."""
+    start posture). ``quiet``: see the module docstring. ``obstacles``: the obstacles
+    Drake's CollisionConstraint keeps the arm from (``make_diffik_system``); the moving
+    ones' poses are given before each tick (``set_obstacle_poses``), at their rest
+    poses until then."""
 
     def __init__(
         self,
@@ -270,6 +325,7 @@ class DiffIkSystemTick:
         nominal_posture: np.ndarray,
         R_WP: RotationMatrix | None = None,
         quiet: bool = True,
+        obstacles: Sequence[ObstacleParameters] = (),
     ) -> None:
         params = copy.deepcopy(params)
         controller = copy.deepcopy(controller)
@@ -277,7 +333,9 @@ class DiffIkSystemTick:
         params.check_against(controller, "controller.diffik_system")
         self._params = params
         R_WP = RotationMatrix() if R_WP is None else RotationMatrix(R_WP)
-        self.system, index, goal = make_diffik_system(arm, params, controller, R_WP)
+        self.system, index, goal, self._bodies = make_diffik_system(
+            arm, params, controller, R_WP, obstacles
+        )
         n = len(index)
         self._n = n
         self._index = np.asarray(index, dtype=int)
@@ -304,8 +362,10 @@ class DiffIkSystemTick:
         # (the handles below point into it: fixing one of its inputs again would free
         # what they point to, so the Context stays private).
         self._context = self.system.CreateDefaultContext()
-        q_full = np.zeros(n)
+        q_full = np.zeros(self.system.plant().num_positions())
         q_full[self._index] = nominal
+        if self._bodies is not None:
+            self._bodies.write_positions(q_full, [o.X_WO0 for o in obstacles])
         self.system.get_input_port_nominal_posture().FixValue(self._context, q_full)
         # Every tick asks each FixedInputPortValue for its data anew: GetMutableData() is
         # what tells the Context's caches (the plant context, the desires) that the value
@@ -324,6 +384,17 @@ class DiffIkSystemTick:
     def parameters(self) -> DiffIkSystemParameters:
         """A copy of the parameters the system was built with."""
         return copy.deepcopy(self._params)
+
+    @property
+    def has_moving_obstacles(self) -> bool:
+        return self._bodies is not None and bool(self._bodies.moving)
+
+    def set_obstacle_poses(self, X_WO: Sequence[RigidTransform]) -> None:
+        """The obstacles' poses (one per obstacle, in W) for the next ticks: the moving
+        ones' joint positions of the private Context's ``position`` input (scratch,
+        written before each tick as the arm's positions are)."""
+        if self.has_moving_obstacles:
+            self._bodies.write_positions(self._q_full, X_WO)
 
     @property
     def num_joints(self) -> int:
@@ -435,6 +506,7 @@ class DiffIkSystemController(VelocityController):
         name: DiffIkSystemController
         input_ports:
         - task_state
+        - X_WO (moving obstacles)
         output_ports:
         - commanded_velocity
         - status
@@ -443,7 +515,9 @@ class DiffIkSystemController(VelocityController):
     [rad/s] (n), held between ticks (zero before the first). ``status``: STATUS_NAMES
     (success, fallbacks and their count, the joints at their velocity bound; no slacks
     nor iterations: Drake's system reports none). Configuration and status: see the
-    module docstring.
+    module docstring. With moving ``obstacles``, one more input ``X_WO`` (their poses,
+    a list of RigidTransform, as ``systems.obstacles.ObstacleSource`` gives them; read
+    at each tick).
     """
 
     def __init__(
@@ -453,9 +527,20 @@ class DiffIkSystemController(VelocityController):
         controller: TaskQpParameters,
         nominal_posture: np.ndarray,
         R_WP: RotationMatrix | None = None,
+        obstacles: Sequence[ObstacleParameters] = (),
     ) -> None:
-        tick = DiffIkSystemTick(arm, params, controller, nominal_posture, R_WP)
+        tick = DiffIkSystemTick(arm, params, controller, nominal_posture, R_WP, obstacles=obstacles)
         super().__init__(tick, tick.num_joints, controller.control_period)
+        self._obstacle_port = None
+        if tick.has_moving_obstacles:
+            self._obstacle_port = self.DeclareAbstractInputPort(
+                "X_WO", AbstractValue.Make([RigidTransform()])
+            )
+
+    def _task_state(self, context: Context) -> TaskState:
+        if self._obstacle_port is not None and self._obstacle_port.HasValue(context):
+            self._tick.set_obstacle_poses(self._obstacle_port.Eval(context))
+        return self._state_port.Eval(context)
 
     @property
     def tick(self) -> DiffIkSystemTick:

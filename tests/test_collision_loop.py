@@ -175,3 +175,36 @@ def test_the_recording_shows_the_witness_segments_of_the_pairs_near():
             assert visible == (pairs[k] > i), (i, frame)
             counts.add(int(pairs[k]))
     assert len(counts) >= 2  # (the demo: 2 and 3 pairs near in these frames)
+
+
+def test_diffik_system_with_drakes_collision_constraint_keeps_the_demo_ball_away():
+    """``controller.method: diffik_system`` on the demo (3 s): the rows on give Drake's
+    system a CollisionConstraint on the same shapes (the ball on joints of its own in
+    the peer's plant, posed each tick); off, the ball overlaps the elbow. Drake's
+    constraint has no term for the obstacle's own motion: the distance dips below the
+    safety distance by what the ball moves in a tick (under 2 mm). Its tracking is a
+    cost weighted ``cartesian_qp_weight`` against the posture's: with Drake's advised 100
+    the tool leaves the curve while the elbow dodges; at 1e4 it stays within 1 mm."""
+    from redres.diagrams.config import load_config
+    from redres.models import model_path
+
+    def demo(enabled: bool, weight: float = 100.0):
+        config = load_config(model_path("obstacle_demo.yaml"))
+        config.simulation.duration = 3.0
+        config.controller.method = "diffik_system"
+        config.controller.collision.enabled = enabled
+        config.controller.diffik_system.cartesian_qp_weight = weight
+        return config, simulate(config).summary
+
+    _, off = demo(False)
+    config, on = demo(True)
+    safety = config.controller.collision.safety_distance
+    assert off.collision["min_distance_m"] < -0.02
+    assert on.collision["min_distance_m"] > safety - 2e-3
+    assert on.collision["min_pair"] == ["l_elbow_flex_link", "ball"]
+    assert on.solver.fallback_ticks == 0 and off.solver.fallback_ticks == 0
+    assert on.tracking_error_after_settle_m.max > 0.01  # the tool gives way (weight 100)
+    _, heavy = demo(True, 1e4)
+    assert heavy.collision["min_distance_m"] > safety - 2e-3
+    assert heavy.tracking_error_after_settle_m.max < 1e-3
+    assert heavy.eta0.min > config.controller.b0 and heavy.eta2.min > config.controller.b2

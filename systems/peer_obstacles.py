@@ -1,0 +1,108 @@
+"""The obstacles as collision geometry of a peer's own plant (Drake's
+``DifferentialInverseKinematicsSystem`` and its ``SceneGraphCollisionChecker``), so that
+the peer avoids the same shapes the diagram's SceneGraph holds (``systems.obstacles``).
+
+Notation (SI units): W world, O an obstacle's frame, ``X_WO`` its pose.
+
+Drake's planning tools (``DofMask``) need a plant whose velocities are its positions'
+time derivatives, so a moving obstacle cannot hang on a floating joint: it gets six
+single-dof joints of its own, in its own model instance (not the robot's: the checker
+counts it as environment) -- prismatic along x_W, y_W, z_W, then revolute about z, y, x
+(``X_WO = (p, R)``, ``R = Rz(yaw) Ry(pitch) Rx(roll)``, Drake's RollPitchYaw), whose six
+positions ``[x, y, z, yaw, pitch, roll]`` the peer is given each tick. An obstacle at
+rest is welded to W at its rest pose.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import ProximityProperties
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, SpatialInertia
+
+from redres.systems.obstacles import ObstacleParameters
+
+__all__ = ["OBSTACLE_INSTANCE", "ObstacleBodies", "add_obstacle_bodies"]
+
+#: The model instance of the obstacles' bodies.
+OBSTACLE_INSTANCE = "redres_obstacles"
+
+_AXES = np.eye(3)
+
+
+@dataclass
+class ObstacleBodies:
+    """What ``add_obstacle_bodies`` added: ``joints[i]`` the six joints of obstacle i
+    (None: welded, at rest), ``instance`` their model instance."""
+
+    joints: list[list | None]
+    instance: object
+
+    @property
+    def moving(self) -> list[int]:
+        """The obstacles on joints."""
+        return [i for i, j in enumerate(self.joints) if j is not None]
+
+    def position_indices(self) -> list[np.ndarray]:
+        """Per moving obstacle, where its six positions sit in the plant's q (the plant
+        finalized)."""
+        return [
+            np.array([j.position_start() for j in self.joints[i]], dtype=int) for i in self.moving
+        ]
+
+    def write_positions(self, q: np.ndarray, X_WO: Sequence[RigidTransform]) -> None:
+        """Writes each moving obstacle's pose ``X_WO[i]`` into the plant's positions ``q``
+        (in place)."""
+        for i, index in zip(self.moving, self._index, strict=True):
+            X = X_WO[i]
+            rpy = RollPitchYaw(X.rotation()).vector()
+            p = X.translation()
+            q[index] = (p[0], p[1], p[2], rpy[2], rpy[1], rpy[0])
+
+    def finalize(self) -> None:
+        """Call once the plant is finalized (the joints' position indices are known)."""
+        self._index = self.position_indices()
+
+
+def add_obstacle_bodies(
+    plant: MultibodyPlant, obstacles: Sequence[ObstacleParameters]
+) -> ObstacleBodies:
+    """Each obstacle as a body of ``plant`` (not finalized; registered with a SceneGraph)
+    carrying its shape as collision geometry: welded at its rest pose, or on six joints
+    when it moves (module docstring)."""
+    instance = plant.AddModelInstance(OBSTACLE_INSTANCE)
+    # Any valid inertia: the bodies are posed, never simulated.
+    inertia = SpatialInertia.SolidSphereWithMass(1.0, 0.01)
+    joints: list[list | None] = []
+    for obstacle in obstacles:
+        body = plant.AddRigidBody(f"obstacle_{obstacle.name}", instance, inertia)
+        plant.RegisterCollisionGeometry(
+            body, RigidTransform(), obstacle.geometry(), obstacle.name, ProximityProperties()
+        )
+        if not obstacle.motion.moving:
+            plant.WeldFrames(plant.world_frame(), body.body_frame(), obstacle.X_WO0)
+            joints.append(None)
+            continue
+        chain = []
+        parent = plant.world_frame()
+        names = ("x", "y", "z", "yaw", "pitch", "roll")
+        axes = (_AXES[0], _AXES[1], _AXES[2], _AXES[2], _AXES[1], _AXES[0])
+        for k, (name, axis) in enumerate(zip(names, axes, strict=True)):
+            last = k == len(names) - 1
+            child = (
+                body
+                if last
+                else plant.AddRigidBody(f"obstacle_{obstacle.name}_{name}", instance, inertia)
+            )
+            kind = PrismaticJoint if k < 3 else RevoluteJoint
+            joint = plant.AddJoint(
+                kind(f"obstacle_{obstacle.name}_{name}", parent, child.body_frame(), axis)
+            )
+            chain.append(joint)
+            parent = child.body_frame()
+        joints.append(chain)
+    return ObstacleBodies(joints, instance)
