@@ -104,16 +104,21 @@ class _Loop(_ClosedLoop):
 
 def _rounds(benchmarks: dict, count: int, rounds: int) -> tuple[dict, dict]:
     """As ``bench._interleaved`` (batches of every benchmark interleaved over rounds,
-    after a warm-up), the per-call times [us] of each batch in wall time and in this
-    process's CPU time (``time.process_time``: what the other sessions of a shared
-    machine take is not counted): ``({name: [wall]}, {name: [cpu]})``."""
+    after a warm-up; here in alternate orders), the per-call times [us] of each batch
+    in wall time and in this process's CPU time (``time.process_time``: what the other
+    sessions of a shared machine take is not counted): ``({name: [wall]}, {name:
+    [cpu]})``."""
     for f in benchmarks.values():
         for i in range(min(count, 5)):
             f(i)
     wall = {name: [] for name in benchmarks}
     cpu = {name: [] for name in benchmarks}
-    for _ in range(rounds):
-        for name, f in benchmarks.items():
+    names = list(benchmarks)
+    for r in range(rounds):
+        # The order reversed every other round: no case always runs first (measured: the
+        # first batch of a round ran 5-10 % slower).
+        for name in names if r % 2 == 0 else names[::-1]:
+            f = benchmarks[name]
             calls = 0
             start, start_cpu = time.perf_counter(), time.process_time()
             for i in range(count):
