@@ -192,6 +192,14 @@ def collision_table(data: dict) -> list[str]:
         "| case | rows | median [us] | p10 | p90 | / no obstacle | / DiffIK |",
         "|---|---|---|---|---|---|---|",
     ]
+    if "provenance" in data:  # a section measured on its own (``__main__`` below)
+        p = data["provenance"]
+        lines[2:2] = [
+            f"(This section measured on its own, {p['date']} at commit {p['commit'][:10]}"
+            f"{' (dirty)' if p['dirty'] else ''}: `python -m redres.experiments.collision_bench`"
+            f", {data.get('configurations', '?')} calls x {data.get('rounds', '?')} rounds.)",
+            "",
+        ]
     for key, what in _CASES.items():
         if key not in data["tick_us"]:  # (a bench.json of before the case)
             continue
@@ -253,7 +261,13 @@ def collision_target_rows(data: dict) -> list[str]:
     return rows
 
 
-if __name__ == "__main__":  # a quick run on its own: python -m redres.experiments.collision_bench
+if __name__ == "__main__":
+    # The section on its own, as the full bench runs it, with its provenance:
+    #   python -m redres.experiments.collision_bench > collision.json
     import json
 
-    print(json.dumps(collision_benchmarks(20, 4), indent=1))
+    from redres.experiments.provenance import provenance
+
+    section = collision_benchmarks(40, 8)
+    section.update(provenance=provenance(), configurations=40, rounds=8)
+    print(json.dumps(section, indent=1))
