@@ -83,7 +83,9 @@ def _make_pink(kin: ArmKinematics, controller: TaskQpParameters, scenario) -> Le
     from redres.systems.pink_controller import PinkController, PinocchioArm
 
     arm = PinocchioArm(**_arm_description(scenario.config))
-    return PinkController(arm, controller.pink, controller, scenario.q0)
+    # The obstacles, when the rows are on: pink's SelfCollisionBarrier on the same shapes.
+    obstacles = scenario.config.obstacles if controller.collision.enabled else []
+    return PinkController(arm, controller.pink, controller, scenario.q0, obstacles)
 
 
 _TASK_QP = ControllerVariant("task_qp_controller", copy.deepcopy, TaskQpController, collision=True)

@@ -26,7 +26,7 @@ from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, SpatialInertia
 
 from redres.systems.obstacles import ObstacleParameters
 
-__all__ = ["OBSTACLE_INSTANCE", "ObstacleBodies", "add_obstacle_bodies"]
+__all__ = ["OBSTACLE_INSTANCE", "ObstacleBodies", "PinkObstacles", "add_obstacle_bodies"]
 
 #: The model instance of the obstacles' bodies.
 OBSTACLE_INSTANCE = "redres_obstacles"
@@ -106,3 +106,56 @@ def add_obstacle_bodies(
             parent = child.body_frame()
         joints.append(chain)
     return ObstacleBodies(joints, instance)
+
+
+class PinkObstacles:
+    """The obstacles for pink (``controller.method: pink``): a Pinocchio collision model
+    of the arm (the description's collision shapes, on ``arm.model``: the joints locked
+    as ours) with each obstacle a ``GeometryObject`` on the universe (placement
+    ``X_UO = X_UW X_WO``), the pairs every arm geometry on a moving joint against every
+    obstacle, and pink's ``SelfCollisionBarrier`` on them (its ``d_min`` the safety
+    distance, its gains ``controller.pink``'s; the ``max_rows`` closest pairs).
+    ``set_poses(X_WO)`` moves the obstacles
+    before a tick (and clears the barrier's cache, which pink keys on the arm's q only:
+    a moving obstacle with the arm at rest would be left stale)."""
+
+    def __init__(self, arm, obstacles: Sequence[ObstacleParameters], collision, params) -> None:
+        """``collision``: the ``controller.collision`` section (safety distance,
+        ``max_rows``); ``params``: the ``controller.pink`` section (the barrier's gains)."""
+        import coal
+        import pinocchio as pin
+        from pink.barriers import SelfCollisionBarrier
+
+        self._pin = pin
+        geometry = pin.buildGeomFromUrdf(arm.model, str(arm.path), pin.GeometryType.COLLISION)
+        arm_ids = [i for i, g in enumerate(geometry.geometryObjects) if g.parentJoint != 0]
+        self._X_UW = arm.X_WU.inverse()
+        self._ids = []
+        for obstacle in obstacles:
+            if obstacle.shape == "sphere":
+                shape = coal.Sphere(obstacle.size[0])
+            elif obstacle.shape == "box":
+                shape = coal.Box(*obstacle.size)
+            else:
+                shape = coal.Cylinder(obstacle.size[0], obstacle.size[1])
+            placement = self._X_UW * pin.SE3(obstacle.X_WO0.GetAsMatrix4())
+            gid = geometry.addGeometryObject(
+                pin.GeometryObject(f"obstacle_{obstacle.name}", 0, 0, placement, shape)
+            )
+            self._ids.append(gid)
+            for i in arm_ids:
+                geometry.addCollisionPair(pin.CollisionPair(i, gid))
+        self.model = geometry
+        self.data = pin.GeometryData(geometry)
+        self.barrier = SelfCollisionBarrier(
+            n_collision_pairs=min(len(geometry.collisionPairs), collision.max_rows),
+            gain=params.barrier_gain,
+            safe_displacement_gain=params.barrier_safe_displacement_gain,
+            d_min=collision.safety_distance,
+        )
+
+    def set_poses(self, X_WO: Sequence[RigidTransform]) -> None:
+        pin = self._pin
+        for gid, X in zip(self._ids, X_WO, strict=True):
+            self.model.geometryObjects[gid].placement = self._X_UW * pin.SE3(X.GetAsMatrix4())
+        self.barrier._Barrier__q_cache = None  # pink caches on q alone (see above)

@@ -78,6 +78,17 @@ class PinkParameters:
     config_limit_gain: float = 0.5  # pink's ConfigurationLimit gain, in (0, 1]
     solver: str = "daqp"  # any qpsolvers solver installed
     damping: float = 1e-12  # pink's Tikhonov damping
+    # With obstacles (and controller.collision.enabled): pink's SelfCollisionBarrier on
+    # the arm-obstacle pairs (systems.peer_obstacles.PinkObstacles). Its gain [1/s]: the
+    # barrier lets a pair close in at gain h / (1 + |h|) (h = d - safety_distance) and
+    # pushes it back at that rate inside; it has no term for the obstacle's own motion,
+    # so at pink's default 1.0 the demo's ball (0.18 m/s) runs into the elbow (measured:
+    # -56 mm, 258 fallback ticks in 3 s); 1/dt at 200 Hz makes it one step ahead, as
+    # Drake's CollisionConstraint (19.2 mm, safety 20 mm).
+    barrier_gain: float = 200.0
+    # The barrier's "safe backup displacement" cost (pink's default 1.0) pulls against
+    # the FrameTask (cost 1): the tool left the curve by 60 mm rms on the demo; 0: 21 um.
+    barrier_safe_displacement_gain: float = 0.0
 
     def validate(self, prefix: str = "controller.pink") -> None:
         """Raises ValueError naming the first field out of range."""
@@ -87,6 +98,10 @@ class PinkParameters:
         check_positive(self.posture_gain, f"{prefix}.posture_gain")
         check_range(self.config_limit_gain, f"{prefix}.config_limit_gain", 0.0, 1.0, True)
         check_positive(self.damping, f"{prefix}.damping")
+        check_positive(self.barrier_gain, f"{prefix}.barrier_gain")
+        check_nonnegative(
+            self.barrier_safe_displacement_gain, f"{prefix}.barrier_safe_displacement_gain"
+        )
         if not isinstance(self.free_rotation_about_z, bool):
             raise ValueError(
                 f"{prefix}.free_rotation_about_z = {self.free_rotation_about_z!r}: "

@@ -37,6 +37,14 @@ task, each choice for a reason:
     error.
   * Solver **daqp** through qpsolvers (pink's recommended default for small dense
     problems); damping 1e-12 (pink's default).
+  * **SelfCollisionBarrier** when the run has obstacles and ``controller.collision``'s
+    rows are on: Pinocchio's collision model of the same description (its collision
+    shapes on the reduced model) with the obstacles on the universe, the pairs every
+    arm geometry against every obstacle (``systems.peer_obstacles.PinkObstacles``),
+    ``d_min`` the safety distance, gains ``barrier_gain`` and
+    ``barrier_safe_displacement_gain`` (``controller.pink``: why ours are not pink's
+    defaults is measured there). Moving obstacles are posed from the ``X_WO`` input
+    each tick.
 
 Safe fallback: a non-finite task state, pink's ``NoSolutionFound`` or any exception, or
 a non-finite velocity commands zero, counted as a fallback (STATUS_NAMES).
@@ -46,13 +54,18 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Context
 
 from redres.models.descriptions import add_arm_model, resolve_model_uri
+from redres.systems.obstacles import ObstacleParameters
+from redres.systems.peer_obstacles import PinkObstacles
 from redres.systems.peer_parameters import PinkParameters
 from redres.systems.qp_controller import (
     STATUS_NAMES,
@@ -124,6 +137,7 @@ class PinocchioArm:
             _set_joint(full.joints[jid], q_ref, value)
             lock_ids.append(jid)
         reduced = pin.buildReducedModel(full, lock_ids, q_ref)
+        self.path = path  # the description (its collision shapes: systems.peer_obstacles)
         names = [reduced.names[i] for i in range(1, reduced.njoints)]
         if sorted(names) != sorted(chain):
             raise ValueError(f"Pinocchio's reduced model has joints {names}, our chain {chain}")
@@ -223,7 +237,11 @@ class PinkTick:
         params: PinkParameters,
         controller: TaskQpParameters,
         nominal_posture: np.ndarray,
+        obstacles: Sequence[ObstacleParameters] = (),
     ) -> None:
+        """``obstacles``: kept away by pink's SelfCollisionBarrier
+        (``systems.peer_obstacles.PinkObstacles``); the moving ones are posed before each
+        tick (``set_obstacle_poses``), at their rest poses until then."""
         import pink
         from pink.limits import ConfigurationLimit, VelocityLimit
         from pink.tasks import FrameTask, PostureTask
@@ -260,8 +278,18 @@ class PinkTick:
         model.upperPositionLimit, model.lowerPositionLimit = upper, lower
         model.velocityLimit = controller.velocity_limit_scale * model.velocityLimit
         self.model = model
+        self.obstacles = None
+        self._barriers = None
+        self._moving = any(o.motion.moving for o in obstacles)
+        collision = {}
+        if obstacles:
+            self.obstacles = PinkObstacles(arm, obstacles, controller.collision, params)
+            self._barriers = [self.obstacles.barrier]
+            collision = dict(
+                collision_model=self.obstacles.model, collision_data=self.obstacles.data
+            )
         self.configuration = pink.Configuration(
-            model, model.createData(), arm.to_pinocchio(nominal)
+            model, model.createData(), arm.to_pinocchio(nominal), **collision
         )
         orientation = [params.orientation_cost] * 3
         if params.free_rotation_about_z:
@@ -293,6 +321,16 @@ class PinkTick:
     @property
     def parameters(self) -> PinkParameters:
         return copy.deepcopy(self._params)
+
+    @property
+    def has_moving_obstacles(self) -> bool:
+        return self._moving
+
+    def set_obstacle_poses(self, X_WO: Sequence[RigidTransform]) -> None:
+        """The obstacles' poses (one per obstacle, in W) for the next ticks (scratch of
+        the collision model, written before each tick as the arm's q is)."""
+        if self.obstacles is not None:
+            self.obstacles.set_poses(X_WO)
 
     @property
     def num_joints(self) -> int:
@@ -339,6 +377,7 @@ class PinkTick:
                 solver=self._solver,
                 damping=self._damping,
                 limits=self.limits,
+                barriers=self._barriers,
                 safety_break=False,
             )
         except Exception:  # NoSolutionFound, or anything else: a failed tick
@@ -388,6 +427,7 @@ class PinkController(VelocityController):
         name: PinkController
         input_ports:
         - task_state
+        - X_WO (moving obstacles)
         output_ports:
         - commanded_velocity
         - status
@@ -405,9 +445,20 @@ class PinkController(VelocityController):
         params: PinkParameters,
         controller: TaskQpParameters,
         nominal_posture: np.ndarray,
+        obstacles: Sequence[ObstacleParameters] = (),
     ) -> None:
-        tick = PinkTick(arm, params, controller, nominal_posture)
+        tick = PinkTick(arm, params, controller, nominal_posture, obstacles)
         super().__init__(tick, tick.num_joints, controller.control_period)
+        self._obstacle_port = None
+        if tick.has_moving_obstacles:
+            self._obstacle_port = self.DeclareAbstractInputPort(
+                "X_WO", AbstractValue.Make([RigidTransform()])
+            )
+
+    def _task_state(self, context: Context) -> TaskState:
+        if self._obstacle_port is not None and self._obstacle_port.HasValue(context):
+            self._tick.set_obstacle_poses(self._obstacle_port.Eval(context))
+        return self._state_port.Eval(context)
 
     @property
     def tick(self) -> PinkTick:

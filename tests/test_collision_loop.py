@@ -208,3 +208,36 @@ def test_diffik_system_with_drakes_collision_constraint_keeps_the_demo_ball_away
     assert heavy.collision["min_distance_m"] > safety - 2e-3
     assert heavy.tracking_error_after_settle_m.max < 1e-3
     assert heavy.eta0.min > config.controller.b0 and heavy.eta2.min > config.controller.b2
+
+
+def test_pink_with_its_self_collision_barrier_keeps_the_demo_ball_away():
+    """``controller.method: pink`` on the demo (3 s): the rows on give pink a
+    SelfCollisionBarrier on the arm-ball pairs (Pinocchio's collision model of the same
+    description, the ball on the universe, posed each tick). At our gains (1/dt, no safe
+    displacement cost) it keeps the ball at the safety distance (to 2 mm) with the tool on
+    the curve (within 0.1 mm); at pink's defaults (gain 1, safe displacement gain 1) the
+    ball runs into the elbow; off, the ball overlaps it."""
+    from redres.diagrams.config import load_config
+    from redres.models import model_path
+
+    def demo(enabled: bool, gain: float | None = None, safe: float | None = None):
+        config = load_config(model_path("obstacle_demo.yaml"))
+        config.simulation.duration = 3.0
+        config.controller.method = "pink"
+        config.controller.collision.enabled = enabled
+        if gain is not None:
+            config.controller.pink.barrier_gain = gain
+            config.controller.pink.barrier_safe_displacement_gain = safe
+        return config, simulate(config).summary
+
+    _, off = demo(False)
+    config, on = demo(True)
+    _, defaults = demo(True, 1.0, 1.0)
+    safety = config.controller.collision.safety_distance
+    assert off.collision["min_distance_m"] < -0.02
+    assert on.collision["min_distance_m"] > safety - 2e-3
+    assert on.collision["min_pair"] == ["l_elbow_flex_link", "ball"]
+    assert on.solver.fallback_ticks == 0
+    assert on.tracking_error_after_settle_m.max < 1e-4
+    assert on.eta0.min > config.controller.b0 and on.eta2.min > config.controller.b2
+    assert defaults.collision["min_distance_m"] < 0.0
