@@ -153,6 +153,11 @@ class PinkObstacles:
             safe_displacement_gain=params.barrier_safe_displacement_gain,
             d_min=collision.safety_distance,
         )
+        if not hasattr(self.barrier, "_Barrier__q_cache"):  # what set_poses clears
+            raise RuntimeError(
+                "pink's Barrier keeps no _Barrier__q_cache (a pink other than 4.4?): "
+                "moving obstacles would be left stale; see systems/peer_obstacles.py"
+            )
 
     def set_poses(self, X_WO: Sequence[RigidTransform]) -> None:
         pin = self._pin
