@@ -241,3 +241,70 @@ def test_pink_with_its_self_collision_barrier_keeps_the_demo_ball_away():
     assert on.tracking_error_after_settle_m.max < 1e-4
     assert on.eta0.min > config.controller.b0 and on.eta2.min > config.controller.b2
     assert defaults.collision["min_distance_m"] < 0.0
+
+
+def test_the_peers_see_the_obstacles_where_the_diagram_does():
+    """The obstacles in the peers' own models: in diffik_system's plant a moving box on
+    its six joints is at the pose written (random poses, 1e-12), and Drake's checker's
+    robot clearance, pink's collision distances and the diagram's evaluator agree on the
+    closest arm-ball distance at random postures near the start (to 1e-6 m: the same
+    shapes in three libraries' hands)."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    from redres.diagrams.builders import BuildTracingDiagram
+    from redres.diagrams.config import load_config
+    from redres.models import model_path
+    from redres.systems.obstacles import ObstacleParameters
+    from redres.systems.plate_motion import PlateMotionParameters
+
+    rng = np.random.default_rng(11)
+    config = load_config(model_path("obstacle_demo.yaml"))
+    box = ObstacleParameters(
+        "box", "box", [0.1, 0.05, 0.02], [1.5, 0.0, 0.5],
+        motion=PlateMotionParameters([0.1, 0.0, 0.0], [0.3, 0.2, 0.1], 1.0),
+    )  # fmt: skip
+    config.obstacles = [*config.obstacles, box]
+    for method in ("diffik_system", "pink"):
+        config.controller.method = method
+        built = BuildTracingDiagram(config)
+        diagram = built.diagram
+        tick = diagram.GetSubsystemByName(f"{method}_controller").tick
+        evaluator = diagram.GetSubsystemByName("collision_evaluator")
+        context = diagram.CreateDefaultContext()
+        arm = diagram.GetSubsystemByName("kinematic_arm")
+        X_WO = [o.X_WO0 for o in config.obstacles]
+        if method == "diffik_system":
+            plant = tick.system.plant()
+            plant_context = plant.CreateDefaultContext()
+            body = plant.GetBodyByName("obstacle_box")
+            for _ in range(5):
+                X = RigidTransform(RollPitchYaw(rng.uniform(-1, 1, 3)), rng.uniform(-1, 1, 3))
+                tick.set_obstacle_poses([X_WO[0], X])
+                plant.SetPositions(plant_context, tick._q_full)
+                np.testing.assert_allclose(
+                    plant.EvalBodyPoseInWorld(plant_context, body).GetAsMatrix4(),
+                    X.GetAsMatrix4(), atol=1e-12,
+                )  # fmt: skip
+            tick.set_obstacle_poses(X_WO)
+        checked = 0
+        for _ in range(4):
+            q = built.scenario.q0 + rng.uniform(-0.15, 0.15, 7)
+            arm.set_integral_value(arm.GetMyMutableContextFromRoot(context), q)
+            state = evaluator.GetOutputPort("collision_state").Eval(
+                evaluator.GetMyContextFromRoot(context)
+            )
+            ball = [d for d, g in zip(state.distance, state.groups, strict=True) if g == "ball"]
+            if not ball:
+                continue
+            if method == "diffik_system":
+                q_full = tick._q_full.copy()
+                q_full[tick._index] = q
+                clearance = tick.system.collision_checker().CalcRobotClearance(q_full, 0.1)
+                theirs = float(np.min(clearance.distances()))
+            else:
+                tick.configuration.update(tick.arm.to_pinocchio(q))
+                results = tick.configuration.collision_data.distanceResults
+                theirs = min(r.min_distance for r in results)
+            assert theirs == pytest.approx(min(ball), abs=1e-6), method
+            checked += 1
+        assert checked >= 3, method
