@@ -81,6 +81,7 @@ class ClimbJob:
     gradient: str = "analytic"
     step: float = 0.01
     max_iterations: int = 50000
+    numeric_method: str = "climb"  # the reading of gradient "numeric" (optimize)
 
     result_file = "optimize.json"
 
@@ -88,7 +89,7 @@ class ClimbJob:
         from redres.experiments.optimize import run_optimize
 
         run_optimize(
-            self.config, self.measure, self.gradient, self.step, tmp,
+            self.config, self.measure, self.gradient, self.step, tmp, self.numeric_method,
             max_iterations=self.max_iterations,
         )  # fmt: skip
 
@@ -267,6 +268,8 @@ class Engine:
             complete = False
             for future in futures:
                 future.cancel()
+            if local:
+                _harvest_finished(outcomes)
         finally:
             if local:
                 _remove_partial_jobs(jobs)
@@ -281,6 +284,22 @@ def _quiet_dask() -> None:
 
     dask.config.set({"distributed.logging.distributed": "critical"})
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+
+def _harvest_finished(outcomes: list[JobOutcome]) -> None:
+    """After Ctrl-C: the jobs whose worker had put their files in place (the result
+    file is renamed in last, so it is there only when the job is complete) before their
+    result reached this process count as finished, so that a run the disk holds is
+    never reported missing."""
+    for outcome in outcomes:
+        if outcome.summary is not None or outcome.error is not None:
+            continue
+        path = outcome.job.out / outcome.job.result_file
+        if path.is_file():
+            try:
+                outcome.summary = outcome.job.result(path.read_bytes())
+            except (OSError, ValueError):
+                pass  # not readable: reported as not finished
 
 
 def _remove_partial_jobs(jobs) -> None:
