@@ -96,8 +96,11 @@ def AddObstaclesAndCollision(
     )  # fmt: skip
     evaluator = builder.AddNamedSystem(
         "collision_evaluator",
-        CollisionEvaluator(arm.plant, pairs, params, kin.position_indices, kin.velocity_indices),
-    )
+        CollisionEvaluator(
+            arm.plant, pairs, params, kin.position_indices, kin.velocity_indices,
+            origin_bounds=source.origin_bounds,
+        ),
+    )  # fmt: skip
     builder.Connect(arm.position, evaluator.GetInputPort("position"))
     builder.Connect(scene_graph.get_query_output_port(), evaluator.GetInputPort("query_object"))
     builder.Connect(source.GetOutputPort("V_WO"), evaluator.GetInputPort("V_WO"))
@@ -108,6 +111,8 @@ def AddObstaclesAndCollision(
         builder.Connect(
             evaluator.GetOutputPort("collision_state"), controller.GetInputPort("collision_state")
         )
+    if controller is not None and controller.HasInputPort("X_WO"):  # diffik_system's
+        builder.Connect(source.GetOutputPort("X_WO"), controller.GetInputPort("X_WO"))
     return evaluator
 
 
