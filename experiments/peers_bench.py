@@ -108,21 +108,14 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
     from pydrake.multibody.math import SpatialVelocity
     from pydrake.systems.framework import BusValue
 
+    from redres.systems.controllers import arm_description
     from redres.systems.diffik_system_controller import DiffIkSystemArm, DiffIkSystemTick
     from redres.systems.pink_controller import PinkTick, PinocchioArm
 
     scenario, states = _trajectory(config, count)
     config, kin, q0 = scenario.config, scenario.kin, scenario.q0
     c = config.controller
-    arm = config.arm
-    fields = dict(
-        model=config.model_path,
-        end_effector_frame=arm.end_effector_frame,
-        X_ET=config.X_ET,
-        base_frame=arm.base_frame or None,
-        locked_positions=arm.locked_positions,
-        packages=arm.packages,
-    )
+    fields = arm_description(config)
     ours = TaskQp(kin, c)
 
     pink_tick = PinkTick(PinocchioArm(**fields), c.pink, c, q0)
@@ -196,7 +189,12 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
         "diffik": diffik_call,
         "diffik_tick": lambda i: diffik.solve(states[i]),
     }
-    about = {"arm": arm.model, "joints": n, "states": count, "control_period_s": c.control_period}
+    about = {
+        "arm": config.arm.model,
+        "joints": n,
+        "states": count,
+        "control_period_s": c.control_period,
+    }
     return benchmarks, about
 
 

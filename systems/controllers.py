@@ -24,7 +24,7 @@ from redres.systems.diffik_controller import DiffIkController, DiffIkParameters
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.qp_controller import METHODS, TaskQpController, TaskQpParameters
 
-__all__ = ["CONTROLLERS", "ControllerVariant", "controller_variant"]
+__all__ = ["CONTROLLERS", "ControllerVariant", "arm_description", "controller_variant"]
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class ControllerVariant:
     needs_scenario: bool = False
 
 
-def _arm_description(config) -> dict:
+def arm_description(config) -> dict:
     """The arm's description as ``models.descriptions.add_arm_model`` takes it."""
     arm = config.arm
     return dict(
@@ -69,7 +69,7 @@ def _make_diffik_system(kin: ArmKinematics, controller: TaskQpParameters, scenar
     from redres.systems.diffik_system_controller import DiffIkSystemArm, DiffIkSystemController
 
     config = scenario.config
-    arm = DiffIkSystemArm(**_arm_description(config))
+    arm = DiffIkSystemArm(**arm_description(config))
     # The obstacles, when the rows are on: Drake's CollisionConstraint on the same shapes.
     obstacles = config.obstacles if controller.collision.enabled else []
     return DiffIkSystemController(
@@ -82,7 +82,7 @@ def _make_pink(kin: ArmKinematics, controller: TaskQpParameters, scenario) -> Le
     """pink on the arm loaded by Pinocchio (the ``peers`` extra), from the start posture."""
     from redres.systems.pink_controller import PinkController, PinocchioArm
 
-    arm = PinocchioArm(**_arm_description(scenario.config))
+    arm = PinocchioArm(**arm_description(scenario.config))
     # The obstacles, when the rows are on: pink's SelfCollisionBarrier on the same shapes.
     obstacles = scenario.config.obstacles if controller.collision.enabled else []
     return PinkController(arm, controller.pink, controller, scenario.q0, obstacles)

@@ -15,6 +15,7 @@ from helpers import random_configurations
 from redres.diagrams.arm import arm_kinematics, start_posture
 from redres.diagrams.config import Config, load_config
 from redres.models import model_path
+from redres.systems.controllers import arm_description
 from redres.systems.diffik_system_controller import (
     DiffIkSystemArm,
     DiffIkSystemController,
@@ -41,15 +42,7 @@ def _config(name):
 
 
 def _arm_fields(config: Config) -> dict:
-    arm = config.arm
-    return dict(
-        model=config.model_path,
-        end_effector_frame=arm.end_effector_frame,
-        X_ET=config.X_ET,
-        base_frame=arm.base_frame or None,
-        locked_positions=arm.locked_positions,
-        packages=arm.packages,
-    )
+    return arm_description(config)
 
 
 @pytest.fixture(scope="module")
