@@ -108,8 +108,13 @@ WRIST_CENTRE = "l_wrist_roll_link"
 #: illustration (no claim reads them): Drake's DifferentialInverseKinematicsSystem and,
 #: when the ``peers`` extra is installed, pink.
 PEERS = ("diffik_system", *(("pink",) if importlib.util.find_spec("pink") else ()))
-#: The methods of the tracing runs: the paper's three, Drake's DiffIK and the peers.
+#: The methods of the tracing runs from the default start (compare/): the paper's
+#: three, Drake's DiffIK and the peers.
 METHODS = (0, 1, 2, "diffik", *PEERS)
+#: The methods run from the random starts (starts/): the paper's three and DiffIK. The
+#: peers from random starts are docs/peers' comparison (`redres compare --starts`): here
+#: they would add a quarter to the default reproduction's time.
+STARTS_METHODS = (0, 1, 2, "diffik")
 CONDITION_METHODS = (0, 1, 2)
 #: The paper's start posture (Fig. 2) as a condition.
 PAPER_START = {"arm.start_eta0": 0.023}
@@ -268,8 +273,10 @@ def run_reproduce(
         name: apply_overrides(runs_config, params, f"condition {name}")
         for name, params in conditions.items()
     }
-    n_runs = len(METHODS) * (1 + settings.starts) + len(CONDITION_METHODS) * (
-        settings.condition_starts * (len(conditions) - 1)
+    n_runs = (
+        len(METHODS)
+        + len(STARTS_METHODS) * settings.starts
+        + len(CONDITION_METHODS) * (settings.condition_starts * (len(conditions) - 1))
     )
     needed = trace_output_bytes(config, record, len(METHODS)) + trace_output_bytes(
         runs_config, False, n_runs
@@ -292,7 +299,7 @@ def run_reproduce(
                      numeric_method=(method or ["climb"])[0]),
             "default_climb", "base", None, key,
         )  # fmt: skip
-    for job in starts_jobs(runs_config, out / "starts", starts, METHODS):
+    for job in starts_jobs(runs_config, out / "starts", starts, STARTS_METHODS):
         i = int(job.out.parent.name.split("_")[1])
         plan.add(job, "run", "base", i, job.out.name.split("_", 1)[1])
     for i, q0 in enumerate(starts[: settings.climb_starts]):
@@ -316,8 +323,8 @@ def run_reproduce(
 
     compare = {k: results["compare"].get(str(k)) for k in METHODS}
     write_comparison(out / "compare", config, compare)
-    metrics = [[runs.get(str(k)) for k in METHODS] for runs in results["runs"]["base"]]
-    main = starts_data(runs_config, seed, starts, METHODS, metrics, complete)
+    metrics = [[runs.get(str(k)) for k in STARTS_METHODS] for runs in results["runs"]["base"]]
+    main = starts_data(runs_config, seed, starts, STARTS_METHODS, metrics, complete)
     write_json(out / "starts" / "starts.json", main)
     atomic_write_text(out / "starts" / "starts.md", starts_table(main))
     plot_starts(main, out / "starts" / "starts.png")

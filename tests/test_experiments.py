@@ -13,7 +13,7 @@ from redres.diagrams.config import Config
 from redres.experiments.claims import VERDICTS
 from redres.experiments.engine import Engine
 from redres.experiments.optimize import MEASURES, task_directions
-from redres.experiments.reproduce import METHODS, ReproduceSettings, run_reproduce
+from redres.experiments.reproduce import METHODS, STARTS_METHODS, ReproduceSettings, run_reproduce
 
 #: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
 pytestmark = pytest.mark.slow
@@ -147,7 +147,7 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
     assert study["parameters"]["controller.w1"] == [1e3]
     assert study["parameters"]["controller.measure_point"] == ["l_wrist_roll_link"]
     assert study["parameters"]["controller.solver.check_termination"] == [1]
-    assert study["runs"] == len(METHODS) * 3 + 3 * 3 * 3  # DiffIK, peers: base only
+    assert study["runs"] == len(STARTS_METHODS) * 3 + 3 * 3 * 3  # the peers: compare/ only
     names = {"base", "w1=1000", "measure_point=l_wrist_roll_link", "solver=precise"}
     for key, s in study["claims"].items():
         assert set(s["verdicts"]) <= names, key

@@ -11,7 +11,13 @@ from redres.diagrams.config import Config
 from redres.experiments import reproduce
 from redres.experiments.claims import ConditionData, evaluate_claims
 from redres.experiments.engine import TraceJob
-from redres.experiments.reproduce import METHODS, PEERS, ReproduceSettings, _diffik_reading
+from redres.experiments.reproduce import (
+    METHODS,
+    PEERS,
+    STARTS_METHODS,
+    ReproduceSettings,
+    _diffik_reading,
+)
 
 pytest.importorskip("pinocchio", reason="the 'peers' extra")
 
@@ -33,7 +39,7 @@ class _RecordingEngine:
         raise _PlannedError
 
 
-def test_the_peers_are_planned_in_compare_and_the_starts_not_in_the_conditions(tmp_path):
+def test_the_peers_are_planned_in_compare_only(tmp_path):
     settings = ReproduceSettings(
         starts=2,
         starts_duration=1.0,
@@ -52,10 +58,10 @@ def test_the_peers_are_planned_in_compare_and_the_starts_not_in_the_conditions(t
         return {j.config.controller.method for j in traces if part in j.out.parts}
 
     assert methods("compare") == set(METHODS)
-    assert methods("starts") == set(METHODS)
+    assert methods("starts") == set(STARTS_METHODS) == {0, 1, 2, "diffik"}
     assert methods("conditions") == {0, 1, 2}
     starts = [j for j in traces if "starts" in j.out.parts]
-    assert len(starts) == 2 * len(METHODS)
+    assert len(starts) == 2 * len(STARTS_METHODS)
 
 
 def _data(peer_eta0: float) -> dict:
