@@ -63,6 +63,16 @@ from redres.experiments.compare import (
     write_comparison,
 )
 from redres.experiments.engine import ClimbJob, Engine, JobProgress, TraceJob
+from redres.experiments.fig7 import (
+    TOOL_OFFSET,
+    bounds_tolerances,
+    condition_config_params,
+    condition_starts,
+    fig7_conditions,
+    fig7_paragraph,
+    tolerance_text,
+    with_duration,
+)
 from redres.experiments.outputs import (
     atomic_write_text,
     prepare_output_directory,
@@ -70,6 +80,7 @@ from redres.experiments.outputs import (
 )
 from redres.experiments.plots import save_figure
 from redres.experiments.provenance import provenance
+from redres.experiments.reproduce_cost import estimate, estimate_text
 from redres.experiments.sweep import apply_overrides
 from redres.experiments.trace_job import trace_output_bytes
 
@@ -140,11 +151,18 @@ class ReproduceSettings:
     measure_points: tuple = (WRIST_CENTRE,)
     measure_point_force: bool = False
     precise_solver: bool = True  # the condition "solver=precise" (PRECISE_SOLVER)
+    # Fig. 7 where posture could matter (experiments.fig7): one at a time, key -> values
+    # (TOOL_OFFSET [mm] included), and a factorial (every combination of the values).
+    fig7_grid: dict = field(default_factory=dict)
+    fig7_factorial: dict = field(default_factory=dict)
+    #: [s] the conditions' runs (the base among them) last this long; None: as the starts.
+    condition_duration: float | None = None
 
 
 #: The README's main command: about today's time on 2 cores. The precise-solver
-#: condition (every claim judged with the solves 1000 times finer) is --full's.
-DEFAULT = ReproduceSettings(precise_solver=False)
+#: condition (every claim judged with the solves 1000 times finer) is --full's; of Fig. 7's
+#: conditions it runs the tool starting 5 mm off the curve (18 runs of 60 s: ~16 s of wall).
+DEFAULT = ReproduceSettings(precise_solver=False, fig7_grid={TOOL_OFFSET: [5.0]})
 FULL = ReproduceSettings(
     starts=20,
     starts_duration=None,
@@ -158,7 +176,21 @@ FULL = ReproduceSettings(
         "controller.formulation": ["force"],
     },
     measure_point_force=True,
+    fig7_grid={
+        TOOL_OFFSET: [5.0],
+        "controller.k1": [1.0, 20.0],
+        "controller.b0": [0.06],
+        "controller.feedforward": [True],
+        "simulation.mode": ["dynamic"],
+    },
+    fig7_factorial={"controller.w1": [1e3, 1e5], "controller.w_alpha": [20.0, 2000.0]},
+    # A third of the curve (628.3 s / 3): the estimate in NOTES-repro2.md puts --full at
+    # about 2 h on 2 cores with it (reproduce_cost.estimate).
+    condition_duration=209.4,
 )
+#: The conditions study's own base runs (at ``condition_duration``, when it is shorter
+#: than the starts'), under this name in reproduce.json's runs.
+STUDY_BASE = "base (conditions' duration)"
 
 
 def _climb_key(measure: str, gradient: str, method: str = "climb") -> str:
@@ -166,16 +198,9 @@ def _climb_key(measure: str, gradient: str, method: str = "climb") -> str:
 
 
 def _bounds(config: Config) -> dict:
-    """The bounds and their tolerances: OSQP's eps_abs on the row's rate [1/s], over the
-    row's time constant 1/k [s] (see claims)."""
-    c = config.controller
-    eps = c.solver.eps_abs
-    return {
-        "b0": c.b0,
-        "b2": c.b2,
-        "tolerance_eta0": eps / max(c.k0, 1e-12),
-        "tolerance_eta2": eps / max(c.k2, 1e-12),
-    }
+    """The bounds and their tolerances: what the solver, the rows' slacks and the tick
+    leave undone (derived in ``experiments.fig7``, each term in ``derivation``)."""
+    return bounds_tolerances(config)
 
 
 def _condition_name(params: dict) -> str:
@@ -235,6 +260,8 @@ def _conditions(config: Config, settings: ReproduceSettings) -> dict[str, dict]:
                 }
     if settings.precise_solver:
         out["solver=precise"] = dict(PRECISE_SOLVER)
+    for name, params in fig7_conditions(settings.fig7_grid, settings.fig7_factorial).items():
+        out.setdefault(name, params)
     return out
 
 
@@ -264,12 +291,18 @@ def run_reproduce(
     if settings.starts_duration is not None:
         runs_config.simulation.duration = min(settings.starts_duration, config.simulation.duration)
     conditions = _conditions(runs_config, settings)
+    study_config = with_duration(runs_config, settings.condition_duration)
     condition_configs = {
-        name: apply_overrides(runs_config, params, f"condition {name}")
+        name: apply_overrides(
+            runs_config if name == "base" else study_config,
+            condition_config_params(params),
+            f"condition {name}",
+        )
         for name, params in conditions.items()
     }
+    study_base = study_config is not runs_config  # the study's base runs of its own
     n_runs = len(METHODS) * (1 + settings.starts) + len(CONDITION_METHODS) * (
-        settings.condition_starts * (len(conditions) - 1)
+        settings.condition_starts * (len(conditions) - 1 + study_base)
     )
     needed = trace_output_bytes(config, record, len(METHODS)) + trace_output_bytes(
         runs_config, False, n_runs
@@ -298,11 +331,18 @@ def run_reproduce(
     for i, q0 in enumerate(starts[: settings.climb_starts]):
         _climb_jobs(plan, _start_config(runs_config, q0), out / "climbs" / f"start_{i:02d}",
                     "base", i, settings.climb_iterations)  # fmt: skip
+    if study_base:
+        folder = out / "conditions" / "base"
+        for job in starts_jobs(study_config, folder, starts[: settings.condition_starts],
+                               CONDITION_METHODS):  # fmt: skip
+            i = int(job.out.parent.name.split("_")[1])
+            plan.add(job, "run", STUDY_BASE, i, job.out.name.split("_", 1)[1])
     for name, c in condition_configs.items():
         if name == "base":
             continue
         folder = out / "conditions" / _folder(name)
-        for job in starts_jobs(c, folder, starts[: settings.condition_starts], CONDITION_METHODS):
+        moved = condition_starts(c, conditions[name], starts[: settings.condition_starts])
+        for job in starts_jobs(c, folder, moved, CONDITION_METHODS):
             i = int(job.out.parent.name.split("_")[1])
             plan.add(job, "run", name, i, job.out.name.split("_", 1)[1])
         if _condition_climbs(conditions[name]):  # the climbs change too
@@ -310,8 +350,10 @@ def run_reproduce(
                 _climb_jobs(plan, _start_config(c, q0), folder / "climbs" / f"start_{i:02d}",
                             name, i, settings.climb_iterations)  # fmt: skip
 
+    estimated = estimate(plan.jobs)
     outcomes, complete = engine.run(plan.jobs, None, JobProgress("reproduce"))
-    results = _collect(plan, outcomes, conditions, settings, len(starts))
+    runs_of = [*conditions, *([STUDY_BASE] if study_base else [])]
+    results = _collect(plan, outcomes, runs_of, settings, len(starts))
     timings = {"total_s": time.perf_counter() - started}
 
     compare = {k: results["compare"].get(str(k)) for k in METHODS}
@@ -330,6 +372,9 @@ def run_reproduce(
             "climb_starts": settings.climb_starts,
             "climb_iterations": settings.climb_iterations,
             "condition_starts": settings.condition_starts,
+            "condition_duration_s": study_config.simulation.duration,
+            "estimate": estimate_text(estimated),
+            "estimated_wall_s": estimated["wall_s"],
             "seed": seed,
             "compare_duration_s": config.simulation.duration,
         },
@@ -388,6 +433,14 @@ def _climb_record(result: dict) -> dict:
 
 
 # ------------------------------------------------------------------ judging
+def _study_runs(d: dict, name: str) -> list:
+    """A condition's runs in the conditions study: the base's are its own runs at the
+    conditions' duration where they ran (``STUDY_BASE``)."""
+    if name == "base" and d["runs"].get(STUDY_BASE):
+        return d["runs"][STUDY_BASE]
+    return d["runs"][name]
+
+
 def judge(data: dict) -> dict:
     """The claims (from the base condition) and the conditions study, from ``data``."""
     d = data["data"]
@@ -408,7 +461,7 @@ def judge(data: dict) -> dict:
     for name in d["conditions"]:
         claims = evaluate_claims(
             ConditionData(
-                d["runs"][name][:k],
+                _study_runs(d, name)[:k],
                 d["climbs"].get(name, [])[:k],
                 d["bounds"][name],
                 formulation(name),
@@ -585,6 +638,7 @@ def _conditions_section(data: dict) -> list[str]:
             + ", ".join(n for n, c in counts.items() if c == best)
             + "."
         )
+    lines += ["", *fig7_paragraph(data), ""]
     lines += ["", *_mechanism(data), "", *_dependence(data), ""]
     for key in study:
         lines += [f"![{key}](conditions/{key}.png)", ""]
@@ -646,9 +700,9 @@ def _mechanism(data: dict) -> list[str]:
     rows = []
     for name, params in d["conditions"].items():
         w1 = params.get("controller.w1")
-        if name != "base" and w1 is None:
+        if name != "base" and (w1 is None or len(params) > 1):
             continue
-        runs = d["runs"][name][: data["settings"]["condition_starts"]]
+        runs = _study_runs(d, name)[: data["settings"]["condition_starts"]]
         eff = data["conditions"]["claims"].get("fig7_tracking_method_1", {}).get("effects", {})
         e = eff.get(name)
         slack = [r["0"]["nu1_norm_max"] for r in runs if r.get("0")]
@@ -852,7 +906,9 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
         f"The comparative claims are judged over {st['starts']} random start postures (the "
         f"static claims over the first {st['climb_starts']}). Tracing runs from the starts "
         f"last {st['starts_duration_s']:g} s; climbs stop at {st['climb_iterations']} steps at "
-        "most (reported where reached).",
+        "most (reported where reached)." + _study_duration(st),
+        "",
+        tolerance_text(data["data"]["bounds"]["base"]),
         "",
         "## The claims",
         "",
@@ -936,6 +992,20 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
     return "\n".join(lines)
 
 
+def _study_duration(st: dict) -> str:
+    """The sentence on the conditions' duration and the run's size, where they differ."""
+    text = ""
+    d = st.get("condition_duration_s")
+    if d is not None and d < st["starts_duration_s"]:
+        text += (
+            f" The conditions study's runs, its base among them, last {d:g} s (a shorter "
+            "curve: like is compared with like)."
+        )
+    if st.get("estimate"):
+        text += " " + st["estimate"]
+    return text
+
+
 def _judged_again(data: dict) -> str:
     """The sentence of a report judged again (``--report-only``) by other code than the
     runs', else nothing."""
@@ -951,11 +1021,22 @@ def _judged_again(data: dict) -> str:
     )
 
 
+def _derive_bounds(config: Config, data: dict) -> None:
+    """The bounds' tolerances of a reproduce.json written before they were derived
+    (``experiments.fig7``), from ``config`` with each condition's overrides."""
+    d = data["data"]
+    for name, params in d["conditions"].items():
+        if "derivation" not in d["bounds"].get(name, {}):
+            c = apply_overrides(config, condition_config_params(params), f"condition {name}")
+            d["bounds"][name] = _bounds(c)
+
+
 def rebuild_report(config: Config, out: Path) -> dict:
     """REPORT.md, the verdicts and the figures again from the reproduce.json of an
     earlier run in ``out`` (e.g. after the claims' wording changed), running nothing."""
     out = Path(out)
     data = json.loads((out / "reproduce.json").read_text())
+    _derive_bounds(config, data)
     data |= judge(data)
     # The runs keep their provenance; the verdicts say which code judged them.
     data["judged"] = provenance()
