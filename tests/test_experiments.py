@@ -130,6 +130,8 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
         condition_starts=3,
         grid={"controller.w1": [1e3]},
         paper_start=False,
+        fig7_grid={"start.tool_offset_mm": [5.0]},  # Fig. 7 where posture could matter
+        condition_duration=2.0,  # the study's own base runs, at 2 s
     )
     out = tmp_path / "rep"
     with Engine(workers=2) as engine:
@@ -147,8 +149,12 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
     assert study["parameters"]["controller.w1"] == [1e3]
     assert study["parameters"]["controller.measure_point"] == ["l_wrist_roll_link"]
     assert study["parameters"]["controller.solver.check_termination"] == [1]
-    assert study["runs"] == len(METHODS) * 3 + 3 * 3 * 3  # DiffIK, peers: base only
-    names = {"base", "w1=1000", "measure_point=l_wrist_roll_link", "solver=precise"}
+    # DiffIK, peers: base only; 4 conditions and the study's base at 2 s, 3 starts x 3.
+    assert study["runs"] == len(METHODS) * 3 + 5 * 3 * 3
+    assert data["settings"]["condition_duration_s"] == 2.0
+    assert "derivation" in data["data"]["bounds"]["base"]
+    names = {"base", "w1=1000", "measure_point=l_wrist_roll_link", "solver=precise",
+             "tool_offset_mm=5"}  # fmt: skip
     for key, s in study["claims"].items():
         assert set(s["verdicts"]) <= names, key
         assert 0 <= s["reproduced"] <= s["of"]
@@ -162,6 +168,9 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
     assert "## Under which conditions" in report and "**The verdict rule.**" in report
     assert "**Depends on the solver:**" in report and "**Where J is taken (" in report
     assert "## Fig. 4's readings and the local optima" in report
+    assert "**What the study supports about Fig. 7's tracking claims.**" in report
+    assert "Tolerances (derived in experiments/fig7.py" in report
+    assert "Estimated before running" in report and "last 2 s (a shorter curve" in report
     assert (out / "climbs" / "fig4_readings.png").is_file()
     for c in data["claims"]:
         assert c["claim"] in report.replace("\\|", "|")
