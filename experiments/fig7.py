@@ -325,8 +325,8 @@ def _pct(e: dict | None) -> str:
         return "n/a"
     r = e["relative"]
     ci = r.get("ci95")
-    text = f"{100 * r['mean']:+.2g} %"
-    return text + (f" [{100 * ci[0]:+.2g}, {100 * ci[1]:+.2g}]" if ci else "")
+    text = f"{100 * r['mean']:+.3g} %"
+    return text + (f" [{100 * ci[0]:+.3g}, {100 * ci[1]:+.3g}]" if ci else "")
 
 
 def fig7_paragraph(data: dict) -> list[str]:
