@@ -27,6 +27,7 @@ from __future__ import annotations
 import copy
 import importlib.util
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -301,11 +302,14 @@ def run_reproduce(
         for name, params in conditions.items()
     }
     study_base = study_config is not runs_config  # the study's base runs of its own
-    n_runs = len(METHODS) * (1 + settings.starts) + len(CONDITION_METHODS) * (
-        settings.condition_starts * (len(conditions) - 1 + study_base)
-    )
+    n_study = len(CONDITION_METHODS) * settings.condition_starts
+    n_study *= len(conditions) - 1 + study_base
+    n_runs = len(METHODS) * (1 + settings.starts) + n_study
+    # The starts' and conditions' runs keep only summary.json: their logs live in a job's
+    # temporary folder, so at most one per worker at a time needs room.
+    in_flight = getattr(engine, "workers", None) or os.cpu_count() or 1
     needed = trace_output_bytes(config, record, len(METHODS)) + trace_output_bytes(
-        runs_config, False, n_runs
+        runs_config, False, min(n_runs - len(METHODS), in_flight)
     )
     out = prepare_output_directory(out, force, needed, f"the outputs of {n_runs} runs")
     starts = start_configurations(runs_config, settings.starts, seed)
