@@ -45,9 +45,11 @@ the controller failing, for three causes, each giving an undershoot u [1]:
 
 ``tolerance_eta0 = u_solver + u_slack + u_tick``, and the same for eta2 with k2, w2, b2
 and |grad eta2|^2 = |J_w^T (z_T x z_C)|^2 at the cone's edge (|z_T x z_C| = sin(30 deg)).
-On the default run (``/tmp/repro_default``, 6 starts of 60 s) the worst eta0 undershoot
-scales with Q (1.95e-6 at q = 100, 2.0e-5 at 1000, 1.4e-4 at 1e4) and not with eps_abs
-(1.35e-5 at eps 1e-7): the slack's term, with v = k0 u / rho about 0.4 k0 b0.
+On the default reproduction of branch ``repro`` (60 s runs; 20 starts in the base, 6 in
+each condition) the worst eta0 undershoot scales with Q (1.95e-6 at q = 100, 1.98e-5 at
+1000, 1.40e-4 at 1e4) and hardly with eps_abs (1.35e-5 at eps 1e-7): the slack's term.
+The drift it implies, ``v = k0 u (1 - rho) / rho`` with the rho above, is 4.1e-3 ...
+6.0e-3 1/s in those four, 0.14 ... 0.20 of the ``k0 b0`` the tolerance allows.
 """
 
 from __future__ import annotations
