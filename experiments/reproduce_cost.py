@@ -14,12 +14,13 @@ The costs per job, and where they come from:
     KinematicsSystem 0.99 s, pink 1.62 s, dynamic mode (1 ms plant step, Drake's
     InverseDynamicsController) 3.35 s (method 0), 3.03 s (method 2), 3.32 s (method 1),
     after a first dynamic run (8.37 s: set-up) -- the largest of them is taken;
-  * a static climb (``ClimbJob``): ``CLIMB_S`` = 5.66 s for the climb and numeric
-    readings, what is left of the committed ``--full`` run's 5523 s once its tracing runs
-    are charged as above (on 2 workers: 483 runs of the paper's methods and 21 of DiffIK
-    of 628.3 s, 5084 s; the other 439 s of wall for its 155 climbs, setup included);
-    ``fixed_step`` 0.05 s, ``coordinate`` 0.4 s per climb (NOTES-repro.md, measured on
-    the default run's starts).
+  * every job, tracing run or static climb: ``JOB_S`` = 1.336 s (setting a diagram up,
+    loading the arm, the engine's round trip; a climb's own steps), what is left of the
+    committed ``--full`` run's 5523 s once its tracing runs are charged as above: on 2
+    workers, 483 runs of the paper's methods and 21 of DiffIK of 628.3 s are 10166 s of
+    the 11047 s of CPU; the other 880 s over its 659 jobs (155 of them climbs). A short
+    run here (137 jobs of 3-4 s, the machine shared) took 215 s of wall, about 2.4 s of
+    CPU per job: under load the overhead is larger than this.
 
 The estimate is the jobs' summed cost over ``WORKERS`` = 2, so the committed ``--full``
 plan costs its 5523 s by construction; what it says of a new plan is only as good as
@@ -42,7 +43,9 @@ RATIO = {
     "feedforward": 1.0,
     "dynamic": 3.35 / 0.86,
 }
-CLIMB_S = {"climb": 5.66, "fixed_step": 0.05, "coordinate": 0.4}
+#: [s] per job, the committed --full run's residual (see above).
+JOB_S = (2 * 5523.311974445 - (483 * 3 * KINEMATIC_S_PER_S * 628.3 / 3
+                                + 21 * DIFFIK_S_PER_S * 628.3)) / 659  # fmt: skip
 
 
 def _trace_cost(config) -> tuple[float, str]:
@@ -68,9 +71,10 @@ def estimate(jobs) -> dict:
     for job in jobs:
         if isinstance(job, TraceJob):
             s, kind = _trace_cost(job.config)
+            s += JOB_S
         elif isinstance(job, ClimbJob):
             kind = f"climb ({job.numeric_method})"
-            s = CLIMB_S.get(job.numeric_method, CLIMB_S["climb"])
+            s = JOB_S
         else:
             raise TypeError(f"unknown job {job!r}")
         cost += s

@@ -358,8 +358,8 @@ def test_the_estimate_counts_every_planned_job_and_grows_with_the_duration(tmp_p
 def test_the_committed_full_run_costs_its_time_by_construction():
     k = reproduce_cost.KINEMATIC_S_PER_S * 628.3
     runs = 483 * k + 21 * reproduce_cost.DIFFIK_S_PER_S * 628.3
-    climbs = 155 * reproduce_cost.CLIMB_S["climb"]
-    assert (runs + climbs) / 2 == pytest.approx(5523, rel=0.01)
+    assert (runs + 659 * reproduce_cost.JOB_S) / 2 == pytest.approx(5523.31, rel=1e-6)
+    assert reproduce_cost.JOB_S == pytest.approx(1.336, abs=1e-3)
 
 
 def test_full_is_sized_to_about_two_hours(tmp_path, monkeypatch):
