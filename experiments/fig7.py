@@ -64,6 +64,7 @@ from redres.diagrams.config import Config, ConfigError
 from redres.experiments.claims import (
     DIRECTION_ONLY,
     INCONCLUSIVE,
+    MARGIN_TRACKING,
     NEGLIGIBLE,
     NOT_COMPARABLE,
     OPPOSITE,
@@ -311,7 +312,7 @@ def tolerance_text(bounds: dict) -> str:
 _WORDS = {
     REPRODUCED: "tracks better than method 0 (reproduced)",
     DIRECTION_ONLY: "tracks better, by another size than the paper's (direction only)",
-    NEGLIGIBLE: "tracks within ±5 % of method 0 (negligible)",
+    NEGLIGIBLE: f"tracks within ±{100 * MARGIN_TRACKING:g} % of method 0 (negligible)",
     OPPOSITE: "tracks worse than method 0 (opposite)",
     INCONCLUSIVE: "is undecided (inconclusive)",
     NOT_COMPARABLE: "has too few usable starts (not comparable)",
@@ -357,7 +358,8 @@ def fig7_paragraph(data: dict) -> list[str]:
         supported[m] = better
         if set(by) == {NEGLIGIBLE}:
             lines.append(
-                f"Method {m} tracks within ±5 % of method 0's rms in all {n} conditions "
+                f"Method {m} tracks within ±{100 * MARGIN_TRACKING:g} % of method 0's rms in "
+                f"all {n} conditions "
                 "(negligible everywhere): the posture terms leave tracking as it is; the "
                 f"study supports 'method {m} tracks like method 0', not 'better'."
             )
@@ -367,7 +369,7 @@ def fig7_paragraph(data: dict) -> list[str]:
             names = by.get(v, [])
             if not names:
                 continue
-            shown = ", ".join(f"{x} ({_pct(s['effects'].get(x))})" for x in names)
+            shown = "; ".join(f"{x} ({_pct(s['effects'].get(x))})" for x in names)
             parts.append(f"{_WORDS[v]} in {len(names)} of {n}: {shown}")
         lines.append(f"Method {m} " + "; ".join(parts) + ".")
     if supported:
@@ -375,14 +377,14 @@ def fig7_paragraph(data: dict) -> list[str]:
             lines.append(
                 "So no condition of this study reproduces Fig. 7's claim that methods 1 and 2 "
                 "track better than method 0; where posture can act on tracking ("
-                + (", ".join(posture) if posture else "not run")
+                + ("; ".join(posture) if posture else "not run")
                 + "), the verdicts are as listed."
             )
         else:
             where = sorted({x for v in supported.values() for x in v})
             in_posture = [x for x in where if x in posture]
             lines.append(
-                "So Fig. 7's tracking claim is supported only in: " + ", ".join(where)
+                "So Fig. 7's tracking claim is supported only in: " + "; ".join(where)
                 + (
                     f" ({len(in_posture)} of them where posture can act on tracking)."
                     if posture

@@ -231,7 +231,7 @@ def test_the_paragraph_when_every_condition_is_negligible():
     assert "Method 1 tracks within ±5 % of method 0's rms in all 5 conditions" in text
     assert "Method 2 tracks within" in text
     assert "no condition of this study reproduces Fig. 7's claim" in text
-    assert "tool_offset_mm=5, mode=dynamic, w1=1000, w_alpha=2000" in text
+    assert "tool_offset_mm=5; mode=dynamic; w1=1000, w_alpha=2000" in text
     assert "were not run" not in text
 
 
@@ -251,7 +251,7 @@ def test_the_paragraph_names_where_the_claim_is_reproduced_and_where_it_is_oppos
         "mode=dynamic" in text
     )
     assert "is undecided (inconclusive) in 1 of 5: base" in text
-    assert "supported only in: mode=dynamic, tool_offset_mm=5 (2 of them where posture" in text
+    assert "supported only in: mode=dynamic; tool_offset_mm=5 (2 of them where posture" in text
     assert "no condition of this study reproduces" not in text
 
 
