@@ -93,6 +93,9 @@ FIG7_KEYS = (
     "controller.feedforward",
     "simulation.mode",
 )
+#: [s] How long the tool-offset conditions run: the transient (time constant 1 / k1 =
+#: 0.2 s) and the lag after it, so that the rms tracking error is mostly the transient's.
+TRANSIENT_S = 10.0
 #: Random postures sampled for |grad eta|^2 near the bound, and the percentile taken.
 GRAD_SAMPLES = 3000
 GRAD_PERCENTILE = 10.0
@@ -106,13 +109,19 @@ def _name(params: dict) -> str:
     return ", ".join(one(k, v) for k, v in params.items())
 
 
-def fig7_conditions(grid: dict, factorial: dict) -> dict[str, dict]:
+def fig7_conditions(
+    grid: dict, factorial: dict, transient_s: float = TRANSIENT_S
+) -> dict[str, dict]:
     """Condition name -> overrides: each value of ``grid`` one at a time, then every
-    combination of ``factorial``'s values (key -> values)."""
+    combination of ``factorial``'s values (key -> values). The tool-offset conditions'
+    runs last ``transient_s`` [s] (``simulation.duration`` in their overrides, not in
+    their names): their rms is then the transient's, not the lag's over a long curve."""
     out = {}
     for key, values in grid.items():
         for v in values:
             out[_name({key: v})] = {key: v}
+            if key == TOOL_OFFSET:
+                out[_name({key: v})]["simulation.duration"] = float(transient_s)
     keys = list(factorial)
     for combo in _product([factorial[k] for k in keys]):
         params = dict(zip(keys, combo, strict=True))

@@ -27,6 +27,7 @@ from __future__ import annotations
 import copy
 import importlib.util
 import json
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -66,6 +67,7 @@ from redres.experiments.compare import (
 from redres.experiments.engine import ClimbJob, Engine, JobProgress, TraceJob
 from redres.experiments.fig7 import (
     TOOL_OFFSET,
+    TRANSIENT_S,
     bounds_tolerances,
     condition_config_params,
     condition_starts,
@@ -162,7 +164,7 @@ class ReproduceSettings:
 
 #: The README's main command: about today's time on 2 cores. The precise-solver
 #: condition (every claim judged with the solves 1000 times finer) is --full's; of Fig. 7's
-#: conditions it runs the tool starting 5 mm off the curve (18 runs of 60 s: ~16 s of wall).
+#: conditions it runs the tool starting 5 mm off the curve (18 runs of 10 s).
 DEFAULT = ReproduceSettings(precise_solver=False, fig7_grid={TOOL_OFFSET: [5.0]})
 FULL = ReproduceSettings(
     starts=20,
@@ -261,7 +263,10 @@ def _conditions(config: Config, settings: ReproduceSettings) -> dict[str, dict]:
                 }
     if settings.precise_solver:
         out["solver=precise"] = dict(PRECISE_SOLVER)
-    for name, params in fig7_conditions(settings.fig7_grid, settings.fig7_factorial).items():
+    # The transient's runs: TRANSIENT_S, or the conditions' duration where it is shorter.
+    shortest = min(TRANSIENT_S, config.simulation.duration, settings.condition_duration or math.inf)
+    fig7 = fig7_conditions(settings.fig7_grid, settings.fig7_factorial, shortest)
+    for name, params in fig7.items():
         out.setdefault(name, params)
     return out
 

@@ -130,13 +130,19 @@ def test_the_conditions_are_planned_with_their_overrides_and_duration(tmp_path, 
 
 
 def test_without_a_condition_duration_the_base_runs_serve_the_study(tmp_path, monkeypatch):
-    settings = dataclasses.replace(SMALL, condition_duration=None, fig7_factorial={})
+    settings = dataclasses.replace(
+        SMALL, condition_duration=None, fig7_factorial={}, starts_duration=20.0
+    )
     jobs = _plan(settings, tmp_path, monkeypatch)
-    folders = {j.out.parts[j.out.parts.index("conditions") + 1] for j in jobs
-               if isinstance(j, TraceJob) and "conditions" in j.out.parts}  # fmt: skip
-    assert "base" not in folders
-    assert all(j.config.simulation.duration == 1.0 for j in jobs if isinstance(j, TraceJob)
-               and "conditions" in j.out.parts)  # fmt: skip
+    durations: dict[str, set] = {}
+    for j in jobs:
+        if isinstance(j, TraceJob) and "conditions" in j.out.parts:
+            folder = j.out.parts[j.out.parts.index("conditions") + 1]
+            durations.setdefault(folder, set()).add(j.config.simulation.duration)
+    assert "base" not in durations
+    # The transient runs TRANSIENT_S = 10 s, every other condition the starts' 20 s.
+    assert durations.pop("tool_offset_mm_5") == {fig7.TRANSIENT_S} == {10.0}
+    assert all(d == {20.0} for d in durations.values()), durations
 
 
 def test_the_study_reads_its_own_base_runs():
