@@ -15,7 +15,9 @@ Runs, on the Dask engine, into ``--out DIR``:
     effects of Figs. 2, 4, 5;
   * ``conditions/<condition>/`` -- the same (fewer starts) with one parameter the paper
     does not give changed (the tracking slack weight w1, the joint-velocity weight Q,
-    w_alpha, the start posture at the paper's eta0 = 0.023, the force formulation);
+    w_alpha, the start posture at the paper's eta0 = 0.023, the force formulation, and
+    Fig. 7 where posture could matter: ``experiments.fig7``), over ``condition_duration``
+    (with a base of their own when it is shorter than the starts');
 
 then writes ``REPORT.md`` and ``reproduce.json`` (every claim with its verdict and
 effect, the conditions study, the data to rebuild the report with ``--report-only``,
@@ -187,8 +189,8 @@ FULL = ReproduceSettings(
         "simulation.mode": ["dynamic"],
     },
     fig7_factorial={"controller.w1": [1e3, 1e5], "controller.w_alpha": [20.0, 2000.0]},
-    # A third of the curve (628.3 s / 3): the estimate in NOTES-repro2.md puts --full at
-    # about 2 h on 2 cores with it (reproduce_cost.estimate).
+    # A third of the curve (628.3 s / 3): reproduce_cost.estimate puts --full at 1.5 h on
+    # 2 cores with it, 3.0 h over the whole curve (issue 21: within about 2 h).
     condition_duration=209.4,
 )
 #: The conditions study's own base runs (at ``condition_duration``, when it is shorter
