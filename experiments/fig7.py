@@ -378,7 +378,10 @@ def fig7_paragraph(data: dict) -> list[str]:
             names = by.get(v, [])
             if not names:
                 continue
-            shown = "; ".join(f"{x} ({_pct(s['effects'].get(x))})" for x in names)
+            if v == NEGLIGIBLE:  # the names only: there are many, and their size is nil
+                shown = "; ".join(names)
+            else:
+                shown = "; ".join(f"{x} ({_pct(s['effects'].get(x))})" for x in names)
             parts.append(f"{_WORDS[v]} in {len(names)} of {n}: {shown}")
         lines.append(f"Method {m} " + "; ".join(parts) + ".")
     if supported:

@@ -257,6 +257,7 @@ def test_the_paragraph_names_where_the_claim_is_reproduced_and_where_it_is_oppos
         "mode=dynamic" in text
     )
     assert "is undecided (inconclusive) in 1 of 5: base" in text
+    assert "(negligible) in 3 of 5: base; mode=dynamic; w1=1000, w_alpha=2000." in text
     assert "supported only in: mode=dynamic; tool_offset_mm=5 (2 of them where posture" in text
     assert "no condition of this study reproduces" not in text
 
