@@ -15,7 +15,9 @@ Runs, on the Dask engine, into ``--out DIR``:
     effects of Figs. 2, 4, 5;
   * ``conditions/<condition>/`` -- the same (fewer starts) with one parameter the paper
     does not give changed (the tracking slack weight w1, the joint-velocity weight Q,
-    w_alpha, the start posture at the paper's eta0 = 0.023, the force formulation);
+    w_alpha, the start posture at the paper's eta0 = 0.023, the force formulation, and
+    Fig. 7 where posture could matter: ``experiments.fig7``), over ``condition_duration``
+    (with a base of their own when it is shorter than the starts');
 
 then writes ``REPORT.md`` and ``reproduce.json`` (every claim with its verdict and
 effect, the conditions study, the data to rebuild the report with ``--report-only``,
@@ -27,6 +29,8 @@ from __future__ import annotations
 import copy
 import importlib.util
 import json
+import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,6 +67,17 @@ from redres.experiments.compare import (
     write_comparison,
 )
 from redres.experiments.engine import ClimbJob, Engine, JobProgress, TraceJob
+from redres.experiments.fig7 import (
+    TOOL_OFFSET,
+    TRANSIENT_S,
+    bounds_tolerances,
+    condition_config_params,
+    condition_starts,
+    fig7_conditions,
+    fig7_paragraph,
+    tolerance_text,
+    with_duration,
+)
 from redres.experiments.outputs import (
     atomic_write_text,
     prepare_output_directory,
@@ -70,6 +85,7 @@ from redres.experiments.outputs import (
 )
 from redres.experiments.plots import save_figure
 from redres.experiments.provenance import provenance
+from redres.experiments.reproduce_cost import estimate, estimate_text
 from redres.experiments.sweep import apply_overrides
 from redres.experiments.trace_job import trace_output_bytes
 
@@ -145,11 +161,18 @@ class ReproduceSettings:
     measure_points: tuple = (WRIST_CENTRE,)
     measure_point_force: bool = False
     precise_solver: bool = True  # the condition "solver=precise" (PRECISE_SOLVER)
+    # Fig. 7 where posture could matter (experiments.fig7): one at a time, key -> values
+    # (TOOL_OFFSET [mm] included), and a factorial (every combination of the values).
+    fig7_grid: dict = field(default_factory=dict)
+    fig7_factorial: dict = field(default_factory=dict)
+    #: [s] the conditions' runs (the base among them) last this long; None: as the starts.
+    condition_duration: float | None = None
 
 
 #: The README's main command: about today's time on 2 cores. The precise-solver
-#: condition (every claim judged with the solves 1000 times finer) is --full's.
-DEFAULT = ReproduceSettings(precise_solver=False)
+#: condition (every claim judged with the solves 1000 times finer) is --full's; of Fig. 7's
+#: conditions it runs the tool starting 5 mm off the curve (18 runs of 10 s).
+DEFAULT = ReproduceSettings(precise_solver=False, fig7_grid={TOOL_OFFSET: [5.0]})
 FULL = ReproduceSettings(
     starts=20,
     starts_duration=None,
@@ -163,7 +186,21 @@ FULL = ReproduceSettings(
         "controller.formulation": ["force"],
     },
     measure_point_force=True,
+    fig7_grid={
+        TOOL_OFFSET: [5.0],
+        "controller.k1": [1.0, 20.0],
+        "controller.b0": [0.06],
+        "controller.feedforward": [True],
+        "simulation.mode": ["dynamic"],
+    },
+    fig7_factorial={"controller.w1": [1e3, 1e5], "controller.w_alpha": [20.0, 2000.0]},
+    # A third of the curve (628.3 s / 3): reproduce_cost.estimate puts --full at 1.5 h on
+    # 2 cores with it, 3.0 h over the whole curve (issue 21: within about 2 h).
+    condition_duration=209.4,
 )
+#: The conditions study's own base runs (at ``condition_duration``, when it is shorter
+#: than the starts'), under this name in reproduce.json's runs.
+STUDY_BASE = "base (conditions' duration)"
 
 
 def _climb_key(measure: str, gradient: str, method: str = "climb") -> str:
@@ -171,16 +208,9 @@ def _climb_key(measure: str, gradient: str, method: str = "climb") -> str:
 
 
 def _bounds(config: Config) -> dict:
-    """The bounds and their tolerances: OSQP's eps_abs on the row's rate [1/s], over the
-    row's time constant 1/k [s] (see claims)."""
-    c = config.controller
-    eps = c.solver.eps_abs
-    return {
-        "b0": c.b0,
-        "b2": c.b2,
-        "tolerance_eta0": eps / max(c.k0, 1e-12),
-        "tolerance_eta2": eps / max(c.k2, 1e-12),
-    }
+    """The bounds and their tolerances: what the solver, the rows' slacks and the tick
+    leave undone (derived in ``experiments.fig7``, each term in ``derivation``)."""
+    return bounds_tolerances(config)
 
 
 def _condition_name(params: dict) -> str:
@@ -240,6 +270,11 @@ def _conditions(config: Config, settings: ReproduceSettings) -> dict[str, dict]:
                 }
     if settings.precise_solver:
         out["solver=precise"] = dict(PRECISE_SOLVER)
+    # The transient's runs: TRANSIENT_S, or the conditions' duration where it is shorter.
+    shortest = min(TRANSIENT_S, config.simulation.duration, settings.condition_duration or math.inf)
+    fig7 = fig7_conditions(settings.fig7_grid, settings.fig7_factorial, shortest)
+    for name, params in fig7.items():
+        out.setdefault(name, params)
     return out
 
 
@@ -269,17 +304,24 @@ def run_reproduce(
     if settings.starts_duration is not None:
         runs_config.simulation.duration = min(settings.starts_duration, config.simulation.duration)
     conditions = _conditions(runs_config, settings)
+    study_config = with_duration(runs_config, settings.condition_duration)
     condition_configs = {
-        name: apply_overrides(runs_config, params, f"condition {name}")
+        name: apply_overrides(
+            runs_config if name == "base" else study_config,
+            condition_config_params(params),
+            f"condition {name}",
+        )
         for name, params in conditions.items()
     }
-    n_runs = (
-        len(METHODS)
-        + len(STARTS_METHODS) * settings.starts
-        + len(CONDITION_METHODS) * (settings.condition_starts * (len(conditions) - 1))
-    )
+    study_base = study_config is not runs_config  # the study's base runs of its own
+    n_study = len(CONDITION_METHODS) * settings.condition_starts
+    n_study *= len(conditions) - 1 + study_base
+    n_runs = len(METHODS) + len(STARTS_METHODS) * settings.starts + n_study
+    # The starts' and conditions' runs keep only summary.json: their logs live in a job's
+    # temporary folder, so at most one per worker at a time needs room.
+    in_flight = getattr(engine, "workers", None) or os.cpu_count() or 1
     needed = trace_output_bytes(config, record, len(METHODS)) + trace_output_bytes(
-        runs_config, False, n_runs
+        runs_config, False, min(n_runs - len(METHODS), in_flight)
     )
     out = prepare_output_directory(out, force, needed, f"the outputs of {n_runs} runs")
     starts = start_configurations(runs_config, settings.starts, seed)
@@ -305,11 +347,18 @@ def run_reproduce(
     for i, q0 in enumerate(starts[: settings.climb_starts]):
         _climb_jobs(plan, _start_config(runs_config, q0), out / "climbs" / f"start_{i:02d}",
                     "base", i, settings.climb_iterations)  # fmt: skip
+    if study_base:
+        folder = out / "conditions" / "base"
+        for job in starts_jobs(study_config, folder, starts[: settings.condition_starts],
+                               CONDITION_METHODS):  # fmt: skip
+            i = int(job.out.parent.name.split("_")[1])
+            plan.add(job, "run", STUDY_BASE, i, job.out.name.split("_", 1)[1])
     for name, c in condition_configs.items():
         if name == "base":
             continue
         folder = out / "conditions" / _folder(name)
-        for job in starts_jobs(c, folder, starts[: settings.condition_starts], CONDITION_METHODS):
+        moved = condition_starts(c, conditions[name], starts[: settings.condition_starts])
+        for job in starts_jobs(c, folder, moved, CONDITION_METHODS):
             i = int(job.out.parent.name.split("_")[1])
             plan.add(job, "run", name, i, job.out.name.split("_", 1)[1])
         if _condition_climbs(conditions[name]):  # the climbs change too
@@ -317,8 +366,10 @@ def run_reproduce(
                 _climb_jobs(plan, _start_config(c, q0), folder / "climbs" / f"start_{i:02d}",
                             name, i, settings.climb_iterations)  # fmt: skip
 
+    estimated = estimate(plan.jobs)
     outcomes, complete = engine.run(plan.jobs, None, JobProgress("reproduce"))
-    results = _collect(plan, outcomes, conditions, settings, len(starts))
+    runs_of = [*conditions, *([STUDY_BASE] if study_base else [])]
+    results = _collect(plan, outcomes, runs_of, settings, len(starts))
     timings = {"total_s": time.perf_counter() - started}
 
     compare = {k: results["compare"].get(str(k)) for k in METHODS}
@@ -337,6 +388,9 @@ def run_reproduce(
             "climb_starts": settings.climb_starts,
             "climb_iterations": settings.climb_iterations,
             "condition_starts": settings.condition_starts,
+            "condition_duration_s": study_config.simulation.duration,
+            "estimate": estimate_text(estimated),
+            "estimated_wall_s": estimated["wall_s"],
             "seed": seed,
             "compare_duration_s": config.simulation.duration,
         },
@@ -395,6 +449,14 @@ def _climb_record(result: dict) -> dict:
 
 
 # ------------------------------------------------------------------ judging
+def _study_runs(d: dict, name: str) -> list:
+    """A condition's runs in the conditions study: the base's are its own runs at the
+    conditions' duration where they ran (``STUDY_BASE``)."""
+    if name == "base" and d["runs"].get(STUDY_BASE):
+        return d["runs"][STUDY_BASE]
+    return d["runs"][name]
+
+
 def judge(data: dict) -> dict:
     """The claims (from the base condition) and the conditions study, from ``data``."""
     d = data["data"]
@@ -415,7 +477,7 @@ def judge(data: dict) -> dict:
     for name in d["conditions"]:
         claims = evaluate_claims(
             ConditionData(
-                d["runs"][name][:k],
+                _study_runs(d, name)[:k],
                 d["climbs"].get(name, [])[:k],
                 d["bounds"][name],
                 formulation(name),
@@ -592,6 +654,7 @@ def _conditions_section(data: dict) -> list[str]:
             + ", ".join(n for n, c in counts.items() if c == best)
             + "."
         )
+    lines += ["", *fig7_paragraph(data), ""]
     lines += ["", *_mechanism(data), "", *_dependence(data), ""]
     for key in study:
         lines += [f"![{key}](conditions/{key}.png)", ""]
@@ -653,9 +716,9 @@ def _mechanism(data: dict) -> list[str]:
     rows = []
     for name, params in d["conditions"].items():
         w1 = params.get("controller.w1")
-        if name != "base" and w1 is None:
+        if name != "base" and (w1 is None or len(params) > 1):
             continue
-        runs = d["runs"][name][: data["settings"]["condition_starts"]]
+        runs = _study_runs(d, name)[: data["settings"]["condition_starts"]]
         eff = data["conditions"]["claims"].get("fig7_tracking_method_1", {}).get("effects", {})
         e = eff.get(name)
         slack = [r["0"]["nu1_norm_max"] for r in runs if r.get("0")]
@@ -859,7 +922,9 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
         f"The comparative claims are judged over {st['starts']} random start postures (the "
         f"static claims over the first {st['climb_starts']}). Tracing runs from the starts "
         f"last {st['starts_duration_s']:g} s; climbs stop at {st['climb_iterations']} steps at "
-        "most (reported where reached).",
+        "most (reported where reached)." + _study_duration(st),
+        "",
+        tolerance_text(data["data"]["bounds"]["base"]),
         "",
         "## The claims",
         "",
@@ -943,6 +1008,20 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
     return "\n".join(lines)
 
 
+def _study_duration(st: dict) -> str:
+    """The sentence on the conditions' duration and the run's size, where they differ."""
+    text = ""
+    d = st.get("condition_duration_s")
+    if d is not None and d < st["starts_duration_s"]:
+        text += (
+            f" The conditions study's runs, its base among them, last {d:g} s (a shorter "
+            "curve: like is compared with like)."
+        )
+    if st.get("estimate"):
+        text += " " + st["estimate"]
+    return text
+
+
 def _judged_again(data: dict) -> str:
     """The sentence of a report judged again (``--report-only``) by other code than the
     runs', else nothing."""
@@ -958,11 +1037,22 @@ def _judged_again(data: dict) -> str:
     )
 
 
+def _derive_bounds(config: Config, data: dict) -> None:
+    """The bounds' tolerances of a reproduce.json written before they were derived
+    (``experiments.fig7``), from ``config`` with each condition's overrides."""
+    d = data["data"]
+    for name, params in d["conditions"].items():
+        if "derivation" not in d["bounds"].get(name, {}):
+            c = apply_overrides(config, condition_config_params(params), f"condition {name}")
+            d["bounds"][name] = _bounds(c)
+
+
 def rebuild_report(config: Config, out: Path) -> dict:
     """REPORT.md, the verdicts and the figures again from the reproduce.json of an
     earlier run in ``out`` (e.g. after the claims' wording changed), running nothing."""
     out = Path(out)
     data = json.loads((out / "reproduce.json").read_text())
+    _derive_bounds(config, data)
     data |= judge(data)
     # The runs keep their provenance; the verdicts say which code judged them.
     data["judged"] = provenance()
