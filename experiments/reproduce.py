@@ -326,6 +326,47 @@ def run_reproduce(
     out = prepare_output_directory(out, force, needed, f"the outputs of {n_runs} runs")
     starts = start_configurations(runs_config, settings.starts, seed)
 
+    plan = _plan(config, runs_config, study_config, condition_configs, conditions, settings,
+                 starts, out, record)  # fmt: skip
+    estimated = estimate(plan.jobs)
+    outcomes, complete = engine.run(plan.jobs, None, JobProgress("reproduce"))
+    runs_of = [*conditions, *([STUDY_BASE] if study_base else [])]
+    results = _collect(plan, outcomes, runs_of, settings, len(starts))
+    timings = {"total_s": time.perf_counter() - started}
+
+    compare = {k: results["compare"].get(str(k)) for k in METHODS}
+    write_comparison(out / "compare", config, compare)
+    metrics = [[runs.get(str(k)) for k in STARTS_METHODS] for runs in results["runs"]["base"]]
+    main = starts_data(runs_config, seed, starts, STARTS_METHODS, metrics, complete)
+    write_json(out / "starts" / "starts.json", main)
+    atomic_write_text(out / "starts" / "starts.md", starts_table(main))
+    plot_starts(main, out / "starts" / "starts.png")
+    data = _reproduce_data(
+        config, runs_config, study_config, condition_configs, conditions, settings, seed,
+        estimated, complete, compare, results, main, timings,
+    )  # fmt: skip
+    data |= judge(data)
+    write_json(out / "reproduce.json", data)
+    write_condition_figures(out, data)
+    fig4 = write_fig4_readings(out, data)
+    atomic_write_text(out / "REPORT.md", report_markdown(config, data, fig4))
+    return data
+
+
+def _plan(
+    config: Config,
+    runs_config: Config,
+    study_config: Config,
+    condition_configs: dict[str, Config],
+    conditions: dict,
+    settings: ReproduceSettings,
+    starts: list,
+    out: Path,
+    record: bool,
+) -> _Plan:
+    """Every job of a reproduction: the methods from the default start (compare/), the
+    default start's climbs, the random starts' runs and climbs, the conditions study's
+    runs (and its own base, when its runs are shorter) and climbs."""
     plan = _Plan()
     for k in METHODS:
         plan.add(
@@ -347,7 +388,7 @@ def run_reproduce(
     for i, q0 in enumerate(starts[: settings.climb_starts]):
         _climb_jobs(plan, _start_config(runs_config, q0), out / "climbs" / f"start_{i:02d}",
                     "base", i, settings.climb_iterations)  # fmt: skip
-    if study_base:
+    if study_config is not runs_config:  # the study's base runs of its own
         folder = out / "conditions" / "base"
         for job in starts_jobs(study_config, folder, starts[: settings.condition_starts],
                                CONDITION_METHODS):  # fmt: skip
@@ -365,21 +406,26 @@ def run_reproduce(
             for i, q0 in enumerate(starts[: settings.condition_starts]):
                 _climb_jobs(plan, _start_config(c, q0), folder / "climbs" / f"start_{i:02d}",
                             name, i, settings.climb_iterations)  # fmt: skip
+    return plan
 
-    estimated = estimate(plan.jobs)
-    outcomes, complete = engine.run(plan.jobs, None, JobProgress("reproduce"))
-    runs_of = [*conditions, *([STUDY_BASE] if study_base else [])]
-    results = _collect(plan, outcomes, runs_of, settings, len(starts))
-    timings = {"total_s": time.perf_counter() - started}
 
-    compare = {k: results["compare"].get(str(k)) for k in METHODS}
-    write_comparison(out / "compare", config, compare)
-    metrics = [[runs.get(str(k)) for k in STARTS_METHODS] for runs in results["runs"]["base"]]
-    main = starts_data(runs_config, seed, starts, STARTS_METHODS, metrics, complete)
-    write_json(out / "starts" / "starts.json", main)
-    atomic_write_text(out / "starts" / "starts.md", starts_table(main))
-    plot_starts(main, out / "starts" / "starts.png")
-    data = {
+def _reproduce_data(
+    config: Config,
+    runs_config: Config,
+    study_config: Config,
+    condition_configs: dict[str, Config],
+    conditions: dict,
+    settings: ReproduceSettings,
+    seed: int,
+    estimated: dict,
+    complete: bool,
+    compare: dict,
+    results: dict,
+    main: dict,
+    timings: dict,
+) -> dict:
+    """reproduce.json's content before the verdicts (``judge`` adds them)."""
+    return {
         "provenance": provenance(),
         "complete": complete,
         "settings": {
@@ -409,12 +455,6 @@ def run_reproduce(
         },
         "timings_s": timings,
     }
-    data |= judge(data)
-    write_json(out / "reproduce.json", data)
-    write_condition_figures(out, data)
-    fig4 = write_fig4_readings(out, data)
-    atomic_write_text(out / "REPORT.md", report_markdown(config, data, fig4))
-    return data
 
 
 def _collect(plan: _Plan, outcomes, conditions, settings, n_starts) -> dict:
@@ -892,14 +932,26 @@ def _method_key(k: str):
 
 
 def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -> str:
+    """REPORT.md: the header and the rule, the claims and why, the conditions, the tracing
+    task and the static experiments from the default start, Fig. 4's readings, the random
+    starts, the configuration."""
+    lines = _report_header(config, data)
+    lines += _report_claims(data)
+    lines += ["", *_conditions_section(data)]
+    lines += _report_tracing(config, data)
+    lines += _report_static(data)
+    lines += fig4 or []
+    lines += _report_starts_and_config(config, data)
+    return "\n".join(lines)
+
+
+def _report_header(config: Config, data: dict) -> list[str]:
     claims = data["claims"]
     counts = {v: sum(1 for c in claims if c["verdict"] == v) for v in VERDICTS}
     tally = ", ".join(f"{n} {v}" for v, n in counts.items() if n)
     p = data["provenance"]
     st = data["settings"]
-    cmp_ = {k: None if v is None else RunSummary.from_json(v) for k, v in data["compare"].items()}
-    cmp_ = {(int(k) if k.isdigit() else k): v for k, v in cmp_.items()}
-    lines = [
+    return [
         "# Reproducing *Reactive Task-oriented Redundancy Resolution using Constraint-Based "
         "Programming*",
         "",
@@ -926,30 +978,38 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
         "",
         tolerance_text(data["data"]["bounds"]["base"]),
         "",
+    ]
+
+
+def _report_claims(data: dict) -> list[str]:
+    claims = data["claims"]
+    st = data["settings"]
+    lines = [
         "## The claims",
         "",
         _claims_table(claims, data.get("claims_other_formulation")),
         "",
-        *(
-            [
-                "The last column judges the same claims in the force formulation: the tracing "
-                "claims on the runs of the condition formulation=force (its starts: the first "
-                f"{st['condition_starts']}), the static ones (no eta3 in them) on the same "
-                "climbs.",
-                "",
-            ]
-            if data.get("claims_other_formulation")
-            else []
-        ),
-        "### Why, claim by claim",
-        "",
     ]
+    if data.get("claims_other_formulation"):
+        lines += [
+            "The last column judges the same claims in the force formulation: the tracing "
+            "claims on the runs of the condition formulation=force (its starts: the first "
+            f"{st['condition_starts']}), the static ones (no eta3 in them) on the same "
+            "climbs.",
+            "",
+        ]
+    lines += ["### Why, claim by claim", ""]
     for c in claims:
         lines.append(
             f"* **{c['figure']} ({c['key']}) — {c['verdict']}.** {c['claim']} {c['reason']}"
         )
-    lines += ["", *_conditions_section(data)]
-    lines += [
+    return lines
+
+
+def _report_tracing(config: Config, data: dict) -> list[str]:
+    cmp_ = {k: None if v is None else RunSummary.from_json(v) for k, v in data["compare"].items()}
+    cmp_ = {(int(k) if k.isdigit() else k): v for k, v in cmp_.items()}
+    return [
         "## The tracing task (Figs. 6-8), from the default start",
         "",
         f"One run of {config.simulation.duration:g} s per method, the paper's three, "
@@ -965,6 +1025,11 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
         "",
         *_diffik_reading(data),
         "",
+    ]
+
+
+def _report_static(data: dict) -> list[str]:
+    lines = [
         "## The static experiments (Figs. 2, 4, 5), from the default start",
         "",
         "| climb | gradient | start | final | eta0 | alpha_x | alpha_z | beta_z | steps | "
@@ -987,9 +1052,12 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
     lines.append("")
     for key in data["optimize"]:
         lines += [f"![{key}](optimize_{key}/posture.png)", ""]
-    lines += fig4 or []
+    return lines
+
+
+def _report_starts_and_config(config: Config, data: dict) -> list[str]:
     s = data["starts"]
-    lines += [
+    return [
         "## The random starts",
         "",
         f"{s['count']} start postures from Drake IK (the tool on the curve's start, z_T within "
@@ -1005,7 +1073,6 @@ def report_markdown(config: Config, data: dict, fig4: list[str] | None = None) -
         "```",
         "",
     ]
-    return "\n".join(lines)
 
 
 def _study_duration(st: dict) -> str:
