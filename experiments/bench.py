@@ -818,13 +818,13 @@ def benchmarks_markdown(data: dict) -> str:
         "",
         "| target | measured |",
         "| --- | --- |",
-        f"| controller tick at most 1.0x (at least 1.3x) Drake's DiffIK | "
+        f"| controller tick at most 1.0x Drake's DiffIK (at least 1.1x) | "
         f"{data['ratio_tick_vs_diffik']:.2f}x on consecutive closed-loop ticks "
         f"({data['controller_tick_us']['median']:.1f} us against "
         f"{data['diffik_tick_us']['median']:.1f} us); {data['ratio_tick_vs_diffik_random']:.2f}x "
         f"on random configurations ({data['controller_tick_random_us']['median']:.1f} us against "
         f"{data['diffik_tick_random_us']['median']:.1f} us) |",
-        f"| closed-loop simulation tick at most 2.0x DiffIK | "
+        f"| closed-loop simulation tick at most 1.3x DiffIK (at least 1.6x) | "
         f"{data['ratio_simulation_tick_vs_diffik']:.2f}x "
         f"({data['simulation_tick_us']['median']:.1f} us per control tick) |",
         f"| analytic dJ/dq against the AutoDiffXd Jacobian | "
@@ -843,6 +843,13 @@ def benchmarks_markdown(data: dict) -> str:
             f"| the full 3-method comparison (3 x {c['simulated_s_each']:g} s, 2 workers) in at "
             f"most 40 s | {c['wall_s']:.1f} s (the whole `redres compare` command, Dask cluster "
             "included) |"
+        )
+    if "startup" in data:
+        st = data["startup"]
+        lines.append(
+            f"| start-up of `redres trace`, measured (fresh processes, median of {st['rounds']}) "
+            f"| the command to its first chunk of ticks {st['trace_to_first_chunk_s']:.2f} s, of "
+            f"which importing the command line {st['cli_import_s']:.2f} s |"
         )
     if "collision" in data:  # issue 22's target (experiments.collision_bench)
         from redres.experiments.collision_bench import collision_target_rows
