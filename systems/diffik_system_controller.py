@@ -88,7 +88,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.value import AbstractValue, Value
+from pydrake.common.value import Value
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import DifferentialInverseKinematicsSystem
 from pydrake.multibody.math import SpatialVelocity
@@ -100,17 +100,16 @@ from pydrake.planning import (
     RobotDiagramBuilder,
     SceneGraphCollisionChecker,
 )
-from pydrake.systems.framework import BusValue, Context
+from pydrake.systems.framework import BusValue
 
 from redres.models.descriptions import add_arm_model
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.obstacles import ObstacleParameters
-from redres.systems.peer_obstacles import ObstacleBodies, add_obstacle_bodies
+from redres.systems.peer_obstacles import ObstacleBodies, PeerController, add_obstacle_bodies
 from redres.systems.peer_parameters import DiffIkSystemParameters
 from redres.systems.qp_controller import (
     STATUS_NAMES,
     TaskQpParameters,
-    VelocityController,
     status_index,
 )
 from redres.systems.task_state import TaskState
@@ -497,7 +496,7 @@ class DiffIkSystemTick:
         return np.zeros(self._n), status, None
 
 
-class DiffIkSystemController(VelocityController):
+class DiffIkSystemController(PeerController):
     """Drake's ``DifferentialInverseKinematicsSystem`` on the paper's task
     (``controller.method: diffik_system``), with the QP controller's ports.
 
@@ -530,18 +529,4 @@ class DiffIkSystemController(VelocityController):
         obstacles: Sequence[ObstacleParameters] = (),
     ) -> None:
         tick = DiffIkSystemTick(arm, params, controller, nominal_posture, R_WP, obstacles=obstacles)
-        super().__init__(tick, tick.num_joints, controller.control_period)
-        self._obstacle_port = None
-        if tick.has_moving_obstacles:
-            self._obstacle_port = self.DeclareAbstractInputPort(
-                "X_WO", AbstractValue.Make([RigidTransform()])
-            )
-
-    def _task_state(self, context: Context) -> TaskState:
-        if self._obstacle_port is not None and self._obstacle_port.HasValue(context):
-            self._tick.set_obstacle_poses(self._obstacle_port.Eval(context))
-        return self._state_port.Eval(context)
-
-    @property
-    def tick(self) -> DiffIkSystemTick:
-        return self._tick
+        super().__init__(tick, controller.control_period)

@@ -19,14 +19,24 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import ProximityProperties
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, SpatialInertia
+from pydrake.systems.framework import Context
 
 from redres.systems.obstacles import ObstacleParameters
+from redres.systems.qp_controller import VelocityController
+from redres.systems.task_state import TaskState
 
-__all__ = ["OBSTACLE_INSTANCE", "ObstacleBodies", "PinkObstacles", "add_obstacle_bodies"]
+__all__ = [
+    "OBSTACLE_INSTANCE",
+    "ObstacleBodies",
+    "PeerController",
+    "PinkObstacles",
+    "add_obstacle_bodies",
+]
 
 #: The model instance of the obstacles' bodies.
 OBSTACLE_INSTANCE = "redres_obstacles"
@@ -164,3 +174,27 @@ class PinkObstacles:
         for gid, X in zip(self._ids, X_WO, strict=True):
             self.model.geometryObjects[gid].placement = self._X_UW * pin.SE3(X.GetAsMatrix4())
         self.barrier._Barrier__q_cache = None  # pink caches on q alone (see above)
+
+
+class PeerController(VelocityController):
+    """A peer's controller system: ``VelocityController``'s ports, and, when the tick's
+    model holds moving obstacles, an ``X_WO`` input (a list of RigidTransform, one per
+    obstacle) whose poses are written into the peer's model before each tick."""
+
+    def __init__(self, tick, control_period: float) -> None:
+        super().__init__(tick, tick.num_joints, control_period)
+        self._obstacle_port = None
+        if tick.has_moving_obstacles:
+            self._obstacle_port = self.DeclareAbstractInputPort(
+                "X_WO", AbstractValue.Make([RigidTransform()])
+            )
+
+    def _task_state(self, context: Context) -> TaskState:
+        if self._obstacle_port is not None and self._obstacle_port.HasValue(context):
+            self._tick.set_obstacle_poses(self._obstacle_port.Eval(context))
+        return self._state_port.Eval(context)
+
+    @property
+    def tick(self):
+        """The peer's tick (its own model and solver)."""
+        return self._tick

@@ -58,19 +58,16 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import Context
 
 from redres.models.descriptions import add_arm_model, resolve_model_uri
 from redres.systems.obstacles import ObstacleParameters
-from redres.systems.peer_obstacles import PinkObstacles
+from redres.systems.peer_obstacles import PeerController, PinkObstacles
 from redres.systems.peer_parameters import PinkParameters
 from redres.systems.qp_controller import (
     STATUS_NAMES,
     TaskQpParameters,
-    VelocityController,
     status_index,
 )
 from redres.systems.task_state import TaskState
@@ -418,7 +415,7 @@ def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
-class PinkController(VelocityController):
+class PinkController(PeerController):
     """pink on the paper's task (``controller.method: pink``), with the QP controller's
     ports.
 
@@ -448,18 +445,4 @@ class PinkController(VelocityController):
         obstacles: Sequence[ObstacleParameters] = (),
     ) -> None:
         tick = PinkTick(arm, params, controller, nominal_posture, obstacles)
-        super().__init__(tick, tick.num_joints, controller.control_period)
-        self._obstacle_port = None
-        if tick.has_moving_obstacles:
-            self._obstacle_port = self.DeclareAbstractInputPort(
-                "X_WO", AbstractValue.Make([RigidTransform()])
-            )
-
-    def _task_state(self, context: Context) -> TaskState:
-        if self._obstacle_port is not None and self._obstacle_port.HasValue(context):
-            self._tick.set_obstacle_poses(self._obstacle_port.Eval(context))
-        return self._state_port.Eval(context)
-
-    @property
-    def tick(self) -> PinkTick:
-        return self._tick
+        super().__init__(tick, controller.control_period)
