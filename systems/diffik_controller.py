@@ -35,6 +35,7 @@ from pydrake.multibody.inverse_kinematics import (
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.qp_controller import (
     STATUS_NAMES,
+    GuessFreeTick,
     TaskQpParameters,
     VelocityController,
     status_index,
@@ -102,14 +103,12 @@ def desired_spatial_velocity(state: TaskState, k1: float, feedforward: bool) -> 
     return np.concatenate((R_CW @ w, R_CW @ v))
 
 
-class DiffIkTick:
+class DiffIkTick(GuessFreeTick):
     """One DiffIK tick without a Drake context (tests, benchmarks): ``step(state,
     previous_fallbacks, guess)`` returns ``(qdot [rad/s], status, None)`` with the
     controller's STATUS_NAMES (slacks and iterations are 0: DiffIK has none it reports);
     DiffIK has no solver start to carry (``num_guess`` 0). ``solve(state)`` returns
     ``(qdot, status)``."""
-
-    num_guess = 0
 
     def __init__(self, kin: ArmKinematics, params: DiffIkParameters) -> None:
         n = kin.num_joints
@@ -143,13 +142,6 @@ class DiffIkTick:
         """The DiffIK parameters every tick passes to Drake (time step, joint limits less
         the margin, the end-effector velocity flag)."""
         return self._params
-
-    def initial_guess(self) -> None:
-        return None
-
-    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
-        qdot, status, _ = self.step(state, previous_fallbacks, None)
-        return qdot, status
 
     def step(self, state: TaskState, previous_fallbacks: float, guess=None):
         # The hot path, written for Python's overhead (``python -m

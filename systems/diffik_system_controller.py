@@ -109,6 +109,7 @@ from redres.systems.peer_obstacles import ObstacleBodies, PeerController, add_ob
 from redres.systems.peer_parameters import DiffIkSystemParameters
 from redres.systems.qp_controller import (
     STATUS_NAMES,
+    GuessFreeTick,
     TaskQpParameters,
     status_index,
 )
@@ -306,7 +307,7 @@ class _QuietStdout:
         os.close(self._saved)
 
 
-class DiffIkSystemTick:
+class DiffIkSystemTick(GuessFreeTick):
     """One tick of Drake's system without a Drake Context of ours (tests, benchmarks):
     ``solve(state)`` returns ``(qdot [rad/s], status)`` with STATUS_NAMES.
 
@@ -417,17 +418,6 @@ class DiffIkSystemTick:
         )
         R_PW = self._R_PW
         return R_PW @ w, R_PW @ v
-
-    #: No solver start is carried from tick to tick (VelocityController's guess).
-    num_guess = 0
-
-    def initial_guess(self) -> None:
-        return None
-
-    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
-        """One tick: ``(qdot [rad/s] (n,), status (STATUS_NAMES))``."""
-        qdot, status, _ = self.step(state, previous_fallbacks)
-        return qdot, status
 
     def step(self, state: TaskState, previous_fallbacks: float, guess=None):
         """One tick as VelocityController calls it: ``(qdot, status, None)``."""

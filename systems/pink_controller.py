@@ -67,6 +67,7 @@ from redres.systems.peer_obstacles import PeerController, PinkObstacles
 from redres.systems.peer_parameters import PinkParameters
 from redres.systems.qp_controller import (
     STATUS_NAMES,
+    GuessFreeTick,
     TaskQpParameters,
     status_index,
 )
@@ -224,7 +225,7 @@ def _set_joint(joint, q: np.ndarray, value: float) -> None:
         raise ValueError(f"joint '{joint.shortname()}' with nq {joint.nq} cannot be mapped")
 
 
-class PinkTick:
+class PinkTick(GuessFreeTick):
     """One pink tick without a Drake Context (tests, benchmarks): ``solve(state)``
     returns ``(qdot [rad/s], status)`` with STATUS_NAMES (no slacks nor iterations)."""
 
@@ -344,17 +345,6 @@ class PinkTick:
         R_target = _turn_onto(R_WT[:, 2], ref.z_C) @ R_WT
         R_UW = self._R_UW
         return self._pin.SE3(R_UW @ R_target, R_UW @ (p - self._p_WU))
-
-    #: No solver start is carried from tick to tick (VelocityController's guess).
-    num_guess = 0
-
-    def initial_guess(self) -> None:
-        return None
-
-    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
-        """One tick: ``(qdot [rad/s] (n,), status (STATUS_NAMES))``."""
-        qdot, status, _ = self.step(state, previous_fallbacks)
-        return qdot, status
 
     def step(self, state: TaskState, previous_fallbacks: float, guess=None):
         """One tick as VelocityController calls it: ``(qdot, status, None)``."""

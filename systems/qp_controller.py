@@ -57,6 +57,7 @@ __all__ = [
     "METHODS",
     "STATUS_INDEX",
     "STATUS_NAMES",
+    "GuessFreeTick",
     "StatusView",
     "OsqpSettings",
     "TaskQp",
@@ -396,6 +397,23 @@ class TaskQp:
         status[_S["fallback_count"]] += 1.0
         status[_S["solver_success"]] = 0.0
         return np.zeros(self._n), status, self.initial_guess()
+
+
+class GuessFreeTick:
+    """A tick that carries no solver start from tick to tick (DiffIK and the peers):
+    subclasses write ``step(state, previous_fallbacks, guess)`` -> ``(qdot, status,
+    None)``; ``solve(state)`` is ``(qdot [rad/s], status)`` for scripts."""
+
+    #: No solver start is carried from tick to tick (VelocityController's guess).
+    num_guess = 0
+
+    def initial_guess(self) -> None:
+        return None
+
+    def solve(self, state: TaskState, previous_fallbacks: float = 0.0):
+        """One tick: ``(qdot [rad/s] (n,), status (STATUS_NAMES))``."""
+        qdot, status, _ = self.step(state, previous_fallbacks, None)
+        return qdot, status
 
 
 class VelocityController(LeafSystem):
