@@ -200,12 +200,9 @@ def climb(
     step along the (analytic or finite-difference) gradient improves the measure any
     more. ``hold_gain`` is the fraction of the tool's drift corrected per step.
     """
-    if measure not in MEASURES:
-        raise ValueError(f"measure = {measure!r}: must be one of {', '.join(MEASURES)}")
+    _check(measure, step)
     if gradient not in GRADIENTS:
         raise ValueError(f"gradient = {gradient!r}: must be 'analytic' or 'numeric'")
-    if not step > 0:
-        raise ValueError(f"step = {step}: must be > 0")
     program, hold, ascent = _hold_program(kin, position_limit_margin)
 
     def grad(q):
