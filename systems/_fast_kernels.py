@@ -370,23 +370,24 @@ def joint_limit_bounds(lower, upper, vmax, q, dt, lb, ub):
 
 
 @njit(cache=True)
-def qp_report(A, x, lower, upper, tolerance, equality, row_group, slack_start, slack_size, out):
-    """The status of a QP solution ``x`` of ``lower <= A x <= upper``, into ``out``: first
-    the slack of each slacked block (its value, or its norm when it has several
-    columns: ``x[slack_start[k] : slack_start[k] + slack_size[k]]``; size 0 gives 0), then,
-    per row group (``row_group[r]``, -1 for none), how many of its rows are at a finite
-    bound within ``tolerance`` relative to max(1, |bound|); equality rows never are."""
+def qp_report(A, x, lower, upper, tolerance, equality, row_group, slack_start, slack_size, out, at):
+    """The status of a QP solution ``x`` of ``lower <= A x <= upper``, into the entries
+    ``at`` of ``out`` (entry j of the report is ``out[at[j]]``): first the slack of each
+    slacked block (its value, or its norm when it has several columns:
+    ``x[slack_start[k] : slack_start[k] + slack_size[k]]``; size 0 gives 0), then, per
+    row group (``row_group[r]``, -1 for none), how many of its rows are at a finite bound
+    within ``tolerance`` relative to max(1, |bound|); equality rows never are."""
     k = slack_start.shape[0]
     for j in range(k):
         t = 0.0
         for c in range(slack_start[j], slack_start[j] + slack_size[j]):
             t += x[c] * x[c]
         if slack_size[j] == 1:
-            out[j] = x[slack_start[j]]
+            out[at[j]] = x[slack_start[j]]
         else:
-            out[j] = math.sqrt(t)
-    for j in range(k, out.shape[0]):
-        out[j] = 0.0
+            out[at[j]] = math.sqrt(t)
+    for j in range(k, at.shape[0]):
+        out[at[j]] = 0.0
     m, n = A.shape
     for r in range(m):
         g = row_group[r]
@@ -399,4 +400,4 @@ def qp_report(A, x, lower, upper, tolerance, equality, row_group, slack_start, s
         if (math.isfinite(lo) and value - lo <= tolerance * max(1.0, abs(lo))) or (
             math.isfinite(hi) and hi - value <= tolerance * max(1.0, abs(hi))
         ):
-            out[k + g] += 1.0
+            out[at[k + g]] += 1.0

@@ -6,6 +6,8 @@ Notation: W world, T tool tip, C contact frame (x_C tangent, z_C plate normal).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.containers import namedview
 from pydrake.common.value import AbstractValue
@@ -59,27 +61,16 @@ def measure_vector(
 ) -> np.ndarray:
     """The MEASURE_NAMES vector of ``state``, eta3 with ``weights``."""
     tm = state.measures
-    wb = weights.w_beta_at(tm.cos_phi)
-    w_alpha = weights.w_alpha
-    d = state.tracking_error
+    cos_phi = tm.cos_phi
     p = state.kinematics.p_WT
+    d = p - state.reference.p_WC  # eta1 [m]
+    x, y, z = p.tolist()
+    eta3 = tm.eta3(weights.w_alpha, weights.w_beta_at(cos_phi), formulation)
+    # Python floats in one tuple: one conversion (this runs every tick).
     return np.array(
-        [
-            tm.eta0,
-            np.sqrt(d @ d),
-            tm.eta2,
-            tm.alpha_x,
-            tm.beta_z,
-            tm.gamma_x,
-            tm.gamma_z,
-            tm.cos_phi,
-            1.0 - tm.cos_phi,
-            tm.eta3(w_alpha, wb, formulation),
-            p[0],
-            p[1],
-            p[2],
-        ]
-    )
+        (tm.eta0, math.sqrt(d @ d), tm.eta2, tm.alpha_x, tm.beta_z, tm.gamma_x, tm.gamma_z,
+         cos_phi, 1.0 - cos_phi, eta3, x, y, z)
+    )  # fmt: skip
 
 
 class MeasureEvaluator(LeafSystem):
@@ -137,7 +128,8 @@ class MeasureEvaluator(LeafSystem):
         self.DeclareVectorOutputPort("measures", len(MEASURE_NAMES), self._calc_measures)
 
     def _calc_task_state(self, context: Context, output: AbstractValue) -> None:
-        reference = ContactReference.from_vector(self._reference_port.Eval(context))
+        # Eval gives a new array of the port's size: the reference may hold it uncopied.
+        reference = ContactReference.of_port_value(self._reference_port.Eval(context))
         q = self._position_port.Eval(context)
         output.set_value(evaluate_task_state(self._chain, q, reference, self._point))
 

@@ -261,16 +261,19 @@ def write_contact_reference(
     vx, vy = v_PC
     tx, ty = t_PC
     R = R_WP.tolist()
-    for i in range(3):
-        r0, r1, r2 = R[i]
-        rp = r0 * x + r1 * y  # (R_WP p_PC)_i
-        out[i] = p_WP[i] + rp
-        out[3 + i] = v_WP[i] + r0 * vx + r1 * vy
-        out[6 + i] = r0 * tx + r1 * ty
-        out[9 + i] = -r0 * ty + r1 * tx
-        out[12 + i] = r2
+    p, v = p_WP.tolist(), v_WP.tolist()
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = R
+    rp = [a0 * x + a1 * y, b0 * x + b1 * y, c0 * x + c1 * y]  # R_WP p_PC
+    values = [
+        p[0] + rp[0], p[1] + rp[1], p[2] + rp[2],
+        v[0] + a0 * vx + a1 * vy, v[1] + b0 * vx + b1 * vy, v[2] + c0 * vx + c1 * vy,
+        a0 * tx + a1 * ty, b0 * tx + b1 * ty, c0 * tx + c1 * ty,
+        -a0 * ty + a1 * tx, -b0 * ty + b1 * tx, -c0 * ty + c1 * tx,
+        a2, b2, c2,
+    ]  # fmt: skip
     if w_WP is not ZERO_3:  # the plate turns: + w_WP x (R_WP p_PC)
-        rp = [R[i][0] * x + R[i][1] * y for i in range(3)]
-        out[3] += w_WP[1] * rp[2] - w_WP[2] * rp[1]
-        out[4] += w_WP[2] * rp[0] - w_WP[0] * rp[2]
-        out[5] += w_WP[0] * rp[1] - w_WP[1] * rp[0]
+        w = w_WP.tolist()
+        values[3] += w[1] * rp[2] - w[2] * rp[1]
+        values[4] += w[2] * rp[0] - w[0] * rp[2]
+        values[5] += w[0] * rp[1] - w[1] * rp[0]
+    out[:] = values  # one write (this runs every tick)

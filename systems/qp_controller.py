@@ -241,6 +241,8 @@ STATUS_NAMES = (
 #: The one name -> index map of the status vector.
 STATUS_INDEX: dict[str, int] = {name: i for i, name in enumerate(STATUS_NAMES)}
 _S = STATUS_INDEX
+_FALLBACK_COUNT = _S["fallback_count"]
+_W_BETA = _S["w_beta"]
 #: The status vector by name: ``StatusView(status).fallback_count`` (Drake's namedview).
 StatusView = namedview("StatusView", STATUS_NAMES)
 
@@ -362,10 +364,10 @@ class TaskQp:
         """One tick from ``guess``: joint velocities [rad/s] (n,), the status vector
         (STATUS_NAMES) and the next tick's guess (this solution; zero after a fallback)."""
         status = np.zeros(len(STATUS_NAMES))
-        status[_S["fallback_count"]] = previous_fallbacks
+        status[_FALLBACK_COUNT] = previous_fallbacks
         if not state.valid:
             return self._fallback(status)
-        status[_S["w_beta"]] = self._weights.w_beta_at(state.measures.cos_phi)
+        status[_W_BETA] = self._weights.w_beta_at(state.measures.cos_phi)
         clear = self._clear is not None and (
             state.collision is None or not state.collision.num_pairs
         )
@@ -381,7 +383,7 @@ class TaskQp:
         qdot = np.minimum(np.maximum(x[: self._n], lower), upper)
         status[self._success] = 1.0
         status[self._iterations] = solution.iterations
-        status[report_index] = program.report(x, self._active_tolerance)
+        program.report(x, self._active_tolerance, status, report_index)
         if clear:  # the next guess has the full program's size: no collision slack
             x = np.concatenate((x, self._no_collision_slacks))
         return qdot, status, x
@@ -449,16 +451,19 @@ class VelocityController(LeafSystem):
         return self._state_port.Eval(context)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        # One DiscreteValues read and whole-group set_value: of the pybind ways to
+        # read and write the groups, the fewest calls (a tick pays for each).
         state = self._task_state(context)
-        previous = context.get_discrete_state(self._status_index).GetAtIndex(_S["fallback_count"])
+        held = context.get_discrete_state()
+        previous = held.get_value(self._status_index)[_FALLBACK_COUNT]
         guess = None
         if self._guess_index is not None:
-            guess = context.get_discrete_state(self._guess_index).get_value()
+            guess = held.get_value(self._guess_index)
         qdot, status, guess = self._tick.step(state, previous, guess)
-        discrete_state.get_mutable_vector(self._command_index).SetFromVector(qdot)
-        discrete_state.get_mutable_vector(self._status_index).SetFromVector(status)
+        discrete_state.set_value(self._command_index, qdot)
+        discrete_state.set_value(self._status_index, status)
         if self._guess_index is not None:
-            discrete_state.get_mutable_vector(self._guess_index).SetFromVector(guess)
+            discrete_state.set_value(self._guess_index, guess)
 
 
 class TaskQpController(VelocityController):

@@ -307,7 +307,9 @@ class StackedQp:
                 self._slacks.append(None)
             row += piece.size
         self._equality = np.concatenate([np.full(p.size, p.equality) for p in self._pieces])
-        self._bounds_only: list[bool] | None = None  # set at the first update
+        # Each piece's writer and the views it writes (a constant A written once: at
+        # the first update, then only its bounds); set at the first update.
+        self._writers: list | None = None
         return hessian
 
     def _build_program(self, hessian: np.ndarray, solver_options, solver) -> None:
@@ -352,7 +354,6 @@ class StackedQp:
                 for p in self._pieces
             ]
         )
-        self._report = np.zeros(len(self._report_names))
 
     @property
     def pieces(self) -> list[RowPiece]:
@@ -375,18 +376,16 @@ class StackedQp:
         """Every piece writes this tick's rows and linear term; the program gets them.
         (A piece whose ``A`` is constant writes it at the first update, then only its
         bounds.)"""
-        if self._bounds_only is None:
+        if self._writers is None:
             for piece, (A, lower, upper) in zip(self._pieces, self._views, strict=True):
                 piece.fill(state, dt, A, lower, upper)
-            self._bounds_only = [p.constant_A for p in self._pieces]
+            self._writers = [
+                (piece.fill_bounds, views[1:]) if piece.constant_A else (piece.fill, views)
+                for piece, views in zip(self._pieces, self._views, strict=True)
+            ]
         else:
-            for piece, (A, lower, upper), bounds_only in zip(
-                self._pieces, self._views, self._bounds_only, strict=True
-            ):
-                if bounds_only:
-                    piece.fill_bounds(state, dt, lower, upper)
-                else:
-                    piece.fill(state, dt, A, lower, upper)
+            for write, views in self._writers:
+                write(state, dt, *views)
         self._constraint_evaluator.UpdateCoefficients(self._A, self._lower, self._upper)
         if self._costs:
             b = self._b
@@ -423,13 +422,12 @@ class StackedQp:
         """The names of :meth:`report`'s entries, in order."""
         return list(self._report_names)
 
-    def report(self, x: np.ndarray, tolerance: float) -> np.ndarray:
-        """Each piece's status entries at the solution ``x`` (named by
-        ``report_names``): its slack (value, or norm for several rows), then how many of
-        its inequality rows are at a bound (within ``tolerance``, relative to
-        max(1, |bound|)), in one compiled pass over the rows."""
+    def report(self, x: np.ndarray, tolerance: float, out: np.ndarray, at: np.ndarray) -> None:
+        """Each piece's status entries at the solution ``x``, entry j (named by
+        ``report_names[j]``) written to ``out[at[j]]``: its slack (value, or norm for
+        several rows), then how many of its inequality rows are at a bound (within
+        ``tolerance``, relative to max(1, |bound|)), in one compiled pass over the rows."""
         _fast_kernels.qp_report(
             self._A, x, self._lower, self._upper, tolerance, self._equality, self._row_group,
-            self._slack_start, self._slack_size, self._report,
+            self._slack_start, self._slack_size, out, at,
         )  # fmt: skip
-        return self._report

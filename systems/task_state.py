@@ -62,6 +62,14 @@ class ContactReference:
         reference._v = v
         return reference
 
+    @classmethod
+    def of_port_value(cls, v: np.ndarray) -> ContactReference:
+        """The reference held in ``v`` itself, not a copy: ``v`` must be a (15,) float
+        array nobody else writes, as a ``reference`` port's ``Eval`` returns."""
+        reference = cls.__new__(cls)
+        reference._v = v
+        return reference
+
     def to_vector(self) -> np.ndarray:
         """``[p_WC, v_WC, x_C, y_C, z_C]`` (15,), the layout of the ``reference`` port."""
         return self._v.copy()
