@@ -864,6 +864,20 @@ def benchmarks_markdown(data: dict) -> str:
         "(a new workspace: scaling, factorisation); DiffIK does the same work in C++ without "
         "the Python calls between the pieces.",
         "",
+        "What stands between the simulation tick and 1.6x (measured by hand on 2026-12-15 "
+        "while the tick's glue was trimmed, 084bfd4 to 52822c7, the machine otherwise idle; "
+        "not rerun by this command): "
+        "(1) the same diagram with every piece's arithmetic replaced by a constant result -- "
+        "the four Python systems still called, the six loggers, Drake's simulator -- ticks "
+        "in 25.7 us, 0.41x DiffIK; (2) in the loop the pieces cost more than alone: the QP's "
+        "`TaskQp.step` 54 us against 48 us alone on the same ticks, the task state 16.3 us "
+        "against 12.2 us (timers around each call, same process); (3) without any logger "
+        "(the measures vector then never computed) the tick is 99.4 us, 1.62x. So removing "
+        "the logging alone would not reach 1.6x; what would is fewer crossings between C++ "
+        "and Python per tick (one Python system for the evaluator and the controller, or "
+        "the rows and the result handled in compiled code), which changes the diagram's "
+        "structure this issue keeps.",
+        "",
         "## Results",
         "",
         bench_table(data),
