@@ -235,6 +235,13 @@ class _Plan:
         self.jobs.append(job)
         self.slots.append((kind, condition, start, key))
 
+    def add_runs(self, jobs, condition: str) -> None:
+        """``starts_jobs``' runs, each under its start (``start_<i>/``) and method
+        (``<kind>_<method>``), read from its folder."""
+        for job in jobs:
+            start = int(job.out.parent.name.split("_")[1])
+            self.add(job, "run", condition, start, job.out.name.split("_", 1)[1])
+
 
 def _climb_jobs(plan: _Plan, config: Config, out: Path, name: str, start: int | None,
                 iterations: int) -> None:  # fmt: skip
@@ -382,26 +389,21 @@ def _plan(
                      numeric_method=(method or ["climb"])[0]),
             "default_climb", "base", None, key,
         )  # fmt: skip
-    for job in starts_jobs(runs_config, out / "starts", starts, STARTS_METHODS):
-        i = int(job.out.parent.name.split("_")[1])
-        plan.add(job, "run", "base", i, job.out.name.split("_", 1)[1])
+    plan.add_runs(starts_jobs(runs_config, out / "starts", starts, STARTS_METHODS), "base")
     for i, q0 in enumerate(starts[: settings.climb_starts]):
         _climb_jobs(plan, _start_config(runs_config, q0), out / "climbs" / f"start_{i:02d}",
                     "base", i, settings.climb_iterations)  # fmt: skip
     if study_config is not runs_config:  # the study's base runs of its own
         folder = out / "conditions" / "base"
-        for job in starts_jobs(study_config, folder, starts[: settings.condition_starts],
-                               CONDITION_METHODS):  # fmt: skip
-            i = int(job.out.parent.name.split("_")[1])
-            plan.add(job, "run", STUDY_BASE, i, job.out.name.split("_", 1)[1])
+        jobs = starts_jobs(study_config, folder, starts[: settings.condition_starts],
+                           CONDITION_METHODS)  # fmt: skip
+        plan.add_runs(jobs, STUDY_BASE)
     for name, c in condition_configs.items():
         if name == "base":
             continue
         folder = out / "conditions" / _folder(name)
         moved = condition_starts(c, conditions[name], starts[: settings.condition_starts])
-        for job in starts_jobs(c, folder, moved, CONDITION_METHODS):
-            i = int(job.out.parent.name.split("_")[1])
-            plan.add(job, "run", name, i, job.out.name.split("_", 1)[1])
+        plan.add_runs(starts_jobs(c, folder, moved, CONDITION_METHODS), name)
         if _condition_climbs(conditions[name]):  # the climbs change too
             for i, q0 in enumerate(starts[: settings.condition_starts]):
                 _climb_jobs(plan, _start_config(c, q0), folder / "climbs" / f"start_{i:02d}",
