@@ -401,3 +401,50 @@ def qp_report(A, x, lower, upper, tolerance, equality, row_group, slack_start, s
             math.isfinite(hi) and hi - value <= tolerance * max(1.0, abs(hi))
         ):
             out[at[k + g]] += 1.0
+
+
+# ------------------------------------------------------------------ the QP's rows
+@njit(cache=True)
+def barrier_row(gradient, value, gain, bound, A, lower, upper, r):
+    """Row ``r``: ``gradient^T qdot >= -gain (value - bound)`` (``A[r, :n]``, its bounds)."""
+    for j in range(gradient.shape[0]):
+        A[r, j] = gradient[j]
+    lower[r] = -gain * (value - bound)
+    upper[r] = np.inf
+
+
+@njit(cache=True)
+def tracking_rows(J, p_WT, p_WC, v_WC, gain, feedforward, A, lower, upper, r):
+    """Rows ``r .. r+2``: ``J_t qdot = -gain (p_WT - p_WC) [+ v_WC]`` (J's first 3 rows)."""
+    for i in range(3):
+        for j in range(J.shape[1]):
+            A[r + i, j] = J[i, j]
+        value = (p_WT[i] - p_WC[i]) * -gain
+        if feedforward:
+            value += v_WC[i]
+        lower[r + i] = value
+        upper[r + i] = value
+
+
+@njit(cache=True)
+def weighted_sum(wa, a, wb, b, out):
+    """``out = wa a + wb b`` (the task measure's linear term)."""
+    for i in range(a.shape[0]):
+        out[i] = wa * a[i] + wb * b[i]
+
+
+# fmt: off
+@njit(cache=True)
+def task_rows(g0, eta0, k0, b0, J, p_WT, p_WC, v_WC, k1, feedforward, g2, eta2, k2, b2,
+              q_lower, q_upper, vmax, q, dt, A, lower, upper, wa, a, wb, b, c):
+    """The controller's rows in one call, in its order (the singular-region row, the three
+    tracking rows, the orientation row, the joint limits' bounds: their constant A is not
+    written), and, when ``c`` is not empty, the task measure's linear term into it."""
+    # fmt: on
+    barrier_row(g0, eta0, k0, b0, A, lower, upper, 0)
+    tracking_rows(J, p_WT, p_WC, v_WC, k1, feedforward, A, lower, upper, 1)
+    barrier_row(g2, eta2, k2, b2, A, lower, upper, 4)
+    n = q.shape[0]
+    joint_limit_bounds(q_lower, q_upper, vmax, q, dt, lower[5 : 5 + n], upper[5 : 5 + n])
+    if c.shape[0]:
+        weighted_sum(wa, a, wb, b, c)

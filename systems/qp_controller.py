@@ -49,6 +49,7 @@ from redres.systems.qp_terms import (
     SingularityRow,
     StackedQp,
     TaskMeasureCost,
+    TaskRows,
     TrackingRows,
 )
 from redres.systems.task_state import TaskState
@@ -306,6 +307,9 @@ class TaskQp:
         if params.optimises_task_measure:
             costs.append(TaskMeasureCost(self._weights, params.formulation))
 
+        # The four task pieces and the cost written in one compiled call each tick.
+        block = TaskRows(*rows[:4], costs[0] if costs else None)
+
         def program(pieces) -> StackedQp:
             return StackedQp(
                 self._n,
@@ -314,6 +318,7 @@ class TaskQp:
                 costs,
                 params.solver.solver_options(),
                 solver,
+                block,
             )
 
         self.program = program(rows)

@@ -54,6 +54,7 @@ __all__ = [
     "SingularityRow",
     "StackedQp",
     "TaskMeasureCost",
+    "TaskRows",
     "TrackingRows",
 ]
 
@@ -120,9 +121,7 @@ class _BarrierRow(RowPiece):
         self.slack_weight = slack_weight
 
     def _set(self, gradient, value, A, lower, upper) -> None:
-        A[0] = gradient
-        lower[0] = -self.gain * (value - self.bound)
-        upper[0] = np.inf
+        _fast_kernels.barrier_row(gradient, value, self.gain, self.bound, A, lower, upper, 0)
 
 
 class SingularityRow(_BarrierRow):
@@ -164,12 +163,10 @@ class TrackingRows(RowPiece):
         self.feedforward = feedforward
 
     def fill(self, state, dt, A, lower, upper) -> None:
-        kin = state.kinematics
-        A[:] = kin.J[:3]
-        np.multiply(kin.p_WT - state.reference.p_WC, -self.gain, out=lower)
-        if self.feedforward:
-            lower += state.reference.v_WC
-        upper[:] = lower
+        kin, ref = state.kinematics, state.reference
+        _fast_kernels.tracking_rows(
+            kin.J, kin.p_WT, ref.p_WC, ref.v_WC, self.gain, self.feedforward, A, lower, upper, 0
+        )
 
 
 class JointLimitRows(RowPiece):
@@ -226,15 +223,64 @@ class TaskMeasureCost:
         self._sign = -1.0 if formulation == "velocity" else 1.0
         self._velocity = formulation == "velocity"
 
-    def linear_term(self, state: TaskState) -> np.ndarray:
-        """``c = -/+ (w_alpha grad(alpha_x) + w_beta grad(beta_z))`` (or the gammas)."""
+    def terms(self, state: TaskState) -> tuple:
+        """``(wa, a, wb, b)`` of ``c = wa a + wb b``: ``wa = -/+ w_alpha``, ``a``
+        grad(alpha_x) (or grad(gamma_x)), ``wb = -/+ w_beta``, ``b`` grad(beta_z) (or
+        grad(gamma_z))."""
         m = state.measures
         sign = self._sign
         if self._velocity:
             a, b = m.alpha_x_gradient, m.beta_z_gradient
         else:
             a, b = m.gamma_x_gradient, m.gamma_z_gradient
-        return (sign * self.w_alpha) * a + (sign * self.weights.w_beta_at(m.cos_phi)) * b
+        return sign * self.w_alpha, a, sign * self.weights.w_beta_at(m.cos_phi), b
+
+    def linear_term(self, state: TaskState) -> np.ndarray:
+        """``c = -/+ (w_alpha grad(alpha_x) + w_beta grad(beta_z))`` (or the gammas)."""
+        wa, a, wb, b = self.terms(state)
+        c = np.empty(a.shape[0])
+        _fast_kernels.weighted_sum(wa, a, wb, b, c)
+        return c
+
+
+class TaskRows:
+    """The controller's four pieces -- ``SingularityRow``, ``TrackingRows``,
+    ``OrientationRow``, ``JointLimitRows``, the first in its stack, in this order -- and
+    its task-measure cost (or none), written in one compiled call
+    (``_fast_kernels.task_rows``, made of the same row kernels as the pieces' ``fill``):
+    ``StackedQp`` calls :meth:`write` after its first update instead of their writers,
+    one crossing into compiled code a tick instead of one per piece."""
+
+    num_pieces = 4
+
+    def __init__(
+        self,
+        singularity: SingularityRow,
+        tracking: TrackingRows,
+        orientation: OrientationRow,
+        limits: JointLimitRows,
+        cost: TaskMeasureCost | None = None,
+    ) -> None:
+        self.pieces = (singularity, tracking, orientation, limits)
+        self.cost = cost
+        self._none = np.zeros(0)
+
+    def write(self, state: TaskState, dt: float, A, lower, upper, c) -> None:
+        """This tick's rows of the four pieces into the stack's ``A`` (its first rows),
+        ``lower``, ``upper``; the cost's linear term into ``c`` (qdot's part of it)."""
+        m, kin, ref = state.measures, state.kinematics, state.reference
+        singularity, tracking, orientation, limits = self.pieces
+        if self.cost is None:
+            wa, a, wb, b, c = 0.0, self._none, 0.0, self._none, self._none
+        else:
+            wa, a, wb, b = self.cost.terms(state)
+        _fast_kernels.task_rows(
+            m.eta0_gradient, m.eta0, singularity.gain, singularity.bound,
+            kin.J, kin.p_WT, ref.p_WC, ref.v_WC, tracking.gain, tracking.feedforward,
+            m.eta2_gradient, m.eta2, orientation.gain, orientation.bound,
+            limits._lower, limits._upper, limits._vmax, state.q, dt,
+            A, lower, upper, wa, a, wb, b, c,
+        )  # fmt: skip
 
 
 @dataclass
@@ -270,10 +316,17 @@ class StackedQp:
         linear_costs: Sequence = (),
         solver_options: SolverOptions | None = None,
         solver=None,
+        block: TaskRows | None = None,
     ) -> None:
         self._n = num_joints
         self._pieces = list(rows)
         self._costs = list(linear_costs)
+        if block is not None and (
+            tuple(self._pieces[: block.num_pieces]) != block.pieces
+            or self._costs != ([] if block.cost is None else [block.cost])
+        ):
+            raise ValueError("block: its pieces must be the stack's first, its cost its only one")
+        self._block = block
         hessian = self._lay_out_rows(joint_velocity_weight)
         self._build_program(hessian, solver_options, solver)
         self._lay_out_report()
@@ -383,6 +436,17 @@ class StackedQp:
                 (piece.fill_bounds, views[1:]) if piece.constant_A else (piece.fill, views)
                 for piece, views in zip(self._pieces, self._views, strict=True)
             ]
+            if self._block is not None:
+                self._writers = self._writers[self._block.num_pieces :]
+        elif self._block is not None:
+            c = self._b[: self._n]
+            self._block.write(state, dt, self._A, self._lower, self._upper, c)
+            for write, views in self._writers:
+                write(state, dt, *views)
+            self._constraint_evaluator.UpdateCoefficients(self._A, self._lower, self._upper)
+            if self._costs:
+                self._cost.UpdateCoefficients(self._b, 0.0)
+            return
         else:
             for write, views in self._writers:
                 write(state, dt, *views)

@@ -14,6 +14,7 @@ from redres.systems.qp_terms import (
     SingularityRow,
     StackedQp,
     TaskMeasureCost,
+    TaskRows,
     TrackingRows,
 )
 from redres.systems.task_state import ContactReference, TaskState
@@ -123,3 +124,45 @@ def test_the_stack_places_each_piece_and_its_slacks():
     np.testing.assert_array_equal(np.diag(program._H), [20.0] * 3 + [2e8] + [2e7] * 3)
     solution = program.solve()
     assert solution.success and np.all(np.isfinite(solution.x))
+
+
+def _task_pieces(feedforward):
+    return (
+        SingularityRow(2.0, 0.1, 1e8),
+        TrackingRows(5.0, 1e7, feedforward),
+        OrientationRow(3.0, 0.8, 1e6),
+        JointLimitRows([-1.0] * 3, [1.0] * 3, [0.5] * 3, 0.1),
+    )
+
+
+@pytest.mark.parametrize("formulation", [None, "velocity", "force"])
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_the_one_call_task_rows_write_what_the_pieces_write(formulation, feedforward):
+    """From the second update on, TaskRows writes the four pieces' rows and the cost in
+    one compiled call: the same values, to the bit, as the pieces' own writers."""
+    weights = TaskMeasureWeights(2.0, None)
+    cost = None if formulation is None else TaskMeasureCost(weights, formulation)
+    costs = [] if cost is None else [cost]
+    pieces = _task_pieces(feedforward)
+    fused = StackedQp(3, pieces, 10.0, costs, block=TaskRows(*pieces, cost))
+    alone = StackedQp(3, _task_pieces(feedforward), 10.0, [] if cost is None else [
+        TaskMeasureCost(weights, formulation)])  # fmt: skip
+    first = _state()
+    second = _state(q=(0.4, -0.9, 0.95), p_WT=(0.47, 0.23, 0.31), v_WC=(-0.02, 0.03, 0.0))
+    seen = []
+    for state in (first, second):
+        fused.update(state, 0.005)
+        alone.update(state, 0.005)
+        np.testing.assert_array_equal(fused.A, alone.A)
+        np.testing.assert_array_equal(fused.lower, alone.lower)
+        np.testing.assert_array_equal(fused.upper, alone.upper)
+        np.testing.assert_array_equal(fused._b, alone._b)
+        seen.append(fused.lower.copy())
+    # the second tick's bounds are not the first's: the block wrote them
+    assert not np.array_equal(seen[0], seen[1])
+
+
+def test_task_rows_must_be_the_stacks_first_pieces():
+    pieces = _task_pieces(False)
+    with pytest.raises(ValueError, match="block"):
+        StackedQp(3, list(reversed(pieces)), 10.0, block=TaskRows(*pieces))
