@@ -872,11 +872,16 @@ def benchmarks_markdown(data: dict) -> str:
         "in 25.7 us, 0.41x DiffIK; (2) in the loop the pieces cost more than alone: the QP's "
         "`TaskQp.step` 54 us against 48 us alone on the same ticks, the task state 16.3 us "
         "against 12.2 us (timers around each call, same process); (3) without any logger "
-        "(the measures vector then never computed) the tick is 99.4 us, 1.62x. So removing "
-        "the logging alone would not reach 1.6x; what would is fewer crossings between C++ "
-        "and Python per tick (one Python system for the evaluator and the controller, or "
-        "the rows and the result handled in compiled code), which changes the diagram's "
-        "structure this issue keeps.",
+        "(the measures vector then never computed) the tick was 99.4 us, 1.62x. Since "
+        "444e3bd the four task pieces' rows and the cost are written in one compiled call "
+        "(`TaskRows`; skipping those writes altogether had shown what they cost in the "
+        "loop: 14 to 24 us a tick): the same diagram, old and new code alternated three "
+        "times in fresh processes on the idle machine, 104.1 / 110.8 / 107.2 us (1.79x / "
+        "1.91x / 1.79x) before, 98.9 / 94.0 / 96.5 us (1.71x / 1.64x / 1.68x) after. What "
+        "is left is the rest of the crossings between C++ and Python per tick (the four "
+        "Python systems' callbacks, the solve's result read back, the status); fewer of them "
+        "means one Python system for the evaluator and the controller, which changes the "
+        "diagram's structure the guide keeps.",
         "",
         "## Results",
         "",
