@@ -375,6 +375,7 @@ class StackedQp:
         self.prog = prog
         self._H = np.diag(hessian)
         self._b = np.zeros(nx)
+        self._c = self._b[: self._n]  # the linear term on qdot (a view of b)
         prog.AddQuadraticCost(self._H, np.zeros(nx), x, is_convex=True)
         self._cost = prog.AddLinearCost(self._b, 0.0, x).evaluator() if self._costs else None
         self._constraint = prog.AddLinearConstraint(self._A, self._lower, self._upper, x)
@@ -428,35 +429,30 @@ class StackedQp:
     def update(self, state: TaskState, dt: float) -> None:
         """Every piece writes this tick's rows and linear term; the program gets them.
         (A piece whose ``A`` is constant writes it at the first update, then only its
-        bounds.)"""
+        bounds; with a ``block``, its pieces and cost are written by it from the second
+        update on.)"""
+        block = self._block
         if self._writers is None:
             for piece, (A, lower, upper) in zip(self._pieces, self._views, strict=True):
                 piece.fill(state, dt, A, lower, upper)
             self._writers = [
                 (piece.fill_bounds, views[1:]) if piece.constant_A else (piece.fill, views)
                 for piece, views in zip(self._pieces, self._views, strict=True)
-            ]
-            if self._block is not None:
-                self._writers = self._writers[self._block.num_pieces :]
-        elif self._block is not None:
-            c = self._b[: self._n]
-            self._block.write(state, dt, self._A, self._lower, self._upper, c)
-            for write, views in self._writers:
-                write(state, dt, *views)
-            self._constraint_evaluator.UpdateCoefficients(self._A, self._lower, self._upper)
-            if self._costs:
-                self._cost.UpdateCoefficients(self._b, 0.0)
-            return
+            ][0 if block is None else block.num_pieces :]
+            block = None  # this first linear term from the costs themselves
         else:
+            if block is not None:
+                block.write(state, dt, self._A, self._lower, self._upper, self._c)
             for write, views in self._writers:
                 write(state, dt, *views)
         self._constraint_evaluator.UpdateCoefficients(self._A, self._lower, self._upper)
         if self._costs:
-            b = self._b
-            b[: self._n] = self._costs[0].linear_term(state)
-            for cost in self._costs[1:]:
-                b[: self._n] += cost.linear_term(state)
-            self._cost.UpdateCoefficients(b, 0.0)
+            if block is None:
+                c = self._c
+                c[:] = self._costs[0].linear_term(state)
+                for cost in self._costs[1:]:
+                    c += cost.linear_term(state)
+            self._cost.UpdateCoefficients(self._b, 0.0)
 
     def solve(self, guess: np.ndarray | None = None) -> QpSolution:
         """Solves from ``guess`` (``num_vars``; None: from zero); a solver that throws,

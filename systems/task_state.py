@@ -58,9 +58,7 @@ class ContactReference:
         v = np.array(v, dtype=float)
         if v.shape != (REFERENCE_SIZE,):
             raise ValueError(f"a reference vector has {REFERENCE_SIZE} entries, got {v.shape}")
-        reference = cls.__new__(cls)
-        reference._v = v
-        return reference
+        return cls.of_port_value(v)
 
     @classmethod
     def of_port_value(cls, v: np.ndarray) -> ContactReference:

@@ -140,13 +140,15 @@ def _task_pieces(feedforward):
 def test_the_one_call_task_rows_write_what_the_pieces_write(formulation, feedforward):
     """From the second update on, TaskRows writes the four pieces' rows and the cost in
     one compiled call: the same values, to the bit, as the pieces' own writers."""
-    weights = TaskMeasureWeights(2.0, None)
-    cost = None if formulation is None else TaskMeasureCost(weights, formulation)
-    costs = [] if cost is None else [cost]
-    pieces = _task_pieces(feedforward)
-    fused = StackedQp(3, pieces, 10.0, costs, block=TaskRows(*pieces, cost))
-    alone = StackedQp(3, _task_pieces(feedforward), 10.0, [] if cost is None else [
-        TaskMeasureCost(weights, formulation)])  # fmt: skip
+
+    def costs():
+        weights = TaskMeasureWeights(2.0, None)
+        return [] if formulation is None else [TaskMeasureCost(weights, formulation)]
+
+    pieces, fused_costs = _task_pieces(feedforward), costs()
+    block = TaskRows(*pieces, *fused_costs)
+    fused = StackedQp(3, pieces, 10.0, fused_costs, block=block)
+    alone = StackedQp(3, _task_pieces(feedforward), 10.0, costs())
     first = _state()
     second = _state(q=(0.4, -0.9, 0.95), p_WT=(0.47, 0.23, 0.31), v_WC=(-0.02, 0.03, 0.0))
     seen = []
