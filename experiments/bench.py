@@ -33,7 +33,6 @@ from pydrake.multibody.inverse_kinematics import (
     DoDifferentialInverseKinematics,
 )
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.solvers import OsqpSolver
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from redres.diagrams.config import Config
@@ -414,9 +413,10 @@ def warm_start_experiment(ticks: int = 400) -> dict:
     out = {}
     for scaling in (1, 10):
         for warm in (True, False):
-            solver = dataclasses.replace(config.controller.solver, scaling=scaling)
+            solver = dataclasses.replace(
+                config.controller.solver, scaling=scaling, check_termination=1
+            )
             qp = TaskQp(kin, dataclasses.replace(config.controller, solver=solver))
-            qp.program._options.SetOption(OsqpSolver.id(), "check_termination", 1)
             q = np.asarray(config.arm.initial_positions, dtype=float)
             iterations = []
             guess = qp.initial_guess()

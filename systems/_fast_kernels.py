@@ -352,6 +352,29 @@ def task_state(fixed, axes, precedes, q, reference):
     return True, X, J, H, ok, values, grads
 
 
+#: ``task_state_into``'s codes: an input not finite; finite, a factor ill conditioned
+#: (the caller falls back on the SVD code); finite and well conditioned.
+NOT_FINITE, ILL_CONDITIONED, WELL_CONDITIONED = 0, 1, 2
+
+
+@njit(cache=True)
+def task_state_into(fixed, axes, precedes, q, reference, p_WT, R_WT, J, H, values, grads):
+    """:func:`task_state` written into the caller's arrays -- ``p_WT`` (3,), ``R_WT`` (3,
+    3), ``J`` (6, n), ``H`` (n, 6, n), ``values`` (7,), ``grads`` (6, n) -- and its
+    flags as one code (NOT_FINITE: nothing written; ILL_CONDITIONED; WELL_CONDITIONED).
+    Arrays made by the caller and filled here cost less per tick than arrays returned."""
+    finite, X, J_, H_, ok, values_, grads_ = task_state(fixed, axes, precedes, q, reference)
+    if not finite:
+        return NOT_FINITE
+    p_WT[:] = X[:3, 3]
+    R_WT[:, :] = X[:3, :3]
+    J[:, :] = J_
+    H[:, :, :] = H_
+    values[:] = values_
+    grads[:, :] = grads_
+    return WELL_CONDITIONED if ok else ILL_CONDITIONED
+
+
 @njit(cache=True)
 def joint_limit_bounds(lower, upper, vmax, q, dt, lb, ub):
     """Writes into ``lb``, ``ub`` the bounds on qdot [rad/s] that keep ``q + dt qdot``
@@ -403,6 +426,48 @@ def qp_report(A, x, lower, upper, tolerance, equality, row_group, slack_start, s
             out[at[k + g]] += 1.0
 
 
+# fmt: off
+@njit(cache=True)
+def qp_command(A, x, lower, upper, tolerance, equality, row_group, slack_start, slack_size,
+               out, at, qdot_lower, qdot_upper, qdot):
+    # fmt: on
+    """The command of a QP solution ``x``: False when an entry of ``x`` is not finite
+    (nothing written); else True, ``qdot`` (n,) = the first n entries of x clamped to
+    ``[qdot_lower, qdot_upper]``, and :func:`qp_report` written into ``out``."""
+    for c in range(x.shape[0]):
+        if not math.isfinite(x[c]):
+            return False
+    for i in range(qdot.shape[0]):
+        qdot[i] = min(max(x[i], qdot_lower[i]), qdot_upper[i])
+    qp_report(A, x, lower, upper, tolerance, equality, row_group, slack_start, slack_size, out, at)
+    return True
+
+
+# ------------------------------------------------------------- the contact frame
+@njit(cache=True)
+def contact_reference(R_WP, p_WP, w_WP, v_WP, x, y, vx, vy, tx, ty, turning, out):
+    """``[p_WC, v_WC, x_C, y_C, z_C]`` into ``out`` (15,) for the point ``(x, y)`` [m]
+    of the plate moving at ``(vx, vy)`` [m/s] with unit tangent ``(tx, ty)``, all in P,
+    on the plate at ``(R_WP, p_WP)`` moving with ``(w_WP, v_WP)``; ``turning``: add
+    ``w_WP x (R_WP p_PC)`` (see ``plate_motion.write_contact_reference``)."""
+    a0, a1, a2 = R_WP[0, 0], R_WP[0, 1], R_WP[0, 2]
+    b0, b1, b2 = R_WP[1, 0], R_WP[1, 1], R_WP[1, 2]
+    c0, c1, c2 = R_WP[2, 0], R_WP[2, 1], R_WP[2, 2]
+    r0, r1, r2 = a0 * x + a1 * y, b0 * x + b1 * y, c0 * x + c1 * y  # R_WP p_PC
+    out[0], out[1], out[2] = p_WP[0] + r0, p_WP[1] + r1, p_WP[2] + r2
+    u0 = v_WP[0] + a0 * vx + a1 * vy
+    u1 = v_WP[1] + b0 * vx + b1 * vy
+    u2 = v_WP[2] + c0 * vx + c1 * vy
+    if turning:
+        u0 += w_WP[1] * r2 - w_WP[2] * r1
+        u1 += w_WP[2] * r0 - w_WP[0] * r2
+        u2 += w_WP[0] * r1 - w_WP[1] * r0
+    out[3], out[4], out[5] = u0, u1, u2
+    out[6], out[7], out[8] = a0 * tx + a1 * ty, b0 * tx + b1 * ty, c0 * tx + c1 * ty
+    out[9], out[10], out[11] = -a0 * ty + a1 * tx, -b0 * ty + b1 * tx, -c0 * ty + c1 * tx
+    out[12], out[13], out[14] = a2, b2, c2
+
+
 # ------------------------------------------------------------------ the QP's rows
 @njit(cache=True)
 def barrier_row(gradient, value, gain, bound, A, lower, upper, r):
@@ -435,14 +500,15 @@ def weighted_sum(wa, a, wb, b, out):
 
 # fmt: off
 @njit(cache=True)
-def task_rows(g0, eta0, k0, b0, J, p_WT, p_WC, v_WC, k1, feedforward, g2, eta2, k2, b2,
+def task_rows(g0, eta0, k0, b0, J, p_WT, reference, k1, feedforward, g2, eta2, k2, b2,
               q_lower, q_upper, vmax, q, dt, A, lower, upper, wa, a, wb, b, c):
     """The controller's rows in one call, in its order (the singular-region row, the three
     tracking rows, the orientation row, the joint limits' bounds: their constant A is not
-    written), and, when ``c`` is not empty, the task measure's linear term into it."""
+    written), and, when ``c`` is not empty, the task measure's linear term into it.
+    ``reference``: the 15-vector ``[p_WC, v_WC, x_C, y_C, z_C]``."""
     # fmt: on
     barrier_row(g0, eta0, k0, b0, A, lower, upper, 0)
-    tracking_rows(J, p_WT, p_WC, v_WC, k1, feedforward, A, lower, upper, 1)
+    tracking_rows(J, p_WT, reference[0:3], reference[3:6], k1, feedforward, A, lower, upper, 1)
     barrier_row(g2, eta2, k2, b2, A, lower, upper, 4)
     n = q.shape[0]
     joint_limit_bounds(q_lower, q_upper, vmax, q, dt, lower[5 : 5 + n], upper[5 : 5 + n])

@@ -62,14 +62,15 @@ def measure_vector(
     """The MEASURE_NAMES vector of ``state``, eta3 with ``weights``."""
     tm = state.measures
     cos_phi = tm.cos_phi
-    p = state.kinematics.p_WT
-    d = p - state.reference.p_WC  # eta1 [m]
-    x, y, z = p.tolist()
+    # Scalar arithmetic on Python floats, one conversion at the end (this runs every
+    # tick; numpy calls on 3-vectors cost more than the arithmetic).
+    x, y, z = state.kinematics.p_WT.tolist()
+    cx, cy, cz = state.reference.p_WC.tolist()
+    dx, dy, dz = x - cx, y - cy, z - cz  # eta1 [m]
     eta3 = tm.eta3(weights.w_alpha, weights.w_beta_at(cos_phi), formulation)
-    # Python floats in one tuple: one conversion (this runs every tick).
     return np.array(
-        (tm.eta0, math.sqrt(d @ d), tm.eta2, tm.alpha_x, tm.beta_z, tm.gamma_x, tm.gamma_z,
-         cos_phi, 1.0 - cos_phi, eta3, x, y, z)
+        (tm.eta0, math.sqrt(dx * dx + dy * dy + dz * dz), tm.eta2, tm.alpha_x, tm.beta_z,
+         tm.gamma_x, tm.gamma_z, cos_phi, 1.0 - cos_phi, eta3, x, y, z)
     )  # fmt: skip
 
 

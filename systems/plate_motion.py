@@ -35,6 +35,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.framework import Context, LeafSystem, ValueProducer
 
+from redres.systems import _fast_kernels
 from redres.systems.checks import check_finite, check_vector
 
 __all__ = [
@@ -255,25 +256,11 @@ def write_contact_reference(
     P, on the plate at ``(R_WP, p_WP)`` moving with ``(w_WP, v_WP)`` (``ZERO_3``: not).
 
     ``p_WC = p_WP + R_WP p_PC``; ``v_WC = v_WP + w_WP x (R_WP p_PC) + R_WP v_PC``;
-    x_C = R_WP (tx, ty, 0), y_C = R_WP (-ty, tx, 0) (z x x), z_C = R_WP (0, 0, 1). Scalar
-    arithmetic: this runs every tick."""
+    x_C = R_WP (tx, ty, 0), y_C = R_WP (-ty, tx, 0) (z x x), z_C = R_WP (0, 0, 1). One
+    compiled call (``_fast_kernels.contact_reference``): this runs every tick."""
     x, y = p_PC
     vx, vy = v_PC
     tx, ty = t_PC
-    R = R_WP.tolist()
-    p, v = p_WP.tolist(), v_WP.tolist()
-    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = R
-    rp = [a0 * x + a1 * y, b0 * x + b1 * y, c0 * x + c1 * y]  # R_WP p_PC
-    values = [
-        p[0] + rp[0], p[1] + rp[1], p[2] + rp[2],
-        v[0] + a0 * vx + a1 * vy, v[1] + b0 * vx + b1 * vy, v[2] + c0 * vx + c1 * vy,
-        a0 * tx + a1 * ty, b0 * tx + b1 * ty, c0 * tx + c1 * ty,
-        -a0 * ty + a1 * tx, -b0 * ty + b1 * tx, -c0 * ty + c1 * tx,
-        a2, b2, c2,
-    ]  # fmt: skip
-    if w_WP is not ZERO_3:  # the plate turns: + w_WP x (R_WP p_PC)
-        w = w_WP.tolist()
-        values[3] += w[1] * rp[2] - w[2] * rp[1]
-        values[4] += w[2] * rp[0] - w[0] * rp[2]
-        values[5] += w[0] * rp[1] - w[1] * rp[0]
-    out[:] = values  # one write (this runs every tick)
+    _fast_kernels.contact_reference(
+        R_WP, p_WP, w_WP, v_WP, x, y, vx, vy, tx, ty, w_WP is not ZERO_3, out
+    )

@@ -380,15 +380,15 @@ class TaskQp:
         program.update(state, self._dt)
         if clear and guess is not None:
             guess = guess[: program.num_vars]
-        solution = program.solve(guess)
-        if not solution.success:
+        solved = program.solve_command(
+            guess, (lower, upper), self._active_tolerance, status, report_index
+        )
+        if solved is None:
             return self._fallback(status)
-        x = solution.x  # a new array of Drake's (the next tick's guess)
         # OSQP meets bounds to its tolerance; the command meets them exactly.
-        qdot = np.minimum(np.maximum(x[: self._n], lower), upper)
+        qdot, x, iterations = solved  # x: a new array of Drake's (the next tick's guess)
         status[self._success] = 1.0
-        status[self._iterations] = solution.iterations
-        program.report(x, self._active_tolerance, status, report_index)
+        status[self._iterations] = iterations
         if clear:  # the next guess has the full program's size: no collision slack
             x = np.concatenate((x, self._no_collision_slacks))
         return qdot, status, x

@@ -268,7 +268,7 @@ class TaskRows:
     def write(self, state: TaskState, dt: float, A, lower, upper, c) -> None:
         """This tick's rows of the four pieces into the stack's ``A`` (its first rows),
         ``lower``, ``upper``; the cost's linear term into ``c`` (qdot's part of it)."""
-        m, kin, ref = state.measures, state.kinematics, state.reference
+        m, kin = state.measures, state.kinematics
         singularity, tracking, orientation, limits = self.pieces
         if self.cost is None:
             wa, a, wb, b, c = 0.0, self._none, 0.0, self._none, self._none
@@ -276,9 +276,9 @@ class TaskRows:
             wa, a, wb, b = self.cost.terms(state)
         _fast_kernels.task_rows(
             m.eta0_gradient, m.eta0, singularity.gain, singularity.bound,
-            kin.J, kin.p_WT, ref.p_WC, ref.v_WC, tracking.gain, tracking.feedforward,
+            kin.J, kin.p_WT, state.reference._v, tracking.gain, tracking.feedforward,
             m.eta2_gradient, m.eta2, orientation.gain, orientation.bound,
-            limits._lower, limits._upper, limits._vmax, state.q, dt,
+            limits._lower, limits._upper, limits._vmax, kin.q, dt,
             A, lower, upper, wa, a, wb, b, c,
         )  # fmt: skip
 
@@ -298,9 +298,10 @@ class StackedQp:
     ``diag(2 Q, 2 w ...)`` and this tick's linear term on qdot.
 
     ``update(state, dt)`` fills and writes the coefficients in place; ``solve(guess)``
-    runs OSQP through Drake with the options held here, from ``guess`` (Drake 1.51's
+    runs OSQP through Drake with the options set on the program, from ``guess`` (Drake 1.51's
     OsqpSolver warm-starts from the initial guess: measured in ``redres bench``);
-    ``report(x)`` gives every piece's status entries in one pass.
+    ``solve_command(...)`` solves, clamps the command and gives every piece's status
+    entries (``report_names``) in one compiled pass.
 
     The program holds no value that outlives a tick: the rows, the cost and the result
     are scratch, written in full before every solve. The guess -- the previous tick's
@@ -382,11 +383,14 @@ class StackedQp:
         self._constraint_evaluator = self._constraint.evaluator()
         self._solver = OsqpSolver() if solver is None else solver
         self._options = SolverOptions() if solver_options is None else solver_options
+        # On the program, not passed to each Solve: Drake reads them there just the same
+        # (the same solutions to the bit), without a copy of the options per solve.
+        prog.SetSolverOptions(self._options)
         self._result = MathematicalProgramResult()
         self._zero = np.zeros(nx)
 
     def _lay_out_report(self) -> None:
-        """What report() reads: each reported slack's columns (hard rows: none, reported
+        """What the report reads: each reported slack's columns (hard rows: none, reported
         as 0) and, for each row, the reporting piece it belongs to (-1: none)."""
         slack_reports = [
             (p.slack_status, cols)
@@ -454,22 +458,52 @@ class StackedQp:
                     c += cost.linear_term(state)
             self._cost.UpdateCoefficients(self._b, 0.0)
 
+    def _run(self, guess: np.ndarray | None):
+        """OSQP from ``guess`` (None: zero): its x (a new array) on success, else None
+        (a solver that throws or fails)."""
+        result = self._result
+        try:
+            self._solver.Solve(self.prog, self._zero if guess is None else guess, None, result)
+        except Exception:
+            return None
+        return result.get_x_val() if result.is_success() else None
+
+    def _iterations(self) -> int:
+        return int(self._result.get_solver_details().iter)
+
     def solve(self, guess: np.ndarray | None = None) -> QpSolution:
         """Solves from ``guess`` (``num_vars``; None: from zero); a solver that throws,
         fails or returns a non-finite solution is a failed solve."""
-        result = self._result
-        try:
-            self._solver.Solve(
-                self.prog, self._zero if guess is None else guess, self._options, result
-            )
-        except Exception:
+        x = self._run(guess)
+        if x is None or not math.isfinite(x @ x):
             return QpSolution(False, None, 0)
-        if not result.is_success():
-            return QpSolution(False, None, 0)
-        x = result.get_x_val()
-        if not math.isfinite(x @ x):
-            return QpSolution(False, None, 0)
-        return QpSolution(True, x, int(result.get_solver_details().iter))
+        return QpSolution(True, x, self._iterations())
+
+    def solve_command(
+        self,
+        guess: np.ndarray | None,
+        bounds: tuple[np.ndarray, np.ndarray],
+        tolerance: float,
+        out: np.ndarray,
+        at: np.ndarray,
+    ):
+        """:meth:`solve`, then the command and the report in one compiled pass:
+        ``(qdot, x, iterations)`` -- qdot the first n entries of x clamped to ``bounds``
+        (lower, upper); the report written into ``out[at]``, entry j (named by
+        ``report_names[j]``) to ``out[at[j]]``: each reported piece's slack (its value, or
+        its norm for several rows), then how many of its inequality rows are at a bound
+        (within ``tolerance``, relative to max(1, |bound|)) -- or None for a failed solve
+        (a solver that throws or fails, or an x not finite)."""
+        x = self._run(guess)
+        if x is None:
+            return None
+        qdot = np.empty(self._n)
+        if not _fast_kernels.qp_command(
+            self._A, x, self._lower, self._upper, tolerance, self._equality, self._row_group,
+            self._slack_start, self._slack_size, out, at, bounds[0], bounds[1], qdot,
+        ):  # fmt: skip
+            return None
+        return qdot, x, self._iterations()
 
     def qdot_bounds(self, piece: RowPiece) -> tuple[np.ndarray, np.ndarray]:
         """This tick's (lower, upper) of ``piece`` (e.g. the joint limits)."""
@@ -479,15 +513,5 @@ class StackedQp:
 
     @property
     def report_names(self) -> list[str]:
-        """The names of :meth:`report`'s entries, in order."""
+        """The names of the report's entries (:meth:`solve_command`), in order."""
         return list(self._report_names)
-
-    def report(self, x: np.ndarray, tolerance: float, out: np.ndarray, at: np.ndarray) -> None:
-        """Each piece's status entries at the solution ``x``, entry j (named by
-        ``report_names[j]``) written to ``out[at[j]]``: its slack (value, or norm for
-        several rows), then how many of its inequality rows are at a bound (within
-        ``tolerance``, relative to max(1, |bound|)), in one compiled pass over the rows."""
-        _fast_kernels.qp_report(
-            self._A, x, self._lower, self._upper, tolerance, self._equality, self._row_group,
-            self._slack_start, self._slack_size, out, at,
-        )  # fmt: skip

@@ -167,18 +167,24 @@ def evaluate_task_state(
     if q.shape != (n,):
         raise ValueError(f"q must have shape ({n},), got {q.shape}")
     if point is None:
-        finite, X, J, H, ok, values, grads = _fast_kernels.task_state(
-            chain.fixed, chain.axes, chain.precedes, q, reference._v
-        )
+        e = np.empty
+        p_WT, R_WT, J, H, values, grads = e(3), e((3, 3)), e((6, n)), e((n, 6, n)), e(7), e((6, n))
+        code = _fast_kernels.task_state_into(
+            chain.fixed, chain.axes, chain.precedes, q, reference._v,
+            p_WT, R_WT, J, H, values, grads,
+        )  # fmt: skip
+        if code == _fast_kernels.NOT_FINITE:
+            return _invalid(n, q, reference)
+        ok = code == _fast_kernels.WELL_CONDITIONED
         J_M, H_M = J, H
     else:
         finite, X, J, H, ok, values, grads, J_M, H_M = task_state_at(
             chain.fixed, chain.axes, chain.precedes, q, reference._v, point.joints, point.X_FM
         )
-    if not finite:
-        return _invalid(n, q, reference)
-    R_WT = X[:3, :3]
-    kin = ArmKinematicsResult(q.copy(), X[:3, 3], R_WT, J, H)
+        if not finite:
+            return _invalid(n, q, reference)
+        p_WT, R_WT = X[:3, 3], X[:3, :3]
+    kin = ArmKinematicsResult(q.copy(), p_WT, R_WT, J, H)
     measures = choose_task_measures(
         ok, values, grads, J_M, H_M, reference.x_C, reference.z_C, R_WT[:, 2]
     )

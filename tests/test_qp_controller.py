@@ -7,7 +7,7 @@ import controller_checks as checks
 import numpy as np
 import pytest
 from controller_checks import TIGHT, climb, qp_params, series, task_state
-from pydrake.solvers import MathematicalProgramResult, SolutionResult
+from pydrake.solvers import MathematicalProgramResult, OsqpSolver, SolutionResult
 
 from redres.systems import measures as m
 from redres.systems.kinematics import ArmKinematics
@@ -145,6 +145,30 @@ def test_injected_solver_failure_falls_back_to_zero_velocity(kin, raise_error):
     assert status[status_index("solver_success")] == 0
     assert status[status_index("fallback_count")] == 4
     assert np.all(np.isfinite(status))
+
+
+class _NonFiniteSolver:
+    """OSQP, then its solution's second entry made NaN (the result still a success)."""
+
+    def __init__(self):
+        self._osqp = OsqpSolver()
+
+    def Solve(self, prog, initial_guess, options, result: MathematicalProgramResult):
+        self._osqp.Solve(prog, initial_guess, options, result)
+        x = result.get_x_val()
+        x[1] = np.nan
+        result.set_x_val(x)
+
+
+def test_a_solution_that_is_not_finite_falls_back_to_zero_velocity(kin):
+    qp = TaskQp(kin, qp_params(), solver=_NonFiniteSolver())
+    r = kin.evaluate(Q0)
+    qdot, status = qp.solve(task_state(kin, Q0, r.p_WT + 0.01))
+    np.testing.assert_array_equal(qdot, np.zeros(7))
+    assert status[status_index("fallback")] == 1
+    assert status[status_index("solver_success")] == 0
+    assert np.all(np.isfinite(status))
+    assert qp.program.solve().success is False  # solve() refuses it the same way
 
 
 def test_real_osqp_failure_with_one_iteration_falls_back(kin):

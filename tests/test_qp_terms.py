@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from redres.systems import _fast_kernels
 from redres.systems.kinematics import ArmKinematicsResult
 from redres.systems.measures import TaskMeasures, TaskMeasureWeights
 from redres.systems.qp_terms import (
@@ -168,3 +169,35 @@ def test_task_rows_must_be_the_stacks_first_pieces():
     pieces = _task_pieces(False)
     with pytest.raises(ValueError, match="block"):
         StackedQp(3, list(reversed(pieces)), 10.0, block=TaskRows(*pieces))
+
+
+def test_the_command_and_report_of_a_solution_by_hand():
+    """``qp_command`` on a 2-joint stack worked out by hand: row 0 slacked (its slack the
+    third variable, reported by value), rows 1-2 one reporting group; x0 = 0.2 clamped to
+    its upper bound 0.1, x1 = 0.5 inside; row 1 (x1 = 0.5) at its upper bound 0.5,
+    row 2 (x0 + x1 = 0.7) inside [-1, 2]: one active row."""
+    A = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
+    lower, upper = np.array([0.0, -0.5, -1.0]), np.array([np.inf, 0.5, 2.0])
+    equality = np.zeros(3, dtype=np.bool_)
+    row_group = np.array([-1, 0, 0], dtype=np.int64)
+    slack_start, slack_size = np.array([2], dtype=np.int64), np.array([1], dtype=np.int64)
+    at = np.array([4, 1], dtype=np.int64)  # entry 0 (the slack) to out[4], entry 1 to out[1]
+    qdot_lower, qdot_upper = np.array([-0.1, -1.0]), np.array([0.1, 1.0])
+
+    def command(x):
+        out, qdot = np.full(6, -7.0), np.full(2, -7.0)
+        ok = _fast_kernels.qp_command(
+            A, x, lower, upper, 1e-9, equality, row_group, slack_start, slack_size, out, at,
+            qdot_lower, qdot_upper, qdot,
+        )  # fmt: skip
+        return ok, qdot, out
+
+    ok, qdot, out = command(np.array([0.2, 0.5, 0.3]))
+    assert ok
+    np.testing.assert_array_equal(qdot, [0.1, 0.5])
+    np.testing.assert_array_equal(out, [-7.0, 1.0, -7.0, -7.0, 0.3, -7.0])
+    # an x with a non-finite entry: refused, nothing written
+    ok, qdot, out = command(np.array([0.2, np.nan, 0.3]))
+    assert not ok
+    np.testing.assert_array_equal(qdot, -7.0)
+    np.testing.assert_array_equal(out, -7.0)
