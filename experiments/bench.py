@@ -659,7 +659,8 @@ def _provenance_lines(data: dict) -> list[str]:
     v = p["versions"]
     return [
         f"Measured {p['date']} at commit {p['commit'][:10]}{' (dirty)' if p['dirty'] else ''} "
-        f"on {p['machine']['cpu_count']} cores ({p['machine']['processor']}), Python "
+        f"on {p['machine']['cpu_count']} cores "
+        f"({p['machine'].get('cpu_model') or p['machine']['processor']}), Python "
         f"{v['python']}, Drake {v['drake']}, numpy {v['numpy']}, numba {v['numba']}; "
         f"{data['configurations']} PR2 configurations x {data['rounds']} interleaved rounds"
         + (" (--quick)" if data["quick"] else "")
@@ -864,24 +865,30 @@ def benchmarks_markdown(data: dict) -> str:
         "(a new workspace: scaling, factorisation); DiffIK does the same work in C++ without "
         "the Python calls between the pieces.",
         "",
-        "What stands between the simulation tick and 1.6x (measured by hand on 2026-12-15 "
-        "while the tick's glue was trimmed, 084bfd4 to 52822c7, the machine otherwise idle; "
-        "not rerun by this command): "
-        "(1) the same diagram with every piece's arithmetic replaced by a constant result -- "
-        "the four Python systems still called, the six loggers, Drake's simulator -- ticks "
-        "in 25.7 us, 0.41x DiffIK; (2) in the loop the pieces cost more than alone: the QP's "
-        "`TaskQp.step` 54 us against 48 us alone on the same ticks, the task state 16.3 us "
-        "against 12.2 us (timers around each call, same process); (3) without any logger "
-        "(the measures vector then never computed) the tick was 99.4 us, 1.62x. Since "
-        "444e3bd the four task pieces' rows and the cost are written in one compiled call "
-        "(`TaskRows`; skipping those writes altogether had shown what they cost in the "
-        "loop: 14 to 24 us a tick): the same diagram, old and new code alternated three "
-        "times in fresh processes on the idle machine, 104.1 / 110.8 / 107.2 us (1.79x / "
-        "1.91x / 1.79x) before, 98.9 / 94.0 / 96.5 us (1.71x / 1.64x / 1.68x) after. What "
-        "is left is the rest of the crossings between C++ and Python per tick (the four "
-        "Python systems' callbacks, the solve's result read back, the status); fewer of them "
-        "means one Python system for the evaluator and the controller, which changes the "
-        "diagram's structure the guide keeps.",
+        "What stands between the simulation tick and 1.6x (measured by hand on 2026-12-18 "
+        "on an AMD EPYC, Zen 1, 2 cores, the machine otherwise idle; not rerun by this "
+        "command). The ratio depends on the CPU: the code of a5435b1, 1.64x to 1.78x DiffIK "
+        "on the machine of 2026-12-15, was 2.05x to 2.15x on this one (DiffIK, compiled, "
+        "2.3x slower here; our Python pieces 2.9x). At 7e7b5e2 the tick crosses between "
+        "C++ and Python less and runs less Python (OSQP's options set on the program once; "
+        "the solution's finiteness check, the clamp and the report in one compiled pass; "
+        "the task state's kernel writing into arrays made by the caller; the contact frame "
+        "in one compiled call; the measures vector in scalar arithmetic), the commands equal "
+        "to the bit: old and new code alternated three times in fresh processes, simulation "
+        "tick 313.7 / 343.3 / 341.9 us (2.05x / 2.15x / 2.15x) before, 281.3 / 279.7 / "
+        "293.3 us (1.80x / 1.75x / 1.83x) after; controller tick 1.13x to 1.16x before, "
+        "0.95x after. What is left, measured the same way: (1) the diagram with every "
+        "piece's arithmetic replaced by a constant result -- the four Python systems still "
+        "called, the six loggers, Drake's simulator -- ticks in 66 us, 0.51x DiffIK (49 us, "
+        "0.38x, without the loggers); (2) Drake's path to OSQP alone -- the constraint's and "
+        "the cost's `UpdateCoefficients`, `OsqpSolver.Solve`, the result read back -- takes "
+        "about 50 us, 0.38x: the two together are 0.88x before any arithmetic of ours; "
+        "(3) the pieces alone add 118 us (task state 23, measures vector 6, QP 85, reference "
+        "4) and cost about 60 us more in the loop than alone (each call after a solve or a "
+        "callback runs colder). 1.6x needs about 40 us less a tick here: that is the "
+        "per-tick work of Drake's program parsing and OSQP's setup, which a QP solved "
+        "through `MathematicalProgram` pays on every call, and of the Python systems the "
+        "guide's diagram keeps apart.",
         "",
         "## Results",
         "",

@@ -49,6 +49,19 @@ def _memory_gb() -> float | None:
     return round(pages * size / 1e9, 1)
 
 
+def _cpu_model() -> str | None:
+    """The CPU's model name (Linux: /proc/cpuinfo), e.g. "AMD EPYC": ratios of Python
+    code to compiled code differ between CPU models, so a benchmark names it."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
 def provenance() -> dict:
     """``{"commit", "dirty", "date", "versions", "machine"}`` of this process, as read at
     its start (a copy)."""
@@ -68,6 +81,7 @@ def _read() -> dict:
         "machine": {
             "cpu_count": os.cpu_count(),
             "processor": platform.processor() or platform.machine(),
+            "cpu_model": _cpu_model(),
             "memory_gb": _memory_gb(),
             "platform": platform.platform(),
         },
