@@ -384,18 +384,18 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
 # ------------------------------------------------------------------- long runs
 def test_memory_stays_flat_over_a_long_run(tmp_path):
     """A run far longer than its recording: the resident memory of the process, sampled
-    at 220 s and at 620 s of simulated time (read off its progress lines, so that the
-    window is the same on a slow machine and a fast one: 80 000 log samples, 11.6 MB of
-    logs at the control rate), grows by less than 8 MB. What is held grows with
+    at 220 s and at 420 s of simulated time (read off its progress lines, so that the
+    window is the same on a slow machine and a fast one: 40 000 log samples, 5.8 MB of
+    logs at the control rate), grows by less than 4 MB. What is held grows with
     nothing: the logs go to disk chunk by chunk, the summary is incremental, the plots'
     copy is decimated to at most 20 000 samples (9.4 MB: full at 100 s, halved, full
-    again at 200 s, and so on), the recording stops at recording.max_duration (here
-    30 s), and the tool path drawn in it keeps 8 points per simulated second. Before
-    200 s the process grows by design (measured on a 2-core AMD EPYC: 290 MB at 60 s,
-    303 MB at 120 s, 310 MB at 220 s, the same at 320, 420 and 520 s). Sampled by wall
-    time instead (4 s and 14 s after the first progress line), the window fell before
-    200 s on that machine, 3 times slower than the one the test was written on, and saw
-    11.2 MB."""
+    again at 200 s, and so on, in the same array), the recording stops at
+    recording.max_duration (here 30 s), and the tool path drawn in it keeps 8 points per
+    simulated second. Before 200 s the process grows by design (measured on a 2-core
+    AMD EPYC: 290 MB at 60 s, 303 MB at 120 s, 310 MB at 220 s, the same at 320, 420 and
+    520 s). Sampled by wall time instead (4 s and 14 s after the first progress line),
+    the window fell before 200 s on that machine, 3 times slower than the one the test
+    was written on, and saw 11.2 MB."""
     config = tmp_path / "long.yaml"
     config.write_text("recording: {max_duration: 30}\n")
     out = tmp_path / "long"
@@ -407,14 +407,14 @@ def test_memory_stays_flat_over_a_long_run(tmp_path):
         p = psutil.Process(proc.pid)
         _wait_for_simulated_time(proc, 220.0)
         first = p.memory_info().rss
-        _wait_for_simulated_time(proc, 620.0)
+        _wait_for_simulated_time(proc, 420.0)
         second = p.memory_info().rss
     finally:
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=120)
     assert proc.returncode == 130
     growth_mb = (second - first) / 1e6
-    assert growth_mb < 8.0, (first / 1e6, second / 1e6)
+    assert growth_mb < 4.0, (first / 1e6, second / 1e6)
     s = json.loads((out / "summary.json").read_text())
     assert any("recording covers the first 30 s" in w for w in s["warnings"])
 
