@@ -313,6 +313,7 @@ def test_bad_collision_parameters(fields, message):
 
 
 # ------------------------------------------------------------ the closed loop
+@pytest.mark.slow
 def test_closed_loop_the_ball_reaches_the_elbow_unless_the_rows_keep_it_away():
     """models/obstacle_demo.yaml for 3 s (the ball's lowest point at 1.05 s): rows off,
     the ball overlaps the elbow; rows on, the distance stays above the safety distance
@@ -475,6 +476,7 @@ def test_bad_collision_config_exits_2_with_one_line_and_writes_nothing(text, mes
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_dynamic_mode_the_obstacles_and_the_plate_are_virtual():
     """A discrete plant takes contact from SceneGraph and cannot take it with geometry it
     does not own: with the rows off the ball goes through the elbow (and the gripper
@@ -550,6 +552,7 @@ def test_a_collision_mesh_becomes_its_convex_hull(tmp_path):
     assert list((tmp_path / "cache").glob("hull-*/hull.obj"))
 
 
+@pytest.mark.slow
 def test_two_contexts_with_obstacles_advanced_in_alternation_are_each_as_if_alone():
     """Nothing of the collision systems lives outside the Context (the evaluator's plant
     context is its own abstract state): two contexts of the demo's diagram, one with the

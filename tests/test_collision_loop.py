@@ -39,6 +39,7 @@ def _folding_config(enabled: bool) -> Config:
     return config
 
 
+@pytest.mark.slow
 def test_closed_loop_the_self_rows_keep_the_folding_forearm_off_the_upper_arm():
     """Rows off, the fold brings the forearm within 10 mm of the upper arm (below the
     15 mm safety distance); rows on, the pair stays above the safety distance (to 1 mm)
@@ -65,6 +66,7 @@ def _commands(config: Config):
     return run.logs.signals["commanded_velocity"], run
 
 
+@pytest.mark.slow
 def test_obstacles_never_near_command_what_no_obstacle_commands_bit_for_bit():
     """With no pair within the influence distance the QP is solved without its collision
     block (TaskQp's clear program, from the head of the one guess): a ball at rest 3 m
@@ -177,6 +179,7 @@ def test_the_recording_shows_the_witness_segments_of_the_pairs_near():
     assert len(counts) >= 2  # (the demo: 2 and 3 pairs near in these frames)
 
 
+@pytest.mark.slow
 def test_diffik_system_with_drakes_collision_constraint_keeps_the_demo_ball_away():
     """``controller.method: diffik_system`` on the demo (3 s): the rows on give Drake's
     system a CollisionConstraint on the same shapes (the ball on joints of its own in
@@ -210,6 +213,7 @@ def test_diffik_system_with_drakes_collision_constraint_keeps_the_demo_ball_away
     assert heavy.eta0.min > config.controller.b0 and heavy.eta2.min > config.controller.b2
 
 
+@pytest.mark.slow
 def test_pink_with_its_self_collision_barrier_keeps_the_demo_ball_away():
     """``controller.method: pink`` on the demo (3 s): the rows on give pink a
     SelfCollisionBarrier on the arm-ball pairs (Pinocchio's collision model of the same

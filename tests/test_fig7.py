@@ -369,6 +369,7 @@ def test_the_committed_full_run_costs_its_time_by_construction():
     assert reproduce_cost.JOB_S == pytest.approx(1.336, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_full_is_sized_to_about_two_hours(tmp_path, monkeypatch):
     e = reproduce_cost.estimate(_plan(reproduce.FULL, tmp_path, monkeypatch))
     assert 1.0 * 3600 < e["wall_s"] < 2.1 * 3600

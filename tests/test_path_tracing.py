@@ -54,6 +54,7 @@ def test_the_builder_picks_the_path_reference_and_draws_the_path():
     np.testing.assert_allclose(p_PC[2], 0.0, atol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("element", ["star", "circle"])
 def test_closed_loop_traces_the_path_with_feedforward_within_1_mm(element):
     run = simulate(_config(element, True))
@@ -73,6 +74,7 @@ def test_closed_loop_traces_the_path_with_feedforward_within_1_mm(element):
     assert lag.rms > 1e-3
 
 
+@pytest.mark.slow
 def test_trace_of_the_shipped_example_writes_the_reference(tmp_path):
     out = tmp_path / "run"
     config = resolve_path_file("star.yaml")
@@ -114,6 +116,7 @@ def test_bad_path_exits_2_with_one_line_and_writes_nothing(tmp_path, section, me
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_path_on_a_moving_plate_is_tracked_with_feedforward():
     c = _config("star", True)
     c.plate.motion.xyz = [0.02, 0.0, 0.01]  # [m]

@@ -126,6 +126,7 @@ def test_the_rows_are_the_starts_figures_and_the_bench_figures():
     assert alone[1]["tracking_rms_mean_mm"] == 0.2
 
 
+@pytest.mark.slow
 def test_the_generator_writes_the_table_and_the_readme_section(tmp_path):
     starts = tmp_path / "starts_pr2.json"
     starts.write_text(json.dumps(_starts()))
