@@ -157,7 +157,7 @@ def evaluate_task_state(
     chain: KinematicChain, q: np.ndarray, reference: ContactReference, point=None
 ) -> TaskState:
     """The tick's kinematics and every measure with its gradient at joint positions q
-    [rad], in one compiled call (``_fast_kernels.task_state``), the measures through the
+    [rad], in one compiled call (``_fast_kernels.task_state_into``), the measures through the
     one dispatcher between that fast path and the SVD reference
     (``measures.choose_task_measures``). ``point``: None, the measures at the tool tip;
     a ``measure_point.MeasurePoint``, at that frame's origin (the kinematics stay the
