@@ -858,7 +858,7 @@ def benchmarks_markdown(data: dict) -> str:
         lines += collision_target_rows(data["collision"])
     lines += [
         "",
-        'What stands between the tick and 1.0x: the table "where the time goes" below. The '
+        'Where the controller tick\'s time goes: the table "where the time goes" below. The '
         "QP piece is pybind calls into Drake (the pieces' rows written into the stacked "
         "constraint, its and the cost's `UpdateCoefficients`, `OsqpSolver.Solve`, reading "
         "the result) and OSQP itself, which Drake's `OsqpSolver` sets up anew on every call "
