@@ -426,6 +426,16 @@ def qp_report(A, x, lower, upper, tolerance, equality, row_group, slack_start, s
             out[at[k + g]] += 1.0
 
 
+@njit(cache=True)
+def all_finite(x: np.ndarray) -> bool:
+    """Whether every entry of the vector ``x`` is finite (the rule a QP solution must meet
+    to be used: ``qp_command``, ``StackedQp.solve``)."""
+    for c in range(x.shape[0]):
+        if not math.isfinite(x[c]):
+            return False
+    return True
+
+
 # fmt: off
 @njit(cache=True)
 def qp_command(A, x, lower, upper, tolerance, equality, row_group, slack_start, slack_size,
@@ -434,9 +444,8 @@ def qp_command(A, x, lower, upper, tolerance, equality, row_group, slack_start, 
     """The command of a QP solution ``x``: False when an entry of ``x`` is not finite
     (nothing written); else True, ``qdot`` (n,) = the first n entries of x clamped to
     ``[qdot_lower, qdot_upper]``, and :func:`qp_report` written into ``out``."""
-    for c in range(x.shape[0]):
-        if not math.isfinite(x[c]):
-            return False
+    if not all_finite(x):
+        return False
     for i in range(qdot.shape[0]):
         qdot[i] = min(max(x[i], qdot_lower[i]), qdot_upper[i])
     qp_report(A, x, lower, upper, tolerance, equality, row_group, slack_start, slack_size, out, at)

@@ -28,7 +28,6 @@ Drake's ``QuadraticCost`` means ``0.5 x^T H x + b^T x``: hence the factors 2 bel
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -475,7 +474,7 @@ class StackedQp:
         """Solves from ``guess`` (``num_vars``; None: from zero); a solver that throws,
         fails or returns a non-finite solution is a failed solve."""
         x = self._run(guess)
-        if x is None or not math.isfinite(x @ x):
+        if x is None or not _fast_kernels.all_finite(x):
             return QpSolution(False, None, 0)
         return QpSolution(True, x, self._iterations())
 
