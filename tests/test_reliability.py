@@ -394,8 +394,8 @@ def test_memory_stays_flat_over_a_long_run(tmp_path):
     simulated second. Before 200 s the process grows by design (measured on a 2-core
     AMD EPYC: 290 MB at 60 s, 303 MB at 120 s, 310 MB at 220 s, the same at 320, 420 and
     520 s). Sampled by wall time instead (4 s and 14 s after the first progress line),
-    the window fell before 200 s on that machine, 3 times slower than the one the test
-    was written on, and saw 11.2 MB."""
+    the window fell before 200 s on that machine (DiffIK's call 2.3 times slower, our
+    Python pieces 2.9 times, than on the one the test was written on) and saw 11.2 MB."""
     config = tmp_path / "long.yaml"
     config.write_text("recording: {max_duration: 30}\n")
     out = tmp_path / "long"
