@@ -888,7 +888,15 @@ def benchmarks_markdown(data: dict) -> str:
         "callback runs colder). 1.6x needs about 40 us less a tick here: that is the "
         "per-tick work of Drake's program parsing and OSQP's setup, which a QP solved "
         "through `MathematicalProgram` pays on every call, and of the Python systems the "
-        "guide's diagram keeps apart.",
+        "guide's diagram keeps apart. Checked again on 2026-12-19 (the same CPU model, a "
+        "busier host: DiffIK 168 to 183 us): the two pieces of Python a tick could still "
+        "shed inside that diagram -- the measures vector (into compiled code) and OSQP's "
+        "iteration count (read through `get_solver_details`, 5.3 us a call) -- replaced "
+        "by constants take the simulation tick from 1.92x-1.94x to 1.78x-1.81x DiffIK "
+        "(19 to 27 us a tick), not to 1.6x; in a loop of an `Integrator` and two trivial "
+        "Python systems (2.6 us a tick without them), a discrete update's callback costs "
+        "5 us, its `set_value` 3.3 us, an input's `Eval` that calls a Python output 7 us: "
+        "the crossings a tick makes are pydrake's price, paid per call.",
         "",
         "## Results",
         "",
