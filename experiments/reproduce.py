@@ -1097,13 +1097,31 @@ def _judged_again(data: dict) -> str:
     judged = data.get("judged")
     if not judged or judged.get("commit") == data["provenance"].get("commit"):
         return ""
+    missing = _missing_later_runs(data)
     return (
         f" The verdicts were judged again from those runs (`redres reproduce --report-only`, "
         f"nothing rerun) at commit {judged['commit'][:10]}"
         f"{' (dirty tree)' if judged.get('dirty') else ''} on {judged['date']}: the rule "
-        "below is that commit's; the conditions added since (where J is taken, the "
-        "precise solver, Fig. 4's other readings) are not in these runs."
+        "below is that commit's"
+        + (f"; not in these runs: {', '.join(missing)}." if missing else ".")
     )
+
+
+def _missing_later_runs(data: dict) -> list[str]:
+    """What a reproduction of this code runs that the runs of ``data`` lack (an older
+    run judged again): where J is taken, the precise solver, Fig. 4's other readings."""
+    d = data["data"]
+    conditions = d["conditions"]
+    climbs = d["climbs"].get("base") or [{}]
+    readings = [_climb_key(*c) for c in CLIMBS]
+    missing = []
+    if not any(name.startswith("measure_point=") for name in conditions):
+        missing.append("the conditions of where J is taken (measure_point)")
+    if "solver=precise" not in conditions:
+        missing.append("the precise solver's condition (solver=precise)")
+    if any(key not in climbs[0] for key in readings):
+        missing.append("Fig. 4's other readings of the fixed step (the numeric climbs)")
+    return missing
 
 
 def _derive_bounds(config: Config, data: dict) -> None:

@@ -38,3 +38,33 @@ def test_the_committed_run_judged_by_the_new_rule(tmp_path):
     assert written[1]["effect"]["relative"]["ci95"] == list(
         claims[written[1]["key"]]["effect"]["relative"]["ci95"]
     )
+
+
+def test_a_run_judged_again_names_only_the_runs_it_lacks(tmp_path):
+    """The committed run has every condition this code runs: its report, judged again at
+    another commit, says none is missing; an older run's (no measure point, no precise
+    solver, no numeric readings) names the three."""
+    data = json.loads(COMMITTED.read_text())
+    data["provenance"]["commit"] = "0" * 40  # judged again at another commit
+    (tmp_path / "reproduce.json").write_text(json.dumps(data))
+    rebuild_report(Config(), tmp_path)
+    report = (tmp_path / "REPORT.md").read_text()
+    assert "judged again from those runs" in report
+    assert "not in these runs" not in report
+
+    old = tmp_path / "old"
+    old.mkdir()
+    d = data["data"]
+    for name in [n for n in d["conditions"] if n.startswith("measure_point=")] + ["solver=precise"]:
+        for part in ("conditions", "bounds", "runs", "climbs"):
+            d[part].pop(name, None)
+    for readings in d["climbs"]["base"]:
+        readings.pop("eta0_fixed_step", None)
+        readings.pop("eta0_coordinate", None)
+    (old / "reproduce.json").write_text(json.dumps(data))
+    rebuild_report(Config(), old)
+    report = (old / "REPORT.md").read_text()
+    sentence = report[report.index("not in these runs") :].split("\n")[0]
+    assert "measure_point" in sentence
+    assert "solver=precise" in sentence
+    assert "numeric climbs" in sentence
