@@ -19,7 +19,9 @@ from redres.systems.plate_motion import PLATE_FRAME
 __all__ = [
     "CURVE_COLOR",
     "TOOL_PATH_COLOR",
+    "SCENE_ROOTS",
     "AddVisualization",
+    "ClearScene",
     "DrawMovingCurve",
     "DrawToolPath",
     "FinishRecording",
@@ -30,6 +32,20 @@ __all__ = [
 #: The reference curve is drawn in blue, the tool's path in red.
 CURVE_COLOR = Rgba(0.1, 0.3, 0.9, 1.0)
 TOOL_PATH_COLOR = Rgba(0.9, 0.1, 0.1, 1.0)
+#: The Meshcat paths under which a run draws everything: the visualizer's (and the moving
+#: plate's curve), the task's curve and tool path, the witness segments
+#: (``diagrams.witness.WITNESS_PATH``).
+SCENE_ROOTS = ("/drake", "/task", "/collision")
+
+
+def ClearScene(meshcat: Meshcat) -> None:
+    """Deletes what an earlier run drew in ``meshcat`` (``SCENE_ROOTS``, the added
+    controls), so that a Meshcat can record one run after another: the next recording
+    holds the same commands as one made in a new Meshcat (only the objects' UUIDs
+    differ)."""
+    for path in SCENE_ROOTS:
+        meshcat.Delete(path)
+    meshcat.DeleteAddedControls()
 
 
 def AddVisualization(

@@ -336,12 +336,13 @@ class JobProgress:
             return
         self._last = now
         elapsed = now - self._start
-        eta = elapsed * (total - done) / done if done else float("nan")
+        # No estimate before the first run is done.
+        eta = f"{elapsed * (total - done) / done:6.1f} s" if done else "     - s"
         width = 30
         filled = int(round(width * done / total)) if total else width
         line = (
             f"{self._label} [{'#' * filled}{'-' * (width - filled)}] {done}/{total} runs  "
-            f"wall {elapsed:6.1f} s  eta {eta:6.1f} s"
+            f"wall {elapsed:6.1f} s  eta {eta}"
         )
         if self._tty:
             self._stream.write("\r" + line + ("\n" if done >= total else ""))

@@ -12,7 +12,9 @@ Files of ``--out DIR``:
 
 from __future__ import annotations
 
+import logging
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +24,7 @@ import numpy as np
 from redres.diagrams.arm import LoadedArm, load_arm
 from redres.diagrams.builders import column_names
 from redres.diagrams.config import Config, dump_config
+from redres.diagrams.drawing import ClearScene
 from redres.diagrams.logs import LogChunk, NpzLogWriter, RunLogs
 from redres.diagrams.obstacles import log_names as collision_log_names
 from redres.diagrams.run import TracingRun, simulate
@@ -38,6 +41,7 @@ __all__ = [
     "ProgressBar",
     "trace_output_bytes",
     "estimate_output_bytes",
+    "recording_meshcat",
     "run_trace",
 ]
 
@@ -51,6 +55,35 @@ RECORDING_BYTES_PER_BODY_FRAME = 250
 #: and MTL files made a 20.8 MB recording of 8 frames).
 RECORDING_PAGE_BYTES = 3e6
 RECORDING_BYTES_PER_MESH_BYTE = 1.5
+
+
+_RECORDER = threading.local()
+
+
+def recording_meshcat():
+    """The headless Meshcat (bound to the loopback interface) in which this thread
+    records its runs, cleared of the last run's scene (``drawing.ClearScene``): one per
+    thread, made at the first recorded run. Each Meshcat is a server with a port and a
+    thread of its own, and a diagram that holds one is never freed (a Python
+    ``LeafSystem`` keeps its diagram alive in pydrake: Drake issues 22515, 23161), so a
+    new Meshcat per run would leave a server -- its thread, its port, its scene -- per
+    recorded run behind on a Dask worker (measured: 4.1 MB and one thread a run of 5 s;
+    1.2 MB and none with this one)."""
+    meshcat = getattr(_RECORDER, "meshcat", None)
+    if meshcat is None:
+        from pydrake.geometry import Meshcat, MeshcatParams
+
+        # Not Drake's "Meshcat listening for connections at ...": nobody is meant to
+        # connect to a recording's server (``--live`` prints the URL of its own).
+        drake_log = logging.getLogger("drake")
+        level = drake_log.level
+        drake_log.setLevel(max(level, logging.WARNING))
+        try:
+            meshcat = _RECORDER.meshcat = Meshcat(MeshcatParams(host="localhost"))
+        finally:
+            drake_log.setLevel(level)
+    ClearScene(meshcat)
+    return meshcat
 
 
 class ProgressBar:
@@ -208,19 +241,18 @@ def run_trace(
     meshcat=None,
     live: bool = False,
 ) -> TracingRun:
-    """Simulates ``config`` (recorded in a headless Meshcat bound to the loopback
-    interface when ``record``, or in ``meshcat`` when given) and writes every output
-    into ``out``, which must exist. With ``live`` (and ``meshcat``), the run is shown in
-    ``meshcat`` as it goes (``simulate``). Raises OutputError when the outputs would not
-    fit on the disk (checked before the run) or cannot be written."""
+    """Simulates ``config`` (recorded in this thread's headless Meshcat,
+    :func:`recording_meshcat`, when ``record``, or in ``meshcat`` when given) and
+    writes every output into ``out``, which must exist. With ``live`` (and
+    ``meshcat``), the run is shown in ``meshcat`` as it goes (``simulate``). Raises
+    OutputError when the outputs would not fit on the disk (checked before the run) or
+    cannot be written."""
     scenario = resolve_scenario(config)
     config = scenario.config
     n = scenario.kin.num_joints
     check_free_space(out, _output_bytes(config, scenario.arm, record), "this run's outputs")
     if record and meshcat is None:
-        from pydrake.geometry import Meshcat, MeshcatParams
-
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
+        meshcat = recording_meshcat()
     columns = column_names(n, collision_log_names(config))
     try:
         writer = NpzLogWriter(out / "logs.npz", columns, dump_config(config))
