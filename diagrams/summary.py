@@ -262,6 +262,9 @@ class SummaryAccumulator:
         self._active = {"singularity": 0, "orientation": 0, "limits": 0}
         self._below = {"eta0": 0, "eta2": 0}
         self._off = 0
+        # Whether the last sample so far was counted below / off: a sample holds until
+        # the next one, and the run's last sample (its end time) until no later time.
+        self._last_counted = {"eta0": False, "eta2": False, "off": False}
         self._off_worst = 0.0
         self._non_finite = 0
         self._notes: list[str] = []
@@ -290,10 +293,16 @@ class SummaryAccumulator:
         for name, acc in self._after_min.items():
             acc.add(measures[after, _M[name]])
         ct = self._config.controller
-        self._below["eta0"] += int(np.count_nonzero(measures[finite, _M["eta0"]] < ct.b0))
-        self._below["eta2"] += int(np.count_nonzero(measures[finite, _M["eta2"]] < ct.b2))
+        below = {
+            "eta0": finite & (measures[:, _M["eta0"]] < ct.b0),
+            "eta2": finite & (measures[:, _M["eta2"]] < ct.b2),
+        }
+        for name, rows in below.items():
+            self._below[name] += int(np.count_nonzero(rows))
+            self._last_counted[name] = bool(rows[-1])
         off = after & (e > self.off_threshold)
         self._off += int(np.count_nonzero(off))
+        self._last_counted["off"] = bool(off[-1])
         if np.any(after):
             self._off_worst = max(self._off_worst, float(np.max(e[after])))
         if status.shape[0]:
@@ -311,7 +320,6 @@ class SummaryAccumulator:
     def finish(self, complete: bool, wall_time_s: float) -> RunSummary:
         c = self._config
         ct = c.controller
-        h = self._h
         ticks = self._ticks
         m = self._m
         s = self._s
@@ -331,13 +339,13 @@ class SummaryAccumulator:
             eta0=m["eta0"].stats(
                 BoundStats,
                 bound=ct.b0,
-                time_below_bound_s=self._below["eta0"] * h,
+                time_below_bound_s=self._held("eta0", self._below["eta0"]),
                 min_after_settle=self._after_min["eta0"].stats().min,
             ),
             eta2=m["eta2"].stats(
                 BoundStats,
                 bound=ct.b2,
-                time_below_bound_s=self._below["eta2"] * h,
+                time_below_bound_s=self._held("eta2", self._below["eta2"]),
                 min_after_settle=self._after_min["eta2"].stats().min,
             ),
             alpha_x=m["alpha_x"].stats(),
@@ -372,25 +380,31 @@ class SummaryAccumulator:
             reference=reference_info(c),
         )
 
+    def _held(self, name: str, count: int) -> float:
+        """[s] the time ``count`` samples hold, each until the next sample: the run's last
+        sample (``name``'s, when counted) holds for none."""
+        return (count - int(self._last_counted[name])) * self._h
+
     def _warnings(self) -> list[str]:
         """What the run violated, in words: time outside each bound, worst values,
         fallbacks, active limits."""
         out = list(self._notes)
         ct = self._config.controller
-        h = self._h
         for name, bound, what in (
             ("eta0", ct.b0, "the singular-region bound b0"),
             ("eta2", ct.b2, "the orientation bound b2"),
         ):
             if self._below[name]:
                 out.append(
-                    f"{name} was below {what} = {bound:.4g} for {self._below[name] * h:.3f} s "
+                    f"{name} was below {what} = {bound:.4g} for "
+                    f"{self._held(name, self._below[name]):.3f} s "
                     f"(worst {self._m[name].low:.4g})"
                 )
         if self._off:
             out.append(
                 f"after the settle time the tool was more than {1e3 * self.off_threshold:.3g} "
-                f"mm off the curve for {self._off * h:.3f} s (worst {1e3 * self._off_worst:.4g}"
+                f"mm off the curve for {self._held('off', self._off):.3f} s (worst "
+                f"{1e3 * self._off_worst:.4g}"
                 " mm)"
             )
         if self._fallbacks:
