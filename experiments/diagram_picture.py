@@ -78,7 +78,8 @@ def install_hint(dot_file: Path) -> str:
     return (
         "Graphviz's dot is not on PATH, so only the .dot text was written; to get the "
         "pictures, install Graphviz (Debian/Ubuntu: apt-get install graphviz; macOS: "
-        f"brew install graphviz) and rerun, or draw it: dot -Tsvg {dot_file} -o diagram.svg"
+        f"brew install graphviz) and rerun, or draw it: dot -Tsvg {dot_file} -o "
+        f"{dot_file.with_suffix('.svg')}"
     )
 
 

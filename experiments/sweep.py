@@ -153,7 +153,9 @@ def _set(data: dict, key: str, value) -> None:
     for i, part in enumerate(parts):
         names = _fields(schema)
         if part not in names:
-            raise ConfigError(f"unknown key '{'.'.join(parts[: i + 1])}' (in {key})")
+            raise ConfigError(
+                f"unknown key '{'.'.join(parts[: i + 1])}' (allowed here: {', '.join(names)})"
+            )
         if i == len(parts) - 1:
             node[part] = value
             return

@@ -103,6 +103,7 @@ def test_without_dot_the_command_says_how_to_install_it(tmp_path):
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["diagram.dot"]
     hint = [line for line in proc.stderr.splitlines() if "apt-get install graphviz" in line]
     assert len(hint) == 1 and str(out / "diagram.dot") in hint[0]
+    assert hint[0].endswith(f"-o {out / 'diagram.svg'}")  # beside the .dot, not in the cwd
 
 
 def test_a_bad_config_writes_nothing(tmp_path):

@@ -144,7 +144,7 @@ def test_ctrl_c_keeps_every_finished_run(tmp_path):
     "args, message",
     [
         (("--grid", "controller.w11=1"), "unknown key 'controller.w11'"),
-        (("--grid", "controler.w1=1"), "unknown key 'controler'"),
+        (("--grid", "controler.w1=1"), "unknown key 'controler' (allowed here: arm, "),
         (("--grid", "controller.b2=0.5,1.5"), "controller.b2 = 1.5: must be in (0, 1]"),
         (("--grid", "controller.w1="), "the grid of controller.w1 is empty"),
         (("--grid", "controller.w1"), "write KEY=V1,V2"),
