@@ -38,6 +38,7 @@ from redres.experiments.outputs import (
 
 __all__ = [
     "DecimatedLogSink",
+    "TRACE_FILES",
     "ProgressBar",
     "trace_output_bytes",
     "estimate_output_bytes",
@@ -45,6 +46,17 @@ __all__ = [
     "run_trace",
 ]
 
+#: The files a run writes into its ``--out`` (summary.json, the one that says the others
+#: are complete, first: a run removes them in this order before it writes).
+TRACE_FILES = (
+    "summary.json",
+    "logs.npz",
+    "recording.html",
+    "tool_path.png",
+    "constraints.png",
+    "ratios.png",
+    "collision.png",
+)
 #: The plots are drawn from at most this many samples per signal.
 PLOT_SAMPLES = 20_000
 #: Bytes of a recording per frame and drawn body, with a margin (measured: 1351 B a
@@ -243,7 +255,8 @@ def run_trace(
 ) -> TracingRun:
     """Simulates ``config`` (recorded in this thread's headless Meshcat,
     :func:`recording_meshcat`, when ``record``, or in ``meshcat`` when given) and
-    writes every output into ``out``, which must exist. With ``live`` (and
+    writes every output into ``out``, which must exist (an earlier run's files in it,
+    ``TRACE_FILES``, removed first). With ``live`` (and
     ``meshcat``), the run is shown in ``meshcat`` as it goes (``simulate``). Raises
     OutputError when the outputs would not fit on the disk (checked before the run) or
     cannot be written."""
@@ -251,6 +264,13 @@ def run_trace(
     config = scenario.config
     n = scenario.kin.num_joints
     check_free_space(out, _output_bytes(config, scenario.arm, record), "this run's outputs")
+    # An earlier run's files in ``out`` (``--force``) go, not only those this run writes
+    # again: a recording beside a run without one would belong to another run.
+    for name in TRACE_FILES:
+        try:
+            (out / name).unlink(missing_ok=True)
+        except OSError as e:
+            raise OutputError(f"{out / name}: cannot remove: {e.strerror}") from None
     if record and meshcat is None:
         meshcat = recording_meshcat()
     columns = column_names(n, collision_log_names(config))

@@ -104,3 +104,17 @@ def test_outputs_that_would_not_fit_are_refused_up_front(tmp_path):
     assert "would need about" in proc.stderr and "TB" in proc.stderr
     assert not (tmp_path / "huge").exists()
     assert np.isfinite(1.0)
+
+
+def test_a_run_into_an_earlier_runs_folder_leaves_none_of_its_files(tmp_path):
+    """``--force``: the earlier run's recording does not stay beside a run without one;
+    a file of the user's stays."""
+    c = Config()
+    c.simulation.duration = 0.2
+    run_trace(c, tmp_path, record=True)
+    assert (tmp_path / "recording.html").is_file()
+    (tmp_path / "notes.txt").write_text("mine")
+    run_trace(c, tmp_path, record=False)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["constraints.png", "logs.npz", "notes.txt", "ratios.png", "summary.json",
+                     "tool_path.png"]  # fmt: skip
