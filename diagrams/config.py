@@ -58,6 +58,7 @@ __all__ = [
     "ToolConfig",
     "config_to_dict",
     "dump_config",
+    "dump_config_in_full",
     "load_config",
     "parse_config",
     "resolve_model_path",
@@ -534,6 +535,36 @@ def dump_config(config: Config) -> str:
     # Drake tags a string that is not the first choice of a union (initial_positions:
     # auto) as !!str; the plain string reads back the same.
     return yaml_dump_typed(config).replace(": !!str ", ": ")
+
+
+def dump_config_in_full(config: Config) -> str:
+    """:func:`dump_config` with every field that is unset (None, which Drake's YAML
+    leaves out: ``path``, ``arm.start_eta0``) written as ``key: null`` in its section,
+    so that a reader sees every key there is (``redres config``)."""
+    lines = dump_config(config).splitlines()
+    data = config_to_dict(config)
+    for dotted in _unset_fields(config, data):
+        *sections, leaf = dotted.split(".")
+        at, indent = len(lines), 0
+        start = 0
+        for depth, section in enumerate(sections):
+            header = " " * (2 * depth) + f"{section}:"
+            at = next(i for i in range(start, len(lines)) if lines[i] == header) + 1
+            start, indent = at, 2 * (depth + 1)
+        lines.insert(at, " " * indent + f"{leaf}: null")
+    return "\n".join(lines) + "\n"
+
+
+def _unset_fields(obj, data: dict, prefix: str = "") -> list[str]:
+    """The dotted names of the fields of ``obj`` that ``data`` (its dump) leaves out."""
+    out = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if f.name not in data:
+            out.append(prefix + f.name)
+        elif dataclasses.is_dataclass(value) and isinstance(data[f.name], dict):
+            out += _unset_fields(value, data[f.name], f"{prefix}{f.name}.")
+    return out
 
 
 def config_to_dict(config: Config) -> dict:

@@ -15,7 +15,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from redres.diagrams.config import Config, ConfigError, dump_config, load_config, validate_config
+from redres.diagrams.config import (
+    Config,
+    ConfigError,
+    dump_config_in_full,
+    load_config,
+    validate_config,
+)
 from redres.experiments.errors import EngineError, MeshcatError, OutputError, UsageError
 from redres.experiments.live import DEFAULT_HOST
 from redres.systems.qp_controller import METHODS
@@ -343,7 +349,7 @@ def _method(text: str):
 # ------------------------------------------------------------------- commands
 def _cmd_config(args) -> int:
     config = load_config(args.config)
-    sys.stdout.write(dump_config(config))
+    sys.stdout.write(dump_config_in_full(config))
     return EXIT_OK
 
 

@@ -120,6 +120,9 @@ def test_config_prints_yaml_that_config_accepts_back(tmp_path):
     f.write_text(proc.stdout)
     again = redres("config", "--config", f)
     assert again.returncode == 0 and again.stdout == proc.stdout
+    # Every key there is, the unset ones (None) too, in their sections.
+    assert "\npath: null\n" in proc.stdout
+    assert proc.stdout.startswith("arm:\n  start_eta0: null\n")
 
 
 @pytest.mark.parametrize(
