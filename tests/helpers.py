@@ -5,6 +5,7 @@ and the addresses a running process tree listens on."""
 
 from __future__ import annotations
 
+import base64
 import ipaddress
 import os
 import queue
@@ -182,6 +183,18 @@ class RunningRedres:
         return f"stdout: {''.join(self.lines['stdout'])[-1500:]!r}; stderr: " + repr(
             "".join(self.lines["stderr"])[-1500:]
         )
+
+
+_UUID = rb"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}"
+
+
+def recording_commands(html: str) -> list[bytes]:
+    """The Meshcat commands a recording's page replays, each object's UUID masked (a
+    Meshcat numbers its objects; two Meshcats that drew the same scene differ there)."""
+    return [
+        re.sub(_UUID, b"UUID", base64.b64decode(c))
+        for c in re.findall(r'base64,([A-Za-z0-9+/=]+)"', html)
+    ]
 
 
 SUMMARY_STATISTICS = ("tracking_error_m", "eta0", "eta2", "alpha_x", "beta_z")

@@ -3,11 +3,10 @@ thread, cleared between runs, each recording the same as one made in a new Meshc
 
 from __future__ import annotations
 
-import base64
-import re
 import threading
 
 import pytest
+from helpers import recording_commands
 from pydrake.geometry import Meshcat, MeshcatParams
 
 from redres.diagrams.config import Config, load_config
@@ -16,17 +15,6 @@ from redres.experiments.trace_job import recording_meshcat, run_trace
 from redres.models import model_path
 
 pytestmark = pytest.mark.slow
-
-_UUID = rb"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}"
-
-
-def _commands(html: str) -> list[bytes]:
-    """The Meshcat commands a recording's page replays, each object's UUID masked (a
-    Meshcat numbers its objects; two Meshcats that drew the same scene differ there)."""
-    return [
-        re.sub(_UUID, b"UUID", base64.b64decode(c))
-        for c in re.findall(r'base64,([A-Za-z0-9+/=]+)"', html)
-    ]
 
 
 def _short(config: Config) -> Config:
@@ -41,14 +29,14 @@ def test_recorded_runs_share_one_meshcat_and_record_as_a_new_one_would(tmp_path)
     # task's (curve, tool path) and the witness segments'.
     (tmp_path / "demo").mkdir()
     run_trace(_short(load_config(model_path("obstacle_demo.yaml"))), tmp_path / "demo")
-    demo = _commands((tmp_path / "demo" / "recording.html").read_text())
+    demo = recording_commands((tmp_path / "demo" / "recording.html").read_text())
     assert any(b"/collision/witness" in c for c in demo)
     (tmp_path / "default").mkdir()
     run_trace(_short(Config()), tmp_path / "default")
     assert recording_meshcat() is meshcat
-    after = _commands((tmp_path / "default" / "recording.html").read_text())
+    after = recording_commands((tmp_path / "default" / "recording.html").read_text())
     new = simulate(_short(Config()), meshcat=Meshcat(MeshcatParams(host="localhost")))
-    assert after == _commands(new.recording_html)
+    assert after == recording_commands(new.recording_html)
     assert not any(b"/collision/witness" in c for c in after)
 
 

@@ -14,7 +14,14 @@ import time
 import numpy as np
 import psutil
 import pytest
-from helpers import PRISMATIC_URDF, REDRES, ROOT, assert_same_run, redres
+from helpers import (
+    PRISMATIC_URDF,
+    REDRES,
+    ROOT,
+    assert_same_run,
+    recording_commands,
+    redres,
+)
 
 from redres.diagrams import run as run_module
 from redres.diagrams.config import Config
@@ -342,16 +349,16 @@ def test_parallel_runs_into_different_directories_do_not_interfere(tmp_path):
         )
         for name, k in (("run1", 1), ("run1_again", 1), ("run2", 2))
     ]
-    # Two identical runs and a third, all at once, each with its own Meshcat server.
+    # Two identical runs and a third, all at once, each recorded in a Meshcat server of
+    # its own process (a port taken twice would fail a run), none printing its address.
     outs = [p.communicate(timeout=300) for p in procs]
     assert [p.returncode for p in procs] == [0, 0, 0], [o[1][-500:] for o in outs]
-    ports = {
-        line.split(":")[-1]
-        for _, err in outs
-        for line in err.splitlines()
-        if "Meshcat listening" in line
-    }
-    assert len(ports) == 3  # each run its own Meshcat server
+    assert not any("Meshcat listening" in err for _, err in outs)
+    recordings = [
+        recording_commands((tmp_path / name / "recording.html").read_text())
+        for name in ("run1", "run1_again", "run2")
+    ]
+    assert recordings[0] == recordings[1] != recordings[2]
     a = json.loads((tmp_path / "run1" / "summary.json").read_text())
     single = redres(
         "trace", "--duration", "2", "--method", "2", "--no-record", "--out", tmp_path / "alone"
