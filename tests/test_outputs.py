@@ -86,7 +86,10 @@ def test_a_disk_full_while_the_logs_are_written_is_an_error_with_nothing_left(
     original = logs_module.NpzLogWriter.add
 
     def add(self, chunk):
-        if self._rows > 400:
+        # At the second chunk, raw parts on disk already: the chunks are sized by wall
+        # time, so a row count (it was 400) may never be passed before the last chunk
+        # (a first chunk slowed by compilation shrinks the next ones; seen in CI).
+        if self._rows > 0:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         original(self, chunk)
 
