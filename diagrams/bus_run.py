@@ -228,7 +228,7 @@ def run_on_bus(
     RobotLostError (the partial run in its ``run`` attribute), BadStatusError; returns
     ``complete = False`` after Ctrl-C. ``handle(ms)`` handles the bus while the loop
     waits (by default ``lcm.HandleSubscriptions``; another, e.g., also steps a robot
-    simulated in this thread on a ``memq://`` bus: ``experiments.bus_bench``)."""
+    simulated in this thread on a ``memq://`` bus: ``experiments.bench.bus``)."""
     config = scenario.config
     hardware = config.hardware
     n = scenario.kin.num_joints

@@ -16,25 +16,18 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from redres.diagrams.config import (
-    Config,
-    ConfigError,
-    config_source,
-    dump_config_in_full,
-    load_config,
-)
 from redres.experiments.errors import EngineError, MeshcatError, OutputError, UsageError
 from redres.experiments.live import DEFAULT_HOST
-from redres.systems.qp_controller import METHODS
 
 if TYPE_CHECKING:
+    from redres.diagrams.config import Config
     from redres.diagrams.scenario import Scenario
     from redres.diagrams.summary import RunSummary
     from redres.experiments.engine import Engine
 
-# Each command imports what it runs when it runs (matplotlib, Dask, scipy, the diagram
-# builders): `redres config` or a bad argument answers without them, and `redres trace`
-# does not wait for the modules of the other commands.
+# Each command imports what it runs when it runs (Drake, Numba's kernels, matplotlib,
+# Dask, scipy, the diagram builders): `redres --help` or a bad argument answers without
+# them, and `redres trace` does not wait for the modules of the other commands.
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
@@ -104,6 +97,9 @@ def _load(args) -> Config:
 def _load_scenario(args) -> Scenario:
     """:func:`_load`'s configuration resolved once (``diagrams.scenario``): the arm
     loaded and the start posture solved, kept for the run."""
+    from redres.diagrams.config import config_source, load_config
+    from redres.diagrams.scenario import resolve_scenario
+
     config = load_config(args.config)
     if getattr(args, "duration", None) is not None:
         config.simulation.duration = args.duration
@@ -116,8 +112,6 @@ def _load_scenario(args) -> Scenario:
     # Validated once more there (the flags above may have changed it), its reference
     # resolved and the start posture solved (initial_positions: auto, start_eta0), so
     # that a posture that cannot be found is an error before anything is written.
-    from redres.diagrams.scenario import resolve_scenario
-
     return resolve_scenario(config, config_source(args.config))
 
 
@@ -407,6 +401,7 @@ def _add_robot_sim_parser(sub) -> None:
 
 
 def _cmd_drive(args) -> int:
+    from redres.diagrams.config import config_source, load_config
     from redres.experiments.drive import run_drive
     from redres.experiments.outputs import prepare_output_directory
 
@@ -437,6 +432,8 @@ def _cmd_robot_sim(args) -> int:
 
 
 def _method(text: str):
+    from redres.systems.qp_controller import METHODS
+
     if text in ("0", "1", "2"):
         return int(text)
     if text in METHODS:  # the peers: diffik, diffik_system, pink
@@ -446,6 +443,8 @@ def _method(text: str):
 
 # ------------------------------------------------------------------- commands
 def _cmd_config(args) -> int:
+    from redres.diagrams.config import dump_config_in_full, load_config
+
     config = load_config(args.config)
     sys.stdout.write(dump_config_in_full(config))
     return EXIT_OK
@@ -539,7 +538,8 @@ def _cmd_trace(args) -> int:
         wait_until_interrupted,
     )
     from redres.experiments.outputs import prepare_output_directory
-    from redres.experiments.trace_job import ProgressBar, run_trace, scenario_output_bytes
+    from redres.experiments.progress import TraceProgress
+    from redres.experiments.trace_job import run_trace, scenario_output_bytes
 
     _check_live_arguments(args)
     scenario = _load_scenario(args)
@@ -558,10 +558,8 @@ def _cmd_trace(args) -> int:
         rate = config.simulation.simulator.target_realtime_rate
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
         print(f"redres trace: live at {rate:g}x real time; Ctrl-C stops", file=sys.stderr)
-    run = run_trace(
-        scenario, out, record=record, progress=ProgressBar("trace"), meshcat=meshcat,
-        live=args.live,
-    )  # fmt: skip
+    with TraceProgress("trace") as progress:
+        run = run_trace(scenario, out, record, progress, meshcat, live=args.live)
     print(_summary_table(run.summary))
     print(f"outputs in {out}/", flush=True)
     if not run.complete:
@@ -630,16 +628,24 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_optimize(args) -> int:
-    from redres.experiments.optimize import ClimbProgress, run_optimize
+    from redres.experiments.optimize import run_optimize
     from redres.experiments.outputs import prepare_output_directory
+    from redres.experiments.progress import ClimbProgress
 
     config = _load(args)
     out = args.out or f"results/optimize_{args.measure}_{args.gradient}"
     out = prepare_output_directory(out, args.force)
-    r = run_optimize(
-        config, args.measure, args.gradient, args.step, out, args.numeric_method,
-        progress=ClimbProgress(args.measure), max_iterations=args.max_iterations,
-    )  # fmt: skip
+    with ClimbProgress(args.measure) as progress:
+        r = run_optimize(
+            config,
+            args.measure,
+            args.gradient,
+            args.step,
+            out,
+            args.numeric_method,
+            progress=progress,
+            max_iterations=args.max_iterations,
+        )
     print(
         f"max {r.measure} with the {r.gradient} gradient: {r.initial[r.measure]:.6g} -> "
         f"{r.final[r.measure]:.6g} in {r.iterations} steps ({r.stopped_because}); "
@@ -657,7 +663,8 @@ def _print_claims(data: dict, out) -> None:
 
 
 def _cmd_reproduce(args) -> int:
-    from redres.experiments.reproduce import DEFAULT, FULL, rebuild_report, run_reproduce
+    from redres.experiments.reproduce.run import rebuild_report, run_reproduce
+    from redres.experiments.reproduce.settings import DEFAULT, FULL
 
     config = _load(args)
     if args.report_only:
@@ -683,7 +690,7 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from redres.experiments.bench import run_bench, run_bus_bench
+    from redres.experiments.bench.run import run_bench, run_bus_bench
     from redres.experiments.outputs import prepare_output_directory
 
     default = "results/bench_bus" if args.only == "bus" else "results/bench"
@@ -721,6 +728,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_OK
+
+    from redres.diagrams.config import ConfigError
 
     try:
         code = COMMANDS[args.command](args)

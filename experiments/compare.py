@@ -43,7 +43,7 @@ from redres.diagrams.logs import RunLogs
 from redres.diagrams.reference import resolve_reference
 from redres.diagrams.start_configurations import random_start_configurations
 from redres.diagrams.summary import RunSummary
-from redres.experiments.engine import Engine, JobProgress, TraceJob, report_failure
+from redres.experiments.engine import Engine, TraceJob, report_failure
 from redres.experiments.metrics import STARTS_METRICS
 from redres.experiments.outputs import (
     atomic_write_text,
@@ -57,6 +57,7 @@ from redres.experiments.plots import (
     plot_tool_path,
     save_figure,
 )
+from redres.experiments.progress import JobProgress
 from redres.experiments.provenance import provenance
 from redres.experiments.trace_job import PLOT_SAMPLES, trace_output_bytes
 from redres.systems.qp_controller import METHODS
@@ -230,22 +231,28 @@ def start_configurations(config: Config, count: int, seed: int) -> list[np.ndarr
         ) from None
 
 
+def with_start(config: Config, q0) -> Config:
+    """``config`` starting at ``q0`` [rad] (``arm.initial_positions``, to 1e-9 rad)."""
+    c = copy.deepcopy(config)
+    c.arm.initial_positions = [float(x) for x in np.round(q0, 9)]
+    return c
+
+
+def start_job(config: Config, out: Path, i: int, q0, method) -> TraceJob:
+    """The run of ``method`` from start ``i`` (``q0``), into ``out/start_SS/method_K``,
+    keeping only its summary."""
+    return TraceJob(
+        f"start {i:02d} {label(method)}",
+        with_start(method_config(config, method), q0),
+        out / f"start_{i:02d}" / f"method_{method}",
+        record=False,
+        summary_only=True,
+    )
+
+
 def starts_jobs(config: Config, out: Path, starts: list[np.ndarray], methods) -> list[TraceJob]:
-    jobs = []
-    for i, q0 in enumerate(starts):
-        for k in methods:
-            c = method_config(config, k)
-            c.arm.initial_positions = [float(x) for x in np.round(q0, 9)]
-            jobs.append(
-                TraceJob(
-                    f"start {i:02d} {label(k)}",
-                    c,
-                    out / f"start_{i:02d}" / f"method_{k}",
-                    record=False,
-                    summary_only=True,
-                )
-            )
-    return jobs
+    """Each method from each start, start by start (``start_job``)."""
+    return [start_job(config, out, i, q0, k) for i, q0 in enumerate(starts) for k in methods]
 
 
 def run_metrics(summary: RunSummary | None) -> dict | None:

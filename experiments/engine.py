@@ -20,7 +20,6 @@ import logging
 import os
 import sys
 import tempfile
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,13 +28,13 @@ from redres.diagrams.config import Config
 from redres.diagrams.summary import RunSummary
 from redres.experiments.errors import EngineError
 from redres.experiments.outputs import OutputError, atomic_write
+from redres.experiments.progress import JobProgress, write
 
 __all__ = [
     "ClimbJob",
     "Engine",
     "EngineError",
     "JobOutcome",
-    "JobProgress",
     "TraceJob",
     "report_failure",
 ]
@@ -256,12 +255,12 @@ class Engine:
         self,
         jobs: Sequence[TraceJob | ClimbJob],
         on_done: Callable[[JobOutcome], None] | None = None,
-        progress: Callable[[int, int], None] | None = None,
+        progress: JobProgress | None = None,
     ) -> tuple[list[JobOutcome], bool]:
         """Runs ``jobs``; writes each finished job's files into its ``out`` at once and
-        calls ``on_done``. Returns the outcomes (in the jobs' order) and whether all of
-        them finished (False after Ctrl-C: the unfinished ones have neither summary nor
-        error)."""
+        calls ``on_done``, and shows ``progress`` (ended when the jobs are). Returns the
+        outcomes (in the jobs' order) and whether all of them finished (False after
+        Ctrl-C: the unfinished ones have neither summary nor error)."""
         from distributed import as_completed
 
         self._start()
@@ -305,6 +304,8 @@ class Engine:
                 self._stop_local_workers()  # before their folders are looked at
                 _harvest_finished(outcomes)
         finally:
+            if progress is not None:
+                progress.close()
             if local:
                 _remove_partial_jobs(jobs)
         return outcomes, complete
@@ -352,39 +353,6 @@ def _remove_partial_jobs(jobs) -> None:
 
 
 def report_failure(outcome: JobOutcome) -> None:
-    """One line on stderr for a job that failed."""
+    """One line on stderr for a job that failed (above the progress bar)."""
     if outcome.error is not None:
-        print(f"{outcome.job.label}: failed: {outcome.error}", file=sys.stderr)
-
-
-class JobProgress:
-    """``done / total`` runs and an ETA on stderr: redrawn on a terminal, else a line
-    at least every ``interval`` seconds and at the end."""
-
-    def __init__(self, label: str, stream=None, interval: float = 2.0) -> None:
-        self._label = label
-        self._stream = stream or sys.stderr
-        self._tty = getattr(self._stream, "isatty", lambda: False)()
-        self._interval = interval
-        self._start = time.perf_counter()
-        self._last = -float("inf")
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.perf_counter()
-        if done < total and now - self._last < (0.1 if self._tty else self._interval):
-            return
-        self._last = now
-        elapsed = now - self._start
-        # No estimate before the first run is done.
-        eta = f"{elapsed * (total - done) / done:6.1f} s" if done else "     - s"
-        width = 30
-        filled = int(round(width * done / total)) if total else width
-        line = (
-            f"{self._label} [{'#' * filled}{'-' * (width - filled)}] {done}/{total} runs  "
-            f"wall {elapsed:6.1f} s  eta {eta}"
-        )
-        if self._tty:
-            self._stream.write("\r" + line + ("\n" if done >= total else ""))
-        else:
-            self._stream.write(line + "\n")
-        self._stream.flush()
+        write(f"{outcome.job.label}: failed: {outcome.error}")

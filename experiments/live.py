@@ -12,10 +12,12 @@ import ipaddress
 import signal
 import sys
 import time
-
-from pydrake.geometry import Meshcat, MeshcatParams
+from typing import TYPE_CHECKING
 
 from redres.experiments.errors import MeshcatError
+
+if TYPE_CHECKING:
+    from pydrake.geometry import Meshcat
 
 __all__ = [
     "DEFAULT_HOST",
@@ -68,6 +70,10 @@ def start_live_meshcat(host: str = DEFAULT_HOST, port: int | None = None) -> Mes
     Drake's default, 7000, or the next free one). Raises MeshcatError when the host is
     not an address or the server cannot listen there (port taken, address not on this
     machine)."""
+    # Drake's geometry module here, not at the top: the command line reads DEFAULT_HOST
+    # for its help, which would otherwise wait for it.
+    from pydrake.geometry import Meshcat, MeshcatParams
+
     ip = _check_host(host)
     params = MeshcatParams(host=host, port=port)
     if ip is not None and ip.version == 6:

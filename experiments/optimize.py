@@ -33,9 +33,6 @@ reading; ``--numeric-method`` chooses (``NUMERIC_METHODS``):
 
 from __future__ import annotations
 
-import math
-import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,7 +55,6 @@ __all__ = [
     "INTERRUPTED",
     "MEASURES",
     "NUMERIC_METHODS",
-    "ClimbProgress",
     "OptimizeResult",
     "climb",
     "coordinate_search",
@@ -479,29 +475,6 @@ def run_optimize(
     if result.complete:
         plot_postures(kin, config, result, out / "posture.png")
     return result
-
-
-class ClimbProgress:
-    """A climb's progress on stderr: a line at least every ``interval`` seconds of wall
-    time (``redres optimize``)."""
-
-    def __init__(self, measure: str, stream=None, interval: float = 2.0) -> None:
-        self._measure = measure
-        self._stream = stream or sys.stderr
-        self._interval = interval
-        self._start = time.perf_counter()
-        self._last = -math.inf
-
-    def __call__(self, iterations: int, value: float) -> None:
-        now = time.perf_counter()
-        if now - self._last < self._interval:
-            return
-        self._last = now
-        self._stream.write(
-            f"optimize {self._measure}: {iterations} steps, {self._measure} = {value:.6g}, "
-            f"wall {now - self._start:6.1f} s; Ctrl-C stops\n"
-        )
-        self._stream.flush()
 
 
 # --------------------------------------------------------------------- picture

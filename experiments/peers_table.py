@@ -11,7 +11,7 @@ written from committed JSON files: what each peer achieves on the task and what 
   (mean), fallback and unsolved ticks (summed over the starts) and the run's wall time per
   control tick [us] (median over the starts: the whole diagram's, on the machine as it
   was, not a speed figure).
-* ``PEERS_BENCH.json``: ``python -m redres.experiments.peers_bench``'s JSON (one arm) or
+* ``PEERS_BENCH.json``: ``python -m redres.experiments.bench.peers``'s JSON (one arm) or
   ``--arms`` / ``redres bench``'s ``peers`` section (every arm, one run). Per arm and
   method, the speed figures of one run: each method's own call as its users pay it
   (``<name>.tick_us.{median, p90}``; ours: ``TaskQp.solve``), our wrapper around it
@@ -30,9 +30,9 @@ import statistics
 import sys
 from pathlib import Path
 
+from redres.experiments.bench.peers import arm_results
 from redres.experiments.compare import label
 from redres.experiments.outputs import atomic_write_text
-from redres.experiments.peers_bench import arm_results
 
 __all__ = [
     "BEGIN",
@@ -199,7 +199,7 @@ def peers_markdown(
         "worst start), the lowest eta0 and eta2 of any start (their bounds), the time below "
         "b0 (mean), alpha_x's mean (mean), the fallback and unsolved ticks (summed), the wall "
         "time per control tick (median; the whole diagram's on a shared machine, not a speed "
-        "figure). The speed figures are the peers bench's (`experiments/peers_bench.py`, one "
+        "figure). The speed figures are the peers bench's (`experiments/bench/peers.py`, one "
         "run, interleaved): each method's own call as its users pay it (ours: "
         "`TaskQp.solve`), our wrapper around it, and our tick / its call (ratio of medians).",
         "",

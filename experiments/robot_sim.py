@@ -33,7 +33,7 @@ class RobotSim:
     time came published, the plant advanced to the status period's tick when its wall
     time came and its status stamped and queued). ``run_robot_sim`` polls it in its own
     loop; a caller may poll it from another loop (one process, one ``memq://`` bus:
-    ``experiments.bus_bench``). The wall clock starts at the first poll."""
+    ``experiments.bench.bus``). The wall clock starts at the first poll."""
 
     def __init__(
         self,

@@ -45,7 +45,7 @@ from redres.diagrams.config import (
     is_config_schema,
 )
 from redres.diagrams.summary import RunSummary
-from redres.experiments.engine import Engine, JobProgress, TraceJob, report_failure
+from redres.experiments.engine import Engine, TraceJob, report_failure
 from redres.experiments.metrics import SWEEP_METRICS
 from redres.experiments.outputs import (
     MARKER,
@@ -54,6 +54,7 @@ from redres.experiments.outputs import (
     write_json,
 )
 from redres.experiments.plots import save_figure
+from redres.experiments.progress import JobProgress
 from redres.experiments.provenance import provenance
 from redres.experiments.trace_job import trace_output_bytes
 

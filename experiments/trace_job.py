@@ -20,9 +20,7 @@ of simulated time); :func:`write_plots_from_logs` draws the plots afterwards fro
 from __future__ import annotations
 
 import logging
-import sys
 import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -46,7 +44,6 @@ from redres.experiments.outputs import (
 __all__ = [
     "DecimatedLogSink",
     "TRACE_FILES",
-    "ProgressBar",
     "trace_output_bytes",
     "estimate_output_bytes",
     "write_plots_from_logs",
@@ -104,51 +101,6 @@ def recording_meshcat():
             drake_log.setLevel(level)
     ClearScene(meshcat)
     return meshcat
-
-
-class ProgressBar:
-    """Progress on stderr: a redrawn bar on a terminal, else a line at least every
-    ``interval`` seconds of wall time (and at the end)."""
-
-    def __init__(
-        self,
-        label: str = "trace",
-        stream=None,
-        width: int = 30,
-        lines: bool | None = None,
-        interval: float = 2.0,
-    ) -> None:
-        """``lines``: steady lines (True), or one redrawn bar (False); by default, the
-        bar when ``stream`` is a terminal."""
-        self._label = label
-        self._stream = stream or sys.stderr
-        self._width = width
-        self._start = time.perf_counter()
-        tty = getattr(self._stream, "isatty", lambda: False)()
-        self._tty = tty if lines is None else not lines
-        self._interval = interval
-        self._last = -float("inf")
-
-    def __call__(self, t: float, duration: float) -> None:
-        now = time.perf_counter()
-        frac = min(1.0, t / duration) if duration > 0 else 1.0
-        done = frac >= 1.0
-        if not done and now - self._last < (0.1 if self._tty else self._interval):
-            return
-        self._last = now
-        elapsed = now - self._start
-        eta = elapsed * (1 - frac) / frac if frac > 0 else 0.0
-        filled = int(round(frac * self._width))
-        bar = "#" * filled + "-" * (self._width - filled)
-        line = (
-            f"{self._label} [{bar}] {100 * frac:5.1f}%  t = {t:7.1f} / {duration:.1f} s  "
-            f"wall {elapsed:6.1f} s  eta {eta:6.1f} s"
-        )
-        if self._tty:
-            self._stream.write("\r" + line + ("\n" if done else ""))
-        else:
-            self._stream.write(line + "\n")
-        self._stream.flush()
 
 
 class DecimatedLogSink:

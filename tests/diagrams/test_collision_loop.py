@@ -111,7 +111,7 @@ def test_obstacles_never_near_command_what_no_obstacle_commands_bit_for_bit():
 
 
 def _near_ball(config: Config):
-    from redres.experiments.collision_bench import _near_balls
+    from redres.experiments.bench.collision import _near_balls
 
     return _near_balls(config, 1)
 

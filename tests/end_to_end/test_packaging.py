@@ -56,7 +56,7 @@ def test_the_shipped_models_are_package_resources():
 
 
 #: The application: the command line and the experiments. The library never imports it.
-APPLICATION = ("redres.experiments", "redres.diagrams.cli")
+APPLICATION = ("redres.experiments",)
 
 _BLOCKED_RUN = """
 import importlib.abc, sys
@@ -109,30 +109,136 @@ ALLOWED_IMPORTS = {
 }
 
 
-def _imported_packages(path) -> set[str]:
-    """The ``redres.<package>`` names a module imports (at its top or inside functions)."""
-    import ast
+def _modules(root: Path) -> dict[str, Path]:
+    """``redres.<folder>.<...>`` -> its file, for every module of the folders under ``root``."""
+    modules = {}
+    for folder in FOLDERS:
+        for path in sorted((root / folder).rglob("*.py")):
+            parts = [folder, *path.relative_to(root / folder).with_suffix("").parts]
+            if parts[-1] == "__init__":
+                parts.pop()
+            modules[".".join(["redres", *parts])] = path
+    return modules
 
+
+def _resolve(name: str, modules) -> str | None:
+    """The module ``name`` is, or is in (``a.b.C`` -> ``a.b``); None: not ours."""
+    while name and name not in modules:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _imports(module: str, path: Path, modules) -> set[str]:
+    """The modules of ours that ``module`` imports, at its top or inside functions:
+    ``import a.b`` and ``from a import b`` (the module ``a.b`` where there is one, else
+    ``a``), relative imports resolved."""
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     found = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        names = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            names = [node.module]
-        for name in names:
-            parts = name.split(".")
-            if parts[0] == "redres" and len(parts) > 1:
-                found.add(parts[1])
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*up, *([base] if base else [])])
+            names = [
+                f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names
+            ]
+        else:
+            continue
+        found |= {m for m in (_resolve(n, modules) for n in names) if m not in (None, module)}
     return found
 
 
-def test_the_layers_import_one_way():
+def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
+    """Every module of ours under ``root`` -> the modules of ours it imports."""
+    modules = _modules(root)
+    return {m: _imports(m, path, modules) for m, path in modules.items()}
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The groups of modules that import each other, directly or through others (the
+    strongly connected components of more than one module, Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                found.append(sorted(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def wrong_layers(graph: dict[str, set[str]]) -> list[str]:
+    """Each import across our packages against ``ALLOWED_IMPORTS``."""
     wrong = []
-    for package, allowed in ALLOWED_IMPORTS.items():
-        for path in sorted((ROOT / package).rglob("*.py")):
-            if (package, path.name) == ("diagrams", "cli.py"):
-                continue  # the console script's entry point hands over to the application
-            for other in _imported_packages(path) - allowed - {package}:
-                wrong.append(f"{package}/{path.name} imports redres.{other}")
-    assert wrong == []
+    for module, imported in sorted(graph.items()):
+        package = module.split(".")[1]
+        for other in sorted(imported):
+            if other.split(".")[1] not in ALLOWED_IMPORTS[package] | {package}:
+                wrong.append(f"{module} imports {other}")
+    return wrong
+
+
+def test_no_module_imports_one_that_imports_it_back():
+    """No cycle between any modules of any package, counting imports inside functions."""
+    assert import_cycles(import_graph()) == []
+
+
+def test_the_layers_import_one_way():
+    """Nothing of the library (systems, diagrams, models) imports the application, every
+    file counted; and below it, each package only the ones under it."""
+    assert wrong_layers(import_graph()) == []
+
+
+def test_the_checks_see_a_cycle_and_the_application_imported(tmp_path):
+    """The two checks above on a tree made to break them: a cycle through an import inside
+    a function (and a relative one), and a library module importing the application
+    inside a function."""
+    for folder in FOLDERS:
+        (tmp_path / folder).mkdir()
+    (tmp_path / "systems" / "a.py").write_text("def f():\n    from redres.systems import b\n")
+    (tmp_path / "systems" / "b.py").write_text("from .c import X\n")
+    (tmp_path / "systems" / "c.py").write_text("import redres.systems.a\nX = 1\n")
+    (tmp_path / "diagrams" / "cli.py").write_text(
+        "def main():\n    from redres.experiments.cli import main\n"
+    )
+    (tmp_path / "experiments" / "cli.py").write_text("from redres.diagrams.cli import main\n")
+    graph = import_graph(tmp_path)
+    assert import_cycles(graph) == [
+        ["redres.diagrams.cli", "redres.experiments.cli"],
+        ["redres.systems.a", "redres.systems.b", "redres.systems.c"],
+    ]
+    assert wrong_layers(graph) == ["redres.diagrams.cli imports redres.experiments.cli"]
+
+
+def test_the_console_script_is_the_application_s():
+    """``redres`` starts in the application, not in a library module that hands over."""
+    import tomllib
+
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts == {"redres": "redres.experiments.cli:main"}

@@ -8,8 +8,8 @@ import math
 import pytest
 from helpers import ROOT
 
-from redres.experiments import bus_bench
-from redres.experiments.bench import (
+from redres.experiments.bench import bus as bus_bench
+from redres.experiments.bench.tables import (
     benchmarks_markdown,
     benchmarks_page,
     bus_markdown,

@@ -10,7 +10,7 @@ import pytest
 from claims_data import BOUNDS, _climbs, _run, _starts
 from scipy import stats
 
-from redres.experiments.claims import (
+from redres.experiments.reproduce.claims import (
     ALPHA,
     DIRECTION_ONLY,
     INCONCLUSIVE,

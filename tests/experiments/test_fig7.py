@@ -14,8 +14,11 @@ from plans import planned_jobs
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config, ConfigError
 from redres.diagrams.reference import resolve_reference
-from redres.experiments import fig7, reproduce, reproduce_cost
-from redres.experiments.claims import (
+from redres.experiments.engine import ClimbJob, TraceJob
+from redres.experiments.reproduce import cost as reproduce_cost
+from redres.experiments.reproduce import fig7, judge
+from redres.experiments.reproduce import settings as reproduce_settings
+from redres.experiments.reproduce.claims import (
     DIRECTION_ONLY,
     INCONCLUSIVE,
     NEGLIGIBLE,
@@ -25,8 +28,7 @@ from redres.experiments.claims import (
     ConditionData,
     claim_fig7_bounds_hold,
 )
-from redres.experiments.engine import ClimbJob, TraceJob
-from redres.experiments.fig7 import TOOL_OFFSET
+from redres.experiments.reproduce.fig7 import TOOL_OFFSET
 from redres.experiments.sweep import apply_overrides
 
 DATA = TEST_DATA / "fig7_bounds_runs.json"
@@ -36,7 +38,7 @@ def _plan(settings, tmp_path, monkeypatch) -> list:
     return planned_jobs(monkeypatch, tmp_path / "rep", settings)
 
 
-SMALL = reproduce.ReproduceSettings(
+SMALL = reproduce_settings.ReproduceSettings(
     starts=2,
     starts_duration=1.0,
     climb_starts=1,
@@ -130,19 +132,19 @@ def test_without_a_condition_duration_the_base_runs_serve_the_study(tmp_path, mo
 
 
 def test_the_study_reads_its_own_base_runs():
-    d = {"runs": {"base": ["long"], reproduce.STUDY_BASE: ["short"]}}
-    assert reproduce._study_runs(d, "base") == ["short"]
-    assert reproduce._study_runs({"runs": {"base": ["long"]}}, "base") == ["long"]
-    assert reproduce._study_runs(d, reproduce.STUDY_BASE) == ["short"]
+    d = {"runs": {"base": ["long"], reproduce_settings.STUDY_BASE: ["short"]}}
+    assert judge.study_runs(d, "base") == ["short"]
+    assert judge.study_runs({"runs": {"base": ["long"]}}, "base") == ["long"]
+    assert judge.study_runs(d, reproduce_settings.STUDY_BASE) == ["short"]
 
 
 def test_full_and_default_settings():
-    assert set(reproduce.FULL.fig7_grid) == set(fig7.FIG7_KEYS)
-    assert set(reproduce.FULL.fig7_factorial) == {"controller.w1", "controller.w_alpha"}
-    assert reproduce.FULL.condition_duration == pytest.approx(628.3 / 3, abs=0.1)
-    assert reproduce.DEFAULT.fig7_grid == {TOOL_OFFSET: [5.0]}
-    assert reproduce.DEFAULT.condition_duration is None
-    names = fig7.fig7_conditions({}, reproduce.FULL.fig7_factorial)
+    assert set(reproduce_settings.FULL.fig7_grid) == set(fig7.FIG7_KEYS)
+    assert set(reproduce_settings.FULL.fig7_factorial) == {"controller.w1", "controller.w_alpha"}
+    assert reproduce_settings.FULL.condition_duration == pytest.approx(628.3 / 3, abs=0.1)
+    assert reproduce_settings.DEFAULT.fig7_grid == {TOOL_OFFSET: [5.0]}
+    assert reproduce_settings.DEFAULT.condition_duration is None
+    names = fig7.fig7_conditions({}, reproduce_settings.FULL.fig7_factorial)
     assert len(names) == 4 and all(len(p) == 2 for p in names.values())
 
 
@@ -321,7 +323,7 @@ def test_the_tolerance_terms():
     assert d["slack"] == pytest.approx(rho * c.b0 / (1 - rho))
     assert d["tick"] == pytest.approx(c.b0 * b["derivation"]["omega_rad_s"] * 0.005 / 2)
     assert b["tolerance_eta0"] == pytest.approx(d["solver"] + d["slack"] + d["tick"])
-    precise = apply_overrides(Config(), reproduce.PRECISE_SOLVER)
+    precise = apply_overrides(Config(), reproduce_settings.PRECISE_SOLVER)
     p = fig7.bounds_tolerances(precise, grad_sq=(7e-3, 0.5))["derivation"]["eta0"]
     assert p["slack"] == d["slack"] and p["solver"] == pytest.approx(1e-7)
     assert "eta0:" in fig7.tolerance_text(b) and "slack" in fig7.tolerance_text(b)
@@ -355,10 +357,10 @@ def test_the_committed_full_run_costs_its_time_by_construction():
 
 @pytest.mark.slow
 def test_full_is_sized_to_about_two_hours(tmp_path, monkeypatch):
-    e = reproduce_cost.estimate(_plan(reproduce.FULL, tmp_path, monkeypatch))
+    e = reproduce_cost.estimate(_plan(reproduce_settings.FULL, tmp_path, monkeypatch))
     assert 1.0 * 3600 < e["wall_s"] < 2.1 * 3600
     whole = reproduce_cost.estimate(
-        _plan(dataclasses.replace(reproduce.FULL, condition_duration=None), tmp_path / "w",
+        _plan(dataclasses.replace(reproduce_settings.FULL, condition_duration=None), tmp_path / "w",
               monkeypatch)
     )  # fmt: skip
     assert whole["wall_s"] > 2.5 * 3600  # the whole curve in every condition would not fit

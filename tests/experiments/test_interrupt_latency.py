@@ -31,6 +31,8 @@ pytestmark = pytest.mark.slow
 
 #: The bound of the issue [s], from the signal to the command's exit.
 LATENCY_S = 1.0
+#: A progress line's elapsed time (tqdm's mm:ss or h:mm:ss) of at least 8 s.
+AT_LEAST_8_S = r"(?:00:(?:0[89]|[1-5]\d)|(?:0[1-9]|[1-5]\d):\d\d|\d+:\d\d:\d\d)"
 
 
 class Interrupted:
@@ -124,7 +126,7 @@ def _pictures(out: Path) -> list[Path]:
 def test_trace_returns_within_a_second_with_its_logs_and_summary(tmp_path):
     out = tmp_path / "trace"
     run = Interrupted("trace", "--duration", "100000", "--out", out)
-    run.wait_for(r"^trace \[.*wall +([89]|\d\d+)\.\d s")  # 8 s into the run
+    run.wait_for(rf"^trace \[.*\[{AT_LEAST_8_S}<")  # 8 s into the run
     latency = run.interrupt()
     run.check(latency)
     s = json.loads((out / "summary.json").read_text())

@@ -11,7 +11,7 @@ pytest.importorskip("pinocchio", reason="the 'peers' extra")
 def test_the_peers_bench_times_every_call_beside_ours():
     """experiments/peers_bench.py on a few states: every call timed, the ratios ours /
     theirs of this run's medians (no timing asserted)."""
-    from redres.experiments.peers_bench import peers_table, run_peers_bench
+    from redres.experiments.bench.peers import peers_table, run_peers_bench
 
     data = run_peers_bench(Config(), count=5, rounds=2)
     names = {"ours", "pink", "pink_tick", "diffik_system", "diffik_system_tick", "diffik"}

@@ -8,9 +8,10 @@ import pytest
 from helpers import redres
 
 from redres.diagrams.config import Config
-from redres.experiments.claims import VERDICTS
 from redres.experiments.engine import Engine
-from redres.experiments.reproduce import STARTS_METHODS, ReproduceSettings, run_reproduce
+from redres.experiments.reproduce.claims import VERDICTS
+from redres.experiments.reproduce.run import run_reproduce
+from redres.experiments.reproduce.settings import STARTS_METHODS, ReproduceSettings
 
 #: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
 pytestmark = pytest.mark.slow

@@ -10,9 +10,10 @@ from pathlib import Path
 import pytest
 
 from redres.diagrams.config import Config
-from redres.experiments import reproduce, reproduce_cost
+from redres.experiments import compare
 from redres.experiments.engine import ClimbJob, TraceJob
-from redres.experiments.reproduce_cost import Calibration, calibrated_estimate, makespan
+from redres.experiments.reproduce import cost as reproduce_cost
+from redres.experiments.reproduce.cost import Calibration, calibrated_estimate, makespan
 
 #: A machine whose costs are round numbers: 1 s a tracing job's set-up, 100 us a tick,
 #: 1 ms a climb step.
@@ -27,7 +28,7 @@ def test_makespan_is_the_engines_queue():
 
 
 def test_job_costs_scale_with_the_calibration():
-    c = reproduce.method_config(Config(), 1)
+    c = compare.method_config(Config(), 1)
     c.simulation.duration = 10.0  # 2000 ticks
     trace = TraceJob("t", c, Path("x"))
     s, kind = reproduce_cost.job_cost(trace, 0, FAKE)
@@ -54,7 +55,7 @@ def test_job_costs_scale_with_the_calibration():
 
 
 def test_the_estimate_adds_what_is_spent_the_cluster_the_jobs_and_the_report():
-    c = reproduce.method_config(Config(), 0)
+    c = compare.method_config(Config(), 0)
     c.simulation.duration = 5.0  # 1000 ticks: 1 s + 0.1 s on FAKE
     jobs = [TraceJob(f"t{i}", c, Path(f"x{i}")) for i in range(3)]
     e = calibrated_estimate(jobs, [0, 1, 2], FAKE, workers=2, spent_s=4.0)

@@ -10,10 +10,11 @@ from collections import Counter
 from plans import planned_jobs
 
 from redres.diagrams.config import Config
-from redres.experiments import reproduce
 from redres.experiments.engine import ClimbJob, TraceJob
-from redres.experiments.reproduce import CLIMBS, DEFAULT, FULL, METHODS
-from redres.experiments.reproduce_cost import Calibration
+from redres.experiments.reproduce import fig7, report
+from redres.experiments.reproduce import settings as reproduce_settings
+from redres.experiments.reproduce.cost import Calibration
+from redres.experiments.reproduce.settings import CLIMBS, DEFAULT, FULL, METHODS
 
 #: A machine whose costs are round numbers: 1 s a tracing job's set-up, 100 us a tick,
 #: 1 ms a climb step.
@@ -65,14 +66,14 @@ def test_conditions_adds_the_default_grid_only(tmp_path, monkeypatch):
 
 def test_what_the_default_leaves_to_full():
     config = Config()
-    runs = reproduce.with_duration(config, 60.0)
-    left = reproduce.left_to_full(DEFAULT, reproduce.with_duration(config, 60.0), runs)
+    runs = fig7.with_duration(config, 60.0)
+    left = reproduce_settings.left_to_full(DEFAULT, fig7.with_duration(config, 60.0), runs)
     text = "; ".join(left)
     for part in ("20 random starts (12 here)", "whole curve (60 s here)",
                  "climbs from 20 starts (10 here)", "cap of 50000 steps (20000 here)",
                  "DiffIK from the random starts", "the conditions study"):  # fmt: skip
         assert part in text, part
-    assert reproduce.left_to_full(FULL, config, config) == []
+    assert reproduce_settings.left_to_full(FULL, config, config) == []
 
 
 def test_the_report_says_why_a_claim_is_undecided():
@@ -83,9 +84,9 @@ def test_the_report_says_why_a_claim_is_undecided():
          "p_adjusted": 0.9, "effect": {"n": 12, "relative": {"ci95": [-0.001, 0.001]}}},
     ]  # fmt: skip
     data = {"settings": {"left_to_full": ["20 random starts (12 here)"]}, "claims": claims}
-    text = "\n".join(reproduce._left_to_full_section(data))
+    text = "\n".join(report._left_to_full_section(data))
     assert "20 random starts (12 here)" in text
     assert "**fig8_alpha_x** — inconclusive: over 12 starts" in text
     assert "p (Holm) is 0.21" in text and "-1 % … +5 %" in text
     assert "fig7_tracking_method_1" not in text  # decided: not listed
-    assert reproduce._left_to_full_section({"settings": {}, "claims": claims}) == []
+    assert report._left_to_full_section({"settings": {}, "claims": claims}) == []

@@ -10,8 +10,8 @@ import shutil
 from helpers import ROOT
 
 from redres.diagrams.config import Config
-from redres.experiments.claims import VERDICTS
-from redres.experiments.reproduce import rebuild_report
+from redres.experiments.reproduce.claims import VERDICTS
+from redres.experiments.reproduce.run import rebuild_report
 
 COMMITTED = ROOT / "docs" / "reproduce" / "reproduce.json"
 

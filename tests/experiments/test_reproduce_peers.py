@@ -8,14 +8,14 @@ import pytest
 from claims_data import BOUNDS, _climbs, _run
 from plans import planned_jobs
 
-from redres.experiments.claims import ConditionData, evaluate_claims
 from redres.experiments.engine import TraceJob
-from redres.experiments.reproduce import (
+from redres.experiments.reproduce.claims import ConditionData, evaluate_claims
+from redres.experiments.reproduce.report import _diffik_reading
+from redres.experiments.reproduce.settings import (
     METHODS,
     PEERS,
     STARTS_METHODS,
     ReproduceSettings,
-    _diffik_reading,
 )
 
 pytest.importorskip("pinocchio", reason="the 'peers' extra")

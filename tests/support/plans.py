@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from redres.diagrams.config import Config
-from redres.experiments import reproduce
+from redres.experiments.reproduce import run as reproduce_run
 
 
 class PlannedError(Exception):
@@ -33,8 +33,8 @@ def planned_jobs(monkeypatch, out: Path, settings, workers: int | None = None, *
     """The jobs ``run_reproduce(Config(), out, engine, settings, record=False, **kwargs)``
     hands its engine. The output directory is not prepared (the free-space check counts
     every run's logs; a plan writes nothing)."""
-    monkeypatch.setattr(reproduce, "prepare_output_directory", lambda out, *a, **k: Path(out))
+    monkeypatch.setattr(reproduce_run, "prepare_output_directory", lambda out, *a, **k: Path(out))
     engine = RecordingEngine(workers)
     with pytest.raises(PlannedError):
-        reproduce.run_reproduce(Config(), out, engine, settings, record=False, **kwargs)
+        reproduce_run.run_reproduce(Config(), out, engine, settings, record=False, **kwargs)
     return engine.jobs

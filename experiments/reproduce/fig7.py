@@ -61,7 +61,7 @@ import math
 import numpy as np
 
 from redres.diagrams.config import Config, ConfigError
-from redres.experiments.claims import (
+from redres.experiments.reproduce.claims import (
     DIRECTION_ONLY,
     INCONCLUSIVE,
     MARGIN_TRACKING,
@@ -101,7 +101,11 @@ GRAD_SAMPLES = 3000
 GRAD_PERCENTILE = 10.0
 
 
-def _name(params: dict) -> str:
+def condition_name(params: dict) -> str:
+    """A condition's name from its overrides (``base`` for none), e.g. ``w1=1000, k1=2``."""
+    if not params:
+        return "base"
+
     def one(k, v):
         k = k.split(".")[-1]
         return f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
@@ -119,13 +123,13 @@ def fig7_conditions(
     out = {}
     for key, values in grid.items():
         for v in values:
-            out[_name({key: v})] = {key: v}
+            out[condition_name({key: v})] = {key: v}
             if key == TOOL_OFFSET:
-                out[_name({key: v})]["simulation.duration"] = float(transient_s)
+                out[condition_name({key: v})]["simulation.duration"] = float(transient_s)
     keys = list(factorial)
     for combo in _product([factorial[k] for k in keys]):
         params = dict(zip(keys, combo, strict=True))
-        out[_name(params)] = params
+        out[condition_name(params)] = params
     return out
 
 
@@ -312,7 +316,7 @@ def tolerance_text(bounds: dict) -> str:
             f"{t['grad_sq']:.2e}) + {t['tick']:.1e} (one tick, dt = {d['dt_s']:g} s)"
         )
     return (
-        "Tolerances (derived in experiments/fig7.py: what the solver, the slack and the tick "
+        "Tolerances (derived in experiments/reproduce/fig7.py: what the solver, the slack and the tick "
         "leave undone): " + "; ".join(parts) + "."
     )
 

@@ -106,7 +106,7 @@ def estimate_text(e: dict) -> str:
     return (
         f"Estimated before running: {e['wall_s'] / 3600:.2f} h on {e['workers']} cores "
         f"({e['jobs']} jobs: {kinds}; costs per job from the committed --full run and 30 s "
-        "runs, experiments/reproduce_cost.py)."
+        "runs, experiments/reproduce/cost.py)."
     )
 
 
@@ -394,5 +394,5 @@ def calibrated_text(e: dict) -> str:
         f"{'on the workers' if c.get('on_workers') else 'here'} ({c['took_s']:.1f} s: a tracing "
         f"job's set-up {c['setup_s']:.2f} s, {c['tick_us']:.0f} us a tick, "
         f"{c['step_ms']:.2f} ms a climb step) and the committed --full run's relative costs "
-        "(experiments/reproduce_cost.py)."
+        "(experiments/reproduce/cost.py)."
     )

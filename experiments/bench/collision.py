@@ -1,6 +1,7 @@
 """What collision avoidance costs a tick (``redres bench``, "collision").
 
-Measured, interleaved in one run (as ``bench.interleaved``; wall and CPU time), per
+Measured, interleaved in one run (``timing.interleaved_samples``, the order reversed every
+other round; wall and CPU time), per
 closed-loop tick of the default task in kinematic mode, feed-forward on, 20 ticks per
 call:
 
@@ -18,7 +19,7 @@ call:
   * ``self`` -- self-collision on with ``adjacent_links: 1`` (the PR2 model's links two
     joints apart are 6 to 53 mm apart at the start: rows);
 
-and Drake's DiffIK call on the same task's consecutive ticks (``bench.diffik_benchmark``), the
+and Drake's DiffIK call on the same task's consecutive ticks (``loops.diffik_benchmark``), the
 unit of the ratios. The rows each case had (the summary's ``active_rows_max`` over a
 short run) give the cost per active row: ``(near_5 - far) / (rows(near_5) - rows(far))``.
 """
@@ -26,7 +27,7 @@ short run) give the cost per active row: ``(near_5 - far) / (rows(near_5) - rows
 from __future__ import annotations
 
 import copy
-import time
+import json
 
 import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -36,12 +37,9 @@ from redres.diagrams.arm import AddArmModel
 from redres.diagrams.config import Config
 from redres.diagrams.run import simulate
 from redres.diagrams.scenario import resolve_scenario
-from redres.experiments.bench import (
-    ClosedLoop,
-    closed_loop_trajectory,
-    diffik_benchmark,
-    sample_stats,
-)
+from redres.experiments.bench.loops import ClosedLoop, closed_loop_trajectory, diffik_benchmark
+from redres.experiments.bench.timing import interleaved_samples, sample_stats
+from redres.experiments.provenance import provenance
 from redres.systems.obstacles import ObstacleParameters
 from redres.systems.plate_motion import PlateMotionParameters
 
@@ -99,33 +97,6 @@ def collision_configs() -> dict[str, Config]:
     return configs
 
 
-def _rounds(benchmarks: dict, count: int, rounds: int) -> tuple[dict, dict]:
-    """As ``bench.interleaved`` (batches of every benchmark interleaved over rounds,
-    after a warm-up; here in alternate orders), the per-call times [us] of each batch
-    in wall time and in this process's CPU time (``time.process_time``: what the other
-    sessions of a shared machine take is not counted): ``({name: [wall]}, {name:
-    [cpu]})``."""
-    for f in benchmarks.values():
-        for i in range(min(count, 5)):
-            f(i)
-    wall = {name: [] for name in benchmarks}
-    cpu = {name: [] for name in benchmarks}
-    names = list(benchmarks)
-    for r in range(rounds):
-        # The order reversed every other round: no case always runs first (measured: the
-        # first batch of a round ran 5-10 % slower).
-        for name in names if r % 2 == 0 else names[::-1]:
-            f = benchmarks[name]
-            calls = 0
-            start, start_cpu = time.perf_counter(), time.process_time()
-            for i in range(count):
-                n = f(i)
-                calls += n if isinstance(n, int) else 1
-            wall[name].append((time.perf_counter() - start) / calls * 1e6)
-            cpu[name].append((time.process_time() - start_cpu) / calls * 1e6)
-    return wall, cpu
-
-
 def _per_round(samples: dict, cases) -> dict:
     """Each round's time over the same round's no-obstacle time: {case: stats}."""
     base = np.asarray(samples["collision/none"])
@@ -143,7 +114,7 @@ def collision_benchmarks(count: int, rounds: int, ticks: int = 20) -> dict:
     configs = collision_configs()
     benchmarks = {f"collision/{k}": ClosedLoop(ticks, c) for k, c in configs.items()}
     benchmarks["collision/diffik"] = diffik_benchmark(closed_loop_trajectory(count))
-    wall, cpu = _rounds(benchmarks, count, rounds)
+    wall, cpu = interleaved_samples(benchmarks, count, rounds, alternate=True)
     ticks_us = {k: sample_stats(wall[f"collision/{k}"]) for k in configs}
     diffik = sample_stats(wall["collision/diffik"])
     rows = {}
@@ -195,7 +166,7 @@ def collision_table(data: dict) -> list[str]:
         p = data["provenance"]
         lines[2:2] = [
             f"(This section measured on its own, {p['date']} at commit {p['commit'][:10]}"
-            f"{' (dirty)' if p['dirty'] else ''}: `python -m redres.experiments.collision_bench`"
+            f"{' (dirty)' if p['dirty'] else ''}: `python -m redres.experiments.bench.collision`"
             f", {data.get('configurations', '?')} calls x {data.get('rounds', '?')} rounds.)",
             "",
         ]
@@ -262,11 +233,7 @@ def collision_target_rows(data: dict) -> list[str]:
 
 if __name__ == "__main__":
     # The section on its own, as the full bench runs it, with its provenance:
-    #   python -m redres.experiments.collision_bench > collision.json
-    import json
-
-    from redres.experiments.provenance import provenance
-
+    #   python -m redres.experiments.bench.collision > collision.json
     section = collision_benchmarks(40, 8)
     section.update(provenance=provenance(), configurations=40, rounds=8)
     print(json.dumps(section, indent=1))

@@ -1,12 +1,12 @@
 """The peers' calls timed as their users pay them, beside our controller tick, in one run.
 
-    python -m redres.experiments.peers_bench [--arm panda.yaml | --arms] [--count 200]
+    python -m redres.experiments.bench.peers [--arm panda.yaml | --arms] [--count 200]
         [--rounds 15] [--out peers_bench.json]
 
 On the same task states -- consecutive ticks of the closed loop of the arm's default task,
 the command integrated with our QP (method 2), as ``redres bench``'s "controller_tick" --
 each benchmark is timed per call, batches of all of them interleaved over rounds
-(``experiments.bench.interleaved``); figures are {median, p10, p90} in microseconds and
+(``timing.interleaved``); figures are {median, p10, p90} in microseconds and
 ratios are ratios of medians of this run. The JSON of one arm::
 
     {"about": {...}, "<name>": {"tick_us": {"median", "p10", "p90", "samples"}},
@@ -46,6 +46,8 @@ import numpy as np
 
 from redres.diagrams.config import Config, load_config
 from redres.diagrams.scenario import resolve_scenario
+from redres.experiments.bench.timing import interleaved
+from redres.experiments.provenance import provenance
 from redres.models import model_path
 from redres.systems.diffik_controller import (
     DiffIkParameters,
@@ -212,9 +214,6 @@ BENCHMARKS = (
 
 def run_peers_bench(config: Config, count: int = 200, rounds: int = 15) -> dict:
     """``{"about", "<name>": {"tick_us": stats}, "ratio_tick_vs_<name>"}`` (see above)."""
-    # (Imported here: experiments.bench imports this module for its peers section.)
-    from redres.experiments.bench import interleaved
-
     benchmarks, about = peer_benchmarks(config, count)
     with _stdout_to_devnull():
         stats = interleaved(benchmarks, count, rounds)
@@ -285,7 +284,7 @@ def peers_table(section: dict, arm: str = "pr2") -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m redres.experiments.peers_bench")
+    parser = argparse.ArgumentParser(prog="python -m redres.experiments.bench.peers")
     parser.add_argument("--arm", default=None, help="a configuration (e.g. panda.yaml)")
     parser.add_argument("--count", type=int, default=200)
     parser.add_argument("--rounds", type=int, default=15)
@@ -305,10 +304,8 @@ def main(argv: list[str] | None = None) -> int:
         data = run_peers_bench(config, args.count, args.rounds)
     print(peers_table(data, "pr2" if args.arms else _arm_key(args.arm)))
     if args.out is not None:
-        from redres.experiments.provenance import provenance
-
         data["about"]["command"] = " ".join(
-            ["python -m redres.experiments.peers_bench", *(argv or sys.argv[1:])]
+            ["python -m redres.experiments.bench.peers", *(argv or sys.argv[1:])]
         )
         data["provenance"] = provenance()
         args.out.write_text(json.dumps(data, indent=2) + "\n")

@@ -1,0 +1,68 @@
+"""``redres bench``: every section measured in one run, into bench.json, and bench.md
+from it (``tables``); ``--only bus``: the bus section alone."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from redres.experiments.bench import bus, collision, peers
+from redres.experiments.bench.tables import benchmarks_markdown, bus_markdown
+from redres.experiments.bench.timings import (
+    osqp_settings,
+    simulation_benchmarks,
+    startup_benchmarks,
+    timings_section,
+)
+from redres.experiments.outputs import atomic_write_text, write_json
+from redres.experiments.progress import SectionProgress
+from redres.experiments.provenance import provenance
+
+__all__ = ["run_bench", "run_bus_bench"]
+
+
+def _sections(quick: bool) -> dict[str, Callable[[], dict]]:
+    """bench.json's sections, in its order: name -> what measures it (its keys)."""
+    return {
+        "per-call timings": lambda: timings_section(quick),
+        "OSQP settings": lambda: {
+            "osqp_settings": osqp_settings(20 if quick else 60, 3 if quick else 6)
+        },
+        "simulation": lambda: {"simulation": simulation_benchmarks(quick, jobs=2)},
+        "collision": lambda: {
+            "collision": collision.collision_benchmarks(20 if quick else 40, 4 if quick else 8)
+        },
+        "start-up": lambda: {"startup": startup_benchmarks(3 if quick else 5)},
+        # The peers users would weigh, each beside our TaskQp tick on the same states.
+        "peers": lambda: {"peers": peers.bench_section(quick)},
+        # drive against robot-sim over memq and UDP at 200 Hz and 1 kHz.
+        "bus": lambda: {"bus": bus.bus_section(quick)},
+    }
+
+
+def run_bench(out: Path, quick: bool) -> dict:
+    """Runs every benchmark; writes ``bench.json`` and ``bench.md`` into ``out``."""
+    started = time.perf_counter()
+    data = {"provenance": provenance()}
+    sections = _sections(quick)
+    with SectionProgress("bench", len(sections)) as progress:
+        for name, measure in sections.items():
+            progress(name)
+            data |= measure()
+        progress.done()
+    data["bench_wall_s"] = time.perf_counter() - started
+    write_json(out / "bench.json", data)
+    atomic_write_text(out / "bench.md", benchmarks_markdown(data))
+    return data
+
+
+def run_bus_bench(out: Path, quick: bool) -> dict:
+    """``redres bench --only bus``: the bus section alone (``bus.bus_section``) with its
+    own provenance; writes ``bench_bus.json`` and ``bench_bus.md`` into ``out``."""
+    started = time.perf_counter()
+    data = {"provenance": provenance(), "quick": quick, "bus": bus.bus_section(quick)}
+    data["bench_wall_s"] = time.perf_counter() - started
+    write_json(out / "bench_bus.json", data)
+    atomic_write_text(out / "bench_bus.md", bus_markdown(data))
+    return data
