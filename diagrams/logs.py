@@ -154,7 +154,7 @@ class NpzLogWriter:
         """Writes ``logs.npz`` (atomically) and removes the raw files. ``compress``
         False stores the arrays uncompressed (``np.load`` reads them the same): a
         copy, not a deflate -- what an interrupted run does, so that Ctrl-C returns at
-        once (measured: 2.1 s to deflate the 75 MB of a run stopped at 760 s)."""
+        once (a long run's deflate takes seconds)."""
         for f in self._files.values():
             f.close()
         fd, tmp = tempfile.mkstemp(
@@ -162,8 +162,8 @@ class NpzLogWriter:
         )
         os.close(fd)
         try:
-            # zlib's fastest level: a full-length run's 61 MB of doubles deflate to
-            # 38.52 MB at level 1 and 38.49 MB at the default 6, in 0.6 of the time.
+            # zlib's fastest level: a run's doubles deflate about as well as at the
+            # default level 6, in less time.
             method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
             with zipfile.ZipFile(tmp, "w", method, compresslevel=1 if compress else None) as z:
                 self._member(z, "time", (self._rows,), self._dir / "time.raw")

@@ -244,7 +244,7 @@ def simulate(
     they come; by default they are kept in memory and returned in ``TracingRun.logs``.
     Ctrl-C stops the run cleanly between chunks: what was simulated is returned with
     ``complete = False`` (and its recording, unless ``record_interrupted`` is False:
-    the recording's page takes 0.3 s to 1.5 s to make, growing with the frames).
+    the recording's page takes long to make, and longer with more frames).
     """
     if live and meshcat is None:
         raise ValueError("simulate(live=True) needs a meshcat to show the run in")

@@ -358,8 +358,8 @@ class SummaryAccumulator:
         self._off_worst = 0.0
         self._non_finite = 0
         self._notes: list[str] = []
-        # Taken now, not at ``finish``: it costs 0.3 to 0.6 s (20 001 points of the
-        # curve), which would delay the outputs of a run stopped by Ctrl-C.
+        # Taken now, not at ``finish``: it samples the whole curve, which would delay the
+        # outputs of a run stopped by Ctrl-C.
         self._reference = reference.info()
 
     def warn(self, text: str) -> None:

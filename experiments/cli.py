@@ -751,8 +751,8 @@ def main(argv: list[str] | None = None) -> int:
 def _end_quickly() -> None:
     """Before an interrupted command's process exits (everything written): the objects
     alive now are left out of the interpreter's last garbage collection, which would
-    take 0.7 to 1.0 s after Ctrl-C (measured: Drake's diagram, Meshcat, matplotlib, the
-    modules) for memory the process gives back anyway. Exit handlers still run."""
+    spend most of the second Ctrl-C is allowed on Drake's diagram, Meshcat, matplotlib
+    and the modules, for memory the process gives back anyway. Exit handlers still run."""
     sys.stdout.flush()
     sys.stderr.flush()
     gc.freeze()

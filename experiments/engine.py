@@ -223,8 +223,8 @@ class Engine:
         a grace period: their jobs are cancelled and what they would finish is not kept
         anyway. Each nanny is closed with a short timeout (``Nanny.close``: it asks its
         worker to stop, kills it when that does not happen within 0.8 of the timeout, and
-        does not restart it); a closing cluster would give each busy worker 4 s
-        (measured: 4.2 s to close the cluster of a compare interrupted mid-run)."""
+        does not restart it); a closing cluster would give each busy worker a grace
+        period of seconds."""
         cluster = self._cluster
         if cluster is None:
             return
@@ -298,7 +298,7 @@ class Engine:
         except KeyboardInterrupt:
             complete = False
             self._interrupted = True
-            # One message for all of them (one per future took 4.6 s for reproduce's 427).
+            # One message for all of them: one per future takes seconds for a reproduction.
             client.cancel(list(futures))
             if local:
                 self._stop_local_workers()  # before their folders are looked at

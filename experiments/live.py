@@ -34,7 +34,7 @@ DEFAULT_HOST = "localhost"
 
 def _check_host(host: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address | None:
     """``localhost`` (None) or an IP address literal. Host names are refused: Drake waits
-    forever on one that does not resolve (measured), and an empty host or Drake's "*"
+    forever on one that does not resolve, and an empty host or Drake's "*"
     would mean every interface without saying so."""
     if host == DEFAULT_HOST:
         return None

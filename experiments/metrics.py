@@ -61,7 +61,7 @@ STARTS_METRICS = select(
     "eta0_initial", "eta0_min", "eta2_min", "eta0_final", "eta2_final", "nu1_norm_max",
     "alpha_x_mean", "beta_z_mean", "gamma_x_mean", "gamma_z_mean", "cos_phi_mean",
     "w_beta_over_w_alpha_mean", "fallback_ticks", "complete",
-    # (issue 24: what the peers' table reads)
+    # what the peers' table reads
     "eta0_bound", "eta2_bound", "eta0_time_below_bound_s", "eta2_time_below_bound_s",
     "unsolved_ticks", "wall_time_per_tick_us",
 )  # fmt: skip

@@ -1,4 +1,4 @@
-"""The peer table (issue 24; docs/peers/peers.md, included by the site's how-to page),
+"""The peer table (docs/peers/peers.md, included by the site's how-to page),
 written from committed JSON files: what each peer achieves on the task and what it costs.
 
     python -m redres.experiments.peers_table STARTS.json [STARTS.json ...]

@@ -19,7 +19,7 @@ from pathlib import Path
 __all__ = ["provenance"]
 
 _PACKAGES = ("redres", "drake", "numpy", "numba", "matplotlib", "dask", "distributed")
-# the peers (issue 24, the ``peers`` extra): None when not installed
+# the peers (the ``peers`` extra): None when not installed
 _PACKAGES += ("pin", "pin-pink", "daqp", "qpsolvers")
 
 

@@ -11,10 +11,9 @@ Files of ``--out DIR``:
 
 A run stopped by Ctrl-C (``complete: false``) writes its logs -- uncompressed, a copy
 instead of a deflate -- and its summary, and neither its plots nor its recording, so that
-the command returns within a second of the signal (measured 40 s into a long run: the
-deflate took 2.1 s, the plots 2.2 s, the recording's page 0.35 s, and 1.0 s at 1160 s
-of simulated time); :func:`write_plots_from_logs` draws the plots afterwards from its
-``logs.npz``.
+the command returns within a second of the signal (on a long run the deflate, the plots
+and the recording's page each take longer than that); :func:`write_plots_from_logs`
+draws the plots afterwards from its ``logs.npz``.
 """
 
 from __future__ import annotations
@@ -64,12 +63,11 @@ TRACE_FILES = (
 )
 #: The plots are drawn from at most this many samples per signal.
 PLOT_SAMPLES = 20_000
-#: Bytes of a recording per frame and drawn body, with a margin (measured: 1351 B a
-#: frame for our PR2 model's 10 drawn bodies, 7907 B for the official PR2's 64).
+#: Bytes of a recording per frame and drawn body, with a margin over the recordings of
+#: the PR2 models (ours and the official one).
 RECORDING_BYTES_PER_BODY_FRAME = 250
-#: Bytes of a recording besides its frames: Meshcat's page (2.3 MB measured) and the
-#: meshes it embeds (1.33 times their files' size measured: the Panda's 13.9 MB of OBJ
-#: and MTL files made a 20.8 MB recording of 8 frames).
+#: Bytes of a recording besides its frames: Meshcat's page, and the meshes it embeds
+#: (per byte of their OBJ and MTL files, with a margin over the Panda's recording).
 RECORDING_PAGE_BYTES = 3e6
 RECORDING_BYTES_PER_MESH_BYTE = 1.5
 
@@ -82,10 +80,10 @@ def recording_meshcat():
     records its runs, cleared of the last run's scene (``drawing.ClearScene``): one per
     thread, made at the first recorded run. Each Meshcat is a server with a port and a
     thread of its own, and a diagram that holds one is never freed (a Python
-    ``LeafSystem`` keeps its diagram alive in pydrake: Drake issues 22515, 23161), so a
+    ``LeafSystem`` keeps its diagram alive in pydrake: RobotLocomotion/drake#22515, #23161), so a
     new Meshcat per run would leave a server -- its thread, its port, its scene -- per
-    recorded run behind on a Dask worker (measured: 4.1 MB and one thread a run of 5 s;
-    1.2 MB and none with this one)."""
+    recorded run behind on a Dask worker (memory and a thread per run; none with this
+    one)."""
     meshcat = getattr(_RECORDER, "meshcat", None)
     if meshcat is None:
         from pydrake.geometry import Meshcat, MeshcatParams
@@ -189,7 +187,7 @@ def estimate_output_bytes(
 
 
 def write_plots(logs: RunLogs, config: Config, out: Path) -> list[Path]:
-    # matplotlib (0.4 s to import) only when the run is over: not before the first tick.
+    # matplotlib (slow to import) only when the run is over: not before the first tick.
     from redres.experiments.plots import (
         plot_collision,
         plot_constraints,

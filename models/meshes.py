@@ -13,8 +13,8 @@ version. A folder is written under a temporary name and renamed into place, so p
 runs converting the same mesh never see half a file; nothing is written beside the
 user's files.
 
-trimesh is imported only when a mesh is converted: its import takes 0.23 s (measured),
-which a run of a model without such meshes need not pay.
+trimesh is imported only when a mesh is converted: its import is slow, and a run of a
+model without such meshes need not pay for it.
 """
 
 from __future__ import annotations

@@ -21,5 +21,5 @@ hardware:
   lcm_url: "udpm://239.241.129.92:20185?ttl=0"  # ttl=0: nothing leaves this host
   status_channel: PANDA_STATUS
   command_channel: PANDA_COMMAND
-  expire_s: 0.05  # drake-franka-driver's --expire_sec default
+  expire_s: 0.05  # stricter than drake-franka-driver's --expire_sec default, 0.1 s; start it with --expire_sec=0.05 to match
   rate_hz: 200.0

@@ -51,7 +51,7 @@ def every_run_keeps_its_command_limits():
     """Every run the suite makes in its own processes -- ``simulate``, a run on the LCM
     bus, the CLI run through ``main(argv)``, a module's shared run -- has its commands
     within their limits: summary.json's ``command_limits`` max_ratio at most 1 + the
-    solver's relative tolerance (issue 33). A run that breaks it fails the test that made
+    solver's relative tolerance. A run that breaks it fails the test that made
     it (or whose fixture did). Runs in other processes (the CLI subprocesses, Dask's
     workers) are held by the tests that start them. A test that makes a run outside the
     limits on purpose says so: ``@pytest.mark.exceeds_command_limits``."""
@@ -96,8 +96,8 @@ def pytest_configure(config):
     """With pytest-xdist (``-n``), the controller compiles the numba kernels of a tick once
     (``@njit(cache=True)``, cached beside systems/_fast_kernels.py) before the workers
     start, so that the workers, and the redres processes and Dask workers the tests start,
-    load them from the cache: from a clean clone each of them compiled them itself (24.7 s
-    of a first 0.05 s run measured here with an empty cache, against 1.1 s from it)."""
+    load them from the cache: from a clean clone each of them compiled them itself (tens
+    of seconds before a first short run, against about a second from the cache)."""
     if hasattr(config, "workerinput") or not config.getoption("numprocesses", default=None):
         return
     from redres.diagrams.config import Config

@@ -1,4 +1,4 @@
-"""``redres bench``'s bus section (issue 33 section 5): ``redres drive`` against
+"""``redres bench``'s bus section: ``redres drive`` against
 ``redres robot-sim`` on this machine, over two transports and at two control rates.
 
 Each case drives the Panda of ``models/panda_lcm.yaml`` as ``redres drive --no-record``
@@ -26,10 +26,9 @@ The transports, and what each measures:
   so a status falls due during a tick is taken and sent after it (late by up to a
   tick), and robot-sim's step is in drive's wall time. It measures drive's loop with
   the transport taken out, not the transport's cost alone. (robot-sim in a thread of
-  its own was tried first: the two threads hand the interpreter lock to each other in
-  Python's switch interval, and statuses arrived in gaps of about 55 ms, 11 switch
-  intervals of 5 ms, ~12 ms with a 0.2 ms interval, on 2026-12-22 at load 3 on 2
-  cores: that measured the interpreter's scheduling, not the bus.)
+  its own was tried first: the two threads hand the interpreter lock to each other at
+  Python's switch interval, and the statuses arrived in gaps of several switch
+  intervals: that measured the interpreter's scheduling, not the bus.)
 """
 
 from __future__ import annotations

@@ -207,7 +207,7 @@ def collision_table(data: dict) -> list[str]:
 
 def collision_target_rows(data: dict) -> list[str]:
     """docs/benchmarks.md's rows of the targets table for ``collision_benchmarks``'
-    figures (issue 22: obstacles far away within 10 % of no obstacle)."""
+    figures (the target: obstacles far away within 10 % of no obstacle)."""
     r = data.get("ratio_vs_none_per_round")
     c = data.get("cpu_ratio_vs_none_per_round")
     if not r or not c:

@@ -185,11 +185,12 @@ def _simulation_rows(data: dict) -> list[str]:
     return lines
 
 
-def benchmarks_markdown(data: dict, bus: dict | None = None) -> str:
+def benchmarks_markdown(data: dict, bus: dict | None = None, by_hand: dict | None = None) -> str:
     """docs/benchmarks.md: what is measured and how, the targets against their figures,
     then every table of bench.md -- every number from ``data`` (bench.json); the bus
     section from ``bus`` (a ``redres bench --only bus`` JSON, bench_bus.json) when
-    given, else from ``data``'s own when it has one."""
+    given, else from ``data``'s own when it has one; ``by_hand`` (bench_by_hand.json):
+    what was measured by hand beside them, which this command does not rerun."""
     sim = data["simulation"]
     lines = [
         "# Benchmarks",
@@ -268,39 +269,7 @@ def benchmarks_markdown(data: dict, bus: dict | None = None) -> str:
         "(a new workspace: scaling, factorisation); DiffIK does the same work in C++ without "
         "the Python calls between the pieces.",
         "",
-        "What stands between the simulation tick and 1.6x (measured by hand on 2026-12-18 "
-        "on an AMD EPYC, Zen 1, 2 cores, the machine otherwise idle; not rerun by this "
-        "command). The ratio depends on the CPU: the code of a5435b1, 1.64x to 1.78x DiffIK "
-        "on the machine of 2026-12-15, was 2.05x to 2.15x on this one (DiffIK, compiled, "
-        "2.3x slower here; our Python pieces 2.9x). At 7e7b5e2 the tick crosses between "
-        "C++ and Python less and runs less Python (OSQP's options set on the program once; "
-        "the solution's finiteness check, the clamp and the report in one compiled pass; "
-        "the task state's kernel writing into arrays made by the caller; the contact frame "
-        "in one compiled call; the measures vector in scalar arithmetic), the commands equal "
-        "to the bit: old and new code alternated three times in fresh processes, simulation "
-        "tick 313.7 / 343.3 / 341.9 us (2.05x / 2.15x / 2.15x) before, 281.3 / 279.7 / "
-        "293.3 us (1.80x / 1.75x / 1.83x) after; controller tick 1.13x to 1.16x before, "
-        "0.95x after. What is left, measured the same way: (1) the diagram with every "
-        "piece's arithmetic replaced by a constant result -- the four Python systems still "
-        "called, the six loggers, Drake's simulator -- ticks in 66 us, 0.51x DiffIK (49 us, "
-        "0.38x, without the loggers); (2) Drake's path to OSQP alone -- the constraint's and "
-        "the cost's `UpdateCoefficients`, `OsqpSolver.Solve`, the result read back -- takes "
-        "about 50 us, 0.38x: the two together are 0.88x before any arithmetic of ours; "
-        "(3) the pieces alone add 118 us (task state 23, measures vector 6, QP 85, reference "
-        "4) and cost about 60 us more in the loop than alone (each call after a solve or a "
-        "callback runs colder). 1.6x needs about 40 us less a tick here: that is the "
-        "per-tick work of Drake's program parsing and OSQP's setup, which a QP solved "
-        "through `MathematicalProgram` pays on every call, and of the Python systems the "
-        "guide's diagram keeps apart. Checked again on 2026-12-19 (the same CPU model, a "
-        "busier host: DiffIK 168 to 183 us): the two pieces of Python a tick could still "
-        "shed inside that diagram -- the measures vector (into compiled code) and OSQP's "
-        "iteration count (read through `get_solver_details`, 5.3 us a call) -- replaced "
-        "by constants take the simulation tick from 1.92x-1.94x to 1.78x-1.81x DiffIK "
-        "(19 to 27 us a tick), not to 1.6x; in a loop of an `Integrator` and two trivial "
-        "Python systems (2.6 us a tick without them), a discrete update's callback costs "
-        "5 us, its `set_value` 3.3 us, an input's `Eval` that calls a Python output 7 us: "
-        "the crossings a tick makes are pydrake's price, paid per call.",
-        "",
+        *([by_hand["text"], ""] if by_hand else []),
         "## Results",
         "",
         bench_table(data),
@@ -328,11 +297,14 @@ def benchmarks_markdown(data: dict, bus: dict | None = None) -> str:
 
 def benchmarks_page(docs: Path) -> str:
     """docs/benchmarks.md from the JSON committed in ``docs``: bench.json, and
-    bench_bus.json when it is there."""
+    bench_bus.json and bench_by_hand.json when they are there."""
+
+    def optional(name: str) -> dict | None:
+        path = docs / name
+        return json.loads(path.read_text()) if path.is_file() else None
+
     data = json.loads((docs / "bench.json").read_text())
-    bus_path = docs / "bench_bus.json"
-    bus = json.loads(bus_path.read_text()) if bus_path.is_file() else None
-    return benchmarks_markdown(data, bus)
+    return benchmarks_markdown(data, optional("bench_bus.json"), optional("bench_by_hand.json"))
 
 
 #: The lines of docs/howto/real_arm.md between which the bus's measured sentence sits.

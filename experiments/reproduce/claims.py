@@ -9,7 +9,7 @@ r and its 95 % interval ``mean +- t(0.975, n - 1) s / sqrt(n)`` (Student's t, s 
 standard deviation, ddof = 1). The *direction test* is the one-sided paired t-test of the
 differences A - B in the paper's direction (A - B and r have the same sign at every start;
 the differences are not dominated by starts whose B is small, as r can be: Fig. 2's r
-ranges from +5 % to +1722 % over the committed run's starts, the largest from starts
+spans orders of magnitude over the committed run's starts, the largest from starts
 inside the singular region); its p values are adjusted by Holm's step-down method over
 the comparative claims of one condition, and the test passes when the adjusted p is below
 ``ALPHA`` = 0.05. ``MARGINS`` fixes the negligibility margin eps of each claim: 1 % for

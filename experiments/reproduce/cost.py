@@ -1,61 +1,80 @@
-"""What a ``redres reproduce`` plan costs on 2 cores, estimated from its jobs before any
-runs (issue 21: ``--full`` within about 2 hours).
+"""What a ``redres reproduce`` plan costs, estimated from its jobs before any runs.
 
-The costs per job, and where they come from:
+Two estimates, both from the measured inputs in ``costs.json`` beside this module (each
+with where it was measured; no figure is written here):
 
-  * a tracing run of the paper's methods in kinematic mode: ``KINEMATIC_S_PER_S`` =
-    0.02924 s of wall per simulated second, the mean of the committed ``--full`` run's
-    single runs of methods 0, 1, 2 (docs/reproduce/reproduce.json, ``compare``: 19.68,
-    20.03, 15.40 s for 628.3 s, 125660 ticks each, two at a time on 2 cores);
-  * Drake's DiffIK: 61.67 s for the same 628.3 s there (``DIFFIK_S_PER_S``);
-  * the peers, feed-forward and dynamic mode: ``RATIO`` x the kinematic cost, from 30 s runs
-    of each, one after the other in one process on this machine (shared, noisy):
-    kinematic methods 0 / 2 0.86 s each, feed-forward 0.77 s, DifferentialInverse-
-    KinematicsSystem 0.99 s, pink 1.62 s, dynamic mode (1 ms plant step, Drake's
-    InverseDynamicsController) 3.35 s (method 0), 3.03 s (method 2), 3.32 s (method 1),
-    after a first dynamic run (8.37 s: set-up) -- the largest of them is taken;
-  * every job, tracing run or static climb: ``JOB_S`` = 1.336 s (setting a diagram up,
-    loading the arm, the engine's round trip; a climb's own steps), what is left of the
-    committed ``--full`` run's 5523 s once its tracing runs are charged as above: on 2
-    workers, 483 runs of the paper's methods and 21 of DiffIK of 628.3 s are 10166 s of
-    the 11047 s of CPU; the other 880 s over its 659 jobs (155 of them climbs). A short
-    run here (137 jobs of 3-4 s, the machine shared) took 215 s of wall, about 2.4 s of
-    CPU per job: under load the overhead is larger than this.
-
-The estimate is the jobs' summed cost over ``WORKERS`` = 2, so the committed ``--full``
-plan costs its 5523 s by construction; what it says of a new plan is only as good as
-these inputs (the two cores are shared by other sessions here).
+  * :func:`estimate` -- the older one, on ``WORKERS`` cores, from an earlier committed
+    ``--full`` run alone (``earlier_full_run``): a tracing run of the paper's methods in
+    kinematic mode costs ``KINEMATIC_S_PER_S`` of wall per simulated second (the mean of
+    that run's single runs of methods 0, 1, 2), Drake's DiffIK ``DIFFIK_S_PER_S``; the
+    peers, feed-forward and dynamic mode ``RATIO`` times the kinematic cost (30 s runs of
+    each timed here, ``timed_here``); every job, tracing run or static climb, ``JOB_S``
+    more (setting a diagram up, loading the arm, the engine's round trip; a climb's own
+    steps): what is left of that run's wall time on its workers once its tracing runs are
+    charged as above, over its jobs. So that run's plan costs its wall time by
+    construction; what the estimate says of another plan is only as good as these inputs
+    (the cores were shared by other sessions).
+  * :func:`calibrated_estimate` -- the one ``redres reproduce`` prints before it starts:
+    this machine timed now (:func:`calibrate`), times what is relative between job kinds,
+    from the committed ``--full`` run (``committed_run``, the figures of
+    docs/reproduce/reproduce.json; see the comment above ``TICK_RATIO``).
 """
 
 from __future__ import annotations
 
+import copy
+import heapq
 import json
+import shutil
+import statistics
+import tempfile
+import time
 from collections import Counter
 from dataclasses import asdict, dataclass
+from importlib import resources
 from pathlib import Path
+
+from redres.diagrams.arm import arm_kinematics, start_posture
+from redres.diagrams.scenario import resolve_scenario
+from redres.experiments.compare import method_config
+from redres.experiments.engine import ClimbJob, TraceJob
+from redres.experiments.optimize import climb, task_directions
+from redres.experiments.reproduce.settings import climb_key
+from redres.experiments.trace_job import run_trace
 
 __all__ = [
     "Calibration",
     "calibrate",
     "calibrated_estimate",
     "calibrated_text",
+    "committed_run_costs",
     "estimate",
     "estimate_text",
 ]
 
-WORKERS = 2
-KINEMATIC_S_PER_S = (19.678951991998474 + 20.026408969999466 + 15.39673787600077) / 3 / 628.3
-DIFFIK_S_PER_S = 61.669933420000234 / 628.3
-#: Costs relative to a kinematic run of the paper's methods (30 s runs, see above).
+#: The measured inputs (see the module docstring).
+COSTS = json.loads(resources.files(__package__).joinpath("costs.json").read_text())
+_EARLIER = COSTS["earlier_full_run"]
+_HERE = COSTS["timed_here"]
+
+WORKERS = _EARLIER["workers"]
+_CURVE_S = _EARLIER["curve_s"]
+KINEMATIC_S_PER_S = sum(_EARLIER["compare_wall_s"][k] for k in "012") / 3 / _CURVE_S
+DIFFIK_S_PER_S = _EARLIER["compare_wall_s"]["diffik"] / _CURVE_S
+#: Costs relative to a kinematic run of the paper's methods (the 30 s runs timed here;
+#: dynamic mode: the largest of the paper's methods, after a first dynamic run's set-up).
 RATIO = {
-    "diffik_system": 0.99 / 0.86,
-    "pink": 1.62 / 0.86,
+    "diffik_system": _HERE["run_30_s"]["diffik_system"] / _HERE["run_30_s"]["kinematic"],
+    "pink": _HERE["run_30_s"]["pink"] / _HERE["run_30_s"]["kinematic"],
     "feedforward": 1.0,
-    "dynamic": 3.35 / 0.86,
+    "dynamic": _HERE["run_30_s"]["dynamic"] / _HERE["run_30_s"]["kinematic"],
 }
-#: [s] per job, the committed --full run's residual (see above).
-JOB_S = (2 * 5523.311974445 - (483 * 3 * KINEMATIC_S_PER_S * 628.3 / 3
-                                + 21 * DIFFIK_S_PER_S * 628.3)) / 659  # fmt: skip
+#: [s] per job: the earlier run's wall time on its workers less its tracing runs' cost.
+JOB_S = (
+    _EARLIER["workers"] * _EARLIER["wall_s"]
+    - (_EARLIER["paper_runs"] * KINEMATIC_S_PER_S + _EARLIER["diffik_runs"] * DIFFIK_S_PER_S)
+    * _CURVE_S
+) / _EARLIER["jobs"]
 
 
 def _trace_cost(config) -> tuple[float, str]:
@@ -75,8 +94,6 @@ def _trace_cost(config) -> tuple[float, str]:
 
 def estimate(jobs) -> dict:
     """The plan's estimated wall time [s] on ``WORKERS`` cores, and its parts."""
-    from redres.experiments.engine import ClimbJob, TraceJob
-
     cost, counts, parts = 0.0, Counter(), Counter()
     for job in jobs:
         if isinstance(job, TraceJob):
@@ -111,91 +128,88 @@ def estimate_text(e: dict) -> str:
 
 
 # ------------------------------------------------------------ calibrated on this machine
-# Issue 34: the estimate printed before ``redres reproduce`` starts comes from the machine
-# it runs on. ``calibrate`` times, here and now, one short tracing job of method 0 (its
-# set-up and its ticks apart) and a short climb (its steps); ``calibrated_estimate``
-# charges every job of the plan with these, times what is relative between job kinds,
-# taken from the committed --full run (docs/reproduce/reproduce.json):
+# The estimate printed before ``redres reproduce`` starts comes from the machine it runs
+# on. ``calibrate`` times, here and now, one short tracing job of method 0 (its set-up and
+# its ticks apart) and a short climb (its steps); ``calibrated_estimate`` charges every job
+# of the plan with these, times what is relative between job kinds, taken from the
+# committed --full run (costs.json's ``committed_run``, from docs/reproduce/reproduce.json:
+# ``committed_run_costs``):
 #
 #   * a tick of method k costs TICK_RATIO[k] ticks of method 0: the committed run's mean
-#     wall per tick over its 20 whole-curve runs from the random starts (0: 155.3, 1: 170.7,
-#     2: 171.9, DiffIK 257.5 us) and of its single runs (diffik_system 217.2, pink 341.4
-#     against method 0's 149.2 us); dynamic mode RATIO["dynamic"] as above;
+#     wall per tick over its whole-curve runs from the random starts (methods 0, 1, 2,
+#     DiffIK) and of its single runs (the peers, against method 0's single run); dynamic
+#     mode RATIO["dynamic"] as above;
 #   * a climb runs as many steps as the committed run's climb of the same kind from the
 #     same start (the starts are the same for a seed: the first K of K' > K), capped at
-#     the plan's cap; a start it has no climb for: the mean over its 20 starts (capped);
+#     the plan's cap; a start it has no climb for: the mean over its starts (capped);
 #   * a climb step of each kind costs STEP_RATIO steps of the eta0 analytic climb, and a
 #     climb job's set-up (the arm, the posture picture) CLIMB_SETUP_RATIO of a tracing
-#     job's (timed one after the other in one process on this machine, 300 steps each,
-#     shared and noisy: analytic eta0 0.76, alpha_x 0.68, alpha_z 0.66, beta_z 1.12 ms,
-#     forward differences 1.15 ms, one coordinate-search step 4.4 ms; set-up 0.9 s
-#     against a tracing job's 2.1 s).
+#     job's (``timed_here``: one after the other in one process on this machine).
 #
 # The wall time is then the time already spent (the start postures' IK, the calibration),
 # the cluster's start (CLUSTER_SETUPS tracing set-ups: the workers' processes and their
 # first imports), the plan's jobs list-scheduled in their order on the workers, and the
-# report (REPORT_SETUPS set-ups: the figures). CLUSTER_SETUPS and REPORT_SETUPS are the
-# two figures fitted on runs here (the note of issue 34 gives them).
+# report (REPORT_SETUPS set-ups: the figures); these two are fitted on runs here.
 
-#: Ticks per simulated second (the controller's 200 Hz, 125660 ticks for 628.3 s).
+#: Ticks per simulated second (the controller's 200 Hz).
 TICKS_PER_S = 200.0
+_RUN = COSTS["committed_run"]
 TICK_RATIO = {
     0: 1.0,
-    1: 170.68461277375505 / 155.26755588214297,
-    2: 171.86674660910845 / 155.26755588214297,
-    "diffik": 257.5192904786729 / 155.26755588214297,
-    "diffik_system": 217.15451704599647 / 149.2351361769721,
-    "pink": 341.4321789193176 / 149.2351361769721,
+    1: _RUN["tick_us_starts"]["1"] / _RUN["tick_us_starts"]["0"],
+    2: _RUN["tick_us_starts"]["2"] / _RUN["tick_us_starts"]["0"],
+    "diffik": _RUN["tick_us_starts"]["diffik"] / _RUN["tick_us_starts"]["0"],
+    "diffik_system": _RUN["tick_us_compare"]["diffik_system"] / _RUN["tick_us_compare"]["0"],
+    "pink": _RUN["tick_us_compare"]["pink"] / _RUN["tick_us_compare"]["0"],
     "feedforward": 1.0,
 }
-STEP_RATIO = {
-    ("eta0", "analytic", "climb"): 1.0,
-    ("alpha_x", "analytic", "climb"): 0.675 / 0.759,
-    ("alpha_z", "analytic", "climb"): 0.655 / 0.759,
-    ("beta_z", "analytic", "climb"): 1.118 / 0.759,
-    ("eta0", "numeric", "climb"): 1.154 / 0.759,
-    ("eta0", "numeric", "fixed_step"): 1.154 / 0.759,
-    ("eta0", "numeric", "coordinate"): 4.404 / 0.759,
-}
-CLIMB_SETUP_RATIO = 0.9 / 2.1
-#: The committed --full run's climbs from its random starts 0..19: steps per climb.
-COMMITTED_STEPS = {
-    ("eta0", "analytic", "climb"): [2006, 1209, 2013, 2622, 1694, 1200, 1554, 1216, 1655,
-                                    1303, 6620, 7758, 1393, 1330, 1975, 1268, 1071, 8459,
-                                    1376, 6881],
-    ("eta0", "numeric", "climb"): [1187, 652, 2495, 3119, 2160, 383, 946, 648, 833, 914,
-                                   11386, 12515, 494, 1819, 1582, 1787, 1560, 3991, 995,
-                                   2349],
-    ("alpha_x", "analytic", "climb"): [8514, 2688, 8223, 6672, 8229, 7309, 10318, 2667, 9468,
-                                       7941, 7021, 8012, 6874, 11534, 7442, 12398, 8265,
-                                       6933, 7656, 6956],
-    ("alpha_z", "analytic", "climb"): [50000, 34470, 8841, 28191, 5552, 45269, 31377, 34283,
-                                       31611, 33183, 4715, 4548, 26754, 34948, 39953, 27136,
-                                       39577, 50000, 31995, 50000],
-    ("beta_z", "analytic", "climb"): [12924, 4428, 5330, 753, 4363, 3175, 3376, 4376, 15100,
-                                      3177, 11900, 5525, 4353, 10465, 13556, 16130, 2044,
-                                      6010, 12610, 11124],
-    ("eta0", "numeric", "fixed_step"): [8, 139, 321, 60, 282, 36, 229, 138, 167, 247, 158,
-                                        241, 41, 252, 355, 104, 68, 215, 261, 83],
-    ("eta0", "numeric", "coordinate"): [169, 172, 315, 293, 176, 64, 135, 18, 137, 181, 149,
-                                        185, 45, 123, 299, 138, 53, 102, 280, 91],
-}  # fmt: skip
+
+
+def _climb_kind(name: str) -> tuple[str, str, str]:
+    """``"eta0_numeric_fixed_step"`` -> ``("eta0", "numeric", "fixed_step")``."""
+    for gradient in ("_analytic_", "_numeric_"):
+        if gradient in name:
+            measure, method = name.split(gradient)
+            return measure, gradient.strip("_"), method
+    raise ValueError(f"{name!r}: not MEASURE_GRADIENT_METHOD")
+
+
+_STEP_MS = {_climb_kind(k): v for k, v in _HERE["step_ms"].items()}
+STEP_RATIO = {k: v / _STEP_MS[("eta0", "analytic", "climb")] for k, v in _STEP_MS.items()}
+CLIMB_SETUP_RATIO = _HERE["climb_setup_s"] / _HERE["trace_setup_s"]
+#: The committed run's climbs from its random starts 0, 1, ...: steps per climb.
+COMMITTED_STEPS = {_climb_kind(k): v for k, v in _RUN["climb_steps"].items()}
 #: The committed run's climbs from the default start (its optimize_*/).
-COMMITTED_DEFAULT_STEPS = {
-    ("eta0", "analytic", "climb"): 7662,
-    ("eta0", "numeric", "climb"): 3126,
-    ("alpha_x", "analytic", "climb"): 7074,
-    ("alpha_z", "analytic", "climb"): 50000,
-    ("beta_z", "analytic", "climb"): 9911,
-    ("eta0", "numeric", "fixed_step"): 99,
-    ("eta0", "numeric", "coordinate"): 85,
-}
+COMMITTED_DEFAULT_STEPS = {_climb_kind(k): v for k, v in _RUN["default_climb_steps"].items()}
 #: The cluster's start when the calibration ran in this process (on the workers it is
-#: spent before the estimate), and the report after the jobs, in tracing set-ups: fitted
-#: on a small run here (43 jobs at load 10: the cluster 10 s, the report 5.2 s against a
-#: set-up of 2.1 s).
-CLUSTER_SETUPS = 5.0
-REPORT_SETUPS = 2.5
+#: spent before the estimate), and the report after the jobs, in tracing set-ups.
+CLUSTER_SETUPS = COSTS["fitted"]["cluster_setups"]
+REPORT_SETUPS = COSTS["fitted"]["report_setups"]
+
+
+def committed_run_costs(data: dict) -> dict:
+    """costs.json's ``committed_run`` (without its ``source``) from a ``--full`` run's
+    reproduce.json ``data``: the mean wall per tick of each method's runs from the random
+    starts and of the single runs, and every climb's steps."""
+    runs = data["data"]["runs"]["base"]
+
+    def mean_tick(k: str) -> float:
+        return statistics.mean(s[k]["wall_time_per_tick_us"] for s in runs if s.get(k))
+
+    compare = {k: s for k, s in data["compare"].items() if s is not None}
+    climbs = data["data"]["climbs"]["base"]
+    names = {"_".join(kind): climb_key(*kind) for kind in COMMITTED_STEPS}
+    return {
+        "tick_us_starts": {k: mean_tick(k) for k in ("0", "1", "2", "diffik")},
+        "tick_us_compare": {
+            k: 1e6 * compare[k]["wall_time_s"] / compare[k]["ticks"]
+            for k in ("0", "diffik_system", "pink")
+        },
+        "climb_steps": {n: [c[key]["iterations"] for c in climbs] for n, key in names.items()},
+        "default_climb_steps": {n: data["optimize"][key]["iterations"] for n, key in names.items()},
+    }
+
+
 #: The calibration's tracing job [s simulated] (300 ticks) and climb [steps].
 CALIBRATION_DURATION_S = 1.5
 CALIBRATION_STEPS = 300
@@ -219,17 +233,6 @@ def calibrate(config) -> Calibration:
     ticks that pays the process's first imports) and ``CALIBRATION_STEPS`` steps of the
     eta0 analytic climb (after an untimed climb of one step), from ``config``'s start, in
     this process."""
-    import copy
-    import tempfile
-    import time
-    from pathlib import Path
-
-    from redres.diagrams.arm import arm_kinematics, start_posture
-    from redres.diagrams.scenario import resolve_scenario
-    from redres.experiments.compare import method_config
-    from redres.experiments.optimize import climb, task_directions
-    from redres.experiments.trace_job import run_trace
-
     started = time.perf_counter()
     c = method_config(config, 0)
     c = copy.deepcopy(c)
@@ -283,9 +286,6 @@ def calibrate_on(engine, config, folder: Path, workers: int) -> Calibration:
     """One ``CalibrationJob`` per worker of ``engine``, all at once; their mean, with
     ``took_s`` the whole of it (the cluster's start and the workers' first imports among
     it). In this process when no worker returned one."""
-    import shutil
-    import time
-
     started = time.perf_counter()
     jobs = [CalibrationJob(f"calibration {i}", config, folder / f"worker_{i}") for i in
             range(max(workers, 1))]  # fmt: skip
@@ -319,8 +319,6 @@ def _climb_steps(job, start: int | None) -> float:
 
 def job_cost(job, start: int | None, cal: Calibration) -> tuple[float, str]:
     """One job's cost [s] on one worker under ``cal``, and its kind."""
-    from redres.experiments.engine import ClimbJob, TraceJob
-
     if isinstance(job, TraceJob):
         c = job.config
         method = c.controller.method
@@ -343,8 +341,6 @@ def job_cost(job, start: int | None, cal: Calibration) -> tuple[float, str]:
 
 def makespan(costs, workers: int) -> float:
     """The jobs, in their order, each to the first worker free (as the engine's queue)."""
-    import heapq
-
     free = [0.0] * max(workers, 1)
     for s in costs:
         heapq.heappush(free, heapq.heappop(free) + s)

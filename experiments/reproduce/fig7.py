@@ -1,4 +1,4 @@
-"""Fig. 7 where posture could matter (issue 21, section 6), and the tolerance of Fig. 7's
+"""Fig. 7 where posture could matter, and the tolerance of Fig. 7's
 bounds claim.
 
 **The conditions.** In kinematic mode without feed-forward the tool lags the curve by
@@ -35,8 +35,8 @@ the controller failing, for three causes, each giving an undershoot u [1]:
      ``(1 - rho) k0 u = rho v``: ``u_slack = rho v / ((1 - rho) k0)``. The drift v is
      taken at most the row's own largest demand, ``k0 b0`` (what it asks from eta0 = 0):
      ``u_slack = rho b0 / (1 - rho)``. |g|^2 is the 10th percentile of |grad eta0|^2 over
-     random postures with eta0 within a third of b0 (``grad_sq_near_bound``; on the PR2
-     at b0 = 0.03: 2.8e-3, median 5.6e-3), so rho errs large.
+     random postures with eta0 within a third of b0 (``grad_sq_near_bound``), so rho
+     errs large.
   3. *The tick*: the row holds the rate at each tick (dt = 1 / control_rate) and the
      command is held over the tick; the rate drifts by ``a dt`` within it (a = d(rate)/dt),
      so each tick loses up to ``a dt^2 / 2``, which the next recovers at ``k0 u dt``:
@@ -45,11 +45,11 @@ the controller failing, for three causes, each giving an undershoot u [1]:
 
 ``tolerance_eta0 = u_solver + u_slack + u_tick``, and the same for eta2 with k2, w2, b2
 and |grad eta2|^2 = |J_w^T (z_T x z_C)|^2 at the cone's edge (|z_T x z_C| = sin(30 deg)).
-On the default reproduction of branch ``repro`` (60 s runs; 20 starts in the base, 6 in
-each condition) the worst eta0 undershoot scales with Q (1.95e-6 at q = 100, 1.98e-5 at
-1000, 1.40e-4 at 1e4) and hardly with eps_abs (1.35e-5 at eps 1e-7): the slack's term.
-The drift it implies, ``v = k0 u (1 - rho) / rho`` with the rho above, is 4.1e-3 ...
-6.0e-3 1/s in those four, 0.14 ... 0.20 of the ``k0 b0`` the tolerance allows.
+On the runs of a default reproduction kept in tests/data/fig7_bounds_runs.json (which
+tests/experiments/test_fig7.py holds the tolerance against) the worst eta0 undershoot
+grows with Q and hardly with eps_abs: the slack's term. The drift it implies,
+``v = k0 u (1 - rho) / rho`` with the rho above, stays a fraction of the ``k0 b0`` the
+tolerance allows.
 """
 
 from __future__ import annotations
@@ -306,7 +306,10 @@ def tolerance_text(bounds: dict) -> str:
     """One sentence: the tolerances and their terms."""
     d = bounds.get("derivation")
     if not d:
-        return "The tolerances are OSQP's eps_abs over k (a reproduce.json before issue 21)."
+        return (
+            "The tolerances are OSQP's eps_abs over k (a reproduce.json written before they "
+            "were derived)."
+        )
     parts = []
     for row, k in (("eta0", "k0"), ("eta2", "k2")):
         t = d[row]
@@ -316,8 +319,8 @@ def tolerance_text(bounds: dict) -> str:
             f"{t['grad_sq']:.2e}) + {t['tick']:.1e} (one tick, dt = {d['dt_s']:g} s)"
         )
     return (
-        "Tolerances (derived in experiments/reproduce/fig7.py: what the solver, the slack and the tick "
-        "leave undone): " + "; ".join(parts) + "."
+        "Tolerances (derived in experiments/reproduce/fig7.py: what the solver, the slack and "
+        "the tick leave undone): " + "; ".join(parts) + "."
     )
 
 

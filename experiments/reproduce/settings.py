@@ -49,7 +49,7 @@ PRECISE_SOLVER = {
 }
 #: The PR2's wrist centre (where its wrist axes meet), as a measure point.
 WRIST_CENTRE = "l_wrist_roll_link"
-#: The peers users would weigh (issue 24), run beside the paper's methods as
+#: The peers users would weigh, run beside the paper's methods as
 #: illustration (no claim reads them): Drake's DifferentialInverseKinematicsSystem and,
 #: when the ``peers`` extra is installed, pink.
 PEERS = ("diffik_system", *(("pink",) if importlib.util.find_spec("pink") else ()))
@@ -104,13 +104,13 @@ class ReproduceSettings:
     compare_duration: float | None = None
 
 
-#: The README's main command, within 5 minutes on 2 cores (issue 34): every claim judged
-#: by the same rule on fewer starts (12 of 60 s; the first 10 also climb), the methods
-#: from the default start over 60 s; DiffIK from the random starts (illustration, no
-#: claim reads it) and the conditions study (``--conditions``: the grid below, 6 starts
-#: each; of Fig. 7's conditions the tool starting 5 mm off the curve) are left out. The
-#: precise-solver condition is --full's. Measured per job kind in issue 34's note: the
-#: conditions study was half of the old default's time, the climbs a quarter.
+#: The README's main command, within 5 minutes on 2 cores: every claim judged by the same
+#: rule on fewer starts (12 of 60 s; the first 10 also climb), the methods from the
+#: default start over 60 s; DiffIK from the random starts (illustration, no claim reads
+#: it) and the conditions study (``--conditions``: the grid below, 6 starts each; of
+#: Fig. 7's conditions the tool starting 5 mm off the curve) are left out, the largest
+#: shares of a run's time with the climbs (reproduce.json's ``settings.estimated``
+#: gives each job kind's). The precise-solver condition is --full's.
 DEFAULT = ReproduceSettings(
     starts=12,
     climb_starts=10,
@@ -143,8 +143,8 @@ FULL = ReproduceSettings(
     fig7_factorial={"controller.w1": [1e3, 1e5], "controller.w_alpha": [20.0, 2000.0]},
     conditions=True,
     starts_methods=STARTS_METHODS,
-    # A third of the curve (628.3 s / 3): reproduce_cost.estimate puts --full at 1.5 h on
-    # 2 cores with it, 3.0 h over the whole curve (issue 21: within about 2 h).
+    # A third of the curve (628.3 s / 3), so that --full stays within about 2 h on 2
+    # cores (cost.estimate; a --full run's estimate: its reproduce.json).
     condition_duration=209.4,
 )
 #: The conditions study's own base runs (at ``condition_duration``, when it is shorter

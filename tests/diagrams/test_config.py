@@ -161,7 +161,7 @@ def test_the_loader_refuses_python_tags():
         parse_config("arm: !!python/object/apply:os.system ['echo hacked']", "t.yaml")
 
 
-# --------------------------------------------- the hardware section (issue 33 section 2)
+# ------------------------------------------------------------------ the hardware section
 def test_the_default_bus_stays_on_this_host():
     hardware = load_config().hardware
     assert hardware.lcm_url == DEFAULT_LCM_URL and hardware.lcm_url.endswith("?ttl=0")

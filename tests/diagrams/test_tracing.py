@@ -86,7 +86,7 @@ def test_tracking_converges_from_an_offset_start():
     [
         # eta0 = 0.109 at the start: the row lifts it to b0. The rows are slack-relaxed
         # first-order barriers: while the curve drags eta0 down, eta0 settles a little
-        # below b0 (0.7 % measured); 1 % is the allowance.
+        # below b0; 1 % is the allowance.
         (0, "b0", 0.115, 0.01 * 0.115),
         # eta2 = 0.9962 (5 deg) at the start, b2 = cos(2.6 deg).
         (2, "b2", 0.999, 1e-4),
@@ -170,7 +170,7 @@ def test_commands_are_those_of_the_controller_before_the_stacked_qp(method):
     """The stacked QP (one constraint, one cost, warm-started, no polishing) commands what
     the earlier one (five bindings, polished) did. ``tests/data/commands_before_stacking
     .npz`` was recorded with the code of commit 74a968e (``simulate`` of the default
-    config, 10 s, each method). Measured: at most 2.2e-8 rad/s apart. Bound: OSQP's
+    config, 10 s, each method). Bound: OSQP's
     relative tolerance (1e-4) times the largest command (about 0.04 rad/s)."""
     before = np.load(DATA / "commands_before_stacking.npz")
     c = _config(controller__method=method)

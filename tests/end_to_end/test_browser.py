@@ -37,8 +37,8 @@ WIDTH, HEIGHT = 800, 600
 
 def screenshot(html: Path, png: Path, attempts: int = 3) -> np.ndarray:
     """A headless Chromium screenshot of ``html``. Chromium now and then hangs at start
-    (seen once in a full suite: 180 s without a frame, 18 s when run again): each try
-    gets 90 s, and a hung one is tried again in a fresh profile."""
+    (seen once in a full suite, and fine when run again): each try gets 90 s, and a hung
+    one is tried again in a fresh profile."""
     for attempt in range(attempts):
         try:
             proc = _chromium(html, png)

@@ -1,4 +1,4 @@
-"""The README is the front door (issue 35): at most 250 lines, the two commands CI reads,
+"""The README is the front door: at most 250 lines, the two commands CI reads,
 and its two headlines as ``experiments.readme`` writes them from the committed JSON
 (docs/reproduce/reproduce.json and docs/reproduce/default.json, docs/bench.json), not
 typed."""

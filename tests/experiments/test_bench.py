@@ -41,11 +41,11 @@ def test_bench_quick_writes_a_valid_bench_json(tmp_path):
         assert data["simulation"][f"real_time_factor_{mode}"]["real_time_factor"] > 0
     assert len(data["osqp_settings"]) == 8
     assert "controller tick / DiffIK" in (out / "bench.md").read_text()
-    # The peers (issue 24) beside our tick, the PR2 alone with --quick.
+    # The peers beside our tick, the PR2 alone with --quick.
     peers = data["peers"]
     assert peers["pink"]["tick_us"]["median"] > 0 and peers["ratio_tick_vs_diffik_system"] > 0
     assert "| pr2 | diffik_system |" in (out / "bench.md").read_text()
-    # The bus (issue 33 section 5): drive against robot-sim, each transport at each rate.
+    # The bus: drive against robot-sim, each transport at each rate.
     bus = data["bus"]
     assert [(c["transport"], c["rate_hz"]) for c in bus["cases"]] == [
         (t, r) for t in ("memq", "udpm") for r in (200.0, 1000.0)

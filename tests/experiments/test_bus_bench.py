@@ -1,4 +1,4 @@
-"""``redres bench``'s bus section (experiments/bus_bench.py, issue 33 section 5): its
+"""``redres bench``'s bus section (experiments/bench/bus.py): its
 JSON's structure from a short run on memq (drive and robot-sim in this process), and
 the tables and the sentence generated from such a JSON. No timing is asserted."""
 

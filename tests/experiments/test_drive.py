@@ -1,6 +1,7 @@
 """``redres drive`` against ``redres robot-sim``: two processes on UDP multicast with
 ttl=0 (loopback; a port of its own per test), the Lissajous curve traced from the
-robot's own status, and each fault of issue 33 section 4 as written.
+robot's own status, and each fault of the hardware section as written (lost robot,
+bad status, late and missing statuses).
 
 The test process listens on the bus too (``BusListener``): the commands drive sent,
 the statuses robot-sim sent.

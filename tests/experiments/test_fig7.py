@@ -1,4 +1,4 @@
-"""Fig. 7 where posture could matter (experiments.fig7, issue 21 section 6): the conditions
+"""Fig. 7 where posture could matter (experiments.reproduce.fig7): the conditions
 as planned (nothing is run), the tool started off the curve, the plain-words paragraph on
 synthetic verdicts, the bounds' tolerance on runs of the default reproduction, and the
 plan's cost estimate."""

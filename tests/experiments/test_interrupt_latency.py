@@ -1,14 +1,12 @@
-"""Ctrl-C returns at once (issue 34, part 3): each long command, interrupted while it
+"""Ctrl-C returns at once: each long command, interrupted while it
 runs, exits within ``LATENCY_S`` of the signal, with status 130 and what it must write
 already written -- the data, with ``"complete": false`` -- and the figures of the
 interrupted run not drawn.
 
 The signal goes to the command's whole process group, as a terminal's Ctrl-C does (the
 Dask workers get it too). The latency is measured from the signal to the command's exit
-(a timed test: the issue asks for this bound, measured from the signal). Measured on the
-shared 2-core machine (load 5 to 6) before the change: trace 4.4 to 6.2 s, compare 5.3 to
-5.9 s, sweep 6.1 s, reproduce 35.7 s, optimize 0.57 s with nothing written; after: trace
-0.31 s, compare 0.52 s, sweep 0.36 s, reproduce 0.67 s, optimize 0.16 s.
+(a timed test: the bound is the promise to the user, from the signal; each test prints
+its latency).
 """
 
 from __future__ import annotations

@@ -102,7 +102,7 @@ def test_live_trace_serves_the_page_during_and_after_the_run_until_ctrl_c(tmp_pa
     assert addresses and all(is_loopback(a) for a, _ in addresses), addresses
     s = json.loads((out / "summary.json").read_text())
     assert s["complete"] is True and s["duration_s"] == pytest.approx(duration)
-    # Paced by Drake's target real-time rate (unpaced, this run took 0.19 s here).
+    # Paced by Drake's target real-time rate (unpaced, this run takes far less).
     assert s["wall_time_s"] >= 0.95 * duration / rate
     assert s["real_time_factor"] <= 1.05 * rate
     assert (out / "recording.html").stat().st_size > 100_000

@@ -16,7 +16,7 @@ def test_the_peers_bench_times_every_call_beside_ours():
     data = run_peers_bench(Config(), count=5, rounds=2)
     names = {"ours", "pink", "pink_tick", "diffik_system", "diffik_system_tick", "diffik"}
     assert names <= set(data)
-    # The keys as issue 24 names them: <name>.tick_us.{median, p90}, ratio_tick_vs_<name>.
+    # The keys the peer table reads: <name>.tick_us.{median, p90}, ratio_tick_vs_<name>.
     for name in names:
         st = data[name]["tick_us"]
         assert 0 < st["p10"] <= st["median"] <= st["p90"]

@@ -1,4 +1,4 @@
-"""The peers side by side (issue 24): ``redres compare --starts`` with the peers keeps
+"""The peers side by side: ``redres compare --starts`` with the peers keeps
 what the peer table reads, and ``experiments.peers_table`` writes that table (and the
 README's section) from synthetic starts.json and peers bench JSON files."""
 

@@ -83,8 +83,8 @@ def _bad_inputs(tmp):
             "initial_positions: [0.5]}",
             "arm.model = '" + str(tmp / "prismatic.urdf") + "': joint 'slide' is of type",
         ),
-        # ---- published descriptions (issue #10)
-        (  # the issue's own case: the official PR2 file, with no map for its package
+        # ---- published descriptions
+        (  # the official PR2 file, with no map for its package
             f"arm: {{model: {pr2}, base_frame: base_link}}",
             f"arm.packages = {{}}: package 'example-robot-data' of "
             f"'package://example-robot-data/robots/pr2_description/meshes/base_v0/base.stl' "
@@ -401,11 +401,9 @@ def test_memory_stays_flat_over_a_long_run(tmp_path):
     copy is decimated to at most 20 000 samples (9.4 MB: full at 100 s, halved, full
     again at 200 s, and so on, in the same array), the recording stops at
     recording.max_duration (here 30 s), and the tool path drawn in it keeps 8 points per
-    simulated second. Before 200 s the process grows by design (measured on a 2-core
-    AMD EPYC: 290 MB at 60 s, 303 MB at 120 s, 310 MB at 220 s, the same at 320, 420 and
-    520 s). Sampled by wall time instead (4 s and 14 s after the first progress line),
-    the window fell before 200 s on that machine (DiffIK's call 2.3 times slower, our
-    Python pieces 2.9 times, than on the one the test was written on) and saw 11.2 MB."""
+    simulated second. Before 200 s the process grows by design (the plots' copy filling
+    up), so the window is read in simulated time: sampled by wall time instead, it fell
+    before 200 s on a slower machine and saw that growth."""
     config = tmp_path / "long.yaml"
     config.write_text("recording: {max_duration: 30}\n")
     out = tmp_path / "long"

@@ -1,13 +1,15 @@
-"""The calibrated estimate of ``redres reproduce`` (experiments/reproduce_cost.py) on a
+"""The calibrated estimate of ``redres reproduce`` (experiments/reproduce/cost.py) on a
 fake calibration, every figure derived by hand: the engine's queue, each job's cost scaled
 by the calibration, and what the estimate adds."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import pytest
+from helpers import ROOT
 
 from redres.diagrams.config import Config
 from redres.experiments import compare
@@ -18,6 +20,18 @@ from redres.experiments.reproduce.cost import Calibration, calibrated_estimate, 
 #: A machine whose costs are round numbers: 1 s a tracing job's set-up, 100 us a tick,
 #: 1 ms a climb step.
 FAKE = Calibration(setup_s=1.0, tick_s=1e-4, step_s=1e-3)
+
+
+def test_the_committed_run_s_costs_are_its_reproduce_json_s():
+    """costs.json's committed_run, the relative costs of the calibrated estimate, is what
+    docs/reproduce/reproduce.json says (each method's mean wall per tick, every climb's
+    steps), not figures typed in."""
+    data = json.loads((ROOT / "docs" / "reproduce" / "reproduce.json").read_text())
+    committed = {k: v for k, v in reproduce_cost.COSTS["committed_run"].items() if k != "source"}
+    assert committed == reproduce_cost.committed_run_costs(data)
+    assert reproduce_cost.TICK_RATIO[1] == pytest.approx(
+        committed["tick_us_starts"]["1"] / committed["tick_us_starts"]["0"]
+    )
 
 
 def test_makespan_is_the_engines_queue():

@@ -1,6 +1,6 @@
-"""The default ``redres reproduce`` (issue 34: within 5 minutes on 2 cores): its plan
-checked without running it (on a fake calibration), and what its report says it leaves to
-``--full``. Its estimate: test_reproduce_cost.py."""
+"""The default ``redres reproduce`` (the README's main command, within 5 minutes on 2
+cores): its plan checked without running it (on a fake calibration), and what its report
+says it leaves to ``--full``. Its estimate: test_reproduce_cost.py."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``redres reproduce`` runs the peers (issue 24) beside the paper's methods as
+"""``redres reproduce`` runs the peers beside the paper's methods as
 illustration: planned with the compare and random-start runs (not the conditions
 study), shown in the report's DiffIK reading, and read by no claim. Nothing is run."""
 

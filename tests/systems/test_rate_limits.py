@@ -1,4 +1,4 @@
-"""Joint acceleration and jerk limits (issue 33, part 1): the bounds on the command from the
+"""Joint acceleration and jerk limits: the bounds on the command from the
 previous commands, what gives where bounds exclude each other, the QP kept feasible, the
 peers, the configuration keys and summary.json's ``command_limits``.
 
