@@ -19,6 +19,7 @@ from __future__ import annotations
 import copy
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 from drake import lcmt_panda_command, lcmt_panda_status
@@ -28,6 +29,7 @@ from pydrake.systems.analysis import Simulator
 
 from redres.diagrams.builders import BuildTracingDiagram
 from redres.diagrams.config import Config, ConfigError
+from redres.diagrams.drawing import FinishRecording
 from redres.diagrams.hardware import AddPandaOnBus, PandaBus, check_status
 from redres.diagrams.interrupt import StopOnInterrupt
 from redres.diagrams.reference import resolve_reference
@@ -210,6 +212,170 @@ def _within(samples: list[float], period: float) -> float | None:
     return float(np.mean(np.asarray(samples) <= period))
 
 
+@dataclass
+class _BusCounts:
+    """What a run on the bus counts, for its summary's ``hardware`` block."""
+
+    latencies: list[float] = field(default_factory=list)  # [s] status received to sent
+    ticks: list[float] = field(default_factory=list)  # [s] the diagram's tick
+    sent: int = 0
+    withheld: int = 0  # computed from a status that grew too old: not sent
+    watchdog_stops: int = 0
+
+    def hardware(self, watch: StatusWatch, period: float) -> dict:
+        return {
+            "status_received": watch.received,
+            "status_late": watch.late,
+            "status_missing": watch.missing,
+            "watchdog_stops": self.watchdog_stops,
+            "commands_withheld": self.withheld,
+            "commands_sent": self.sent,
+            "latency_us": _latency(self.latencies),
+            "tick_us": _latency(self.ticks),
+            "tick_within_period": _within(self.ticks, period),
+            "latency_within_period": _within(self.latencies, period),
+        }
+
+
+@dataclass
+class _Bus:
+    """The diagram's side of the bus: its command publisher (and its context), and the
+    in-process bus its commands go through to be stamped and sent on ``lcm``."""
+
+    bus: PandaBus
+    inner: DrakeLcm
+    publisher_context: object = None
+
+    def send(self) -> None:
+        self.bus.command_publisher.ForcedPublish(self.publisher_context)
+        self.inner.HandleSubscriptions(0)  # stamped and sent on
+
+
+def _build_on_bus(scenario: Scenario, meshcat: Meshcat | None, lcm: DrakeLcm):
+    """The tracing diagram with the robot on ``lcm`` as its arm, and its ``_Bus``:
+    ``PandaCommandSender``'s commands go to an in-process bus, where each is stamped
+    with this host's wall clock and published on ``lcm``."""
+    config = scenario.config
+    hardware = config.hardware
+    inner = DrakeLcm("memq://")
+
+    def forward(data: bytes) -> None:
+        message = lcmt_panda_command.decode(data)
+        message.utime = int(time.time() * 1e6)
+        lcm.Publish(hardware.command_channel, message.encode())
+
+    inner.Subscribe(hardware.command_channel, forward)
+    buses: list[PandaBus] = []
+
+    def add_arm(builder, collision):
+        ports, bus = AddPandaOnBus(
+            builder,
+            lcm,
+            inner,
+            hardware,
+            config.arm,
+            scenario.kin.num_joints,
+            config.simulation.time_step,
+            collision,
+        )
+        buses.append(bus)
+        return ports
+
+    built = BuildTracingDiagram(scenario, meshcat, add_arm=add_arm)
+    return built, _Bus(buses[0], inner)
+
+
+def _wait_for_own_status(watch: StatusWatch, handle: Handle) -> None:
+    """The subscriber system, built after the first status came, gets a status of its
+    own before the run starts (the loggers' first sample is the robot's q)."""
+    received = watch.received
+    watch.restart(time.perf_counter())
+    while watch.received == received:
+        handle(1)
+        if watch.silence(time.perf_counter()) > FIRST_STATUS_TIMEOUT:
+            raise RobotLostError(f"no status on {watch.channel} since the first one")
+
+
+def _wait_for_tick(watch: StatusWatch, handle: Handle, due: float, used, expire: float, stop):
+    """Handles the bus until the tick's time ``due`` has come and a fresh status newer
+    than ``used`` (the last tick's) has arrived; the watchdog's message when the robot
+    went silent for ``expire`` [s] first, else None (also after Ctrl-C)."""
+    while True:
+        now = time.perf_counter()
+        if now >= due and watch.latest is not used and watch.age(now) <= expire:
+            return None
+        if watch.silence(now) > expire:
+            return _lost_message(watch, now)
+        if stop.requested:
+            return None
+        # Blocks up to 1 ms (LCM's granularity; a zero timeout may leave messages
+        # waiting), so only when the tick cannot go yet.
+        handle(1)
+
+
+@dataclass
+class _Loop:
+    """The ticks of a run on the bus (module docstring)."""
+
+    scenario: Scenario
+    simulator: Simulator
+    bus: _Bus
+    watch: StatusWatch
+    handle: Handle
+    outputs: _RunOutputs
+    recording: _Recording
+    progress: Callable[[float, float], None] | None
+    counts: _BusCounts
+
+    def run(self, start: float, stop) -> tuple[str | None, str | None]:
+        """Ticks from ``start`` (``time.perf_counter``) until the run's duration, Ctrl-C
+        (``stop``), a lost robot or a bad status: (the watchdog's message, the bad
+        status's)."""
+        config = self.scenario.config
+        hardware = config.hardware
+        period, duration, expire = (
+            config.control_period,
+            config.simulation.duration,
+            hardware.expire_s,
+        )
+        kin = self.scenario.kin
+        watch, counts = self.watch, self.counts
+        watch.restart(start)
+        chunk_ticks = max(1, round(0.25 / period))
+        used = None  # the status the last tick used
+        k = 0
+        while k * period < duration - 1e-12 and not stop.requested:
+            k += 1
+            lost = _wait_for_tick(watch, self.handle, start + k * period, used, expire, stop)
+            if lost is not None:
+                return lost, None
+            if stop.requested:
+                break
+            status = watch.latest
+            problem = check_status(status, kin.position_lower_limits, kin.position_upper_limits)
+            if problem is not None:
+                return None, f"bad status on {hardware.status_channel}: {problem}"
+            received, transport = watch.received_at, watch.transport_s
+            began = time.perf_counter()
+            self.simulator.AdvanceTo(k * period)
+            counts.ticks.append(time.perf_counter() - began)
+            used = status
+            # The silence is counted while we wait: a long tick is not the robot's.
+            watch.restart(time.perf_counter())
+            if time.perf_counter() - received + transport > expire:
+                counts.withheld += 1
+                continue
+            self.bus.send()
+            counts.latencies.append(time.perf_counter() - received)
+            counts.sent += 1
+            if k % chunk_ticks == 0:
+                self.outputs.drain_loggers()
+                self.recording.after_chunk(k, k * period, self.outputs.summary)
+                if self.progress is not None:
+                    self.progress(k * period, duration)
+        return None, None
+
+
 def run_on_bus(
     scenario: Scenario,
     meshcat: Meshcat | None = None,
@@ -230,112 +396,31 @@ def run_on_bus(
     waits (by default ``lcm.HandleSubscriptions``; another, e.g., also steps a robot
     simulated in this thread on a ``memq://`` bus: ``experiments.bench.bus``)."""
     config = scenario.config
-    hardware = config.hardware
-    n = scenario.kin.num_joints
-    buses: list[PandaBus] = []
     handle = handle or lcm.HandleSubscriptions
-
-    inner = DrakeLcm("memq://")  # PandaCommandSender's commands, stamped and passed on
-
-    def forward(data: bytes) -> None:
-        message = lcmt_panda_command.decode(data)
-        message.utime = int(time.time() * 1e6)
-        lcm.Publish(hardware.command_channel, message.encode())
-
-    inner.Subscribe(hardware.command_channel, forward)
-
-    def add_arm(builder, collision):
-        ports, bus = AddPandaOnBus(
-            builder, lcm, inner, hardware, config.arm, n, config.simulation.time_step,
-            collision,
-        )  # fmt: skip
-        buses.append(bus)
-        return ports
-
-    built = BuildTracingDiagram(scenario, meshcat, add_arm=add_arm)
-    bus = buses[0]
+    built, bus = _build_on_bus(scenario, meshcat, lcm)
     simulator = Simulator(built.diagram)
     period = config.control_period
     recording = _Recording(built.visualizer, live, config.recording.max_duration, period)
     outputs = _RunOutputs(built, log_sink, meshcat if live else None)
     context = simulator.get_context()
-    publisher_context = bus.command_publisher.GetMyContextFromRoot(context)
+    bus.publisher_context = bus.bus.command_publisher.GetMyContextFromRoot(context)
     outputs.start(context)
-    duration = config.simulation.duration
-    expire = hardware.expire_s
-    latencies: list[float] = []
-    ticks: list[float] = []  # [s] the diagram's tick (the controller's update)
-    counts = {"commands_sent": 0, "watchdog_stops": 0}
-    lost: str | None = None
-    bad: str | None = None
-    lower = scenario.kin.position_lower_limits
-    upper = scenario.kin.position_upper_limits
-    used = None  # the status the last tick used
-    skipped = 0
-    # The subscriber system, built after the first status came, gets a status of its
-    # own before the run starts (the loggers' first sample is the robot's q).
-    received = watch.received
-    watch.restart(time.perf_counter())
-    while watch.received == received:
-        handle(1)
-        if watch.silence(time.perf_counter()) > FIRST_STATUS_TIMEOUT:
-            raise RobotLostError(f"no status on {watch.channel} since the first one")
+    _wait_for_own_status(watch, handle)
     simulator.Initialize()
     watch.reset_counts()
+    counts = _BusCounts()
     start = time.perf_counter()
-    watch.restart(start)
-    k = 0
-    chunk_ticks = max(1, round(0.25 / period))
+    loop = _Loop(scenario, simulator, bus, watch, handle, outputs, recording, progress, counts)
     with StopOnInterrupt() as stop:
-        while k * period < duration - 1e-12 and not stop.requested:
-            k += 1
-            due = start + k * period
-            while True:  # the tick's time and a fresh status newer than the last one used
-                now = time.perf_counter()
-                if now >= due and watch.latest is not used and watch.age(now) <= expire:
-                    break
-                if watch.silence(now) > expire:
-                    lost = _lost_message(watch, now)
-                    break
-                if stop.requested:
-                    break
-                # Blocks up to 1 ms (LCM's granularity; a zero timeout may leave messages
-                # waiting), so only when the tick cannot go yet.
-                handle(1)
-            if lost is not None or stop.requested:
-                break
-            status = watch.latest
-            problem = check_status(status, lower, upper)
-            if problem is not None:
-                bad = f"bad status on {hardware.status_channel}: {problem}"
-                break
-            received, transport = watch.received_at, watch.transport_s
-            began = time.perf_counter()
-            simulator.AdvanceTo(k * period)
-            ticks.append(time.perf_counter() - began)
-            used = status
-            # The silence is counted while we wait: a long tick is not the robot's.
-            watch.restart(time.perf_counter())
-            if time.perf_counter() - received + transport > expire:
-                skipped += 1  # computed from a status that grew too old: not sent
-                continue
-            bus.command_publisher.ForcedPublish(publisher_context)
-            inner.HandleSubscriptions(0)  # stamped and sent on
-            latencies.append(time.perf_counter() - received)
-            counts["commands_sent"] += 1
-            if k % chunk_ticks == 0:
-                outputs.drain_loggers()
-                recording.after_chunk(k, k * period, outputs.summary)
-                if progress is not None:
-                    progress(k * period, duration)
+        lost, bad = loop.run(start, stop)
         interrupted = stop.requested
     if lost is not None:
-        counts["watchdog_stops"] += 1
-    elif counts["commands_sent"]:
+        counts.watchdog_stops += 1
+    elif counts.sent:
         # The run over, stopped (Ctrl-C) or refused a bad status, with the robot still
         # there: the last command says stand still.
-        _publish_zero(bus, hardware.command_channel, n)
-        counts["commands_sent"] += 1
+        _publish_zero(bus.bus, config.hardware.command_channel, scenario.kin.num_joints)
+        counts.sent += 1
     outputs.drain_loggers()
     wall = time.perf_counter() - start
     behind = wall - context.get_time()
@@ -347,21 +432,8 @@ def run_on_bus(
     recording.stop()
     complete = lost is None and bad is None and not interrupted
     run = outputs.finish(config, complete, wall)
-    run.summary.hardware = {
-        "status_received": watch.received,
-        "status_late": watch.late,
-        "status_missing": watch.missing,
-        "watchdog_stops": counts["watchdog_stops"],
-        "commands_withheld": skipped,
-        "commands_sent": counts["commands_sent"],
-        "latency_us": _latency(latencies),
-        "tick_us": _latency(ticks),
-        "tick_within_period": _within(ticks, period),
-        "latency_within_period": _within(latencies, period),
-    }
+    run.summary.hardware = counts.hardware(watch, period)
     if meshcat is not None and (complete or record_interrupted):
-        from redres.diagrams.drawing import FinishRecording
-
         run.recording_html = FinishRecording(meshcat, built.visualizer, outputs.tool_path.points())
     run.stop_reason = lost or bad
     run.stop_kind = "lost" if lost else ("bad" if bad else None)

@@ -43,6 +43,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.value import Value
+from pydrake.multibody.inverse_kinematics import DoDifferentialInverseKinematics
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.systems.framework import BusValue
 
 from redres.diagrams.config import Config, load_config
 from redres.diagrams.scenario import resolve_scenario
@@ -105,24 +109,37 @@ def _stdout_to_devnull():
 def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int], object]], dict]:
     """The benchmarks (see the module docstring) on ``count`` states of ``config``'s
     task, and what they were run on."""
-    from pydrake.common.value import Value
-    from pydrake.multibody.inverse_kinematics import DoDifferentialInverseKinematics
-    from pydrake.multibody.math import SpatialVelocity
-    from pydrake.systems.framework import BusValue
-
     from redres.diagrams.arm import arm_description
-    from redres.systems.peers.diffik_system import DiffIkSystemArm, DiffIkSystemTick
-    from redres.systems.peers.pink import PinkTick, PinocchioArm
 
     scenario, states = closed_loop_trajectory(config, count)
-    config, kin, q0 = scenario.config, scenario.kin, scenario.q0
+    config, kin = scenario.config, scenario.kin
     c = config.controller
     fields = arm_description(config)
     ours = TaskQp(kin, c)
+    benchmarks = {
+        "ours": lambda i: ours.solve(states[i]),
+        **_pink_benchmarks(scenario, states, fields),
+        **_system_benchmarks(scenario, states, fields),
+        **_diffik_benchmarks(scenario, states),
+    }
+    about = {
+        "arm": config.arm.model,
+        "joints": kin.num_joints,
+        "states": count,
+        "control_period_s": c.control_period,
+    }
+    return benchmarks, about
 
-    pink_tick = PinkTick(PinocchioArm(**fields), c.pink, c, q0)
+
+def _pink_benchmarks(scenario, states: list[TaskState], fields: dict) -> dict:
+    """pink as its users call it, and our ``PinkTick`` around it."""
+    # The peers extra (pink, Pinocchio) is imported only when its benchmarks run.
     import pink
 
+    from redres.systems.peers.pink import PinkTick, PinocchioArm
+
+    c = scenario.config.controller
+    pink_tick = PinkTick(PinocchioArm(**fields), c.pink, c, scenario.q0)
     q_pins = [pink_tick.arm.to_pinocchio(s.q) for s in states]
     targets = [pink_tick.target(s) for s in states]
 
@@ -139,29 +156,38 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
             safety_break=False,
         )
 
+    return {"pink": pink_call, "pink_tick": lambda i: pink_tick.solve(states[i])}
+
+
+def _system_benchmarks(scenario, states: list[TaskState], fields: dict) -> dict:
+    """Drake's DifferentialInverseKinematicsSystem as its users call it, in a Context of
+    its own, its inputs fixed once and set in place; and our ``DiffIkSystemTick``."""
+    from redres.systems.peers.diffik_system import DiffIkSystemArm, DiffIkSystemTick
+
+    config, q0 = scenario.config, scenario.q0
+    c = config.controller
     system_tick = DiffIkSystemTick(
         DiffIkSystemArm(**fields), c.diffik_system, c, q0, config.X_WP.rotation()
     )
-    # Drake's system in a Context of its own, its inputs fixed once and set in place.
     system = system_tick.system
     context = system.CreateDefaultContext()
     index = system_tick._index
-    q_full0 = np.zeros(len(index))
-    q_full0[index] = q0
-    system.get_input_port_nominal_posture().FixValue(context, q_full0)
+
+    def full(q) -> np.ndarray:
+        q_full = np.zeros(len(index))
+        q_full[index] = q
+        return q_full
+
+    system.get_input_port_nominal_posture().FixValue(context, full(q0))
     # GetMutableData() on every call: it is what invalidates the caches that depend on it.
-    position = system.get_input_port_position().FixValue(context, q_full0)
+    position = system.get_input_port_position().FixValue(context, full(q0))
     goal = system_tick._goal
     bus = BusValue()
     bus.Set(goal, Value(SpatialVelocity(np.zeros(3), np.zeros(3))))
     desired = system.get_input_port_desired_cartesian_velocities().FixValue(context, bus)
     output = system.get_output_port_commanded_velocity()
     velocities = [system_tick.desired_velocity(s) for s in states]
-    q_fulls = []
-    for s in states:
-        q_full = np.zeros(len(index))
-        q_full[index] = s.q
-        q_fulls.append(q_full)
+    q_fulls = [full(s.q) for s in states]
 
     def system_call(i):
         position.GetMutableData().get_mutable_value().SetFromVector(q_fulls[i])
@@ -169,9 +195,18 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
         desired.GetMutableData().get_mutable_value().Set(goal, Value(SpatialVelocity(w, v)))
         return output.Eval(context)
 
+    return {
+        "diffik_system": system_call,
+        "diffik_system_tick": lambda i: system_tick.solve(states[i]),
+    }
+
+
+def _diffik_benchmarks(scenario, states: list[TaskState]) -> dict:
+    """Drake's ``DoDifferentialInverseKinematics`` on precomputed V and J, and our
+    ``DiffIkTick``."""
+    kin, c = scenario.kin, scenario.config.controller
     diffik = DiffIkTick(kin, DiffIkParameters.from_controller(c))
-    n = kin.num_joints
-    zero = np.zeros(n)
+    zero = np.zeros(kin.num_joints)
     Vs, Js = [], []
     for s in states:
         R_CW = s.reference.R_WC.T
@@ -182,22 +217,7 @@ def peer_benchmarks(config: Config, count: int) -> tuple[dict[str, Callable[[int
     def diffik_call(i):
         return DoDifferentialInverseKinematics(states[i].q, zero, Vs[i], Js[i], diffik.parameters)
 
-    benchmarks = {
-        "ours": lambda i: ours.solve(states[i]),
-        "pink": pink_call,
-        "pink_tick": lambda i: pink_tick.solve(states[i]),
-        "diffik_system": system_call,
-        "diffik_system_tick": lambda i: system_tick.solve(states[i]),
-        "diffik": diffik_call,
-        "diffik_tick": lambda i: diffik.solve(states[i]),
-    }
-    about = {
-        "arm": config.arm.model,
-        "joints": n,
-        "states": count,
-        "control_period_s": c.control_period,
-    }
-    return benchmarks, about
+    return {"diffik": diffik_call, "diffik_tick": lambda i: diffik.solve(states[i])}
 
 
 #: The benchmarks' names, ours first (see the module docstring).

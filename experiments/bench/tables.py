@@ -191,8 +191,41 @@ def benchmarks_markdown(data: dict, bus: dict | None = None, by_hand: dict | Non
     section from ``bus`` (a ``redres bench --only bus`` JSON, bench_bus.json) when
     given, else from ``data``'s own when it has one; ``by_hand`` (bench_by_hand.json):
     what was measured by hand beside them, which this command does not rerun."""
-    sim = data["simulation"]
-    lines = [
+    lines = _intro_lines(bus is not None) + _target_rows(data)
+    lines += [
+        "",
+        'Where the controller tick\'s time goes: the table "where the time goes" below. The '
+        "QP piece is pybind calls into Drake (the pieces' rows written into the stacked "
+        "constraint, its and the cost's `UpdateCoefficients`, `OsqpSolver.Solve`, reading "
+        "the result) and OSQP itself, which Drake's `OsqpSolver` sets up anew on every call "
+        "(a new workspace: scaling, factorisation); DiffIK does the same work in C++ without "
+        "the Python calls between the pieces.",
+        "",
+        *([by_hand["text"], ""] if by_hand else []),
+        "## Results",
+        "",
+        bench_table(data),
+    ]
+    if "peers" in data:
+        lines += [
+            "",
+            "## Peers, each call as its users pay it (experiments/bench/peers.py)",
+            "",
+            peers_table(data["peers"]),
+        ]
+    if bus is not None:
+        section, measured = bus["bus"], bus["provenance"]
+    else:
+        section, measured = data.get("bus"), None
+    if section is not None:
+        lines += ["", "## The bus", "", bus_table(section, measured)]
+    return "\n".join(lines)
+
+
+def _intro_lines(bus_apart: bool) -> list[str]:
+    """What the page measures and how, and how to rerun it (``bus_apart``: the bus
+    section measured on its own, from bench_bus.json)."""
+    return [
         "# Benchmarks",
         "",
         "How fast redres is, measured by `redres bench` against baselines measured **in the "
@@ -205,7 +238,7 @@ def benchmarks_markdown(data: dict, bus: dict | None = None, by_hand: dict | Non
         "[bench.json](bench.json) (`benchmarks_markdown` in `experiments/bench/tables.py`)"
         + (
             ", the bus section from [bench_bus.json](bench_bus.json), measured on its own"
-            if bus is not None
+            if bus_apart
             else ""
         )
         + ".",
@@ -216,11 +249,18 @@ def benchmarks_markdown(data: dict, bus: dict | None = None, by_hand: dict | Non
             "; the bus alone: `.venv/bin/redres bench --only bus` (bench_bus.json; the page "
             "again: `python -m redres.experiments.bench --write` with both JSON files in "
             "docs/)"
-            if bus is not None
+            if bus_apart
             else ""
         )
         + ".",
         "",
+    ]
+
+
+def _target_rows(data: dict) -> list[str]:
+    """The targets against their figures."""
+    sim = data["simulation"]
+    lines = [
         "## Against the targets",
         "",
         "| target | measured |",
@@ -260,39 +300,7 @@ def benchmarks_markdown(data: dict, bus: dict | None = None, by_hand: dict | Non
         )
     if "collision" in data:
         lines += collision_target_rows(data["collision"])
-    lines += [
-        "",
-        'Where the controller tick\'s time goes: the table "where the time goes" below. The '
-        "QP piece is pybind calls into Drake (the pieces' rows written into the stacked "
-        "constraint, its and the cost's `UpdateCoefficients`, `OsqpSolver.Solve`, reading "
-        "the result) and OSQP itself, which Drake's `OsqpSolver` sets up anew on every call "
-        "(a new workspace: scaling, factorisation); DiffIK does the same work in C++ without "
-        "the Python calls between the pieces.",
-        "",
-        *([by_hand["text"], ""] if by_hand else []),
-        "## Results",
-        "",
-        bench_table(data),
-    ]
-    if "peers" in data:
-        lines += [
-            "",
-            "## Peers, each call as its users pay it (experiments/bench/peers.py)",
-            "",
-            peers_table(data["peers"]),
-        ]
-    if bus is not None:
-        section, measured = bus["bus"], bus["provenance"]
-    else:
-        section, measured = data.get("bus"), None
-    if section is not None:
-        lines += [
-            "",
-            "## The bus",
-            "",
-            bus_table(section, measured),
-        ]
-    return "\n".join(lines)
+    return lines
 
 
 def benchmarks_page(docs: Path) -> str:
