@@ -62,10 +62,15 @@ _COMMANDABLE_MODES = {lcmt_panda_status.kMove: "move", lcmt_panda_status.kIdle: 
 _MODE_NAMES = {
     getattr(lcmt_panda_status, name): name[1:]
     for name in (
-        "kOther", "kIdle", "kMove", "kGuiding", "kReflex", "kUserStopped",
+        "kOther",
+        "kIdle",
+        "kMove",
+        "kGuiding",
+        "kReflex",
+        "kUserStopped",
         "kAutomaticErrorRecovery",
     )
-}  # fmt: skip
+}
 
 
 def check_status(
@@ -125,10 +130,13 @@ def _AddForcedPublisher(
     return builder.AddNamedSystem(
         name,
         LcmPublisherSystem.Make(
-            channel, message_type, lcm, publish_triggers={TriggerType.kForced},
+            channel,
+            message_type,
+            lcm,
+            publish_triggers={TriggerType.kForced},
             use_cpp_serializer=True,
         ),
-    )  # fmt: skip
+    )
 
 
 def AddPandaOnBus(
@@ -169,9 +177,12 @@ def AddPandaOnBus(
     position = receiver.GetOutputPort("position_measured")
     builder.Connect(position, drawn)
     ports = ArmPorts(
-        plant, scene_graph, position, receiver.GetOutputPort("velocity_measured"),
+        plant,
+        scene_graph,
+        position,
+        receiver.GetOutputPort("velocity_measured"),
         sender.get_input_port(),
-    )  # fmt: skip
+    )
     return ports, PandaBus(lcm, receiver, sender, publisher)
 
 

@@ -88,9 +88,11 @@ class Scenario:
         take: the arm's description, the start posture as the nominal one, the plate at
         rest's orientation as the task frame, the obstacles."""
         return PeerModel(
-            arm_description(self.config), self.q0, self.config.X_WP.rotation(),
+            arm_description(self.config),
+            self.q0,
+            self.config.X_WP.rotation(),
             list(self.config.obstacles),
-        )  # fmt: skip
+        )
 
 
 def resolve_scenario(config: Config, source: str = "configuration") -> Scenario:

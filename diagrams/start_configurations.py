@@ -271,9 +271,15 @@ def solve_start_with_eta0(
     seeds = [np.clip(q_near, lower, upper)] + [rng.uniform(lower, upper) for _ in range(num_seeds)]
     for tried, q_seed in enumerate(seeds, start=1):
         q, ok = solve_start_configuration(
-            kin, p_WC, z_C, q_seed, q_nominal=q_near, max_tilt=max_tilt, eta0=eta0,
+            kin,
+            p_WC,
+            z_C,
+            q_seed,
+            q_nominal=q_near,
+            max_tilt=max_tilt,
+            eta0=eta0,
             eta0_tolerance=tolerance,
-        )  # fmt: skip
+        )
         if ok:
             return EtaStart(q, float(measures.manipulability(kin.evaluate(q).J)), tried, 1)
     reach = solve_least_singular_start(kin, p_WC, z_C, max_tilt, num_seeds=num_seeds, seed=seed)

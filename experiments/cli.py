@@ -348,14 +348,16 @@ def _add_bench_parser(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks against Drake's DiffIK and AutoDiffXd")
     p.add_argument("--quick", action="store_true", help="about half a minute")
     p.add_argument(
-        "--only", choices=["bus"],
+        "--only",
+        choices=["bus"],
         help="one section alone: bus, drive against robot-sim over memq and UDP at 200 Hz "
         "and 1 kHz (bench_bus.json, bench_bus.md)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--out", metavar="DIR",
+        "--out",
+        metavar="DIR",
         help="output directory (results/bench; with --only bus results/bench_bus)",
-    )  # fmt: skip
+    )
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
 
 
@@ -390,13 +392,19 @@ def _add_robot_sim_parser(sub) -> None:
     )
     _add_config_file_argument(p)
     p.add_argument(
-        "--drop-status", type=_fraction, default=0.0, metavar="FRACTION",
+        "--drop-status",
+        type=_fraction,
+        default=0.0,
+        metavar="FRACTION",
         help="leave out this fraction of the status messages, at random",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--status-delay-ms", type=_nonnegative_float, default=0.0, metavar="MS",
+        "--status-delay-ms",
+        type=_nonnegative_float,
+        default=0.0,
+        metavar="MS",
         help="publish each status this late [ms]",
-    )  # fmt: skip
+    )
     p.add_argument("--duration", type=_positive_float, metavar="S", help="stop after S seconds [s]")
 
 
@@ -481,14 +489,16 @@ def _summary_table(s: RunSummary) -> str:
         d = c["min_distance_m"]
         pair = ", ".join(c["min_pair"]) if c["min_pair"] else "none within reach"
         safety = s.config.get("controller", {}).get("collision", {}).get("safety_distance")
-        rows.insert(-1, (
-            "collision min [mm] (safety), pair",
-            f"{'-' if d is None else format(1e3 * d, '.1f')} ({1e3 * safety:g}), {pair}",
-        ))  # fmt: skip
-        rows.insert(-1, (
-            "collision rows max / ticks below safety",
-            f"{c['active_rows_max']} / {c['below_safety_ticks']}",
-        ))  # fmt: skip
+        rows[-1:-1] = [
+            (
+                "collision min [mm] (safety), pair",
+                f"{'-' if d is None else format(1e3 * d, '.1f')} ({1e3 * safety:g}), {pair}",
+            ),
+            (
+                "collision rows max / ticks below safety",
+                f"{c['active_rows_max']} / {c['below_safety_ticks']}",
+            ),
+        ]
     width = max(len(k) for k, _ in rows)
     lines = [f"{k:<{width}}  {v}" for k, v in rows]
     lines += [f"warning: {w}" for w in s.warnings]
@@ -616,9 +626,15 @@ def _cmd_sweep(args) -> int:
     points = plan(config, spec)  # every run checked before the engine starts
     with _engine(args) as engine:
         result = run_sweep(
-            config, spec, args.out, engine, record=not args.no_record, resume=args.resume,
-            force=args.force, points=points,
-        )  # fmt: skip
+            config,
+            spec,
+            args.out,
+            engine,
+            record=not args.no_record,
+            resume=args.resume,
+            force=args.force,
+            points=points,
+        )
     done = sum(1 for r in result.data["runs"] if r["status"] == "done")
     print(f"{done} of {len(result.data['runs'])} runs done, {result.failed} failed")
     print(f"outputs in {result.out}/")
@@ -682,9 +698,14 @@ def _cmd_reproduce(args) -> int:
     settings.conditions = settings.conditions or args.conditions
     with _engine(args) as engine:
         data = run_reproduce(
-            config, args.out, engine, settings, seed=args.seed, record=not args.no_record,
+            config,
+            args.out,
+            engine,
+            settings,
+            seed=args.seed,
+            record=not args.no_record,
             force=args.force,
-        )  # fmt: skip
+        )
     _print_claims(data, args.out)
     return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
 

@@ -94,9 +94,14 @@ class ClimbJob:
         from redres.experiments.optimize import run_optimize
 
         run_optimize(
-            self.config, self.measure, self.gradient, self.step, tmp, self.numeric_method,
+            self.config,
+            self.measure,
+            self.gradient,
+            self.step,
+            tmp,
+            self.numeric_method,
             max_iterations=self.max_iterations,
-        )  # fmt: skip
+        )
 
     def keep(self, name: str) -> bool:
         return True

@@ -57,18 +57,41 @@ def select(*names: str) -> dict[str, Callable[[RunSummary], object]]:
 
 #: What starts.json keeps of each run (``compare``).
 STARTS_METRICS = select(
-    "tracking_error_rms_mm", "tracking_error_max_mm", "tracking_error_after_settle_rms_mm",
-    "eta0_initial", "eta0_min", "eta2_min", "eta0_final", "eta2_final", "nu1_norm_max",
-    "alpha_x_mean", "beta_z_mean", "gamma_x_mean", "gamma_z_mean", "cos_phi_mean",
-    "w_beta_over_w_alpha_mean", "fallback_ticks", "complete",
+    "tracking_error_rms_mm",
+    "tracking_error_max_mm",
+    "tracking_error_after_settle_rms_mm",
+    "eta0_initial",
+    "eta0_min",
+    "eta2_min",
+    "eta0_final",
+    "eta2_final",
+    "nu1_norm_max",
+    "alpha_x_mean",
+    "beta_z_mean",
+    "gamma_x_mean",
+    "gamma_z_mean",
+    "cos_phi_mean",
+    "w_beta_over_w_alpha_mean",
+    "fallback_ticks",
+    "complete",
     # what the peers' table reads
-    "eta0_bound", "eta2_bound", "eta0_time_below_bound_s", "eta2_time_below_bound_s",
-    "unsolved_ticks", "wall_time_per_tick_us",
-)  # fmt: skip
+    "eta0_bound",
+    "eta2_bound",
+    "eta0_time_below_bound_s",
+    "eta2_time_below_bound_s",
+    "unsolved_ticks",
+    "wall_time_per_tick_us",
+)
 
 #: The metrics of sweep.csv, sweep.md and the figures (``sweep``).
 SWEEP_METRICS = select(
-    "tracking_error_rms_mm", "tracking_error_after_settle_max_mm", "eta0_min", "eta2_min",
-    "alpha_x_mean", "beta_z_mean", "w_beta_over_w_alpha_mean", "fallback_ticks",
+    "tracking_error_rms_mm",
+    "tracking_error_after_settle_max_mm",
+    "eta0_min",
+    "eta2_min",
+    "alpha_x_mean",
+    "beta_z_mean",
+    "w_beta_over_w_alpha_mean",
+    "fallback_ticks",
     "wall_time_s",
-)  # fmt: skip
+)

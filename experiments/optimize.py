@@ -169,6 +169,23 @@ class OptimizeResult:
         }
 
 
+@dataclass
+class _Path:
+    """Where a climb has been: the values it accepted, the tool tip's largest drift from
+    its start [m], why it stopped, its steps."""
+
+    history: list[float]
+    displacement: float = 0.0
+    stopped: str = "max_iterations"
+    iterations: int = 0
+
+    def accept(self, kin: ArmKinematics, q: np.ndarray, value: float, p0: np.ndarray) -> None:
+        """The climb moved to ``q``, where the measure is ``value``."""
+        self.history.append(value)
+        drift = float(np.linalg.norm(kin.evaluate(q).p_WT - p0))
+        self.displacement = max(self.displacement, drift)
+
+
 def _hold_program(
     kin: ArmKinematics, position_limit_margin: float
 ) -> tuple[StackedQp, TrackingRows, GradientCost]:
@@ -211,7 +228,7 @@ def climb(
     ``initial_step_size``). The climb stops when h falls below ``min_step_size``: no
     step along the (analytic or finite-difference) gradient improves the measure any
     more. ``hold_gain`` is the fraction of the tool's drift corrected per step.
-    ``stop(iterations, value)``, called before each step, ends the climb where it is
+    ``stop(path.iterations, value)``, called before each step, ends the climb where it is
     when it returns True (``stopped_because`` "interrupted": Ctrl-C).
     """
     _check(measure, step)
@@ -227,23 +244,20 @@ def climb(
     q = np.asarray(q0, dtype=float).copy()
     p0 = kin.evaluate(q).p_WT.copy()
     value = _value(kin, q, measure, x_C, z_C, point)
-    history = [value]
-    displacement = 0.0
+    path = _Path([value])
     h = initial_step_size
-    stopped = "max_iterations"
-    iterations = 0
-    while iterations < max_iterations:
-        if stop is not None and stop(iterations, value):
-            stopped = INTERRUPTED
+    while path.iterations < max_iterations:
+        if stop is not None and stop(path.iterations, value):
+            path.stopped = INTERRUPTED
             break
-        iterations += 1
+        path.iterations += 1
         if h < min_step_size:
-            stopped = "no_improvement"
+            path.stopped = "no_improvement"
             break
         g = grad(q)
         norm = float(np.linalg.norm(g))
         if norm == 0.0:
-            stopped = "zero_gradient"
+            path.stopped = "zero_gradient"
             break
         # The hold row asks the tool back by hold_gain of its drift within this step.
         hold.gain = hold_gain / h
@@ -252,24 +266,22 @@ def climb(
         program.update(state, h)
         solution = program.solve()
         if not solution.success:
-            stopped = "solver_failure"
+            path.stopped = "solver_failure"
             break
         q_new = q + h * solution.x[: kin.num_joints]
         new = _value(kin, q_new, measure, x_C, z_C, point)
         if new > value:
             q, value = q_new, new
-            history.append(value)
-            displacement = max(displacement, float(np.linalg.norm(kin.evaluate(q).p_WT - p0)))
+            path.accept(kin, q, value, p0)
             h = min(1.5 * h, initial_step_size)
         else:
             h *= 0.5
-    return _result(kin, q0, q, x_C, z_C, measure, gradient, step, iterations, displacement,
-                   stopped, history, "climb", point)  # fmt: skip
+    return _result(kin, q0, q, x_C, z_C, measure, gradient, step, path, "climb", point)
 
 
-def _result(kin, q0, q, x_C, z_C, measure, gradient, step, iterations, displacement, stopped,
-            history, method, point) -> OptimizeResult:  # fmt: skip
-    every = max(1, len(history) // 500)
+def _result(kin, q0, q, x_C, z_C, measure, gradient, step, path: _Path, method, point):
+    """The climb's ``OptimizeResult`` (``method``: the reading of the numeric gradient)."""
+    every = max(1, len(path.history) // 500)
     q0 = np.asarray(q0, dtype=float)
     return OptimizeResult(
         measure=measure,
@@ -279,10 +291,10 @@ def _result(kin, q0, q, x_C, z_C, measure, gradient, step, iterations, displacem
         final_positions=q,
         initial=measure_values(kin, q0, x_C, z_C, point),
         final=measure_values(kin, q, x_C, z_C, point),
-        iterations=iterations,
-        tool_displacement_m=displacement,
-        stopped_because=stopped,
-        history=[float(v) for v in history[::every]],
+        iterations=path.iterations,
+        tool_displacement_m=path.displacement,
+        stopped_because=path.stopped,
+        history=[float(v) for v in path.history[::every]],
         numeric_method=method if gradient == "numeric" else "climb",
         measure_point="tool" if point is None else point.name,
     )
@@ -319,16 +331,16 @@ def fixed_step_climb(
     q = np.asarray(q0, dtype=float).copy()
     p0 = kin.evaluate(q).p_WT.copy()
     value = _value(kin, q, measure, x_C, z_C, point)
-    history, displacement, stopped, iterations = [value], 0.0, "max_iterations", 0
-    while iterations < max_iterations:
-        if stop is not None and stop(iterations, value):
-            stopped = INTERRUPTED
+    path = _Path([value])
+    while path.iterations < max_iterations:
+        if stop is not None and stop(path.iterations, value):
+            path.stopped = INTERRUPTED
             break
-        iterations += 1
+        path.iterations += 1
         g = numeric_gradient(kin, q, measure, x_C, z_C, step, point)
         norm = float(np.linalg.norm(g))
         if norm == 0.0:
-            stopped = "zero_gradient"
+            path.stopped = "zero_gradient"
             break
         ascent.gradient = g / norm
         r = kin.evaluate(q)
@@ -337,30 +349,34 @@ def fixed_step_climb(
         program.update(state, step)
         solution = program.solve()
         if not solution.success:
-            stopped = "solver_failure"
+            path.stopped = "solver_failure"
             break
         qdot = solution.x[: kin.num_joints]
         length = float(np.linalg.norm(qdot))
         if length == 0.0:
-            stopped = "zero_gradient"
+            path.stopped = "zero_gradient"
             break
         q_new = _reproject(kin, q + (step / length) * qdot, p0, None)  # length `step` [rad]
         if q_new is None:
-            stopped = "solver_failure"
+            path.stopped = "solver_failure"
             break
         new = _value(kin, q_new, measure, x_C, z_C, point)
         if not new > value:
-            stopped = "no_improvement"
+            path.stopped = "no_improvement"
             break
         q, value = q_new, new
-        history.append(value)
-        displacement = max(displacement, float(np.linalg.norm(kin.evaluate(q).p_WT - p0)))
-    return _result(kin, q0, q, x_C, z_C, measure, "numeric", step, iterations, displacement,
-                   stopped, history, "fixed_step", point)  # fmt: skip
+        path.accept(kin, q, value, p0)
+    return _result(kin, q0, q, x_C, z_C, measure, "numeric", step, path, "fixed_step", point)
 
 
-def _reproject(kin: ArmKinematics, q: np.ndarray, p0: np.ndarray, held: int | None,
-               tolerance: float = 1e-10, iterations: int = 8) -> np.ndarray | None:  # fmt: skip
+def _reproject(
+    kin: ArmKinematics,
+    q: np.ndarray,
+    p0: np.ndarray,
+    held: int | None,
+    tolerance: float = 1e-10,
+    iterations: int = 8,
+) -> np.ndarray | None:
     """q with the tool tip moved back onto p0 [m] by (least-norm) Gauss-Newton steps on
     every joint but ``held`` (None: every joint); None when it does not get within
     ``tolerance`` [m]."""
@@ -398,12 +414,12 @@ def coordinate_search(
     q = np.asarray(q0, dtype=float).copy()
     p0 = kin.evaluate(q).p_WT.copy()
     value = _value(kin, q, measure, x_C, z_C, point)
-    history, displacement, stopped, iterations = [value], 0.0, "max_iterations", 0
-    while iterations < max_iterations:
-        if stop is not None and stop(iterations, value):
-            stopped = INTERRUPTED
+    path = _Path([value])
+    while path.iterations < max_iterations:
+        if stop is not None and stop(path.iterations, value):
+            path.stopped = INTERRUPTED
             break
-        iterations += 1
+        path.iterations += 1
         best, best_q = value, None
         for i in range(q.size):
             for sign in (1.0, -1.0):
@@ -416,13 +432,11 @@ def coordinate_search(
                 if v > best:
                     best, best_q = v, candidate
         if best_q is None:
-            stopped = "no_improvement"
+            path.stopped = "no_improvement"
             break
         q, value = best_q, best
-        history.append(value)
-        displacement = max(displacement, float(np.linalg.norm(kin.evaluate(q).p_WT - p0)))
-    return _result(kin, q0, q, x_C, z_C, measure, "numeric", step, iterations, displacement,
-                   stopped, history, "coordinate", point)  # fmt: skip
+        path.accept(kin, q, value, p0)
+    return _result(kin, q0, q, x_C, z_C, measure, "numeric", step, path, "coordinate", point)
 
 
 def task_directions(config: Config) -> tuple[np.ndarray, np.ndarray]:

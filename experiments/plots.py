@@ -164,10 +164,20 @@ def plot_collision(logs, config, path: str | Path, title: str = "Collision dista
     groups = [columns[j][4:] for j in range(5, len(columns), 3)]
     for i, g in enumerate(groups):
         d = data[:, columns.index(f"min_{g}")]
-        ax.plot(logs.time, 1e3 * np.where(np.isfinite(d), d, np.nan), lw=1.0,
-                color=_COLORS[i % len(_COLORS)], label=g)  # fmt: skip
-    ax.axhline(1e3 * c.safety_distance, color="r", ls="--", lw=1.0,
-               label=f"safety distance {1e3 * c.safety_distance:g} mm")  # fmt: skip
+        ax.plot(
+            logs.time,
+            1e3 * np.where(np.isfinite(d), d, np.nan),
+            lw=1.0,
+            color=_COLORS[i % len(_COLORS)],
+            label=g,
+        )
+    ax.axhline(
+        1e3 * c.safety_distance,
+        color="r",
+        ls="--",
+        lw=1.0,
+        label=f"safety distance {1e3 * c.safety_distance:g} mm",
+    )
     ax.axhline(0.0, color="k", lw=0.8)
     if logs.time.size:
         ax.set_xlim(logs.time[0], logs.time[-1])

@@ -127,9 +127,10 @@ class SweepSpec:
         if not self.grid and not self.random:
             raise ConfigError("give at least one --grid KEY=V1,V2,... or --random KEY=LO:HI")
         keys = list(self.grid)
-        combos = [dict(zip(keys, values, strict=True)) for values in itertools.product(
-            *self.grid.values()
-        )]  # fmt: skip
+        combos = [
+            dict(zip(keys, values, strict=True))
+            for values in itertools.product(*self.grid.values())
+        ]
         if not self.random:
             return combos
         rng = np.random.default_rng(self.seed)
@@ -350,8 +351,13 @@ def plot_metric(data: dict, rows: list[dict], metric: str, path: Path) -> Path:
             ax.plot([pos[v]] * len(ys), ys, "o", color="0.6", ms=3)
             means.append(np.mean(ys) if ys else np.nan)
         order = sorted(values, key=lambda v: pos[v])
-        ax.plot([pos[v] for v in order], [means[values.index(v)] for v in order], "-s",
-                color="tab:blue", label="mean")  # fmt: skip
+        ax.plot(
+            [pos[v] for v in order],
+            [means[values.index(v)] for v in order],
+            "-s",
+            color="tab:blue",
+            label="mean",
+        )
         if numeric and len(values) > 2 and min(values) > 0 and max(values) / min(values) > 50:
             ax.set_xscale("log")
         if not numeric:

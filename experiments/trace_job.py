@@ -270,9 +270,13 @@ def run_trace(
     plots = DecimatedLogSink(columns)
     try:
         run = runner(
-            scenario, meshcat=meshcat, progress=progress, log_sink=_Tee(writer, plots), live=live,
+            scenario,
+            meshcat=meshcat,
+            progress=progress,
+            log_sink=_Tee(writer, plots),
+            live=live,
             record_interrupted=False,
-        )  # fmt: skip
+        )
         writer.close(compress=run.complete)
     except OSError as e:
         writer.abort()

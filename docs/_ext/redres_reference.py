@@ -157,14 +157,32 @@ def _walk(schema, data, prefix: str, section: str | None, out: list[KeyDoc]) -> 
             _walk(tp, value or {}, f"{dotted}.", section, out)
             continue
         if len(inner) == 1 and type(None) in args:  # an optional section: path
-            out.append(KeyDoc(dotted, f"{inner[0].__name__} or null", "null", unit, "",
-                              text or "unset by default", section))  # fmt: skip
+            out.append(
+                KeyDoc(
+                    dotted,
+                    f"{inner[0].__name__} or null",
+                    "null",
+                    unit,
+                    "",
+                    text or "unset by default",
+                    section,
+                )
+            )
             defaults = _defaults_of(inner[0])
             _walk(inner[0], defaults, f"{dotted}.", section, out)
             continue
         if typing.get_origin(tp) is list and args and _is_schema(args[0]):  # obstacles
-            out.append(KeyDoc(dotted, f"list of {args[0].__name__}", _yaml_text(value), unit,
-                              "", text, section))  # fmt: skip
+            out.append(
+                KeyDoc(
+                    dotted,
+                    f"list of {args[0].__name__}",
+                    _yaml_text(value),
+                    unit,
+                    "",
+                    text,
+                    section,
+                )
+            )
             _walk(args[0], _defaults_of(args[0]), f"{dotted}[].", section, out)
             continue
         out.append(KeyDoc(dotted, _type_text(tp), _yaml_text(value), unit, "", text, section))
@@ -500,8 +518,16 @@ def cli_reference_markdown(parser: argparse.ArgumentParser | None = None) -> str
     for name, sub in _subcommands(parser).items():
         usage = " ".join(sub.format_usage().split())
         usage = usage.removeprefix("usage: ")
-        lines += [f"## `redres {name}`", "", _help_of(parser, name) + ".", "", "```text", usage,
-                  "```", ""]  # fmt: skip
+        lines += [
+            f"## `redres {name}`",
+            "",
+            _help_of(parser, name) + ".",
+            "",
+            "```text",
+            usage,
+            "```",
+            "",
+        ]
         options = cli_options(sub)
         if options:
             lines += ["| flag | what | default | choices | required |", "|---|---|---|---|---|"]

@@ -18,9 +18,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m redres.experiments.bench")
     parser.add_argument("--docs", type=Path, default=Path("docs"), help="the JSON's folder")
     parser.add_argument(
-        "--write", action="store_true",
+        "--write",
+        action="store_true",
         help="write DOCS/benchmarks.md and the sentence in DOCS/howto/real_arm.md",
-    )  # fmt: skip
+    )
     args = parser.parse_args(argv)
     try:
         page = benchmarks_page(args.docs)

@@ -150,14 +150,20 @@ def _udpm_case(rate_hz: float, duration_s: float) -> tuple[int, dict | None, dic
         config = _config(url, rate_hz, duration_s, [_panda(), bus])
         proc = subprocess.Popen(
             [
-                sys.executable, "-m", "redres.experiments.cli", "robot-sim",
-                "--config", str(_panda()), "--config", str(bus),
+                sys.executable,
+                "-m",
+                "redres.experiments.cli",
+                "robot-sim",
+                "--config",
+                str(_panda()),
+                "--config",
+                str(bus),
             ],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
             env={**os.environ, "MPLBACKEND": "Agg"},
-        )  # fmt: skip
+        )
         try:
             _wait_for_status(url, config.hardware.status_channel, proc)
             return _drive(config, None)
@@ -174,9 +180,13 @@ def _udpm_case(rate_hz: float, duration_s: float) -> tuple[int, dict | None, dic
 
 #: The counts of the summary's ``hardware`` block a case keeps.
 _COUNTS = (
-    "status_received", "status_late", "status_missing", "commands_sent", "commands_withheld",
+    "status_received",
+    "status_late",
+    "status_missing",
+    "commands_sent",
+    "commands_withheld",
     "watchdog_stops",
-)  # fmt: skip
+)
 
 
 def _load() -> list[float]:

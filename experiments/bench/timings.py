@@ -78,9 +78,13 @@ def jacobian_derivative_benchmarks(s: BenchSetup) -> dict[str, Callable[[int], o
     def autodiff(i):
         ad_plant.SetPositions(ad_context, InitializeAutoDiff(s.qs[i]).reshape(-1))
         Jv = ad_plant.CalcJacobianSpatialVelocity(
-            ad_context, JacobianWrtVariable.kV, ad_frame, p_ET_ad, ad_plant.world_frame(),
+            ad_context,
+            JacobianWrtVariable.kV,
+            ad_frame,
+            p_ET_ad,
             ad_plant.world_frame(),
-        )  # fmt: skip
+            ad_plant.world_frame(),
+        )
         return ExtractGradient(Jv.reshape(-1, 1))
 
     def jac(q):
@@ -228,9 +232,14 @@ def osqp_settings(count: int, rounds: int) -> list[dict]:
 
     def solver(eps, polishing, scaling, check=25):
         settings = dataclasses.replace(
-            base.solver, eps_abs=eps, eps_rel=eps, polishing=polishing, scaling=scaling,
-            check_termination=check, max_iter=max(base.solver.max_iter, 20000 if check == 1 else 0),
-        )  # fmt: skip
+            base.solver,
+            eps_abs=eps,
+            eps_rel=eps,
+            polishing=polishing,
+            scaling=scaling,
+            check_termination=check,
+            max_iter=max(base.solver.max_iter, 20000 if check == 1 else 0),
+        )
         return TaskQp(s.kin, dataclasses.replace(base, solver=settings))
 
     tight = solver(1e-10, True, 10)
@@ -409,13 +418,20 @@ def simulation_benchmarks(quick: bool, jobs: int) -> dict:
         start = time.perf_counter()
         proc = subprocess.run(
             [
-                sys.executable, "-m", "redres.experiments.cli", "compare", "--jobs", str(jobs),
-                "--out", str(tmp / "compare"), "--force",
+                sys.executable,
+                "-m",
+                "redres.experiments.cli",
+                "compare",
+                "--jobs",
+                str(jobs),
+                "--out",
+                str(tmp / "compare"),
+                "--force",
             ],
             capture_output=True,
             text=True,
             env={**os.environ, "MPLBACKEND": "Agg"},
-        )  # fmt: skip
+        )
         if proc.returncode != 0:
             raise RuntimeError(f"redres compare failed: {proc.stderr[-2000:]}")
         out["full_comparison"] = {

@@ -87,13 +87,26 @@ OPPOSITE = "opposite"
 INCONCLUSIVE = "inconclusive"
 NOT_REPRODUCED = "not reproduced"
 #: The labels of a comparative claim, in the order the rule tries them.
-COMPARATIVE_VERDICTS = (NOT_COMPARABLE, NEGLIGIBLE, REPRODUCED, DIRECTION_ONLY, OPPOSITE,
-                        INCONCLUSIVE)  # fmt: skip
+COMPARATIVE_VERDICTS = (
+    NOT_COMPARABLE,
+    NEGLIGIBLE,
+    REPRODUCED,
+    DIRECTION_ONLY,
+    OPPOSITE,
+    INCONCLUSIVE,
+)
 #: The labels of a claim about a value.
 VALUE_VERDICTS = (REPRODUCED, NOT_REPRODUCED, INCONCLUSIVE, NOT_COMPARABLE)
 #: Every label, each once.
-VERDICTS = (REPRODUCED, DIRECTION_ONLY, NEGLIGIBLE, OPPOSITE, NOT_REPRODUCED, INCONCLUSIVE,
-            NOT_COMPARABLE)  # fmt: skip
+VERDICTS = (
+    REPRODUCED,
+    DIRECTION_ONLY,
+    NEGLIGIBLE,
+    OPPOSITE,
+    NOT_REPRODUCED,
+    INCONCLUSIVE,
+    NOT_COMPARABLE,
+)
 
 #: Fewer usable starts than this: not comparable (no interval worth the name).
 MIN_STARTS = 3
@@ -390,10 +403,19 @@ def _capped_note(capped: int) -> str:
 def _comparative(key, figure, claim, paper, effect, direction, reason, scale=1.0, unit=""):
     """A comparative claim, still unjudged (``evaluate_claims`` gives its verdict)."""
     return Claim(
-        key, figure, claim, paper, _fmt_effect(effect, scale, unit), None, reason, effect,
-        kind="comparative", direction=direction, paper_relative=PAPER_RELATIVE[key],
+        key,
+        figure,
+        claim,
+        paper,
+        _fmt_effect(effect, scale, unit),
+        None,
+        reason,
+        effect,
+        kind="comparative",
+        direction=direction,
+        paper_relative=PAPER_RELATIVE[key],
         margin=MARGINS[key],
-    )  # fmt: skip
+    )
 
 
 # ---------------------------------------------------------------- static climbs

@@ -287,8 +287,10 @@ def calibrate_on(engine, config, folder: Path, workers: int) -> Calibration:
     ``took_s`` the whole of it (the cluster's start and the workers' first imports among
     it). In this process when no worker returned one."""
     started = time.perf_counter()
-    jobs = [CalibrationJob(f"calibration {i}", config, folder / f"worker_{i}") for i in
-            range(max(workers, 1))]  # fmt: skip
+    jobs = [
+        CalibrationJob(f"calibration {i}", config, folder / f"worker_{i}")
+        for i in range(max(workers, 1))
+    ]
     try:
         outcomes, _ = engine.run(jobs)
     finally:
@@ -347,8 +349,9 @@ def makespan(costs, workers: int) -> float:
     return max(free)
 
 
-def calibrated_estimate(jobs, starts, cal: Calibration, workers: int = WORKERS,
-                        spent_s: float = 0.0) -> dict:  # fmt: skip
+def calibrated_estimate(
+    jobs, starts, cal: Calibration, workers: int = WORKERS, spent_s: float = 0.0
+) -> dict:
     """The plan's wall time [s] on ``workers`` from this machine's ``cal``: ``spent_s``
     (already spent before the jobs), the cluster's start, the jobs (``starts``: each
     job's random start, None for the default start's), the report."""

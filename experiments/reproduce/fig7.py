@@ -269,8 +269,14 @@ def _row(eps, k, b, q, w, g_sq, dt, omega) -> dict:
     solver = eps / max(k, 1e-12)
     slack = rho * abs(b) / (1.0 - rho)
     tick = abs(b) * omega * dt / 2.0
-    return {"solver": solver, "slack": slack, "tick": tick, "rho": rho, "grad_sq": g_sq,
-            "tolerance": solver + slack + tick}  # fmt: skip
+    return {
+        "solver": solver,
+        "slack": slack,
+        "tick": tick,
+        "rho": rho,
+        "grad_sq": g_sq,
+        "tolerance": solver + slack + tick,
+    }
 
 
 def bounds_tolerances(config: Config, grad_sq: tuple[float, float] | None = None) -> dict:
@@ -403,13 +409,14 @@ def fig7_paragraph(data: dict) -> list[str]:
             where = sorted({x for v in supported.values() for x in v})
             in_posture = [x for x in where if x in posture]
             lines.append(
-                "So Fig. 7's tracking claim is supported only in: " + "; ".join(where)
+                "So Fig. 7's tracking claim is supported only in: "
+                + "; ".join(where)
                 + (
                     f" ({len(in_posture)} of them where posture can act on tracking)."
                     if posture
                     else "."
                 )
-            )  # fmt: skip
+            )
     return [" ".join(lines)]
 
 

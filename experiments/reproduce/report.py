@@ -50,8 +50,15 @@ def _claims_table(claims: list[dict], other: list[dict] | None = None) -> str:
             eps = "[0.10, 0.20]"
         else:
             eps = "tolerance" if c.get("margin") is None else f"{100 * c['margin']:.3g} %"
-        cells = [c["figure"], c["claim"], c["paper"], c["ours"], eps, f"**{c['verdict']}**",
-                 c.get("formulation", "velocity")]  # fmt: skip
+        cells = [
+            c["figure"],
+            c["claim"],
+            c["paper"],
+            c["ours"],
+            eps,
+            f"**{c['verdict']}**",
+            c.get("formulation", "velocity"),
+        ]
         if by_key:
             o = by_key.get(c["key"])
             n = "" if o is None or o.get("effect") is None else f" (n = {o['effect']['n']})"
@@ -105,12 +112,12 @@ def _conditions_section(data: dict) -> list[str]:
     ]
     if all_hold:
         lines.append(
-            "**A setting in which every claim is reproduced at once:** " + ", ".join(all_hold)
-            + "."
-        )  # fmt: skip
+            "**A setting in which every claim is reproduced at once:** " + ", ".join(all_hold) + "."
+        )
     else:
-        counts = {n: sum(1 for s in study.values() if s["verdicts"].get(n) == REPRODUCED)
-                  for n in names}  # fmt: skip
+        counts = {
+            n: sum(1 for s in study.values() if s["verdicts"].get(n) == REPRODUCED) for n in names
+        }
         best = max(counts.values())
         lines.append(
             "**No setting of this grid reproduces every claim at once.** The most claims "
@@ -144,9 +151,7 @@ def _dependence(data: dict) -> list[str]:
         lines.append(
             "**Depends on the solver:** with OSQP at eps 1e-7, polishing and the termination "
             "checked every iteration (solver=precise), "
-            + (
-                ("the verdicts that change: " + "; ".join(c) + ".") if c else "no verdict changes."
-            )  # fmt: skip
+            + (("the verdicts that change: " + "; ".join(c) + ".") if c else "no verdict changes.")
         )
     for name in names:
         if not name.startswith("measure_point="):
@@ -164,9 +169,7 @@ def _dependence(data: dict) -> list[str]:
         lines += [
             "",
             f"**Where J is taken ({name}):** "
-            + (
-                ("the verdicts that change: " + "; ".join(c) + ".") if c else "no verdict changes."
-            )  # fmt: skip
+            + (("the verdicts that change: " + "; ".join(c) + ".") if c else "no verdict changes.")
             + said,
         ]
     return lines
@@ -304,11 +307,10 @@ def _fig4_section(data: dict) -> list[str]:
         )
     lines += ["", *verdict, ""]
     if all(
-        np.max(np.abs(np.subtract(f["eta0_analytic"], f["eta0_numeric"]))) < 0.01 * np.min(
-            f["eta0_numeric"]
-        )
+        np.max(np.abs(np.subtract(f["eta0_analytic"], f["eta0_numeric"])))
+        < 0.01 * np.min(f["eta0_numeric"])
         for f in finals.values()
-    ):  # fmt: skip
+    ):
         lines += [
             "**So the paper's 0.0886 vs 0.0558 is not a gradient-accuracy effect here:** the "
             "forward-difference gradient climbs to the analytic one's optimum; a gap of that "

@@ -201,9 +201,12 @@ def test_the_peers_see_the_obstacles_where_the_diagram_does():
     rng = np.random.default_rng(11)
     config = load_config(model_path("obstacle_demo.yaml"))
     box = ObstacleParameters(
-        "box", "box", [0.1, 0.05, 0.02], [1.5, 0.0, 0.5],
+        "box",
+        "box",
+        [0.1, 0.05, 0.02],
+        [1.5, 0.0, 0.5],
         motion=PlateMotionParameters([0.1, 0.0, 0.0], [0.3, 0.2, 0.1], 1.0),
-    )  # fmt: skip
+    )
     config.obstacles = [*config.obstacles, box]
     for method in ("diffik_system", "pink"):
         config.controller.method = method
@@ -224,8 +227,9 @@ def test_the_peers_see_the_obstacles_where_the_diagram_does():
                 plant.SetPositions(plant_context, tick._q_full)
                 np.testing.assert_allclose(
                     plant.EvalBodyPoseInWorld(plant_context, body).GetAsMatrix4(),
-                    X.GetAsMatrix4(), atol=1e-12,
-                )  # fmt: skip
+                    X.GetAsMatrix4(),
+                    atol=1e-12,
+                )
             tick.set_obstacle_poses(X_WO)
         checked = 0
         for _ in range(4):

@@ -29,8 +29,11 @@ def test_the_lissajous_curve_from_its_closed_form():
     assert ref.law is None and ref.duration() == li.period()
     for t in np.linspace(0.0, li.period(), 7):
         # the paper's Sec. VI-B: x_P = a cos(w_x t - d_x), y_P = b cos(w_y t - d_y)
-        p_PC = [li.a * math.cos(li.omega_x * t - li.delta_x),
-                li.b * math.cos(li.omega_y * t - li.delta_y), 0.0]  # fmt: skip
+        p_PC = [
+            li.a * math.cos(li.omega_x * t - li.delta_x),
+            li.b * math.cos(li.omega_y * t - li.delta_y),
+            0.0,
+        ]
         np.testing.assert_allclose(ref.point(t).p_WC, X_WP.multiply(p_PC), atol=1e-12)
     # points_W: one closed period (first point = last), on the plate in W
     points = ref.points_W(401)

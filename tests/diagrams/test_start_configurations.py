@@ -56,9 +56,12 @@ def test_auto_start_is_the_least_singular_posture_found(name):
     others = []
     for _ in range(6):
         q_other, ok = solve_start_configuration(
-            kin, reference.p_WC, reference.z_C, rng.uniform(lower, upper),
+            kin,
+            reference.p_WC,
+            reference.z_C,
+            rng.uniform(lower, upper),
             max_tilt=start_tilt(config),
-        )  # fmt: skip
+        )
         if ok:
             others.append(measures.manipulability(kin.evaluate(q_other).J))
     assert others and eta0 >= max(others)
@@ -81,9 +84,13 @@ def test_start_at_the_papers_eta0_on_our_pr2():
     for _ in range(3):
         q_seed = rng.uniform(lower, upper)
         q_other, ok = solve_start_configuration(
-            kin, reference.p_WC, reference.z_C, q_seed, max_tilt=start_tilt(config),
+            kin,
+            reference.p_WC,
+            reference.z_C,
+            q_seed,
+            max_tilt=start_tilt(config),
             eta0=0.023,
-        )  # fmt: skip
+        )
         if ok:
             assert np.linalg.norm(q - q_given) <= np.linalg.norm(q_other - q_given) + 1e-9
 

@@ -167,8 +167,12 @@ def _pages():
 @pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_every_relative_link_resolves(page):
     text = page.read_text()
-    text = re.sub(r"^```.*?^```", lambda m: m.group(0) if "{include}" in m.group(0) else "",
-                  text, flags=re.M | re.S)  # fmt: skip
+    text = re.sub(
+        r"^```.*?^```",
+        lambda m: m.group(0) if "{include}" in m.group(0) else "",
+        text,
+        flags=re.M | re.S,
+    )
     targets = [a or b for a, b in _LINK.findall(text)] + _INCLUDE.findall(text)
     broken = []
     for target in targets:

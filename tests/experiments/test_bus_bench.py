@@ -90,10 +90,13 @@ def test_the_page_renders_the_bus_table_from_the_json(section, tmp_path):
 
 def test_the_sentence_names_the_udp_figures():
     case = {
-        "transport": "udpm", "rate_hz": 200.0, "latency_us": {"p50": 700.4, "p99": 2100.0},
-        "tick_within_period": 0.995, "real_time_factor": 0.99,
+        "transport": "udpm",
+        "rate_hz": 200.0,
+        "latency_us": {"p50": 700.4, "p99": 2100.0},
+        "tick_within_period": 0.995,
+        "real_time_factor": 0.99,
         "load_average_before": [3.21, 2.0, 1.0],
-    }  # fmt: skip
+    }
     data = {
         "provenance": {"date": "2026-12-22T08:00:00Z", "machine": {"cpu_count": 2}},
         "bus": {"cases": [case, {**case, "transport": "memq", "rate_hz": 1000.0}]},

@@ -211,7 +211,7 @@ def test_runs_that_fell_back_or_did_not_complete_are_never_used():
         (+0.01, -0.04, REPRODUCED, REPRODUCED),
         (-0.01, +0.04, OPPOSITE, OPPOSITE),
         (+0.001, -0.004, NEGLIGIBLE, NEGLIGIBLE),
-    ],  # fmt: skip
+    ],
 )
 def test_fig8_ratios_of_method_2_against_method_1(
     alpha_delta, beta_delta, alpha_verdict, beta_verdict
@@ -268,8 +268,13 @@ def test_bounds_count_every_run_and_judge_inside_starts_on_their_recovery():
 
 
 # ------------------------------------------------------------ the static claims
-STATIC = ("fig2_eta0_rises", "fig4_analytic_beats_numeric", "fig5_alpha_x", "fig5_alpha_z",
-          "fig5_beta_z")  # fmt: skip
+STATIC = (
+    "fig2_eta0_rises",
+    "fig4_analytic_beats_numeric",
+    "fig5_alpha_x",
+    "fig5_alpha_z",
+    "fig5_beta_z",
+)
 
 
 def test_static_claims_from_climbs_of_many_starts():
@@ -337,8 +342,14 @@ def test_every_claim_in_json_carries_the_rules_fields():
     claims = [json.loads(json.dumps(c.to_json())) for c in evaluate_claims(data)]
     assert len(claims) == 11
     for c in claims:
-        assert {"verdict", "effect", "paper_relative", "margin", "p_adjusted",
-                "formulation"} <= set(c), c["key"]  # fmt: skip
+        assert {
+            "verdict",
+            "effect",
+            "paper_relative",
+            "margin",
+            "p_adjusted",
+            "formulation",
+        } <= set(c), c["key"]
         assert c["formulation"] == "force"
         if c["key"] != "fig7_bounds_hold":
             assert {"mean", "ci95"} <= set(c["effect"]["relative"]), c["key"]

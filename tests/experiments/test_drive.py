@@ -122,9 +122,18 @@ def listener(bus):
 
 def _drive(bus_config, out, duration, *extra) -> subprocess.Popen:
     return _start(
-        "drive", "--config", PANDA, "--config", bus_config, "--duration", duration,
-        "--out", out, "--no-record", *extra,
-    )  # fmt: skip
+        "drive",
+        "--config",
+        PANDA,
+        "--config",
+        bus_config,
+        "--duration",
+        duration,
+        "--out",
+        out,
+        "--no-record",
+        *extra,
+    )
 
 
 def _summary(out) -> dict:

@@ -194,7 +194,7 @@ def _study(verdicts1: dict, verdicts2: dict, conditions: dict) -> dict:
                     },
                 }
                 for n, v in verdicts.items()
-            },  # fmt: skip
+            },
         }
 
     return {
@@ -228,10 +228,11 @@ def test_the_paragraph_when_every_condition_is_negligible():
 
 
 def test_the_paragraph_names_where_the_claim_is_reproduced_and_where_it_is_opposite():
-    v1 = {n: NEGLIGIBLE for n in CONDITIONS} | {"tool_offset_mm=5": REPRODUCED,
-                                                "w1=1000": OPPOSITE}  # fmt: skip
-    v2 = {n: NEGLIGIBLE for n in CONDITIONS} | {"mode=dynamic": DIRECTION_ONLY,
-                                                "base": INCONCLUSIVE}  # fmt: skip
+    v1 = {n: NEGLIGIBLE for n in CONDITIONS} | {"tool_offset_mm=5": REPRODUCED, "w1=1000": OPPOSITE}
+    v2 = {n: NEGLIGIBLE for n in CONDITIONS} | {
+        "mode=dynamic": DIRECTION_ONLY,
+        "base": INCONCLUSIVE,
+    }
     (text,) = fig7.fig7_paragraph(_study(v1, v2, CONDITIONS))
     assert (
         "Method 1 tracks better than method 0 (reproduced) in 1 of 5: tool_offset_mm=5 (-12 %"
@@ -270,8 +271,12 @@ def _bounds_verdicts(tolerance):
 
 def _old_tolerance(config):
     c = config.controller
-    return {"b0": c.b0, "b2": c.b2, "tolerance_eta0": c.solver.eps_abs / c.k0,
-            "tolerance_eta2": c.solver.eps_abs / c.k2}  # fmt: skip
+    return {
+        "b0": c.b0,
+        "b2": c.b2,
+        "tolerance_eta0": c.solver.eps_abs / c.k0,
+        "tolerance_eta2": c.solver.eps_abs / c.k2,
+    }
 
 
 def test_the_derived_tolerance_judges_the_default_and_the_precise_solver_alike():
@@ -342,8 +347,9 @@ def test_the_estimate_counts_every_planned_job_and_grows_with_the_duration(tmp_p
     assert e["jobs"] == len(jobs) == sum(e["counts"].values())
     assert e["counts"]["paper's methods, dynamic"] == 2 * 3
     assert e["wall_s"] == pytest.approx(sum(e["cpu_s_by_kind"].values()) / 2, rel=1e-3)
-    longer = reproduce_cost.estimate(_plan(dataclasses.replace(SMALL, condition_duration=0.9),
-                                           tmp_path / "b", monkeypatch))  # fmt: skip
+    longer = reproduce_cost.estimate(
+        _plan(dataclasses.replace(SMALL, condition_duration=0.9), tmp_path / "b", monkeypatch)
+    )
     assert longer["wall_s"] > e["wall_s"]
     assert "Estimated before running" in reproduce_cost.estimate_text(e)
 
@@ -360,7 +366,10 @@ def test_full_is_sized_to_about_two_hours(tmp_path, monkeypatch):
     e = reproduce_cost.estimate(_plan(reproduce_settings.FULL, tmp_path, monkeypatch))
     assert 1.0 * 3600 < e["wall_s"] < 2.1 * 3600
     whole = reproduce_cost.estimate(
-        _plan(dataclasses.replace(reproduce_settings.FULL, condition_duration=None), tmp_path / "w",
-              monkeypatch)
-    )  # fmt: skip
+        _plan(
+            dataclasses.replace(reproduce_settings.FULL, condition_duration=None),
+            tmp_path / "w",
+            monkeypatch,
+        )
+    )
     assert whole["wall_s"] > 2.5 * 3600  # the whole curve in every condition would not fit

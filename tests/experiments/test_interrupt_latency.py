@@ -169,9 +169,17 @@ def test_compare_returns_within_a_second_with_its_comparison(tmp_path):
 def test_sweep_returns_within_a_second_with_its_table(tmp_path):
     out = tmp_path / "sweep"
     run = Interrupted(
-        "sweep", "--duration", "20000", "--no-record", "--workers", "2",
-        "--grid", "controller.k1=2,3,4", "--out", out,
-    )  # fmt: skip
+        "sweep",
+        "--duration",
+        "20000",
+        "--no-record",
+        "--workers",
+        "2",
+        "--grid",
+        "controller.k1=2,3,4",
+        "--out",
+        out,
+    )
     run.wait_for(r"^sweep \[")
     time.sleep(3.0)
     latency = run.interrupt()
@@ -202,10 +210,20 @@ def test_optimize_returns_within_a_second_with_where_the_climb_was(tmp_path):
     out = tmp_path / "optimize"
     # Steps of 1e-5 rad: many thousands before the climb would end by itself.
     run = Interrupted(
-        "optimize", "--measure", "eta0", "--gradient", "numeric",
-        "--numeric-method", "fixed_step", "--step", "1e-5", "--max-iterations", "100000000",
-        "--out", out,
-    )  # fmt: skip
+        "optimize",
+        "--measure",
+        "eta0",
+        "--gradient",
+        "numeric",
+        "--numeric-method",
+        "fixed_step",
+        "--step",
+        "1e-5",
+        "--max-iterations",
+        "100000000",
+        "--out",
+        out,
+    )
     steps = int(run.wait_for(r"^optimize eta0: ([1-9]\d*) steps").group(1))
     latency = run.interrupt()
     run.check(latency)

@@ -66,9 +66,17 @@ def test_live_trace_serves_the_page_during_and_after_the_run_until_ctrl_c(tmp_pa
     port = free_port()
     duration, rate = 6.0, 1.0  # [s], [1]
     run = RunningRedres(
-        "trace", "--live", "--duration", duration, "--realtime-rate", rate, "--port", port,
-        "--out", out,
-    )  # fmt: skip
+        "trace",
+        "--live",
+        "--duration",
+        duration,
+        "--realtime-rate",
+        rate,
+        "--port",
+        port,
+        "--out",
+        out,
+    )
     try:
         url = run.wait_for(URL_LINE, stream="stdout").group(1)
         assert url == f"http://localhost:{port}"
@@ -127,9 +135,17 @@ def test_ctrl_c_during_a_live_run_stops_it_and_writes_what_ran(tmp_path):
 
 def test_a_host_beyond_loopback_is_exposed_with_a_warning(tmp_path):
     run = RunningRedres(
-        "trace", "--live", "--host", "0.0.0.0", "--duration", "0.5", "--realtime-rate", "10",
-        "--out", tmp_path / "live",
-    )  # fmt: skip
+        "trace",
+        "--live",
+        "--host",
+        "0.0.0.0",
+        "--duration",
+        "0.5",
+        "--realtime-rate",
+        "10",
+        "--out",
+        tmp_path / "live",
+    )
     try:
         port = int(run.wait_for(URL_LINE, stream="stdout").group(1).rsplit(":", 1)[1])
         run.wait_for(OVER_LINE)

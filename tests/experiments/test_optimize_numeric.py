@@ -98,9 +98,18 @@ def test_the_climbs_take_the_measures_at_the_measure_point(start):
 def test_the_cli_runs_each_reading(method, tmp_path, redres_main):
     out = tmp_path / method
     proc = redres_main(
-        "optimize", "--measure", "eta0", "--gradient", "numeric", "--numeric-method", method,
-        "--max-iterations", "20", "--out", out,
-    )  # fmt: skip
+        "optimize",
+        "--measure",
+        "eta0",
+        "--gradient",
+        "numeric",
+        "--numeric-method",
+        method,
+        "--max-iterations",
+        "20",
+        "--out",
+        out,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     data = json.loads((out / "optimize.json").read_text())
     assert data["numeric_method"] == method and data["gradient"] == "numeric"
@@ -110,8 +119,15 @@ def test_the_cli_runs_each_reading(method, tmp_path, redres_main):
 
 def test_an_unknown_numeric_method_exits_2(tmp_path, redres_main):
     proc = redres_main(
-        "optimize", "--measure", "eta0", "--gradient", "numeric", "--numeric-method", "newton",
-        "--out", tmp_path / "o",
-    )  # fmt: skip
+        "optimize",
+        "--measure",
+        "eta0",
+        "--gradient",
+        "numeric",
+        "--numeric-method",
+        "newton",
+        "--out",
+        tmp_path / "o",
+    )
     assert proc.returncode == 2 and "--numeric-method" in proc.stderr
     assert not (tmp_path / "o").exists()

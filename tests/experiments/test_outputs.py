@@ -120,5 +120,11 @@ def test_a_run_into_an_earlier_runs_folder_leaves_none_of_its_files(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
     run_trace(resolve_scenario(c), tmp_path, record=False)
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["constraints.png", "logs.npz", "notes.txt", "ratios.png", "summary.json",
-                     "tool_path.png"]  # fmt: skip
+    assert names == [
+        "constraints.png",
+        "logs.npz",
+        "notes.txt",
+        "ratios.png",
+        "summary.json",
+        "tool_path.png",
+    ]

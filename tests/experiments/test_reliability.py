@@ -409,8 +409,11 @@ def test_memory_stays_flat_over_a_long_run(tmp_path):
     out = tmp_path / "long"
     proc = subprocess.Popen(
         [*REDRES, "trace", "--config", str(config), "--duration", "100000", "--out", str(out)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         p = psutil.Process(proc.pid)
         _wait_for_simulated_time(proc, 220.0)
@@ -461,8 +464,11 @@ def test_ctrl_c_stops_a_very_long_run_within_seconds_with_steady_progress(tmp_pa
     out = tmp_path / "long"
     proc = subprocess.Popen(
         [*REDRES, "trace", "--duration", "3000", "--no-record", "--out", str(out)],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     lines = _wait_for_progress(proc, "trace [")
     started = time.time()
     while time.time() - started < 7.0:

@@ -56,8 +56,13 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
     assert study["runs"] == len(STARTS_METHODS) * 3 + 5 * 3 * 3
     assert data["settings"]["condition_duration_s"] == 1.0
     assert "derivation" in data["data"]["bounds"]["base"]
-    names = {"base", "w1=1000", "measure_point=l_wrist_roll_link", "solver=precise",
-             "tool_offset_mm=5"}  # fmt: skip
+    names = {
+        "base",
+        "w1=1000",
+        "measure_point=l_wrist_roll_link",
+        "solver=precise",
+        "tool_offset_mm=5",
+    }
     for key, s in study["claims"].items():
         assert set(s["verdicts"]) <= names, key
         assert 0 <= s["reproduced"] <= s["of"]

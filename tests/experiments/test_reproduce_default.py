@@ -69,20 +69,35 @@ def test_what_the_default_leaves_to_full():
     runs = fig7.with_duration(config, 60.0)
     left = reproduce_settings.left_to_full(DEFAULT, fig7.with_duration(config, 60.0), runs)
     text = "; ".join(left)
-    for part in ("20 random starts (12 here)", "whole curve (60 s here)",
-                 "climbs from 20 starts (10 here)", "cap of 50000 steps (20000 here)",
-                 "DiffIK from the random starts", "the conditions study"):  # fmt: skip
+    for part in (
+        "20 random starts (12 here)",
+        "whole curve (60 s here)",
+        "climbs from 20 starts (10 here)",
+        "cap of 50000 steps (20000 here)",
+        "DiffIK from the random starts",
+        "the conditions study",
+    ):
         assert part in text, part
     assert reproduce_settings.left_to_full(FULL, config, config) == []
 
 
 def test_the_report_says_why_a_claim_is_undecided():
     claims = [
-        {"key": "fig8_alpha_x", "verdict": "inconclusive", "kind": "comparative",
-         "p_adjusted": 0.21, "effect": {"n": 12, "relative": {"ci95": [-0.01, 0.05]}}},
-        {"key": "fig7_tracking_method_1", "verdict": "negligible", "kind": "comparative",
-         "p_adjusted": 0.9, "effect": {"n": 12, "relative": {"ci95": [-0.001, 0.001]}}},
-    ]  # fmt: skip
+        {
+            "key": "fig8_alpha_x",
+            "verdict": "inconclusive",
+            "kind": "comparative",
+            "p_adjusted": 0.21,
+            "effect": {"n": 12, "relative": {"ci95": [-0.01, 0.05]}},
+        },
+        {
+            "key": "fig7_tracking_method_1",
+            "verdict": "negligible",
+            "kind": "comparative",
+            "p_adjusted": 0.9,
+            "effect": {"n": 12, "relative": {"ci95": [-0.001, 0.001]}},
+        },
+    ]
     data = {"settings": {"left_to_full": ["20 random starts (12 here)"]}, "claims": claims}
     text = "\n".join(report._left_to_full_section(data))
     assert "20 random starts (12 here)" in text

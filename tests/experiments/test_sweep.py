@@ -34,9 +34,16 @@ def _data(out: Path) -> dict:
 def test_a_two_by_two_grid_end_to_end(tmp_path):
     out = tmp_path / "sw"
     proc = _sweep(
-        tmp_path, "--grid", "controller.w1=1e3,1e7", "--grid", "controller.method=0,2",
-        "--workers", "2", "--out", out,
-    )  # fmt: skip
+        tmp_path,
+        "--grid",
+        "controller.w1=1e3,1e7",
+        "--grid",
+        "controller.method=0,2",
+        "--workers",
+        "2",
+        "--out",
+        out,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     data = _data(out)
     assert data["complete"] is True
@@ -118,11 +125,25 @@ def test_resume_runs_only_what_is_missing_and_keeps_finished_files(tmp_path, red
 def test_ctrl_c_keeps_every_finished_run(tmp_path):
     out = tmp_path / "sw"
     proc = subprocess.Popen(
-        [*REDRES, "sweep", "--duration", "20", "--no-record", "--workers", "1",
-         "--grid", "controller.k1=2,3,4,5,6,7,8,9", "--out", str(out)],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            *REDRES,
+            "sweep",
+            "--duration",
+            "20",
+            "--no-record",
+            "--workers",
+            "1",
+            "--grid",
+            "controller.k1=2,3,4,5,6,7,8,9",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
         env={**os.environ, "MPLBACKEND": "Agg"},
-    )  # fmt: skip
+    )
     deadline = time.time() + 240
     while time.time() < deadline and not list((out / "runs").glob("*/summary.json")):
         time.sleep(0.2)
@@ -204,7 +225,7 @@ def test_a_sweep_on_a_scheduler_and_workers_started_here(tmp_path):
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
             env=env,
-        )  # fmt: skip
+        )
     ]
     try:
         deadline = time.time() + 60
@@ -229,11 +250,12 @@ def test_a_sweep_on_a_scheduler_and_workers_started_here(tmp_path):
                     stdout=subprocess.DEVNULL,
                     stderr=subprocess.DEVNULL,
                     env=env,
-                )  # fmt: skip
+                )
             )
         out = tmp_path / "sw"
-        proc = _sweep(tmp_path, "--grid", "controller.w1=1e5,1e7", "--scheduler", address,
-                      "--out", out)  # fmt: skip
+        proc = _sweep(
+            tmp_path, "--grid", "controller.w1=1e5,1e7", "--scheduler", address, "--out", out
+        )
         assert proc.returncode == 0, proc.stderr[-3000:]
         data = _data(out)
         assert data["engine"]["scheduler"] == address and data["engine"]["workers"] == 2
@@ -253,11 +275,24 @@ def test_a_sweep_and_its_workers_listen_on_loopback_only(tmp_path):
     the nannies, the workers, their Meshcat servers) is on 127.0.0.1."""
     out = tmp_path / "sw"
     proc = subprocess.Popen(
-        [*REDRES, "sweep", "--duration", "10", "--workers", "2",
-         "--grid", "controller.k1=2,3,4,5", "--out", str(out)],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            *REDRES,
+            "sweep",
+            "--duration",
+            "10",
+            "--workers",
+            "2",
+            "--grid",
+            "controller.k1=2,3,4,5",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
         env={**os.environ, "MPLBACKEND": "Agg"},
-    )  # fmt: skip
+    )
     try:
         seen: set = set()
         deadline = time.time() + 120

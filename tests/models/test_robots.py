@@ -111,9 +111,15 @@ def traces(tmp_path_factory):
         folder = tmp_path_factory.mktemp(name.split(".")[0])
         proc = redres_in_process(
             None,
-            "trace", "--config", f"models/{name}", "--duration", "3", "--no-record",
-            "--out", folder / "run",
-        )  # fmt: skip
+            "trace",
+            "--config",
+            f"models/{name}",
+            "--duration",
+            "3",
+            "--no-record",
+            "--out",
+            folder / "run",
+        )
         assert proc.returncode == 0, proc.stderr
         out[name] = json.loads((folder / "run" / "summary.json").read_text())
     return out

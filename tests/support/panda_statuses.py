@@ -14,10 +14,15 @@ def bad_statuses() -> tuple[lcmt_panda_status, dict]:
     good.num_joints = 7
     q = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]
     for name in (
-        "joint_position", "joint_position_desired", "joint_velocity",
-        "joint_velocity_desired", "joint_acceleration_desired", "joint_torque",
-        "joint_torque_desired", "joint_torque_external",
-    ):  # fmt: skip
+        "joint_position",
+        "joint_position_desired",
+        "joint_velocity",
+        "joint_velocity_desired",
+        "joint_acceleration_desired",
+        "joint_torque",
+        "joint_torque_desired",
+        "joint_torque_external",
+    ):
         setattr(good, name, [0.0] * 7)
     good.joint_position = list(q)
     good.robot_mode = lcmt_panda_status.kMove
@@ -27,9 +32,16 @@ def bad_statuses() -> tuple[lcmt_panda_status, dict]:
     cases["nan"] = (m, "joint_position[3] = nan")
     m = lcmt_panda_status.decode(good.encode())
     m.num_joints = 6
-    for name in ("joint_position", "joint_velocity", "joint_position_desired",
-                 "joint_velocity_desired", "joint_acceleration_desired", "joint_torque",
-                 "joint_torque_desired", "joint_torque_external"):  # fmt: skip
+    for name in (
+        "joint_position",
+        "joint_velocity",
+        "joint_position_desired",
+        "joint_velocity_desired",
+        "joint_acceleration_desired",
+        "joint_torque",
+        "joint_torque_desired",
+        "joint_torque_external",
+    ):
         setattr(m, name, getattr(m, name)[:6])
     cases["joint_count"] = (m, "6 joints in the status, the arm has 7")
     m = lcmt_panda_status.decode(good.encode())
