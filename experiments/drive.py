@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from pydrake.lcm import DrakeLcm
@@ -27,6 +28,8 @@ from redres.diagrams.bus_run import (
 )
 from redres.diagrams.config import Config
 from redres.diagrams.run import TracingRun
+from redres.experiments.progress import TraceProgress
+from redres.experiments.trace_job import run_trace
 
 __all__ = ["drive", "hardware_line", "run_drive"]
 
@@ -54,15 +57,14 @@ def drive(
     source: str,
     lcm: DrakeLcm | None = None,
     handle: Handle | None = None,
+    progress: Callable[[float, float], None] | None = None,
 ) -> tuple[int, TracingRun | None]:
     """Drives the robot of ``config.hardware`` on ``lcm`` (by default a new
     ``DrakeLcm(hardware.lcm_url)``; a ``memq://`` bus is the object, so a robot in
     this process needs this one) with ``handle`` handling it while the loop waits
-    (``run_on_bus``'s); returns the exit status and the run (None when none started:
-    no first status, or a bad one; the reason printed). ``out`` has been checked
-    (``prepare_output_directory``)."""
-    from redres.experiments.trace_job import run_trace
-
+    (``run_on_bus``'s), showing ``progress`` (``run_trace``'s); returns the exit status
+    and the run (None when none started: no first status, or a bad one; the reason
+    printed). ``out`` has been checked (``prepare_output_directory``)."""
     hardware = config.hardware
     lcm = lcm or DrakeLcm(hardware.lcm_url)
     rate = hardware.rate_hz or config.controller.control_rate
@@ -90,7 +92,7 @@ def drive(
         flush=True,
     )
     runner = functools.partial(run_on_bus, lcm=lcm, watch=watch, handle=handle)
-    run = run_trace(scenario, out, record=record, runner=runner)
+    run = run_trace(scenario, out, record=record, progress=progress, runner=runner)
     if run.stop_kind == "lost":
         return 1, run
     if run.stop_kind == "bad":
@@ -101,7 +103,8 @@ def drive(
 def run_drive(config: Config, out: Path, record: bool, source: str, table) -> int:
     """Drives the robot of ``config.hardware`` (:func:`drive`) and prints the summary
     (``table(summary)`` formats it for the terminal); returns the exit status."""
-    code, run = drive(config, out, record, source)
+    with TraceProgress("drive") as progress:
+        code, run = drive(config, out, record, source, progress=progress)
     if run is None:
         return code
     print(table(run.summary))
