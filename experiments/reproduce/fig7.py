@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import itertools
 import math
 
 import numpy as np
@@ -127,18 +128,9 @@ def fig7_conditions(
             if key == TOOL_OFFSET:
                 out[condition_name({key: v})]["simulation.duration"] = float(transient_s)
     keys = list(factorial)
-    for combo in _product([factorial[k] for k in keys]):
+    for combo in itertools.product(*(factorial[k] for k in keys)) if keys else ():
         params = dict(zip(keys, combo, strict=True))
         out[condition_name(params)] = params
-    return out
-
-
-def _product(lists):
-    if not lists:
-        return []
-    out = [()]
-    for values in lists:
-        out = [(*c, v) for c in out for v in values]
     return out
 
 
