@@ -1,4 +1,4 @@
-"""experiments/peers_bench.py: every peer's call timed beside our tick (no timing
+"""experiments/bench/peers.py: every peer's call timed beside our tick (no timing
 asserted)."""
 
 import pytest
@@ -9,7 +9,7 @@ pytest.importorskip("pinocchio", reason="the 'peers' extra")
 
 
 def test_the_peers_bench_times_every_call_beside_ours():
-    """experiments/peers_bench.py on a few states: every call timed, the ratios ours /
+    """experiments/bench/peers.py on a few states: every call timed, the ratios ours /
     theirs of this run's medians (no timing asserted)."""
     from redres.experiments.bench.peers import peers_table, run_peers_bench
 

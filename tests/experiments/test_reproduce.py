@@ -77,7 +77,7 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
     assert "**Depends on the solver:**" in report and "**Where J is taken (" in report
     assert "## Fig. 4's readings and the local optima" in report
     assert "**What the study supports about Fig. 7's tracking claims.**" in report
-    assert "Tolerances (derived in experiments/fig7.py" in report
+    assert "Tolerances (derived in experiments/reproduce/fig7.py" in report
     assert "Estimated before running" in report and "last 1 s (a shorter curve" in report
     assert (out / "climbs" / "fig4_readings.png").is_file()
     for c in data["claims"]:
