@@ -518,6 +518,120 @@ def qp_command(A, x, lower, upper, tolerance, equality, row_group, slack_start, 
     return True
 
 
+#: [1] A row off the polished set may exceed its bound by this much (relative to
+#: max(1, |bound|)), a multiplier be of the wrong sign by this much (relative to the
+#: largest, at least 1): rounding, not a wrong set.
+POLISH_ROUNDING = 1e-12
+
+
+@njit(cache=True)
+def _polish_rows(A, lower, upper, equality, x, tolerance, state) -> bool:
+    """Each row's side in ``state``: 3 an equality (``equality``, or its bounds equal), 1
+    at its lower bound, 2 at its upper (within ``tolerance`` relative to max(1, |bound|),
+    or beyond it), 0 neither; whether any inequality row is at a bound."""
+    m, n = A.shape
+    found = False
+    for r in range(m):
+        lo, hi = lower[r], upper[r]
+        if equality[r] or lo == hi:
+            state[r] = 3
+            continue
+        value = 0.0
+        for c in range(n):
+            value += A[r, c] * x[c]
+        gap_lo = (value - lo) / max(1.0, abs(lo)) if math.isfinite(lo) else np.inf
+        gap_hi = (hi - value) / max(1.0, abs(hi)) if math.isfinite(hi) else np.inf
+        state[r] = 0
+        if min(gap_lo, gap_hi) <= tolerance:
+            state[r] = 1 if gap_lo <= gap_hi else 2
+            found = True
+    return found
+
+
+@njit(cache=True)
+def qp_polish(hessian, b, A, lower, upper, equality, x, tolerance, passes, out) -> bool:
+    """The exact solution of ``min 0.5 x^T diag(hessian) x + b^T x`` subject to ``lower
+    <= A x <= upper``, from a solution ``x`` near it, into ``out``; True when found.
+
+    The rows of ``x`` at a bound (within ``tolerance``, relative to max(1, |bound|), or
+    beyond it) and the equalities are the first active set; its KKT system
+    ``H x + b + A_W^T mu = 0``, ``A_W x = bound_W`` is solved exactly (H diagonal: through
+    the Schur complement ``A_W H^-1 A_W^T`` and its Cholesky factor). Then one change at
+    a time, as an active-set method makes them: the row whose multiplier has the most
+    wrong sign (mu > 0 at a lower bound, < 0 at an upper) leaves the set; when none has,
+    the row the solution violates most joins it; when none is violated, the solution
+    meets the KKT conditions and is the QP's (a convex QP: they suffice). False (``out``
+    not written) when ``x`` has no inequality row at a bound, when ``passes`` solves do
+    not settle the set, or when a Schur complement is not well conditioned
+    (``_cholesky``)."""
+    m, n = A.shape
+    state = np.zeros(m, dtype=np.int64)
+    if not _polish_rows(A, lower, upper, equality, x, tolerance, state):
+        return False
+    inverse = 1.0 / hessian
+    rows = np.empty(m, dtype=np.int64)
+    solution = np.empty(n)
+    for _ in range(passes):
+        k = 0
+        for r in range(m):
+            if state[r] != 0:
+                rows[k] = r
+                k += 1
+        S = np.zeros((k, k))
+        rhs = np.empty((k, 1))
+        for i in range(k):
+            ri = rows[i]
+            t = 0.0
+            for c in range(n):
+                t += A[ri, c] * inverse[c] * b[c]
+            rhs[i, 0] = -t - (upper[ri] if state[ri] == 2 else lower[ri])
+            for j in range(i + 1):
+                rj = rows[j]
+                t = 0.0
+                for c in range(n):
+                    t += A[ri, c] * inverse[c] * A[rj, c]
+                S[i, j] = t
+                S[j, i] = t
+        L = np.zeros((k, k))
+        if not _cholesky(S, L):
+            return False
+        mu = _cho_solve(L, rhs)[:, 0]
+        largest = 1.0
+        for i in range(k):
+            largest = max(largest, abs(mu[i]))
+        worst, leaves = POLISH_ROUNDING, -1
+        for i in range(k):  # the most wrong sign, relative to the largest multiplier
+            side = state[rows[i]]
+            wrong = mu[i] if side == 1 else (-mu[i] if side == 2 else 0.0)
+            if wrong / largest > worst:
+                worst, leaves = wrong / largest, rows[i]
+        if leaves >= 0:
+            state[leaves] = 0
+            continue
+        for c in range(n):
+            solution[c] = -inverse[c] * b[c]
+        for i in range(k):
+            for c in range(n):
+                solution[c] -= inverse[c] * A[rows[i], c] * mu[i]
+        worst, joins, side = POLISH_ROUNDING, -1, 0
+        for r in range(m):  # the most violated row off the set
+            if state[r] != 0:
+                continue
+            value = 0.0
+            for c in range(n):
+                value += A[r, c] * solution[c]
+            lo, hi = lower[r], upper[r]
+            if math.isfinite(lo) and (lo - value) / max(1.0, abs(lo)) > worst:
+                worst, joins, side = (lo - value) / max(1.0, abs(lo)), r, 1
+            if math.isfinite(hi) and (value - hi) / max(1.0, abs(hi)) > worst:
+                worst, joins, side = (value - hi) / max(1.0, abs(hi)), r, 2
+        if joins < 0:
+            out[:] = solution
+            return True
+        state[joins] = side
+    return False
+
+
 # ------------------------------------------------------------- the contact frame
 @njit(cache=True)
 def contact_reference(R_WP, p_WP, w_WP, v_WP, x, y, vx, vy, tx, ty, turning, out):

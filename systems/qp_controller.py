@@ -83,26 +83,42 @@ METHODS = (0, 1, 2, "diffik", "diffik_system", "pink")
 class OsqpSettings:
     """OSQP settings, through Drake's OsqpSolver."""
 
-    # Tolerances 1e-4: the same command as 1e-10 to within 3e-7 rad/s (redres bench,
-    # "osqp_settings"), in 25 warm-started iterations.
+    # OSQP's tolerances: at 1e-4, a tick warm-started from the previous solution stops
+    # after 25 iterations. How far that command is from the QP's exact solution, on the
+    # ticks with and without a row at its bound, is measured on the precision page
+    # (docs/explanation/data/precision.md, from experiments.bench_precision).
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
     max_iter: int = 4000  # OSQP's default; a tick that needs more falls back safely
-    # Polishing (an active-set refinement after the iterations) moves the command by
-    # less than 3e-7 rad/s at these tolerances and costs time on every tick (redres
-    # bench, "osqp_settings"): off.
+    # OSQP's polishing (an active-set refinement after its iterations) on every tick:
+    # off. It costs time on every tick, and where OSQP's iterate names the active set
+    # wrongly it keeps the unpolished command (the precision page); polish_active below
+    # refines only the ticks with a row at its bound, and checks the result.
     polishing: bool = False
     # Ruiz equilibration passes of OSQP's setup (its default: 10). Warm-started in the
-    # closed loop, 1 pass converges in as many iterations, with the same command to
-    # 1e-8 rad/s, and saves ~5 us of setup per tick (redres bench, "osqp_settings").
+    # closed loop, 1 pass converges in as many iterations, with the same command, and
+    # saves setup time on every tick (redres bench, "osqp_settings").
     scaling: int = 1
     # Check the termination criteria every this many iterations (OSQP's own default, 25:
     # a tick then stops at 25 iterations at the earliest). 1 checks every iteration; with
     # eps 1e-7 and polishing on, it is the precise setting of the conditions study
     # (PRECISE, in experiments.reproduce).
     check_termination: int = 25
+    # On a tick whose OSQP solution has a row at its bound (the singular-region row, the
+    # orientation row, a joint bound; within eps_abs + eps_rel), replace it by the exact
+    # solution: the KKT system of the rows at their bound solved after OSQP, the set
+    # corrected by the multipliers' signs and the rows violated (StackedQp.polish); OSQP's
+    # solution is kept when that does not settle. On such ticks OSQP's tolerances leave
+    # the command off the QP's solution, mostly in the posture's motion (the precision
+    # page measures how far, with and without this). Off: the commands of the runs
+    # recorded so far are the shipped setting's.
+    polish_active: bool = False
 
     def validate(self, prefix: str) -> None:
+        if not isinstance(self.polish_active, bool):
+            raise ValueError(
+                f"{prefix}.polish_active = {self.polish_active!r}: must be true or false"
+            )
         if self.check_termination < 1:
             raise ValueError(f"{prefix}.check_termination = {self.check_termination}: must be >= 1")
         check_positive(self.eps_abs, f"{prefix}.eps_abs")
@@ -118,6 +134,13 @@ class OsqpSettings:
         every iteration (and room for the iterations that takes)."""
         return cls(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polishing=True,
                    check_termination=1)  # fmt: skip
+
+    @property
+    def polish_tolerance(self) -> float | None:
+        """[1] How near its bound a row of OSQP's solution is taken as at it, relative to
+        max(1, |bound|), by ``polish_active`` (None when off): OSQP's own primal
+        tolerance, ``eps_abs + eps_rel``."""
+        return self.eps_abs + self.eps_rel if self.polish_active else None
 
     def solver_options(self) -> SolverOptions:
         options = SolverOptions()
@@ -341,6 +364,7 @@ class TaskQp:
         self._dt = params.control_period
         self._weights = params.measure_weights()
         self._active_tolerance = params.active_tolerance
+        self._polish = params.solver.polish_tolerance
         params.check_joint_count(self._n)
         self.limits = JointLimitRows(
             kin.position_lower_limits,
@@ -452,7 +476,7 @@ class TaskQp:
         if clear and guess is not None:
             guess = guess[: program.num_vars]
         solved = program.solve_command(
-            guess, (lower, upper), self._active_tolerance, status, report_index
+            guess, (lower, upper), self._active_tolerance, status, report_index, self._polish
         )
         if solved is None:
             return self._fallback(status)

@@ -466,6 +466,7 @@ class StackedQp:
         prog = MathematicalProgram()
         x = prog.NewContinuousVariables(nx, "x")
         self.prog = prog
+        self._hessian = hessian  # its diagonal (the polish's)
         self._H = np.diag(hessian)
         self._b = np.zeros(nx)
         self._c = self._b[: self._n]  # the linear term on qdot (a view of b)
@@ -508,6 +509,12 @@ class StackedQp:
     @property
     def pieces(self) -> list[ConstraintRows]:
         return list(self._pieces)
+
+    @property
+    def result(self) -> MathematicalProgramResult:
+        """The last solve's result (scratch: the next solve writes over it); e.g. its
+        ``get_solver_details()``, OSQP's iterations, residuals and multipliers."""
+        return self._result
 
     @property
     def A(self) -> np.ndarray:
@@ -571,6 +578,18 @@ class StackedQp:
             return QpSolution(False, None, 0)
         return QpSolution(True, x, self._iterations())
 
+    def polish(self, x: np.ndarray, tolerance: float) -> bool:
+        """Replaces ``x`` (a solution of this tick's QP) in place by the exact solution
+        on the rows it has at a bound (within ``tolerance``, relative to max(1, |bound|)),
+        their KKT system solved (``_fast_kernels.qp_polish``: the set corrected one row
+        at a time by the multipliers' signs and the rows violated, each row may join and
+        leave once: at most twice as many solves as rows); True when it did, False (``x``
+        unchanged) when no inequality row is at a bound or the set did not settle."""
+        return _fast_kernels.qp_polish(
+            self._hessian, self._b, self._A, self._lower, self._upper, self._equality, x,
+            tolerance, 2 * self._A.shape[0], x,
+        )  # fmt: skip
+
     def solve_command(
         self,
         guess: np.ndarray | None,
@@ -578,6 +597,7 @@ class StackedQp:
         tolerance: float,
         out: np.ndarray,
         at: np.ndarray,
+        polish: float | None = None,
     ):
         """:meth:`solve`, then the command and the report in one compiled pass:
         ``(qdot, x, iterations)`` -- qdot the first n entries of x clamped to ``bounds``
@@ -585,10 +605,13 @@ class StackedQp:
         ``report_names[j]``) to ``out[at[j]]``: each reported piece's slack (its value, or
         its norm for several rows), then how many of its inequality rows are at a bound
         (within ``tolerance``, relative to ``max(1, |bound|)``) -- or None for a failed solve
-        (a solver that throws or fails, or an x not finite)."""
+        (a solver that throws or fails, or an x not finite). With ``polish`` (a
+        tolerance), a solution with a row at a bound is first :meth:`polish`-ed."""
         x = self._run(guess)
         if x is None:
             return None
+        if polish is not None and _fast_kernels.all_finite(x):
+            self.polish(x, polish)
         qdot = np.empty(self._n)
         if not _fast_kernels.qp_command(
             self._A, x, self._lower, self._upper, tolerance, self._equality, self._row_group,
