@@ -38,7 +38,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from redres.diagrams.config import Config
 from redres.diagrams.tracing import BuildTracingDiagram, resolve_scenario
-from redres.experiments import bus_bench, peers_bench
+from redres.experiments import bench_precision, bus_bench, peers_bench
 from redres.experiments.outputs import atomic_write_text, write_json
 from redres.experiments.provenance import provenance
 from redres.systems import _fast_kernels
@@ -636,6 +636,7 @@ def run_bench(out: Path, quick: bool) -> dict:
     data["peers"] = peers_bench.bench_section(quick)
     # drive against robot-sim over memq and UDP at 200 Hz and 1 kHz (issue 33 section 5).
     data["bus"] = bus_bench.bus_section(quick)
+    data["precision"] = bench_precision.precision_section(quick)
     data["bench_wall_s"] = time.perf_counter() - started
     write_json(out / "bench.json", data)
     atomic_write_text(out / "bench.md", benchmarks_markdown(data))
@@ -949,6 +950,9 @@ def benchmarks_markdown(data: dict, bus: dict | None = None) -> str:
             "",
             peers_bench.peers_table(data["peers"]),
         ]
+    if "precision" in data:
+        lines += ["", "## Precision with and without active rows (experiments/bench_precision.py)"]
+        lines += ["", bench_precision.precision_table(data["precision"])]
     if bus is not None:
         section, measured = bus["bus"], bus["provenance"]
     else:

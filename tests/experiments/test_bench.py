@@ -5,6 +5,8 @@ import json
 import pytest
 from helpers import redres
 
+from redres.experiments.bench_precision import SCENARIOS
+
 #: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
 pytestmark = pytest.mark.slow
 
@@ -51,3 +53,8 @@ def test_bench_quick_writes_a_valid_bench_json(tmp_path):
         (t, r) for t in ("memq", "udpm") for r in (200.0, 1000.0)
     ]
     assert "## The bus" in (out / "bench.md").read_text()
+    # The command's precision with and without rows at their bound (bench_precision).
+    precision = data["precision"]
+    assert set(precision["scenarios"]) == set(SCENARIOS) and "closed_loop" not in precision
+    assert precision["pooled"]["polish_active"]["active"]["relative"]["max"] < 1e-9
+    assert "## Precision with and without active rows" in (out / "bench.md").read_text()
