@@ -720,11 +720,15 @@ def precision_sentence(data: dict, page: str) -> str:
     shipped, polished = section["pooled"]["shipped"], section["pooled"]["polish_active"]
     a, i = shipped["active"], shipped["inactive"]
     ratio = cost_ratio(section, "polish_active")
+    scenarios = section["scenarios"].values()
+    ticks = sum(sc["ticks"] for sc in scenarios)
     return (
-        "Measured against the exact solution of the same QP, in closed loops: on the ticks "
-        "where no row is at its bound, the command is within "
+        f"Measured against the exact solution of the same QP at the {ticks} ticks of "
+        f"{len(scenarios)} closed loops: on the {i['relative']['ticks']} ticks where no "
+        "row is at its bound, the command is within "
         f"{i['absolute_rad_s']['max']:.1e} rad/s of it ({i['relative']['max']:.1e} "
-        f"relative, median {i['relative']['median']:.1e}); on the ticks where one is, "
+        f"relative, median {i['relative']['median']:.1e}); on the {a['relative']['ticks']} "
+        "where one is, "
         f"{a['relative']['median']:.1e} relative in the median, {a['relative']['p90']:.1e} "
         f"at p90 and up to {a['relative']['max']:.1e} ({a['absolute_rad_s']['max']:.1e} "
         "rad/s), nearly all of it in the posture's motion: the tool velocity it makes is "

@@ -519,7 +519,7 @@ def qp_command(A, x, lower, upper, tolerance, equality, row_group, slack_start, 
 
 
 #: [1] A row off the polished set may exceed its bound by this much (relative to
-#: max(1, |bound|)), a multiplier be of the wrong sign by this much (relative to the
+#: ``max(1, |bound|)``), a multiplier be of the wrong sign by this much (relative to the
 #: largest, at least 1): rounding, not a wrong set.
 POLISH_ROUNDING = 1e-12
 
@@ -527,7 +527,7 @@ POLISH_ROUNDING = 1e-12
 @njit(cache=True)
 def _polish_rows(A, lower, upper, equality, x, tolerance, state) -> bool:
     """Each row's side in ``state``: 3 an equality (``equality``, or its bounds equal), 1
-    at its lower bound, 2 at its upper (within ``tolerance`` relative to max(1, |bound|),
+    at its lower bound, 2 at its upper (within ``tolerance`` relative to ``max(1, |bound|)``,
     or beyond it), 0 neither; whether any inequality row is at a bound."""
     m, n = A.shape
     found = False
@@ -553,7 +553,7 @@ def qp_polish(hessian, b, A, lower, upper, equality, x, tolerance, passes, out) 
     """The exact solution of ``min 0.5 x^T diag(hessian) x + b^T x`` subject to ``lower
     <= A x <= upper``, from a solution ``x`` near it, into ``out``; True when found.
 
-    The rows of ``x`` at a bound (within ``tolerance``, relative to max(1, |bound|), or
+    The rows of ``x`` at a bound (within ``tolerance``, relative to ``max(1, |bound|)``, or
     beyond it) and the equalities are the first active set; its KKT system
     ``H x + b + A_W^T mu = 0``, ``A_W x = bound_W`` is solved exactly (H diagonal: through
     the Schur complement ``A_W H^-1 A_W^T`` and its Cholesky factor). Then one change at

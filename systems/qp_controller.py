@@ -91,9 +91,10 @@ class OsqpSettings:
     eps_rel: float = 1e-4
     max_iter: int = 4000  # OSQP's default; a tick that needs more falls back safely
     # OSQP's polishing (an active-set refinement after its iterations) on every tick:
-    # off. It costs time on every tick, and where OSQP's iterate names the active set
-    # wrongly it keeps the unpolished command (the precision page); polish_active below
-    # refines only the ticks with a row at its bound, and checks the result.
+    # off. It costs time on every tick, and where OSQP's iterate guesses the active set
+    # wrongly the command stays as far off as without it (the precision page);
+    # polish_active below refines only the ticks with a row at its bound, and checks
+    # the result.
     polishing: bool = False
     # Ruiz equilibration passes of OSQP's setup (its default: 10). Warm-started in the
     # closed loop, 1 pass converges in as many iterations, with the same command, and
@@ -138,7 +139,7 @@ class OsqpSettings:
     @property
     def polish_tolerance(self) -> float | None:
         """[1] How near its bound a row of OSQP's solution is taken as at it, relative to
-        max(1, |bound|), by ``polish_active`` (None when off): OSQP's own primal
+        ``max(1, |bound|)``, by ``polish_active`` (None when off): OSQP's own primal
         tolerance, ``eps_abs + eps_rel``."""
         return self.eps_abs + self.eps_rel if self.polish_active else None
 

@@ -580,7 +580,7 @@ class StackedQp:
 
     def polish(self, x: np.ndarray, tolerance: float) -> bool:
         """Replaces ``x`` (a solution of this tick's QP) in place by the exact solution
-        on the rows it has at a bound (within ``tolerance``, relative to max(1, |bound|)),
+        on the rows it has at a bound (within ``tolerance``, relative to ``max(1, |bound|)``),
         their KKT system solved (``_fast_kernels.qp_polish``: the set corrected one row
         at a time by the multipliers' signs and the rows violated, each row may join and
         leave once: at most twice as many solves as rows); True when it did, False (``x``
