@@ -407,18 +407,20 @@ def _tick(run: ObservedRun, name: str):
     return TaskQp(run.kin, dataclasses.replace(params, solver=_settings(name)))
 
 
-def _replay(run: ObservedRun, tick) -> tuple[np.ndarray, list, np.ndarray]:
+def _replay(run: ObservedRun, tick) -> tuple[np.ndarray, list, np.ndarray, int]:
     """``tick`` along ``run``'s task states (the same rows, the previous commands of the
-    loop), warm-started from its own previous solution: its commands (ticks, n), the
-    guess each tick started from, and its iterations per tick."""
+    loop), warm-started from its own previous solution: its commands (ticks, n; a tick
+    that falls back commands its fallback), the guess each tick started from, its
+    iterations per tick and how many ticks fell back."""
     guess = tick.initial_guess()
-    commands, guesses, iterations = [], [], []
+    commands, guesses, iterations, fallbacks = [], [], [], 0
     for t in run.ticks:
         guesses.append(guess)
         qdot, status, guess = tick.step(t.state, 0.0, guess, t.previous_commands)
         commands.append(qdot)
         iterations.append(status[STATUS_INDEX["solver_iterations"]])
-    return np.array(commands), guesses, np.array(iterations)
+        fallbacks += int(status[STATUS_INDEX["fallback"]])
+    return np.array(commands), guesses, np.array(iterations), fallbacks
 
 
 def _stats(values: np.ndarray) -> dict:
@@ -505,9 +507,14 @@ def measure_scenario(name: str, duration: float, count: int, rounds: int):
     ticks = {s: _tick(run, s) for s in SETTINGS}
     settings, guesses, errors = {}, {}, {}
     for s, tick in ticks.items():
-        commands, guesses[s], iterations = _replay(run, tick)
+        commands, guesses[s], iterations, fallbacks = _replay(run, tick)
         errors[s] = _errors(commands, qdot_exact, tracking)
-        settings[s] = {**_split(*errors[s], active), "mean_iterations": float(np.mean(iterations))}
+        settings[s] = {
+            **_split(*errors[s], active),
+            "mean_iterations": float(np.mean(iterations)),
+            "max_iterations": int(np.max(iterations)),
+            "fallback_ticks": fallbacks,
+        }
         if s == "shipped":
             settings[s]["replay_matches_loop"] = bool(np.array_equal(commands, shipped))
     timing = _timing(run, ticks, guesses, count, rounds)
@@ -647,22 +654,25 @@ def precision_table(section: dict) -> str:
     lines += [_setting_rows(name, s) for name, s in section["pooled"].items()]
     lines += [
         "",
-        "Per scenario: the errors as above (median / p99 / max), OSQP's mean iterations "
-        "per tick, the QP's tick (`TaskQp.step`: update, OSQP, polish, status) timed on "
+        "Per scenario: the errors as above (median / p99 / max), OSQP's iterations per "
+        "tick, the ticks that fell back (OSQP at its max_iter: the command is the safe "
+        "fallback, zero velocity, whose relative error is 1), the QP's tick "
+        "(`TaskQp.step`: update, OSQP, polish, status) timed on "
         f"{about['timed_ticks']} of its ticks in {about['rounds']} interleaved rounds, and "
         "its ratio to the shipped setting's (over the scenarios, the geometric mean: "
         + ", ".join(f"{s} {cost_ratio(section, s):.2f}x" for s in section["pooled"])
         + "):",
         "",
-        "| scenario | setting | with a row at its bound | without | iterations | tick "
-        "median [us] | / shipped |",
-        "|---|---|---|---|---|---|---|",
+        "| scenario | setting | with a row at its bound | without | iterations, mean "
+        "(max) | ticks fallen back | tick median [us] | / shipped |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for name, sc in scenarios.items():
         for s, f in sc["settings"].items():
             a, i = f["active"]["relative"], f["inactive"]["relative"]
             lines.append(
-                f"| {name} | {s} | {_short(a)} | {_short(i)} | {f['mean_iterations']:.1f} | "
+                f"| {name} | {s} | {_short(a)} | {_short(i)} | {f['mean_iterations']:.1f} "
+                f"({f['max_iterations']}) | {f['fallback_ticks']} | "
                 f"{f['tick_us']['median']:.1f} | {f['ratio_vs_shipped']:.2f} |"
             )
     lines += [

@@ -41,7 +41,8 @@ def test_the_scenarios_figures_have_their_shape(measured):
                 assert stats["median"] <= stats["p90"] <= stats["p99"] <= stats["max"]
             assert s["active"]["relative"]["ticks"] == figures["active_ticks"]
         assert s["inactive"]["relative"]["ticks"] == figures["ticks"] - figures["active_ticks"]
-        assert s["tick_us"]["median"] > 0 and s["mean_iterations"] >= 1
+        assert s["tick_us"]["median"] > 0 and 1 <= s["mean_iterations"] <= s["max_iterations"]
+        assert s["fallback_ticks"] == 0, name  # none in this scenario
         assert (
             s["ratio_vs_shipped"]
             == s["tick_us"]["median"] / figures["settings"]["shipped"]["tick_us"]["median"]

@@ -17,7 +17,8 @@ Q0 = np.array(CONFIG.arm.initial_positions)
 R_WC = np.eye(3)  # x_C = x_W, z_C = z_W: the default plate's frame
 
 #: OSQP solved tightly, for the checks that compare with a closed-form answer (they test
-#: the formulation; the default tolerance 1e-4 leaves ~1e-9 rad/s on a command of 1e-2).
+#: the formulation; the default tolerance 1e-4 leaves the command off the QP's solution,
+#: far off on a tick with a row at its bound: docs/explanation/data/precision.md).
 TIGHT = OsqpSettings(eps_abs=1e-10, eps_rel=1e-10, polishing=True)
 
 
