@@ -568,7 +568,7 @@ def closed_loops(duration: float) -> dict:
 
 def precision_section(quick: bool) -> dict:
     """``redres bench``'s ``precision``: every scenario measured (``quick``: 5 s runs,
-    30 ticks timed in 3 rounds; else 20 s runs, 100 ticks in 10 rounds, and the closed
+    20 ticks timed in 5 rounds; else 20 s runs, 50 ticks in 20 rounds, and the closed
     loops of each setting), and every scenario's ticks pooled (``pooled``: per setting,
     the active and the inactive ticks' errors); or why it was skipped (no daqp: the
     ``peers`` extra)."""
@@ -576,7 +576,8 @@ def precision_section(quick: bool) -> dict:
         import daqp  # noqa: F401
     except ImportError as e:
         return {"skipped": f"the 'peers' extra (daqp) is not installed ({e})"}
-    duration, count, rounds = (5.0, 30, 3) if quick else (20.0, 100, 10)
+    # Short batches over many rounds: the machine's noise then hits every setting alike.
+    duration, count, rounds = (5.0, 20, 5) if quick else (20.0, 50, 20)
     scenarios, errors, actives = {}, [], []
     for name in SCENARIOS:
         scenarios[name], e, a = measure_scenario(name, duration, count, rounds)
