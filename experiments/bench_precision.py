@@ -30,8 +30,9 @@ OSQP's termination criteria imply (:func:`inactive_tolerance`).
 each warm-started from its own previous solution as in a run; the shipped setting's
 replay gives the loop's commands to the bit (``replay_matches_loop``). Their ticks
 (``TaskQp.step``: the QP's update, OSQP, the polish, the status) are timed beside the
-shipped setting's on a sample of the ticks, interleaved over rounds
-(``experiments.bench.interleaved``); the cost is the ratio of the medians.
+shipped setting's on a sample of the ticks, one call at a time, every setting in turn
+(``experiments.bench.interleaved``, batches of one call), so that the machine's noise
+hits them alike; the cost is the ratio of the medians.
 **The closed loop with each setting** (not with ``--quick``): each scenario run for
 :data:`CLOSED_LOOP_S` with the settings of :data:`CLOSED_LOOP_SETTINGS` driving the
 arm, its summary's tracking error, eta0 and eta2.
@@ -41,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import sys
 import time
@@ -457,26 +459,36 @@ def _split(absolute, relative, tool, active: np.ndarray) -> dict:
     }
 
 
-def _timing(run: ObservedRun, ticks: dict, guesses: dict, count: int, rounds: int) -> dict:
+def _timing(run: ObservedRun, ticks: dict, guesses: dict, count: int, passes: int) -> dict:
     """Each setting's tick timed on ``count`` ticks spread over the run, each from the
-    guess its own replay started that tick from, interleaved over ``rounds``."""
+    guess its own replay started that tick from: one tick per call, the settings in turn
+    (``interleaved`` with batches of one call), each on its own tick of the sample (the
+    j-th setting ``j count / settings`` ticks ahead: no call finds the tick's data warm
+    from the call before it), the sample gone through ``passes`` times; {median, p10,
+    p90} over the calls [us]."""
     # (Imported here: experiments.bench imports this module for its precision section.)
     from redres.experiments.bench import interleaved
 
     sample = np.linspace(0, len(run.ticks) - 1, min(count, len(run.ticks))).astype(int)
+    ahead = max(1, sample.size // len(ticks))
 
-    def timed(tick, guess) -> Callable[[int], object]:
-        def call(i):
-            t = run.ticks[sample[i]]
-            return tick.step(t.state, 0.0, guess[sample[i]], t.previous_commands)
+    def timed(tick, guess, start: int) -> Callable[[int], object]:
+        calls = itertools.count(start)
+
+        def call(_):
+            k = sample[next(calls) % sample.size]
+            t = run.ticks[k]
+            return tick.step(t.state, 0.0, guess[k], t.previous_commands)
 
         return call
 
-    benchmarks = {name: timed(ticks[name], guesses[name]) for name in ticks}
-    return interleaved(benchmarks, sample.size, rounds)
+    benchmarks = {
+        name: timed(ticks[name], guesses[name], j * ahead) for j, name in enumerate(ticks)
+    }
+    return interleaved(benchmarks, 1, sample.size * passes)
 
 
-def measure_scenario(name: str, duration: float, count: int, rounds: int):
+def measure_scenario(name: str, duration: float, count: int, passes: int):
     """One scenario of SCENARIOS: its closed loop observed, every setting replayed and
     held against the exact solutions, timed (see the module docstring). Returns its
     figures and, for pooling, each setting's per-tick errors and the active ticks."""
@@ -517,7 +529,7 @@ def measure_scenario(name: str, duration: float, count: int, rounds: int):
         }
         if s == "shipped":
             settings[s]["replay_matches_loop"] = bool(np.array_equal(commands, shipped))
-    timing = _timing(run, ticks, guesses, count, rounds)
+    timing = _timing(run, ticks, guesses, count, passes)
     for s in settings:
         settings[s]["tick_us"] = timing[s]
         settings[s]["ratio_vs_shipped"] = timing[s]["median"] / timing["shipped"]["median"]
@@ -568,7 +580,7 @@ def closed_loops(duration: float) -> dict:
 
 def precision_section(quick: bool) -> dict:
     """``redres bench``'s ``precision``: every scenario measured (``quick``: 5 s runs,
-    20 ticks timed in 5 rounds; else 20 s runs, 50 ticks in 20 rounds, and the closed
+    20 ticks timed 5 times each; else 20 s runs, 100 ticks timed 10 times, and the closed
     loops of each setting), and every scenario's ticks pooled (``pooled``: per setting,
     the active and the inactive ticks' errors); or why it was skipped (no daqp: the
     ``peers`` extra)."""
@@ -576,11 +588,10 @@ def precision_section(quick: bool) -> dict:
         import daqp  # noqa: F401
     except ImportError as e:
         return {"skipped": f"the 'peers' extra (daqp) is not installed ({e})"}
-    # Short batches over many rounds: the machine's noise then hits every setting alike.
-    duration, count, rounds = (5.0, 20, 5) if quick else (20.0, 50, 20)
+    duration, count, passes = (5.0, 20, 5) if quick else (20.0, 100, 10)
     scenarios, errors, actives = {}, [], []
     for name in SCENARIOS:
-        scenarios[name], e, a = measure_scenario(name, duration, count, rounds)
+        scenarios[name], e, a = measure_scenario(name, duration, count, passes)
         errors.append(e)
         actives.append(a)
     active = np.concatenate(actives)
@@ -596,7 +607,7 @@ def precision_section(quick: bool) -> dict:
             "exact": "daqp's active set, its KKT system solved with numpy",
             "duration_s": duration,
             "timed_ticks": count,
-            "rounds": rounds,
+            "passes": passes,
             "settings": SETTINGS,
         },
         "scenarios": scenarios,
@@ -659,7 +670,8 @@ def precision_table(section: dict) -> str:
         "tick, the ticks that fell back (OSQP at its max_iter: the command is the safe "
         "fallback, zero velocity, whose relative error is 1), the QP's tick "
         "(`TaskQp.step`: update, OSQP, polish, status) timed on "
-        f"{about['timed_ticks']} of its ticks in {about['rounds']} interleaved rounds, and "
+        f"{about['timed_ticks']} of its ticks, one call each in turn, {about['passes']} "
+        "times (the median over the calls), and "
         "its ratio to the shipped setting's (over the scenarios, the geometric mean: "
         + ", ".join(f"{s} {cost_ratio(section, s):.2f}x" for s in section["pooled"])
         + "):",
