@@ -10,6 +10,7 @@ from pathlib import Path
 from redres.experiments.bench.bus import bus_sentence, bus_table
 from redres.experiments.bench.collision import collision_table, collision_target_rows
 from redres.experiments.bench.peers import peers_table
+from redres.experiments.bench.precision import precision_table
 
 __all__ = [
     "BUS_SENTENCE_MARKERS",
@@ -212,6 +213,13 @@ def benchmarks_markdown(data: dict, bus: dict | None = None, by_hand: dict | Non
             "## Peers, each call as its users pay it (experiments/bench/peers.py)",
             "",
             peers_table(data["peers"]),
+        ]
+    if "precision" in data:
+        lines += [
+            "",
+            "## Precision with and without active rows (experiments/bench/precision.py)",
+            "",
+            precision_table(data["precision"]),
         ]
     if bus is not None:
         section, measured = bus["bus"], bus["provenance"]
