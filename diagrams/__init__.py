@@ -14,10 +14,10 @@ import importlib
 
 #: The public names of this package and the module each lives in.
 _PUBLIC = {
+    "AddActiveDofScatter": "redres.diagrams.task_controller",
     "AddTaskController": "redres.diagrams.task_controller",
     "AddLissajousReference": "redres.diagrams.task_controller",
     "AddPathReference": "redres.diagrams.task_controller",
-    "PeerModel": "redres.diagrams.task_controller",
     "TaskController": "redres.diagrams.task_controller",
     "BuildTracingDiagram": "redres.diagrams.builders",
     "TracingDiagram": "redres.diagrams.builders",

@@ -60,8 +60,11 @@ from redres.systems.lissajous_reference import LissajousReference
 from redres.systems.measure_evaluator import MEASURE_NAMES
 from redres.systems.obstacles import ObstacleSource
 from redres.systems.path_reference import PathReference
+from redres.systems.peers import AddPeerController
 from redres.systems.plate_motion import PlateMotion
 from redres.systems.qp_controller import STATUS_NAMES
+from redres.systems.task_state import REFERENCE_NAMES
+from redres.systems.tasks import PlateTask
 
 __all__ = [
     "LOG_NAMES",
@@ -93,8 +96,7 @@ def column_names(n: int, collision: list[str] | None = None) -> dict[str, list[s
         "position": joints,
         "commanded_velocity": joints,
         "velocity": joints,
-        "reference": ["p_WC_x", "p_WC_y", "p_WC_z", "v_WC_x", "v_WC_y", "v_WC_z"]
-        + [f"R_WC_{c}{r}" for c in "xyz" for r in "xyz"],
+        "reference": list(REFERENCE_NAMES),
         "measures": list(MEASURE_NAMES),
         "status": list(STATUS_NAMES),
     }
@@ -273,7 +275,8 @@ class TracingDiagram:
       arm: the arm's plant, scene graph and ports (``ArmPorts``).
       plate: the plate's ``PlateMotion``.
       reference: the ``LissajousReference`` or ``PathReference``.
-      controller: the ``TaskController`` (measure evaluator, controller, collision).
+      controller: the ``TaskController`` (measure evaluator, controller, collision), or
+        the peer's subsystem with the same ports (``systems.peers``).
       loggers: the ``VectorLogSink`` of each logged signal (LOG_NAMES, ``collision``).
       obstacles: the ``ObstacleSource`` (None without collision checking).
       visualizer: the ``MeshcatVisualizer`` (None without a Meshcat).
@@ -303,7 +306,9 @@ def BuildTracingDiagram(
     """The closed-loop tracing diagram of ``scenario`` (``diagrams.scenario``:
     ``resolve_scenario(config)`` or ``load_scenario(path)``), built from the public
     builders a user's diagram uses: ``AddLissajousReference`` (``AddPathReference``
-    with ``path:``) and ``AddTaskController`` on the arm's plant.
+    with ``path:``) and ``AddTaskController`` with the ``PlateTask`` on the arm's plant
+    (a peer's ``controller.method``: ``systems.peers.AddPeerController``, the same
+    ports).
 
     Named subsystems: ``plant``, ``scene_graph``, ``plate_motion``,
     ``lissajous_reference`` (``path_reference``), ``task_controller`` (holding
@@ -333,12 +338,18 @@ def BuildTracingDiagram(
     else:  # the user's path; its time law computed once, when the scenario was resolved
         reference = AddPathReference(builder, config.path, plate, law=scenario.reference.law)
     obstacles = AddObstacles(builder, config.obstacles, arm.scene_graph) if collision else None
-    controller = AddTaskController(
-        builder, arm.plant, tool_frame=config.arm.end_effector_frame, X_FT=config.X_ET,
-        controller=config.controller, peer=scenario.peer, obstacles=obstacles,
-        plate=plate if collision else None,
-        plant_contact=config.simulation.mode == "dynamic",
+    where = dict(
+        tool_frame=config.arm.end_effector_frame, X_FT=config.X_ET, obstacles=obstacles,
+        plate=plate if collision else None, plant_contact=config.simulation.mode == "dynamic",
     )  # fmt: skip
+    if config.controller.is_peer:
+        controller = AddPeerController(
+            builder, arm.plant, controller=config.controller, peer=scenario.peer, **where
+        )
+    else:
+        controller = AddTaskController(
+            builder, arm.plant, task=PlateTask(), controller=config.controller, **where
+        )
     builder.Connect(reference.GetOutputPort("reference"), controller.GetInputPort("reference"))
     command = controller.GetOutputPort("commanded_velocity")
     builder.Connect(command, arm.command)

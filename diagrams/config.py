@@ -1,6 +1,7 @@
 """Configuration of a run: one scenario dataclass that embeds each system's own
-parameter type (``LissajousParameters``, ``ControllerConfig``) and Drake's
-``SimulatorConfig``, defaults written once, where the parameter is defined.
+parameter type (``LissajousParameters``, the QP's ``ControllerConfig`` as a run's
+``RunControllerConfig``, which may also name a peer) and Drake's ``SimulatorConfig``,
+defaults written once, where the parameter is defined.
 
 Loaded from YAML with ``pydrake.common.yaml.yaml_load_typed``: a partial file merges
 over the defaults; unknown keys, wrong types and out-of-range values are errors that
@@ -43,8 +44,8 @@ from redres.systems.checks import (
 from redres.systems.lissajous_reference import LissajousParameters
 from redres.systems.obstacles import ObstacleParameters, validate_obstacles
 from redres.systems.path_reference import PathParameters
+from redres.systems.peers.parameters import RunControllerConfig
 from redres.systems.plate_motion import PlateMotionParameters
-from redres.systems.qp_controller import ControllerConfig
 
 __all__ = [
     "AUTO",
@@ -341,7 +342,9 @@ class Config:
     # The user's own path (CSV or SVG, systems.path_reference); unset: the Lissajous curve.
     path: PathParameters | None = None
     plate: PlateConfig = field(default_factory=PlateConfig)
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    # The QP's section (systems.qp_controller.ControllerConfig) whose method may also
+    # name a peer, with the peers' own sections (systems.peers.parameters).
+    controller: RunControllerConfig = field(default_factory=RunControllerConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
     # Obstacles near the arm (systems.obstacles); none by default.

@@ -45,9 +45,9 @@ from redres.diagrams.config import (
 from redres.diagrams.obstacles import check_obstacles_clear_of_curve
 from redres.diagrams.reference import RunReference, resolve_reference
 from redres.models.descriptions import ArmModel
-from redres.systems.controllers import PeerModel
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.measure_point import resolve_measure_point
+from redres.systems.peers import PeerModel
 
 __all__ = ["Scenario", "load_scenario", "resolve_scenario"]
 

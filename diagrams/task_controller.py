@@ -1,259 +1,125 @@
-"""Our controller on a user's own ``MultibodyPlant``, in the user's own diagram.
+"""Our controller on a user's own ``MultibodyPlant``, in the user's own diagram, behind
+ports shaped like Drake's ``DifferentialInverseKinematicsSystem``'s.
 
 Notation (Drake monogram, SI units): W the world frame, F the tool frame the user names
 (a frame of the plant, e.g. the Panda's ``panda_hand``), T the tool tip, ``X_FT`` T's pose
-in F; P the plate (``X_WP``), C the contact frame. Positions [m], joint positions [rad],
+in F; P the plate (``X_WP``), C the task frame. Positions [m], joint positions [rad],
 velocities [rad/s], time [s].
 
-``AddTaskController(builder, plant, model_instance=..., tool_frame=..., X_FT=...,
-controller=...)`` adds one subsystem, a :class:`TaskController` (a ``Diagram``), that
-holds the measure evaluator and the controller of ``controller.method``, for the joints
-on the chain from the world to ``tool_frame`` in a finalized plant the user made: other
-models in it (a table, objects, a gripper's fingers off the chain) are left to the user.
-Its kinematics are read from that plant (its frames and joint axes,
-``systems.kinematics.ArmKinematics``), not from a file::
+``AddTaskController(builder, plant, tool_frame=..., X_FT=..., task=..., controller=...)``
+adds one subsystem, a :class:`TaskController` (a ``Diagram``), that holds the measure
+evaluator and our QP (``controller.method`` 0, 1 or 2; the recipe ``recipe`` or the
+paper's, ``controller.recipe()``) on the task ``task`` (``systems.tasks``: the paper's
+``PlateTask`` by default, ``PoseTask``, ``PointTask``), for the joints on the chain from
+the world to ``tool_frame`` of a finalized plant the user made: other models in it (a
+table, objects, a gripper's fingers off the chain) are left to the user. Its kinematics
+are read from that plant (its frames and joint axes, ``systems.kinematics.ArmKinematics``),
+not from a file::
 
-    position (the chain's q [rad], base to tip) --> +----------------+ --> commanded_velocity
-    reference (ContactReference, 15)            --> | TaskController | --> status
-    [query_object, V_WO, X_WO, V_WP: collision] --> +----------------+ --> measures
-                                                                        --> [collision, ...]
+    position (the plant's whole q [rad])        --> +----------------+ --> commanded_velocity
+    the task's inputs (PlateTask: reference;    --> | TaskController | --> status
+      PoseTask: desired_pose, desired_velocity)     |                | --> measures
+    query_object, V_WO, X_WO, V_WP (optional)   --> +----------------+ --> task_state,
+                                                                           collision, ...
 
-``position_indices`` says where the chain's q sits in the plant's positions, so that the
-user can select it from the plant's state. ``AddLissajousReference`` and
-``AddPathReference`` add the reference on a plate at rest (a ``RigidTransform``) or on a
-moving one (its ``X_WP``/``V_WP`` ports); our own ``BuildTracingDiagram`` is built from
-these three.
+``commanded_velocity`` holds the active DoFs' velocities (``active_dof``, the chain's
+joints) in the plant's order; :func:`AddActiveDofScatter` spreads them into a
+whole-plant velocity with Drake's ``Selector``. ``AddLissajousReference`` and
+``AddPathReference`` add the plate task's reference on a plate at rest (a
+``RigidTransform``) or on a moving one (its ``X_WP``/``V_WP`` ports); our own
+``BuildTracingDiagram`` is built from these. The peers (Drake's differential IK, Drake's
+system, pink) have ``Add...`` functions of their own, with the same ports
+(``systems.peers``).
 """
 
 from __future__ import annotations
 
-import copy
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-
-from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
-from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
+from pydrake.planning import DofMask
+from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.primitives import ConstantVectorSource, Selector, SelectorParams
 
-from redres.systems.collision import CollisionEvaluator, CollisionPairs
-from redres.systems.controllers import PeerModel, controller_variant
-from redres.systems.kinematics import ArmKinematics
+from redres.systems.controller_diagram import ControllerDiagram, add_controller_diagram
+from redres.systems.ingredients import Recipe
 from redres.systems.lissajous_reference import LissajousParameters, LissajousReference
-from redres.systems.measure_evaluator import MeasureEvaluator
 from redres.systems.obstacles import ObstacleSource
 from redres.systems.path_reference import PathParameters, PathReference, PathTimeLaw
 from redres.systems.plate_motion import PlateMotion
-from redres.systems.qp_controller import ControllerConfig
+from redres.systems.qp_controller import ControllerConfig, TaskQpController
+from redres.systems.tasks import PlateTask, Task
 
 __all__ = [
+    "AddActiveDofScatter",
     "AddLissajousReference",
     "AddPathReference",
     "AddTaskController",
-    "PeerModel",
     "TaskController",
 ]
 
-#: The subsystem's input ports that carry the collision rows' inputs, and the
-#: CollisionEvaluator's port each is exported from.
-_COLLISION_INPUTS = ("query_object", "V_WO", "X_WO", "V_WP")
 
-
-@dataclass(frozen=True)
-class _CollisionSetup:
-    """What the collision rows need from the user's diagram (``AddTaskController``):
-    SceneGraph, the checked pairs, the obstacles' origin bounds, the plate's ids."""
-
-    scene_graph: SceneGraph
-    pairs: CollisionPairs
-    origin_bounds: Sequence | None = None
-    plate_ids: list = field(default_factory=list)
-
-
-class TaskController(Diagram):
-    """The measure evaluator and the controller of one ``controller.method``, as one
-    subsystem on a user's plant.
+class TaskController(ControllerDiagram):
+    """The measure evaluator and our QP on a task, as one subsystem on a user's plant.
 
     .. pydrake_system::
 
         name: TaskController
         input_ports:
         - position
-        - reference
-        - query_object (collision)
-        - V_WO (collision, optional)
-        - X_WO (collision or diffik_system with obstacles, optional)
-        - V_WP (collision with the plate, optional)
+        - reference (PlateTask) / desired_pose, desired_velocity (PoseTask)
+        - query_object (optional)
+        - V_WO (optional)
+        - X_WO (optional)
+        - V_WP (optional)
         output_ports:
         - commanded_velocity
         - status
         - measures
         - task_state
-        - collision (collision)
-        - collision_state (collision)
+        - collision_state
+        - collision
 
-    ``position``: the chain's joint positions q [rad] (n, base to tip: ``joint_names``);
-    select them from the plant's positions with ``position_indices``. ``reference``: the
-    contact reference (15, ``ContactReference.to_vector``: p_WC [m], v_WC [m/s], R_WC's
-    columns), e.g. ``AddLissajousReference``'s output. ``commanded_velocity``: qdot
-    [rad/s] (n), held between the control ticks. ``status``: ``STATUS_NAMES``.
-    ``measures``: ``MEASURE_NAMES``. The collision ports are there when the controller
-    section asks for rows (``has_collision``): ``query_object`` is SceneGraph's,
-    ``V_WO``/``X_WO`` the obstacles' velocities and poses, ``V_WP`` the plate's.
+    ``position``: the plant's whole q (``plant.num_positions()``) [rad, m]; the chain's
+    q is read at ``position_indices``. The task's inputs (``task.inputs``): the plate
+    task's ``reference`` (15, ``ContactReference.to_vector``, by name ``ReferenceView``),
+    e.g. ``AddLissajousReference``'s output; the pose task's ``desired_pose`` (an
+    abstract ``RigidTransform``) and ``desired_velocity`` (an abstract
+    ``SpatialVelocity`` in W; zero when unconnected); the point task's
+    ``desired_position`` and ``desired_velocity`` (3 each). ``commanded_velocity``: the
+    active DoFs' velocities [rad/s] (``active_dof``: the chain's joints), in the plant's
+    order, held between the control ticks. ``status``: ``STATUS_NAMES``, by name
+    ``StatusView(status).fallback_count``. ``measures``: ``MEASURE_NAMES``, by name
+    ``MeasuresView``. The collision ports are always there; their rows and distances are
+    on when the controller section asks (``has_collision``): ``query_object`` is
+    SceneGraph's, ``V_WO``/``X_WO`` the obstacles' velocities and poses, ``V_WP`` the
+    plate's (unconnected: at rest). ``collision_state`` and ``collision`` say no pair is
+    near when nothing is checked.
 
     Attributes:
       kinematics: the chain's ``ArmKinematics``, read from the user's plant.
-      position_indices: where q sits in the plant's positions (n,).
-      velocity_indices: where qdot sits in the plant's velocities (n,).
-      measure_evaluator, controller: the two systems inside.
+      task: the task.
+      active_dof: the ``DofMask`` of ``commanded_velocity``.
+      position_indices: where the chain's q sits in the plant's positions (n,).
+      velocity_indices: where its qdot sits in the plant's velocities (n,).
+      measure_evaluator, controller: the two systems inside (``controller`` is the
+        ``TaskQpController``; ``controller.qp`` its ``TaskQp``).
       collision_evaluator: the ``CollisionEvaluator`` inside (None without collision).
-      has_collision: whether the collision ports exist.
+      has_collision: whether the distances are checked.
     """
-
-    def __init__(
-        self,
-        kinematics: ArmKinematics,
-        controller: ControllerConfig,
-        peer: PeerModel | None = None,
-        collision: _CollisionSetup | None = None,
-    ) -> None:
-        super().__init__()
-        controller = copy.deepcopy(controller)  # the caller's section may change later
-        self.kinematics = kinematics
-        self.position_indices = kinematics.position_indices
-        self.velocity_indices = kinematics.velocity_indices
-        builder = DiagramBuilder()
-        weights = controller.measure_weights()
-        evaluator = builder.AddNamedSystem(
-            "measure_evaluator",
-            MeasureEvaluator(
-                kinematics, weights.w_alpha, weights.w_beta, controller.formulation,
-                controller.measure_point,
-            ),
-        )  # fmt: skip
-        variant = controller_variant(controller.method)
-        params = variant.parameters(controller)
-        if variant.needs_peer_model:
-            if peer is None:
-                raise ValueError(
-                    f"controller.method = {controller.method!r} builds a model of its own: "
-                    "pass peer=PeerModel(description=..., q_nominal=...) to AddTaskController"
-                )
-            system = variant.make(kinematics, params, peer)
-        elif collision is not None and variant.collision:
-            system = variant.make(kinematics, params, collision=True)
-        else:
-            system = variant.make(kinematics, params)
-        control = builder.AddNamedSystem(variant.name, system)
-        builder.Connect(evaluator.GetOutputPort("task_state"), control.GetInputPort("task_state"))
-        position = builder.ExportInput(evaluator.GetInputPort("position"), "position")
-        builder.ExportInput(evaluator.GetInputPort("reference"), "reference")
-        builder.ExportOutput(control.GetOutputPort("commanded_velocity"), "commanded_velocity")
-        builder.ExportOutput(control.GetOutputPort("status"), "status")
-        builder.ExportOutput(evaluator.GetOutputPort("measures"), "measures")
-        builder.ExportOutput(evaluator.GetOutputPort("task_state"), "task_state")
-        self.collision_evaluator = None
-        if collision is not None:
-            c = controller.collision
-            self.collision_evaluator = builder.AddNamedSystem(
-                "collision_evaluator",
-                CollisionEvaluator(
-                    kinematics.plant, collision.pairs, c, self.position_indices,
-                    self.velocity_indices, origin_bounds=collision.origin_bounds,
-                ),
-            )  # fmt: skip
-            builder.ConnectInput(position, self.collision_evaluator.GetInputPort("position"))
-            for name in _COLLISION_INPUTS:
-                if name == "X_WO" and control.HasInputPort("X_WO"):
-                    continue  # exported below, to both
-                builder.ExportInput(self.collision_evaluator.GetInputPort(name), name)
-            if control.HasInputPort("collision_state"):
-                builder.Connect(
-                    self.collision_evaluator.GetOutputPort("collision_state"),
-                    control.GetInputPort("collision_state"),
-                )
-            builder.ExportOutput(
-                self.collision_evaluator.GetOutputPort("collision_state"), "collision_state"
-            )
-            builder.ExportOutput(self.collision_evaluator.GetOutputPort("collision"), "collision")
-        if control.HasInputPort("X_WO"):  # diffik_system's moving obstacles
-            index = builder.ExportInput(control.GetInputPort("X_WO"), "X_WO")
-            if self.collision_evaluator is not None:
-                builder.ConnectInput(index, self.collision_evaluator.GetInputPort("X_WO"))
-        self.has_collision = collision is not None
-        self.measure_evaluator = evaluator
-        self.controller = control
-        self.method = controller.method
-        builder.BuildInto(self)
-
-    @property
-    def num_joints(self) -> int:
-        return self.kinematics.num_joints
-
-    @property
-    def joint_names(self) -> list[str]:
-        """The chain's joints, base to tip (the order of ``position``)."""
-        return self.kinematics.joint_names
-
-
-def _scene_graph_of(builder: DiagramBuilder, plant: MultibodyPlant) -> SceneGraph | None:
-    """The SceneGraph in ``builder`` that ``plant`` is registered with (None: none)."""
-    if not plant.geometry_source_is_registered():
-        return None
-    source = plant.get_source_id()
-    for system in builder.GetSystems():
-        if isinstance(system, SceneGraph) and system.model_inspector().SourceIsRegistered(source):
-            return system
-    return None
-
-
-def _in_builder(builder: DiagramBuilder, system) -> bool:
-    return any(s is system for s in builder.GetSystems())
-
-
-def _resolve_tool_frame(
-    plant: MultibodyPlant, tool_frame: Frame | str, model_instance: ModelInstanceIndex | None
-) -> Frame:
-    if isinstance(tool_frame, Frame):
-        if model_instance is not None and tool_frame.model_instance() != model_instance:
-            raise ValueError(
-                f"tool_frame {tool_frame.name()!r} is not in model instance "
-                f"{plant.GetModelInstanceName(model_instance)!r}"
-            )
-        return tool_frame
-    if model_instance is None:
-        if not plant.HasFrameNamed(tool_frame):
-            raise ValueError(f"tool_frame {tool_frame!r}: the plant has no frame of that name")
-        return plant.GetFrameByName(tool_frame)
-    if not plant.HasFrameNamed(tool_frame, model_instance):
-        raise ValueError(
-            f"tool_frame {tool_frame!r}: model instance "
-            f"{plant.GetModelInstanceName(model_instance)!r} has no frame of that name"
-        )
-    return plant.GetFrameByName(tool_frame, model_instance)
-
-
-def wants_collision(
-    controller: ControllerConfig, obstacles: ObstacleSource | None, plate: PlateMotion | None
-) -> bool:
-    """Whether the distances are checked: obstacles, self-collision, or the plate (with
-    its proximity geometry)."""
-    c = controller.collision
-    has_obstacles = obstacles is not None and bool(obstacles.geometry_ids)
-    has_plate = c.plate and plate is not None and plate.geometry_id is not None
-    return has_obstacles or c.self_collision or has_plate
 
 
 def AddTaskController(
     builder: DiagramBuilder,
     plant: MultibodyPlant,
     *,
-    model_instance: ModelInstanceIndex | None = None,
     tool_frame: Frame | str,
     X_FT: RigidTransform | None = None,
+    task: Task | None = None,
     controller: ControllerConfig | None = None,
-    peer: PeerModel | None = None,
+    active_dof: DofMask | None = None,
+    recipe: Recipe | None = None,
+    model_instance: ModelInstanceIndex | None = None,
     obstacles: ObstacleSource | None = None,
     plate: PlateMotion | None = None,
     plant_contact: bool | None = None,
@@ -265,69 +131,105 @@ def AddTaskController(
       builder: the user's builder; the returned subsystem is added to it (``name``).
       plant: a finalized ``MultibodyPlant``; the chain's moving joints must be revolute
         (a gripper's fingers and other models off the chain are left alone).
-      model_instance: where ``tool_frame`` (a name) is looked up; checked when it is a
-        Frame.
       tool_frame: F, the frame the tool is fixed to (a ``Frame`` or its name).
       X_FT: the tool tip T's pose in F (default: identity).
-      controller: the configuration's ``controller`` section (default: the paper's).
-      peer: the description file and nominal posture the peers ``diffik_system`` and
-        ``pink`` load into a model of their own (they do not read the user's plant).
+      task: what is tracked (``systems.tasks``; default: the paper's ``PlateTask``).
+      controller: the ``controller`` section: methods 0, 1 and 2 (default: the paper's).
+      active_dof: the commanded DoFs, a ``pydrake.planning.DofMask`` over the plant's
+        velocities; only the chain's joints are supported (the default): another mask
+        is a ValueError.
+      recipe: the QP's ingredients (``systems.ingredients.Recipe``; default:
+        ``controller.recipe()``, the paper's).
+      model_instance: where ``tool_frame`` (a name) is looked up; checked when it is a
+        Frame.
       obstacles: an ``ObstacleSource`` in ``builder`` whose shapes the collision rows
         keep clear of; ``plate``: a ``PlateMotion`` whose box (a proximity geometry) the
         rows keep clear of with ``controller.collision.plate``.
       plant_contact: ``plant`` computes contact from its SceneGraph (default: it is a
         system of ``builder`` with a time step).
 
-    The collision rows are there when the section asks (obstacles given,
+    The distances are checked when the section asks (obstacles given,
     ``collision.self_collision``, ``collision.plate``); they need ``plant`` registered
     with a SceneGraph in ``builder`` (with proximity geometry). Every pair involving a
     chain link is checked: the plant's bodies welded to the world (a table) count as
     the robot's own (``self_collision``). The subsystem's collision inputs are connected
-    here; ``position`` and ``reference`` are the user's to connect.
+    here; ``position`` and the task's inputs are the user's to connect.
 
     Raises:
-      ValueError: the plant is not finalized, the frame is unknown, a chain joint is
-        not revolute, a peer lacks ``peer``, or collision rows lack a SceneGraph.
+      ValueError: the plant is not finalized, the frame is unknown, ``controller.method``
+        is not 0, 1 or 2, ``active_dof`` is not the chain's, a setting is out of range,
+        or collision rows lack a SceneGraph.
+      KinematicsError: a chain joint is not revolute.
     """
-    if not plant.is_finalized():
-        raise ValueError("AddTaskController needs a finalized MultibodyPlant (call Finalize)")
     controller = ControllerConfig() if controller is None else controller
-    controller.validate("controller")
-    frame = _resolve_tool_frame(plant, tool_frame, model_instance)
-    kinematics = ArmKinematics(plant, frame, X_FT)
-    setup = None
-    if wants_collision(controller, obstacles, plate):
-        scene_graph = _scene_graph_of(builder, plant)
-        if scene_graph is None:
-            raise ValueError(
-                "controller.collision asks for collision rows, but the plant is not "
-                "registered with a SceneGraph in this builder (AddMultibodyPlantSceneGraph)"
-            )
-        if plant_contact is None:
-            plant_contact = plant.time_step() > 0 and _in_builder(builder, plant)
-        plate_ids = []
-        if controller.collision.plate and plate is not None and plate.geometry_id is not None:
-            plate_ids.append(plate.geometry_id)
-        pairs = CollisionPairs(
-            plant, scene_graph, controller.collision, frame.body().name(),
-            obstacles.geometry_ids if obstacles is not None else (),
-            obstacles.names if obstacles is not None else (),
-            plate_ids, plant_contact=plant_contact,
-        )  # fmt: skip
-        bounds = obstacles.origin_bounds if obstacles is not None else None
-        setup = _CollisionSetup(scene_graph, pairs, bounds, plate_ids)
-    system = builder.AddNamedSystem(name, TaskController(kinematics, controller, peer, setup))
-    if setup is not None:
-        builder.Connect(
-            setup.scene_graph.get_query_output_port(), system.GetInputPort("query_object")
+    if controller.method not in ControllerConfig.METHODS:
+        raise ValueError(
+            f"controller.method = {controller.method!r}: AddTaskController builds our QP, "
+            f"methods {', '.join(map(str, ControllerConfig.METHODS))}"
         )
-        if obstacles is not None:
-            builder.Connect(obstacles.GetOutputPort("V_WO"), system.GetInputPort("V_WO"))
-        if setup.plate_ids:
-            builder.Connect(plate.GetOutputPort("V_WP"), system.GetInputPort("V_WP"))
-    if obstacles is not None and system.HasInputPort("X_WO"):
-        builder.Connect(obstacles.GetOutputPort("X_WO"), system.GetInputPort("X_WO"))
-    return system
+    controller.validate("controller")
+    task = PlateTask() if task is None else task
+    task.validate()
+    weights, formulation = controller.measure_weights(), controller.formulation
+    if recipe is not None:
+        transmission = recipe.transmission()
+        if transmission is not None:
+            weights, formulation = transmission.weights, transmission.config.formulation
+
+    def make(kinematics, collision: bool):
+        qp = TaskQpController(kinematics, controller, collision=collision, task=task,
+                              recipe=recipe)  # fmt: skip
+        return "task_qp_controller", qp
+
+    return add_controller_diagram(
+        builder, plant, make, tool_frame=tool_frame, X_FT=X_FT, task=task,
+        collision=controller.collision, weights=weights, formulation=formulation,
+        measure_point=controller.measure_point, model_instance=model_instance,
+        active_dof=active_dof, obstacles=obstacles, plate=plate, plant_contact=plant_contact,
+        name=name, diagram_type=TaskController, method=controller.method,
+    )  # fmt: skip
+
+
+def AddActiveDofScatter(
+    builder: DiagramBuilder,
+    active_dof: DofMask,
+    source: OutputPort,
+    others: OutputPort | None = None,
+    name: str = "active_dof_scatter",
+) -> Selector:
+    """A Drake ``Selector`` that spreads ``source`` (the active DoFs' values, in the
+    plant's order: a controller's ``commanded_velocity``) into a whole-plant vector
+    (``active_dof.size()``): entry ``active_dof.GetSelectedToFullIndex()[k]`` is
+    ``source[k]``, every other entry ``others``' (a whole-plant vector port) or zero.
+    Returns the Selector (its output port: ``get_output_port()``)."""
+    full = list(active_dof.GetSelectedToFullIndex())
+    size = active_dof.size()
+    given = others is not None
+    params = SelectorParams()
+    active = SelectorParams.InputPortParams()
+    active.name, active.size = "active", len(full)
+    rest = SelectorParams.InputPortParams()
+    rest.name, rest.size = "others", size if given else 1
+    output = SelectorParams.OutputPortParams()
+    output.name = "full"
+    where = {index: k for k, index in enumerate(full)}
+    selections = []
+    for i in range(size):
+        selection = SelectorParams.OutputSelection()
+        if i in where:
+            selection.input_port_index, selection.input_offset = 0, where[i]
+        else:
+            selection.input_port_index, selection.input_offset = 1, i if given else 0
+        selections.append(selection)
+    output.selections = selections
+    params.inputs, params.outputs = [active, rest], [output]
+    selector = builder.AddNamedSystem(name, Selector(params))
+    builder.Connect(source, selector.GetInputPort("active"))
+    if not given:
+        zero = builder.AddNamedSystem(f"{name}_zero", ConstantVectorSource([0.0]))
+        others = zero.get_output_port()
+    builder.Connect(others, selector.GetInputPort("others"))
+    return selector
 
 
 # ------------------------------------------------------------------- references

@@ -30,7 +30,7 @@ from redres.diagrams.drawing import (
 )
 from redres.diagrams.run import TracingRun, simulate
 from redres.diagrams.scenario import Scenario, load_scenario, resolve_scenario
-from redres.diagrams.task_controller import PeerModel, TaskController
+from redres.diagrams.task_controller import TaskController
 
 __all__ = [
     "LOG_NAMES",
@@ -46,7 +46,6 @@ __all__ = [
     "DrawToolPath",
     "FinishRecording",
     "MakeTracingDiagram",
-    "PeerModel",
     "Scenario",
     "TaskController",
     "TracingDiagram",

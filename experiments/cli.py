@@ -25,7 +25,7 @@ from redres.diagrams.config import (
 )
 from redres.experiments.errors import EngineError, MeshcatError, OutputError, UsageError
 from redres.experiments.live import DEFAULT_HOST
-from redres.systems.qp_controller import METHODS
+from redres.systems.peers import METHODS
 
 if TYPE_CHECKING:
     from redres.diagrams.scenario import Scenario

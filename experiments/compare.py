@@ -2,7 +2,7 @@
 ``--starts K``, from K random start configurations (Drake IK), with statistics.
 
 Methods: the paper's 0, 1 and 2 (the default) and ``diffik``, Drake's own differential
-IK (``systems.diffik_controller``), e.g. ``--methods 0,1,2,diffik``; the peers
+IK (``systems.peers.diffik``), e.g. ``--methods 0,1,2,diffik``; the peers
 ``diffik_system`` (Drake's DifferentialInverseKinematicsSystem) and ``pink`` likewise
 (``--methods 2,diffik,diffik_system,pink``; ``experiments.peers_table`` turns such
 starts.json files into the README's peer table).
@@ -59,7 +59,7 @@ from redres.experiments.plots import (
 )
 from redres.experiments.provenance import provenance
 from redres.experiments.trace_job import PLOT_SAMPLES, trace_output_bytes
-from redres.systems.qp_controller import METHODS
+from redres.systems.peers import METHODS
 
 __all__ = [
     "DEFAULT_METHODS",

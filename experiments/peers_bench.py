@@ -47,12 +47,12 @@ import numpy as np
 from redres.diagrams.config import Config, load_config
 from redres.diagrams.scenario import resolve_scenario
 from redres.models import model_path
-from redres.systems.diffik_controller import (
+from redres.systems.lissajous_reference import lissajous_point
+from redres.systems.peers.diffik import (
     DiffIkParameters,
     DiffIkTick,
     desired_spatial_velocity,
 )
-from redres.systems.lissajous_reference import lissajous_point
 from redres.systems.qp_controller import TaskQp
 from redres.systems.task_state import TaskState, evaluate_task_state
 

@@ -595,3 +595,84 @@ def task_rows(g0, eta0, k0, b0, J, p_WT, reference, k1, feedforward, g2, eta2, k
     joint_limit_bounds(q_lower, q_upper, vmax, q, dt, lower[5 : 5 + n], upper[5 : 5 + n])
     if c.shape[0]:
         weighted_sum(wa, a, wb, b, c)
+
+
+# ------------------------------------------------------------- the pose task's rows
+@njit(cache=True)
+def rotation_vector(R_WTd, R_WT, out):
+    """``out`` (3,) = theta a, in W, of the rotation ``R_WTd R_WT^T`` that takes T's
+    orientation to the desired one (angle theta [rad] in [0, pi] about the unit axis a):
+    through its unit quaternion (Shepperd's branches, the one with w >= 0), so that it
+    is well defined near theta = 0 and theta = pi."""
+    R = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = R_WTd[i, 0] * R_WT[j, 0] + R_WTd[i, 1] * R_WT[j, 1] + R_WTd[i, 2] * R_WT[j, 2]
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    if trace > 0.0:
+        s = 2.0 * math.sqrt(trace + 1.0)
+        w = 0.25 * s
+        x, y, z = (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        w = (R[2, 1] - R[1, 2]) / s
+        x, y, z = 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        w = (R[0, 2] - R[2, 0]) / s
+        x, y, z = (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        w = (R[1, 0] - R[0, 1]) / s
+        x, y, z = (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    norm = math.sqrt(x * x + y * y + z * z)
+    # theta = 2 atan2(|v|, w); theta / |v| -> 2 / w as |v| -> 0 (w -> 1).
+    scale = 2.0 * math.atan2(norm, w) / norm if norm > 1e-150 else 2.0 / w
+    out[0], out[1], out[2] = scale * x, scale * y, scale * z
+
+
+@njit(cache=True)
+def _clipped_into(e, limit, out):
+    """``out = e`` scaled down to the norm ``limit`` when it is longer (inf: never)."""
+    norm = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    s = limit / norm if norm > limit else 1.0
+    out[0], out[1], out[2] = s * e[0], s * e[1], s * e[2]
+
+
+@njit(cache=True)
+def pose_position_rows(J, p_WT, reference, gain, limit, A, lower, upper, r):
+    """Rows ``r .. r+2``: ``J_t qdot = v_WTd + clip(gain (p_WTd - p_WT), limit)`` --
+    the desired velocity fed forward and the position error corrected at ``gain`` [1/s],
+    the correction's norm clipped to ``limit`` [m/s]. ``reference``: the task's
+    15-vector, p_WTd its first 3 entries, v_WTd the next 3."""
+    e = np.empty(3)
+    for i in range(3):
+        e[i] = gain * (reference[i] - p_WT[i])
+    _clipped_into(e, limit, e)
+    for i in range(3):
+        for j in range(J.shape[1]):
+            A[r + i, j] = J[i, j]
+        value = reference[3 + i] + e[i]
+        lower[r + i] = value
+        upper[r + i] = value
+
+
+@njit(cache=True)
+def pose_orientation_rows(J, R_WT, R_WTd, w_WTd, gain, limit, A, lower, upper, r):
+    """Rows ``r .. r+2``: ``J_w qdot = w_WTd + clip(gain theta a, limit)``, theta a the
+    rotation vector of ``R_WTd R_WT^T`` (``rotation_vector``) in W -- the desired angular
+    velocity [rad/s] fed forward, the orientation error corrected at ``gain`` [1/s], the
+    correction's norm clipped to ``limit`` [rad/s]."""
+    e = np.empty(3)
+    rotation_vector(R_WTd, R_WT, e)
+    for i in range(3):
+        e[i] *= gain
+    _clipped_into(e, limit, e)
+    for i in range(3):
+        for j in range(J.shape[1]):
+            A[r + i, j] = J[3 + i, j]
+        value = w_WTd[i] + e[i]
+        lower[r + i] = value
+        upper[r + i] = value

@@ -451,9 +451,10 @@ class CollisionEvaluator(LeafSystem):
         - collision_state
         - collision
 
-    ``position``: the arm's q [rad] (n), the positions SceneGraph's poses were computed
-    from. ``query_object``: SceneGraph's QueryObject. ``V_WO``: a list of
-    SpatialVelocity (in W), one per obstacle (unconnected: obstacles at rest).
+    ``position``: the arm's q [rad] (n; the plant's whole q with ``whole_positions``),
+    the positions SceneGraph's poses were computed from. ``query_object``: SceneGraph's
+    QueryObject. ``V_WO``: a list of SpatialVelocity (in W), one per obstacle
+    (unconnected: obstacles at rest).
     ``X_WO``: their poses (a list of RigidTransform), for a cull before SceneGraph's
     query: when every obstacle is beyond the arm's reach (``CollisionPairs.reach``) and
     nothing else is checked, SceneGraph is not asked (unconnected: always asked).
@@ -476,8 +477,14 @@ class CollisionEvaluator(LeafSystem):
         position_indices: Sequence[int] | None = None,
         velocity_indices: Sequence[int] | None = None,
         origin_bounds: Sequence[tuple[np.ndarray, float]] | None = None,
+        whole_positions: bool = False,
     ) -> None:
-        """``origin_bounds``: per obstacle, a ball ``(p_WO0 [m], r [m])`` its frame's
+        """``position_indices``, ``velocity_indices``: where the arm's q and qdot sit in
+        the plant's (None: the plant's own, in order). ``whole_positions``: the
+        ``position`` input carries the plant's whole q (``plant.num_positions()``), set as
+        it is (the gradients still the arm's, at ``velocity_indices``).
+
+        ``origin_bounds``: per obstacle, a ball ``(p_WO0 [m], r [m])`` its frame's
         origin never leaves (what the ``X_WO`` input will carry stays in it, e.g.
         ``ObstacleSource.origin_bounds``). When every obstacle is beyond the arm's reach
         wherever it is in its ball and nothing else is checked, no pair can ever come
@@ -490,9 +497,12 @@ class CollisionEvaluator(LeafSystem):
         self._influence = float(params.influence_distance)
         self._max_rows = int(params.max_rows)
         n = plant.num_positions() if position_indices is None else len(position_indices)
+        if whole_positions and velocity_indices is not None:
+            n = len(velocity_indices)
         self.num_joints = n
         self._q_index = np.arange(n) if position_indices is None else np.asarray(position_indices)
         self._v_index = np.arange(n) if velocity_indices is None else np.asarray(velocity_indices)
+        self._whole_positions = bool(whole_positions)
         self._num_obstacles = len(pairs.obstacle_names)
         self.labels = pairs.labels
         self._label_index = {name: i for i, name in enumerate(self.labels)}
@@ -533,7 +543,9 @@ class CollisionEvaluator(LeafSystem):
             for gid, g in pairs.geometries.items()
             if g.kind in ("obstacle", "plate")
         }
-        self._position_port = self.DeclareVectorInputPort("position", n)
+        self._position_port = self.DeclareVectorInputPort(
+            "position", plant.num_positions() if whole_positions else n
+        )
         self._query_port = self.DeclareAbstractInputPort(
             "query_object", AbstractValue.Make(QueryObject())
         )
@@ -625,9 +637,12 @@ class CollisionEvaluator(LeafSystem):
         found.sort(key=lambda item: item[0])
         plant = self._plant
         plant_context = context.get_abstract_state(self._scratch).get_value()
-        q_full = plant.GetPositions(plant_context)
-        q_full[self._q_index] = q
-        plant.SetPositions(plant_context, q_full)
+        if self._whole_positions:
+            plant.SetPositions(plant_context, q)
+        else:
+            q_full = plant.GetPositions(plant_context)
+            q_full[self._q_index] = q
+            plant.SetPositions(plant_context, q_full)
         k = len(found)
         r = min(k, self._max_rows)  # the pairs that get a row: their gradients
         distance = np.empty(k)

@@ -1,7 +1,8 @@
 """Every measure of the paper, evaluated once per tick from the arm's positions and the
-reference, and published for the controller and the loggers.
+task's inputs, and published for the controller and the loggers.
 
-Notation: W world, T tool tip, C contact frame (x_C tangent, z_C plate normal).
+Notation: W world, T tool tip, C the task frame (the plate task's contact frame: x_C
+tangent, z_C plate normal; ``systems.tasks``).
 """
 
 from __future__ import annotations
@@ -16,12 +17,8 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.measure_point import resolve_measure_point
 from redres.systems.measures import Formulation, TaskMeasureWeights
-from redres.systems.task_state import (
-    REFERENCE_SIZE,
-    ContactReference,
-    TaskState,
-    evaluate_task_state,
-)
+from redres.systems.task_state import ContactReference, TaskState, evaluate_task_state
+from redres.systems.tasks import PlateTask, Task
 
 __all__ = [
     "MEASURE_INDEX",
@@ -87,11 +84,16 @@ class MeasureEvaluator(LeafSystem):
         - task_state
         - measures
 
-    ``position``: joint positions q [rad] (n). ``reference`` (15): the contact reference
-    (``ContactReference.to_vector``). ``task_state``: a ``TaskState`` (abstract value) --
-    kinematics, measures with gradients, the reference -- which the QP controller reads.
-    ``measures``: the MEASURE_NAMES vector, for logging and plots. Both outputs are
-    computed from one evaluation, which Drake caches per tick.
+    ``position``: joint positions q [rad] -- the chain's (n), or with ``whole_plant`` the
+    plant's whole q (``plant.num_positions()``), of which the chain's are read at
+    ``kin.position_indices``. The task's inputs (``task.inputs``; the default
+    ``PlateTask``'s: ``reference`` (15), the contact reference,
+    ``ContactReference.to_vector``). ``task_state``: a ``TaskState`` (abstract value) --
+    kinematics, measures with gradients, the task frame (``reference``), the task's
+    ``target``, the plant's whole q (``positions``, with ``whole_plant``) -- which the QP
+    controller reads. ``measures``: the MEASURE_NAMES vector (``MeasuresView`` reads it
+    by name), for logging and plots. Both outputs are computed from one evaluation,
+    which Drake caches per tick.
 
     ``eta3`` in ``measures`` uses ``w_alpha`` and ``w_beta`` (None: the computed weight,
     as method 2 does) in the given formulation; a diagram passes its controller's
@@ -109,6 +111,8 @@ class MeasureEvaluator(LeafSystem):
         w_beta: float | None = None,
         formulation: Formulation = "velocity",
         measure_point: str = "tool",
+        task: Task | None = None,
+        whole_plant: bool = False,
     ) -> None:
         super().__init__()
         self._chain = kin.chain
@@ -119,8 +123,14 @@ class MeasureEvaluator(LeafSystem):
         self._formulation = formulation
         n = kin.num_joints
         self.num_joints = n
-        self._position_port = self.DeclareVectorInputPort("position", n)
-        self._reference_port = self.DeclareVectorInputPort("reference", REFERENCE_SIZE)
+        self.task = PlateTask() if task is None else task
+        self._whole_plant = bool(whole_plant)
+        size = kin.plant.num_positions() if whole_plant else n
+        self._gather = None  # the plant's q is the chain's: nothing to pick
+        if whole_plant and not np.array_equal(kin.position_indices, np.arange(size)):
+            self._gather = kin.position_indices
+        self._position_port = self.DeclareVectorInputPort("position", size)
+        self._read_task = self.task.declare_inputs(self)
         reference = ContactReference(np.zeros(3), np.zeros(3), np.eye(3))
         model = evaluate_task_state(self._chain, np.zeros(n), reference)
         self._state_port = self.DeclareAbstractOutputPort(
@@ -129,10 +139,14 @@ class MeasureEvaluator(LeafSystem):
         self.DeclareVectorOutputPort("measures", len(MEASURE_NAMES), self._calc_measures)
 
     def _calc_task_state(self, context: Context, output: AbstractValue) -> None:
-        # Eval gives a new array of the port's size: the reference may hold it uncopied.
-        reference = ContactReference.of_port_value(self._reference_port.Eval(context))
-        q = self._position_port.Eval(context)
-        output.set_value(evaluate_task_state(self._chain, q, reference, self._point))
+        reference, target = self._read_task(context)
+        positions = self._position_port.Eval(context)
+        q = positions if self._gather is None else positions[self._gather]
+        state = evaluate_task_state(self._chain, q, reference, self._point)
+        state.target = target
+        if self._whole_plant:
+            state.positions = positions
+        output.set_value(state)
 
     def _calc_measures(self, context: Context, output: BasicVector) -> None:
         state = self._state_port.Eval(context)

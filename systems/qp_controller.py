@@ -1,7 +1,8 @@
 """The paper's QP velocity controller as a discrete Drake system.
 
-Notation: W world (robot base), E end-effector, T tool tip, P plate, C contact frame
-(x_C curve tangent, z_C plate normal). Positions [m], angles [rad], time [s].
+Notation: W world (robot base), E end-effector, T tool tip, P plate, C the task frame
+(the plate's contact frame: x_C curve tangent, z_C plate normal). Positions [m], angles
+[rad], time [s].
 
 Methods (paper, Sec. VI-B):
   * 0 -- fulfil the constraints (singular region, tracking, orientation cone) only;
@@ -9,13 +10,13 @@ Methods (paper, Sec. VI-B):
   * 2 -- also optimise eta3 with ``w_alpha`` = 200 and ``w_beta = (1 - cos(phi)) w_alpha``
     computed every tick.
 
-The QP (``systems.qp_terms``) is built once with Drake's ``MathematicalProgram`` -- one
-stacked LinearConstraint, one QuadraticCost -- updated in place each tick and solved by
-Drake's ``OsqpSolver`` from the previous solution. Drake 1.51's OsqpSolver sets OSQP up
-anew on every call and warm-starts it from the initial guess (measured by ``redres
-bench``, "warm_start", with termination checked at every iteration: 19.0 iterations per
-closed-loop tick from the previous solution, 21.8 from zero, at scaling 1; OSQP's own
-check every 25 iterations makes both 25).
+The QP is a recipe of ingredients (``systems.ingredients``; the paper's:
+``ControllerConfig.recipe()``) on a task (``systems.tasks``; the paper's: ``PlateTask``),
+built once with Drake's ``MathematicalProgram`` -- one stacked LinearConstraint, one
+QuadraticCost (``systems.qp_terms.StackedQp``) -- updated in place each tick and solved
+by Drake's ``OsqpSolver`` from the previous solution. Drake 1.51's OsqpSolver sets OSQP
+up anew on every call and warm-starts it from the initial guess (``redres bench``'s
+"warm_start" measures what the start saves: the benchmarks page).
 
 Safe fallback: when an input is not finite, the solver fails, or its solution is not
 finite, the command is **zero joint velocity** (hold still), the tick is counted in the
@@ -42,20 +43,24 @@ from redres.systems.checks import (
     check_positive,
     check_range,
 )
-from redres.systems.collision import CollisionParameters, CollisionRows, CollisionState
+from redres.systems.collision import CollisionParameters, CollisionState
+from redres.systems.ingredients import (
+    CollisionAvoidance,
+    IngredientSetup,
+    JointLimits,
+    JointVelocityRegulariser,
+    OrientationCone,
+    Recipe,
+    SingularRegionBound,
+    TaskTracking,
+    TransmissionRatios,
+    check_rate_limit,
+)
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.measures import TaskMeasureWeights
-from redres.systems.peers.parameters import DiffIkSystemParameters, PinkParameters
-from redres.systems.qp_terms import (
-    FusedTaskRows,
-    JointLimitRows,
-    OrientationRow,
-    SingularityRow,
-    StackedQp,
-    TaskMeasureCost,
-    TrackingRows,
-)
+from redres.systems.qp_terms import FusedTaskRows, JointLimitRows, StackedQp
 from redres.systems.task_state import TaskState
+from redres.systems.tasks import PlateTask, Task
 
 __all__ = [
     "METHODS",
@@ -72,29 +77,25 @@ __all__ = [
     "status_index",
 ]
 
-#: The paper's three methods, and Drake's own differential IK as a peer
-#: (``systems.diffik_controller``); the peers a user would weigh (issue 24): Drake's
-#: DifferentialInverseKinematicsSystem (``systems.peers.diffik_system``) and pink
-#: (``systems.peers.pink``, the ``peers`` extra).
-METHODS = (0, 1, 2, "diffik", "diffik_system", "pink")
+#: The paper's three methods (``ControllerConfig.method``).
+METHODS = (0, 1, 2)
 
 
 @dataclass
 class OsqpSettings:
     """OSQP settings, through Drake's OsqpSolver."""
 
-    # Tolerances 1e-4: the same command as 1e-10 to within 3e-7 rad/s (redres bench,
-    # "osqp_settings"), in 25 warm-started iterations.
+    # Tolerances 1e-4: how far the command is from a precise solve at them is measured
+    # by redres bench ("osqp_settings"; the benchmarks page).
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
     max_iter: int = 4000  # OSQP's default; a tick that needs more falls back safely
-    # Polishing (an active-set refinement after the iterations) moves the command by
-    # less than 3e-7 rad/s at these tolerances and costs time on every tick (redres
-    # bench, "osqp_settings"): off.
+    # Polishing (an active-set refinement after the iterations) costs time on every tick;
+    # what it changes in the command: redres bench, "osqp_settings". Off.
     polishing: bool = False
     # Ruiz equilibration passes of OSQP's setup (its default: 10). Warm-started in the
-    # closed loop, 1 pass converges in as many iterations, with the same command to
-    # 1e-8 rad/s, and saves ~5 us of setup per tick (redres bench, "osqp_settings").
+    # closed loop, 1 pass converges in as many iterations and saves setup time per tick
+    # (redres bench, "osqp_settings").
     scaling: int = 1
     # Check the termination criteria every this many iterations (OSQP's own default, 25:
     # a tick then stops at 25 iterations at the earliest). 1 checks every iteration; with
@@ -134,16 +135,14 @@ class OsqpSettings:
 
 @dataclass
 class ControllerConfig:
-    """The QP (``systems.qp_terms``) and its gains, bounds and weights (the ``controller``
-    section of a run's configuration). Where the paper gives a value, it is the
-    default; where it gives none (gains, bounds, slack and joint weights), the comment
-    says why we chose ours."""
+    """The QP's gains, bounds and weights (the ``controller`` section of a run's
+    configuration): :meth:`recipe` makes the paper's recipe of them
+    (``systems.ingredients``), the plate task's tracking rows take ``k1``, ``w1`` and
+    ``feedforward``. Where the paper gives a value, it is the default; where it gives
+    none (gains, bounds, slack and joint weights), the comment says why we chose ours."""
 
-    # 0: constraints only; 1: + eta3, w_beta fixed; 2: + eta3, w_beta computed; "diffik":
-    # Drake's DoDifferentialInverseKinematics on the same task (systems.diffik_controller:
-    # z_T held on z_C with the rotation about z_C free; it uses k1, feedforward, the
-    # control rate and the joint limits of this section, nothing else).
-    method: int | str = 2
+    # 0: constraints only; 1: + eta3, w_beta fixed; 2: + eta3, w_beta computed.
+    method: int = 2
     feedforward: bool = False  # add v_WC to the tracking row (off in the paper)
     formulation: str = "velocity"  # eta3 as velocity ratios (maximised) or force (minimised)
     control_rate: float = 200.0  # [Hz] the paper's rate
@@ -175,8 +174,7 @@ class ControllerConfig:
     # [rad/s^2] |qdot - qdot_prev| / h <= this (h the control period), on the command
     # from the previous one: one value for every joint or one per joint (chain order);
     # null: no limit (the paper's PR2). The joint-limit bounds tightened (qp_terms.
-    # JointLimitRows: what gives in a conflict); DiffIK gets them as its own
-    # acceleration limits; pink and diffik_system do not take them (a ConfigError).
+    # JointLimitRows: what gives in a conflict).
     joint_acceleration_limit: list[float] | float | None = None
     # [rad/s^3] |qdot - 2 qdot_prev + qdot_prev2| / h^2 <= this: as above.
     joint_jerk_limit: list[float] | float | None = None
@@ -190,9 +188,9 @@ class ControllerConfig:
     # Collision avoidance rows (systems.collision), for a diagram with obstacles or
     # self_collision on.
     collision: CollisionParameters = field(default_factory=CollisionParameters)
-    # The peers' own sections (systems.peers.parameters), read only by their method.
-    diffik_system: DiffIkSystemParameters = field(default_factory=DiffIkSystemParameters)
-    pink: PinkParameters = field(default_factory=PinkParameters)
+
+    #: The methods ``method`` takes (a subclass may take more).
+    METHODS = METHODS
 
     @property
     def control_period(self) -> float:
@@ -201,7 +199,7 @@ class ControllerConfig:
 
     @property
     def optimises_task_measure(self) -> bool:
-        """Methods 1 and 2 add the eta3 term to the QP; method 0 and the peers do not."""
+        """Methods 1 and 2 add the eta3 term to the QP; method 0 does not."""
         return self.method in (1, 2)
 
     @property
@@ -223,13 +221,49 @@ class ControllerConfig:
     def measure_weights(self) -> TaskMeasureWeights:
         """The weights of eta3, the one rule for the QP, the measures and the status:
         ``w_beta`` fixed for method 1, computed every tick (``(1 - cos(phi)) w_alpha``)
-        for every other method (method 2's rule; for method 0 and the peers it weighs
-        only the eta3 that is logged, their QP has no eta3 term)."""
+        for every other method (method 2's rule; for method 0 it weighs only the eta3
+        that is logged, its QP has no eta3 term)."""
         return TaskMeasureWeights(self.w_alpha, self.w_beta if self.method == 1 else None)
+
+    def recipe(self) -> Recipe:
+        """The paper's recipe of this section (``systems.ingredients``): the
+        singular-region bound (k0, b0, w0), the task's tracking rows, the orientation
+        cone (k2, b2, w2), the joint limits, the collision rows (``collision.enabled``),
+        the transmission ratios (methods 1 and 2: ``measure_weights``, ``formulation``)
+        and the joint-velocity regulariser (``joint_velocity_weight``), in this order.
+        Built from the section as it is now: edit the section, call it again."""
+        ingredients = [
+            SingularRegionBound(SingularRegionBound.Config(self.k0, self.b0, self.w0)),
+            TaskTracking(),
+            OrientationCone(OrientationCone.Config(self.k2, self.b2, self.w2)),
+            JointLimits(
+                JointLimits.Config(
+                    self.position_limit_margin, self.velocity_limit_scale,
+                    copy.deepcopy(self.joint_acceleration_limit),
+                    copy.deepcopy(self.joint_jerk_limit),
+                )
+            ),
+        ]  # fmt: skip
+        if self.collision.enabled:
+            config = CollisionAvoidance.Config.from_parameters(self.collision)
+            ingredients.append(CollisionAvoidance(config))
+        if self.optimises_task_measure:
+            weights = self.measure_weights()
+            ingredients.append(
+                TransmissionRatios(
+                    TransmissionRatios.Config(weights.w_alpha, weights.w_beta, self.formulation)
+                )
+            )
+        weight = copy.deepcopy(self.joint_velocity_weight)
+        ingredients.append(JointVelocityRegulariser(JointVelocityRegulariser.Config(weight)))
+        return Recipe(ingredients)
+
+    def _validate_method(self, prefix: str) -> None:
+        check_choice(self.method, f"{prefix}.method", type(self).METHODS)
 
     def validate(self, prefix: str = "controller") -> None:
         """Raises ValueError naming the first field out of range."""
-        check_choice(self.method, f"{prefix}.method", METHODS)
+        self._validate_method(prefix)
         check_choice(self.formulation, f"{prefix}.formulation", ("velocity", "force"))
         check_positive(self.control_rate, f"{prefix}.control_rate")
         for name in ("w_alpha", "w_beta", "k0", "b0", "k1", "k2"):
@@ -241,13 +275,7 @@ class ControllerConfig:
         check_range(self.velocity_limit_scale, f"{prefix}.velocity_limit_scale", 0.0, 1.0, True)
         check_nonnegative(self.active_tolerance, f"{prefix}.active_tolerance")
         for name in RATE_LIMIT_KEYS:
-            _check_rate_limit(getattr(self, name), f"{prefix}.{name}")
-            if getattr(self, name) is not None and self.method in ("diffik_system", "pink"):
-                raise ValueError(
-                    f"{prefix}.{name} = {getattr(self, name)!r}: method {self.method!r} does "
-                    "not take joint acceleration or jerk limits; set it to null, or use "
-                    "method 0, 1, 2 or 'diffik'"
-                )
+            check_rate_limit(getattr(self, name), f"{prefix}.{name}")
         if not isinstance(self.measure_point, str) or not self.measure_point:
             raise ValueError(
                 f"{prefix}.measure_point = {self.measure_point!r}: must be 'tool' or the name "
@@ -255,28 +283,10 @@ class ControllerConfig:
             )
         self.solver.validate(f"{prefix}.solver")
         self.collision.validate(f"{prefix}.collision")
-        if self.method == "diffik_system":
-            self.diffik_system.validate(f"{prefix}.diffik_system")
-            self.diffik_system.check_against(self, f"{prefix}.diffik_system")
-        if self.method == "pink":  # pink's section names a solver: checked when used
-            self.pink.validate(f"{prefix}.pink")
 
 
 #: The controller's keys of the command's rate limits (``ControllerConfig``).
 RATE_LIMIT_KEYS = ("joint_acceleration_limit", "joint_jerk_limit")
-
-
-def _check_rate_limit(value, name: str) -> None:
-    """None, a number > 0 or a non-empty list of them (inf allowed: no limit there)."""
-    if value is None:
-        return
-    values = value if isinstance(value, list) else [value]
-    if not values:
-        raise ValueError(f"{name} = []: must be null, one value or one per joint")
-    for i, v in enumerate(values):
-        where = f"{name}[{i}]" if isinstance(value, list) else name
-        if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
-            raise ValueError(f"{where} = {v!r}: must be > 0 (or .inf: no limit)")
 
 
 #: The entries of the controller's ``status`` output, in order.
@@ -318,62 +328,65 @@ class TaskQp:
     that tick one QP in sequence: it keeps the last solution on this object and returns
     ``(qdot, status)``; no system calls it.
 
-    With collision rows (``collision`` and ``params.collision.enabled``) there are two
-    programs: ``program`` (every row) for the ticks with a pair within the influence
-    distance, and ``clear_program`` (the same without the collision block, whose
-    slacks are the full program's last variables) for the ticks without: such a tick
-    is solved as a run without obstacles solves it, bit for bit, from the head of the
-    one guess (``num_guess`` is the full program's size; the collision slacks start
+    The QP is ``recipe`` (``systems.ingredients``; None: ``params.recipe()``, the
+    paper's) built on ``task`` (``systems.tasks``; None: the paper's ``PlateTask``). The
+    paper's recipe on the plate task is written by one compiled call a tick
+    (``qp_terms.FusedTaskRows``); any other recipe piece by piece, each through its own
+    ``fill``.
+
+    With collision rows (``collision`` and a ``CollisionAvoidance`` in the recipe) there
+    are two programs: ``program`` (every row) for the ticks with a pair within the
+    influence distance, and ``clear_program`` (the same without the collision block,
+    whose slacks are the full program's last variables) for the ticks without: such a
+    tick is solved as a run without obstacles solves it, bit for bit, from the head of
+    the one guess (``num_guess`` is the full program's size; the collision slacks start
     from zero).
 
     The parameters are copied at construction: editing the caller's
-    ``ControllerConfig`` afterwards changes nothing here.
+    ``ControllerConfig`` afterwards changes nothing here (the recipe is built once, into
+    pieces of this QP's own).
     """
 
     def __init__(
-        self, kin: ArmKinematics, params: ControllerConfig, solver=None, collision: bool = False
+        self,
+        kin: ArmKinematics,
+        params: ControllerConfig,
+        solver=None,
+        collision: bool = False,
+        task: Task | None = None,
+        recipe: Recipe | None = None,
     ) -> None:
-        """``collision``: the states carry a CollisionState; with
-        ``params.collision.enabled``, the QP has its CollisionRows."""
+        """``collision``: the states carry a CollisionState; with a
+        ``CollisionAvoidance`` in the recipe, the QP has its CollisionRows."""
         params = copy.deepcopy(params)
         self._params = params
         self._n = kin.num_joints
         self._dt = params.control_period
-        self._weights = params.measure_weights()
         self._active_tolerance = params.active_tolerance
-        params.check_joint_count(self._n)
-        self.limits = JointLimitRows(
-            kin.position_lower_limits,
-            kin.position_upper_limits,
-            params.velocity_limit_scale * kin.velocity_limits,
-            params.position_limit_margin,
-            params.joint_acceleration_limit,
-            params.joint_jerk_limit,
-        )
+        self.task = PlateTask() if task is None else task
+        if recipe is None:
+            params.check_joint_count(self._n)
+            recipe = params.recipe()
+        setup = IngredientSetup(kin, self._dt, self.task, params, collision)
+        built = recipe.build(setup)
+        self.recipe = recipe
+        transmission = built.transmission
+        self._weights = params.measure_weights() if transmission is None else transmission.weights
+        self.limits = built.limits
         #: The tick needs the previous two commands (``step``'s ``previous_commands``).
         self.rate_limited = self.limits.rate_limited
-        rows = [
-            SingularityRow(params.k0, params.b0, params.w0),
-            TrackingRows(params.k1, params.w1, params.feedforward),
-            OrientationRow(params.k2, params.b2, params.w2),
-            self.limits,
-        ]
-        self.collision_rows = None
-        if collision and params.collision.enabled:
-            self.collision_rows = CollisionRows.from_parameters(params.collision)
-            rows.append(self.collision_rows)
-        costs = []
-        if params.optimises_task_measure:
-            costs.append(TaskMeasureCost(self._weights, params.formulation))
-
-        # The four task pieces and the cost written in one compiled call each tick.
-        block = FusedTaskRows(*rows[:4], costs[0] if costs else None)
+        self.collision_rows = built.collision
+        rows = built.rows
+        costs = built.costs
+        # The paper's pieces and cost written in one compiled call each tick (None for
+        # another recipe: each piece writes its own).
+        block = FusedTaskRows.fuse(rows, costs)
 
         def program(pieces) -> StackedQp:
             return StackedQp(
                 self._n,
                 pieces,
-                params.joint_velocity_weight,
+                built.joint_velocity_weight,
                 costs,
                 params.solver.solver_options(),
                 solver,
@@ -390,7 +403,7 @@ class TaskQp:
         self.clear_program = None
         self._clear = None
         if self.collision_rows is not None:
-            self.clear_program = program(rows[:-1])
+            self.clear_program = program([p for p in rows if p is not self.collision_rows])
             self._clear = self._layout(self.clear_program)
             self._no_collision_slacks = np.zeros(
                 self.program.num_vars - self.clear_program.num_vars
@@ -496,7 +509,8 @@ _COLD_LIMITS = status_index("joint_limits_active")
 
 
 class ColdStartTick:
-    """A tick that carries no solver start from tick to tick (DiffIK and the peers):
+    """A tick that carries no solver start from tick to tick (a controller that solves
+    each tick afresh):
     subclasses write ``step(state, previous_fallbacks, guess)`` -> ``(qdot, status,
     None)``; ``solve(state)`` is ``(qdot [rad/s], status)`` for scripts."""
 
@@ -613,16 +627,25 @@ class TaskQpController(VelocityController):
     ``task_state``: the ``TaskState`` of the MeasureEvaluator (kinematics, measures and
     gradients, the reference), an abstract value. ``commanded_velocity``: qdot [rad/s]
     (n), held between ticks (zero before the first tick). ``status``: see
-    ``STATUS_NAMES``. With ``collision``, one more input ``collision_state`` (the
-    ``CollisionState`` of a ``systems.collision.CollisionEvaluator``), which each tick's
-    state carries to the QP's ``CollisionRows``.
+    ``STATUS_NAMES`` (read it by name with ``StatusView``). With ``collision``, one more
+    input ``collision_state`` (the ``CollisionState`` of a
+    ``systems.collision.CollisionEvaluator``), which each tick's state carries to the
+    QP's ``CollisionRows``. ``task`` and ``recipe``: as :class:`TaskQp` takes them.
     """
 
     def __init__(
-        self, kin: ArmKinematics, params: ControllerConfig, solver=None, collision: bool = False
+        self,
+        kin: ArmKinematics,
+        params: ControllerConfig,
+        solver=None,
+        collision: bool = False,
+        task: Task | None = None,
+        recipe: Recipe | None = None,
     ) -> None:
         super().__init__(
-            TaskQp(kin, params, solver, collision), kin.num_joints, params.control_period
+            TaskQp(kin, params, solver, collision, task, recipe),
+            kin.num_joints,
+            params.control_period,
         )
         self._collision_port = None
         if collision:

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.solvers import (
@@ -49,6 +50,7 @@ __all__ = [
     "FusedTaskRows",
     "GradientCost",
     "JointLimitRows",
+    "LinearCost",
     "OrientationRow",
     "QpSolution",
     "RowValues",
@@ -59,9 +61,9 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class RowValues:
-    """Rows ``lower <= A qdot + nu <= upper`` of one piece (``A`` on qdot only)."""
+class RowValues(NamedTuple):
+    """Rows ``lower <= A qdot + nu <= upper`` of one piece (``A`` (k, n) on qdot only,
+    ``lower`` and ``upper`` (k,)); a tuple, so that ``A, lower, upper = values``."""
 
     A: np.ndarray
     lower: np.ndarray
@@ -70,6 +72,12 @@ class RowValues:
 
 class ConstraintRows:
     """A block of rows of the stacked constraint.
+
+    A piece writes its rows either in place (:meth:`fill`, the pieces of the paper's
+    recipe) or returns them (:meth:`rows`, simpler for a row of one's own): write one of
+    the two, the other follows. A piece is also an entry of a ``systems.ingredients.
+    Recipe`` as it is: :meth:`build` calls :meth:`bind` once, when a controller is built
+    from the recipe, and returns the piece itself.
 
     Attributes:
       size: the number of rows.
@@ -93,8 +101,14 @@ class ConstraintRows:
     def fill(
         self, state: TaskState, dt: float, A: np.ndarray, lower: np.ndarray, upper: np.ndarray
     ) -> None:
-        """Writes this tick's rows: ``A`` (size, n) on qdot, ``lower``, ``upper`` (size,)."""
-        raise NotImplementedError
+        """Writes this tick's rows: ``A`` (size, n) on qdot, ``lower``, ``upper`` (size,)
+        (by default, those :meth:`rows` returns)."""
+        if type(self).rows is ConstraintRows.rows:
+            raise NotImplementedError(f"{type(self).__name__}: write fill() or rows()")
+        A_, lower_, upper_ = self.rows(state, dt)
+        A[:] = A_
+        lower[:] = lower_
+        upper[:] = upper_
 
     def fill_bounds(
         self, state: TaskState, dt: float, lower: np.ndarray, upper: np.ndarray
@@ -103,13 +117,30 @@ class ConstraintRows:
         raise NotImplementedError
 
     def rows(self, state: TaskState, dt: float) -> RowValues:
-        """The rows of :meth:`fill`, in new arrays."""
+        """This tick's rows ``(A, lower, upper)`` (by default, those :meth:`fill`
+        writes, in new arrays): ``A`` (size, n) on the chain's qdot [rad/s] and the bounds
+        in the same units as ``A qdot``; ``-inf``/``inf`` for a side without a bound. Read
+        the tick from ``state`` (``TaskState``: ``q``, ``positions``, ``kinematics``,
+        ``measures``, ``reference``, ``collision``); ``dt`` [s] is the control period."""
+        if type(self).fill is ConstraintRows.fill:
+            raise NotImplementedError(f"{type(self).__name__}: write fill() or rows()")
         n = state.q.size
         A = np.zeros((self.size, n))
         lower = np.zeros(self.size)
         upper = np.zeros(self.size)
         self.fill(state, dt, A, lower, upper)
         return RowValues(A, lower, upper)
+
+    def bind(self, setup) -> None:
+        """Called once when a controller is built with this piece in its recipe, with
+        the ``systems.ingredients.IngredientSetup`` (the plant, the chain's kinematics,
+        the control period): the place to make a plant Context of one's own. Nothing by
+        default."""
+
+    def build(self, setup) -> list:
+        """As a recipe's entry: :meth:`bind`, then this piece itself."""
+        self.bind(setup)
+        return [self]
 
 
 class _BarrierRow(ConstraintRows):
@@ -286,7 +317,23 @@ def _per_joint(limits, n: int) -> np.ndarray:
     return out
 
 
-class GradientCost:
+class LinearCost:
+    """A linear cost ``c^T qdot`` of the QP: :meth:`linear_term` gives this tick's ``c``
+    (n,) [cost per rad/s] from the tick's ``TaskState``. A recipe's entry as it is
+    (:meth:`bind` once, then the cost itself), as ``ConstraintRows``."""
+
+    def linear_term(self, state: TaskState) -> np.ndarray:
+        raise NotImplementedError
+
+    def bind(self, setup) -> None:
+        """Called once when a controller is built from a recipe holding this cost."""
+
+    def build(self, setup) -> list:
+        self.bind(setup)
+        return [self]
+
+
+class GradientCost(LinearCost):
     """``c^T qdot`` with ``c = -weight * gradient``: moves qdot up a measure's gradient.
     ``gradient`` [per rad] is set between ticks."""
 
@@ -298,7 +345,7 @@ class GradientCost:
         return -self.weight * self.gradient
 
 
-class TaskMeasureCost:
+class TaskMeasureCost(LinearCost):
     """``c^T qdot`` from the task measure eta3 (methods 1 and 2; absent in method 0).
 
     ``velocity`` formulation: ``c = -grad(eta3)``, eta3 = w_alpha alpha_x + w_beta beta_z
@@ -343,6 +390,19 @@ class FusedTaskRows:
     one crossing into compiled code a tick instead of one per piece."""
 
     num_pieces = 4
+
+    @classmethod
+    def fuse(cls, rows: Sequence[ConstraintRows], costs: Sequence) -> FusedTaskRows | None:
+        """The block of a stack whose first rows are exactly this block's pieces, in its
+        order, and whose only cost (if any) is a ``TaskMeasureCost``; None for any other
+        stack (its pieces are then written one by one). The types must be exact: a
+        subclass may write its rows otherwise, so it is written by its own ``fill``."""
+        types = tuple(type(piece) for piece in rows[: cls.num_pieces])
+        if types != (SingularityRow, TrackingRows, OrientationRow, JointLimitRows):
+            return None
+        if len(costs) > 1 or (costs and type(costs[0]) is not TaskMeasureCost):
+            return None
+        return cls(*rows[: cls.num_pieces], costs[0] if costs else None)
 
     def __init__(
         self,

@@ -21,16 +21,31 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.containers import namedview
 
 from redres.systems import _fast_kernels
 from redres.systems.kinematics import ArmKinematicsResult, KinematicChain
 from redres.systems.measure_point import task_state_at
 from redres.systems.measures import TaskMeasures, choose_task_measures
 
-__all__ = ["REFERENCE_SIZE", "ContactReference", "TaskState", "evaluate_task_state"]
+__all__ = [
+    "REFERENCE_NAMES",
+    "REFERENCE_SIZE",
+    "ContactReference",
+    "ReferenceView",
+    "TaskState",
+    "evaluate_task_state",
+]
 
 #: Size of the reference vector: p_WC (3), v_WC (3), the columns of R_WC (9).
 REFERENCE_SIZE = 15
+#: The entries of the reference vector, in order: p_WC [m], v_WC [m/s], then R_WC column
+#: by column (``R_WC_xy``: column x_C, row y -- the y component of x_C in W).
+REFERENCE_NAMES = ("p_WC_x", "p_WC_y", "p_WC_z", "v_WC_x", "v_WC_y", "v_WC_z") + tuple(
+    f"R_WC_{c}{r}" for c in "xyz" for r in "xyz"
+)
+#: The reference vector by name: ``ReferenceView(reference).p_WC_x`` (Drake's namedview).
+ReferenceView = namedview("ReferenceView", REFERENCE_NAMES)
 
 
 class ContactReference:
@@ -117,6 +132,11 @@ class TaskState:
         NaN and a controller must not use them (it falls back safely).
       collision: the tick's ``systems.collision.CollisionState`` (the pairs near the
         arm), set by a controller that reads a ``collision_state`` port; None: none.
+      positions: the plant's whole q [rad, m] (``plant.num_positions()``), as the
+        controller's ``position`` input carries it, for ingredients that read joints off
+        the chain or the plant itself; None when the evaluator reads the chain's q only.
+      target: what the task hands its own rows beyond ``reference`` (``systems.tasks``:
+        the pose task's desired orientation and angular velocity); None: nothing.
 
     (The static climbs of ``redres optimize`` build states with ``measures`` None: their
     QP pieces read only the kinematics and the reference.)
@@ -127,6 +147,8 @@ class TaskState:
     reference: ContactReference
     valid: bool = True
     collision: object | None = None
+    positions: np.ndarray | None = None
+    target: object | None = None
 
     @classmethod
     def placeholder(cls, num_joints: int) -> TaskState:

@@ -142,7 +142,7 @@ def _yaml_text(value) -> str:
 def _walk(schema, data, prefix: str, section: str | None, out: list[KeyDoc]) -> None:
     """Append a KeyDoc for every leaf of ``schema``; ``data``: its defaults as YAML data;
     ``section``: the top-level key (None at the top: each field's own name)."""
-    comments = _comments(schema) if dataclasses.is_dataclass(schema) else {}
+    comments = _comments_with_bases(schema) if dataclasses.is_dataclass(schema) else {}
     top = section
     for name, tp in _schema_fields(schema):
         section = top or name
@@ -181,7 +181,7 @@ def _base_data(dotted: str, csv: Path) -> dict:
     """The smallest configuration under which the validators look at ``dotted``: a path
     for ``path.*``, an obstacle for ``obstacles[].*``, the method whose own section it is
     for ``controller.<method>.*``."""
-    from redres.systems.qp_controller import METHODS
+    from redres.systems.peers import METHODS
 
     data: dict = {}
     parts = dotted.split(".")

@@ -1,20 +1,35 @@
-"""The parameter types of the peers (issue 24), the ``controller.diffik_system`` and
-``controller.pink`` sections: Drake's ``DifferentialInverseKinematicsSystem``
-(``systems.peers.diffik_system``) and pink (``systems.peers.pink``). Their own
-module, so that the ``controller`` section (``qp_controller.ControllerConfig``) can hold
-them without importing the controllers (nor pink).
+"""The ``controller`` section of a run, which picks our QP or a peer
+(:class:`RunControllerConfig`), and the peers' own sections, ``controller.diffik_system``
+and ``controller.pink``: Drake's ``DifferentialInverseKinematicsSystem``
+(``systems.peers.diffik_system``) and pink (``systems.peers.pink``). Their own module,
+so that a run's configuration can hold them without importing the controllers (nor
+pink).
 
-Each controller takes, beside its own section, what every method shares from the
+Each peer takes, beside its own section, what every method shares from the
 ``controller`` section: ``k1``, ``feedforward``, ``control_rate``,
-``position_limit_margin`` and ``velocity_limit_scale``.
+``position_limit_margin`` and ``velocity_limit_scale`` (DiffIK also the rate limits).
 """
 
 # No "from __future__ import annotations": pydrake.common.yaml reads the fields' types.
 from dataclasses import dataclass, field
 
 from redres.systems.checks import check_nonnegative, check_positive, check_range, check_vector
+from redres.systems.qp_controller import ControllerConfig
 
-__all__ = ["DiffIkSystemParameters", "PinkParameters"]
+__all__ = [
+    "METHODS",
+    "PEER_METHODS",
+    "DiffIkSystemParameters",
+    "PinkParameters",
+    "RunControllerConfig",
+]
+
+#: The peers a run's ``controller.method`` may name: Drake's differential IK
+#: (``DoDifferentialInverseKinematics``, ``systems.peers.diffik``), Drake's
+#: ``DifferentialInverseKinematicsSystem`` and pink.
+PEER_METHODS = ("diffik", "diffik_system", "pink")
+#: Every method of a run: the paper's three (our QP) and the peers.
+METHODS = (*ControllerConfig.METHODS, *PEER_METHODS)
 
 
 @dataclass
@@ -114,3 +129,47 @@ class PinkParameters:
                 f"{prefix}.solver = {self.solver!r}: not installed; available: "
                 + ", ".join(qpsolvers.available_solvers)
             )
+
+
+@dataclass
+class RunControllerConfig(ControllerConfig):
+    """The ``controller`` section of a run (``diagrams.config.Config.controller``): the
+    QP's section (``ControllerConfig``, every key as it is) whose ``method`` may also name
+    a peer (``PEER_METHODS``), and the peers' own sections, read only by their method. A
+    run's builder gives methods 0, 1 and 2 to ``AddTaskController`` and a peer to
+    ``systems.peers.AddPeerController``."""
+
+    # 0: constraints only; 1: + eta3, w_beta fixed; 2: + eta3, w_beta computed; "diffik":
+    # Drake's DoDifferentialInverseKinematics on the same task (systems.peers.diffik: z_T
+    # held on z_C with the rotation about z_C free; it uses k1, feedforward, the control
+    # rate and the joint limits of this section, nothing else); "diffik_system": Drake's
+    # DifferentialInverseKinematicsSystem; "pink": pink on Pinocchio (the peers extra).
+    method: int | str = 2
+    # The peers' own sections (systems.peers.parameters), read only by their method.
+    diffik_system: DiffIkSystemParameters = field(default_factory=DiffIkSystemParameters)
+    pink: PinkParameters = field(default_factory=PinkParameters)
+
+    METHODS = METHODS
+
+    @property
+    def is_peer(self) -> bool:
+        """The method names a peer, not our QP."""
+        return self.method in PEER_METHODS
+
+    def validate(self, prefix: str = "controller") -> None:
+        """Raises ValueError naming the first field out of range: the QP's section, then
+        what the peer of ``method`` takes (DiffIK's acceleration and jerk limits are its
+        own; Drake's system and pink take none)."""
+        super().validate(prefix)
+        for name in ("joint_acceleration_limit", "joint_jerk_limit"):
+            if getattr(self, name) is not None and self.method in ("diffik_system", "pink"):
+                raise ValueError(
+                    f"{prefix}.{name} = {getattr(self, name)!r}: method {self.method!r} does "
+                    "not take joint acceleration or jerk limits; set it to null, or use "
+                    "method 0, 1, 2 or 'diffik'"
+                )
+        if self.method == "diffik_system":
+            self.diffik_system.validate(f"{prefix}.diffik_system")
+            self.diffik_system.check_against(self, f"{prefix}.diffik_system")
+        if self.method == "pink":  # pink's section names a solver: checked when used
+            self.pink.validate(f"{prefix}.pink")

@@ -252,10 +252,10 @@ def test_bad_input_is_a_one_line_error():
         AddTaskController(
             user.builder, user.plant, model_instance=things, tool_frame="panda_hand_tcp"
         )
-    user.config.controller.method = "pink"
+    user.config.controller.method = "pink"  # a peer: its own Add... function
     user.config.controller.joint_acceleration_limit = None  # pink takes none
     user.config.controller.joint_jerk_limit = None
-    with pytest.raises(ValueError, match="pass peer=PeerModel"):
+    with pytest.raises(ValueError, match="'pink': AddTaskController builds our QP"):
         _controller(user)
     # A chain through the PR2's prismatic torso, left free: our kinematics refuse it.
     pr2 = load_config(model_path("pr2_official.yaml")).arm

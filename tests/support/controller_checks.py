@@ -9,7 +9,9 @@ import pytest
 
 from redres.diagrams.config import Config
 from redres.systems import measures as m
+from redres.systems.ingredients import JointLimits, Recipe
 from redres.systems.qp_controller import ControllerConfig, OsqpSettings, TaskQp, status_index
+from redres.systems.qp_terms import JointLimitRows
 from redres.systems.task_state import ContactReference, evaluate_task_state
 
 CONFIG = Config()
@@ -127,7 +129,13 @@ def check_position_limits_are_hard(kin):
     r = kin.evaluate(q)
     # The elbow flexes towards its lower limit when the tool is pulled back along -x.
     pull = -np.array([0.05, 0.0, 0.0])
-    unlimited = TaskQp(kin, qp_params(method=0, position_limit_margin=-10.0))
+    # The same QP with the position limits 10 rad wider: a JointLimitRows of its own.
+    wide = JointLimitRows(
+        kin.position_lower_limits - 10.0, kin.position_upper_limits + 10.0,
+        kin.velocity_limits, 0.0,
+    )  # fmt: skip
+    recipe = Recipe([i for i in p.recipe().ingredients if not isinstance(i, JointLimits)])
+    unlimited = TaskQp(kin, p, recipe=recipe.add(wide))
     free, _ = unlimited.solve(task_state(kin, q, r.p_WT + pull))
     assert q[3] + p.control_period * free[3] < lower[3] + 0.02  # the tracking would cross
     qdot, status = qp.solve(task_state(kin, q, r.p_WT + pull))

@@ -9,8 +9,7 @@ from pydrake.systems.analysis import Simulator
 from redres.diagrams.builders import BuildTracingDiagram
 from redres.diagrams.config import Config
 from redres.diagrams.scenario import resolve_scenario
-from redres.systems.controllers import CONTROLLERS
-from redres.systems.qp_controller import METHODS
+from redres.systems.peers import METHODS
 
 
 def _commands(diagram, context) -> np.ndarray:
@@ -111,10 +110,32 @@ def test_a_scenario_is_a_copy_of_its_configuration():
     assert scenario.q0[0] == Config().arm.initial_positions[0]
 
 
-def test_every_method_has_a_controller_variant_with_its_own_name():
-    assert set(CONTROLLERS) == set(METHODS)
-    names = {CONTROLLERS[m].name for m in METHODS}
-    assert "task_qp_controller" in names and "diffik_controller" in names
+_CONTROLLER_NAMES = {
+    0: "task_qp_controller", 1: "task_qp_controller", 2: "task_qp_controller",
+    "diffik": "diffik_controller", "diffik_system": "diffik_system_controller",
+    "pink": "pink_controller",
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_builds_a_controller_of_its_own_name(method):
+    """A run's method picks our QP (0, 1, 2) or a peer's Add... function: each builds
+    its own controller system inside the same subsystem, with the same ports."""
+    if method == "pink":
+        pytest.importorskip("pinocchio", reason="the 'peers' extra")
+    assert set(_CONTROLLER_NAMES) == set(METHODS)
+    config = Config()
+    config.controller.method = method
+    built = BuildTracingDiagram(resolve_scenario(config))
+    assert built.controller.controller.get_name() == _CONTROLLER_NAMES[method]
+    assert built.controller.method == method
+    ours = BuildTracingDiagram(resolve_scenario(Config())).controller
+    for kind in ("input", "output"):
+        count = getattr(ours, f"num_{kind}_ports")()
+        names = [getattr(ours, f"get_{kind}_port")(i).get_name() for i in range(count)]
+        theirs = built.controller
+        count = getattr(theirs, f"num_{kind}_ports")()
+        assert names == [getattr(theirs, f"get_{kind}_port")(i).get_name() for i in range(count)]
 
 
 def test_each_system_copies_its_parameters_at_construction():

@@ -298,7 +298,7 @@ def test_diffik_is_drakes_call_with_its_acceleration_limits_and_the_previous_com
     (clamped into the window, to rounding)."""
     from pydrake.multibody.inverse_kinematics import DoDifferentialInverseKinematics
 
-    from redres.systems.diffik_controller import (
+    from redres.systems.peers.diffik import (
         DiffIkParameters,
         DiffIkTick,
         desired_spatial_velocity,
@@ -465,7 +465,7 @@ def test_diffik_with_a_jerk_limit_gets_it_as_this_ticks_acceleration_limits(kin)
     is the command, within the window."""
     from pydrake.multibody.inverse_kinematics import DoDifferentialInverseKinematics
 
-    from redres.systems.diffik_controller import (
+    from redres.systems.peers.diffik import (
         DiffIkParameters,
         DiffIkTick,
         desired_spatial_velocity,

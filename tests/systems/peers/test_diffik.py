@@ -1,5 +1,5 @@
 """Drake's DoDifferentialInverseKinematics as a method of our diagram
-(systems/diffik_controller.py): the tick is Drake's call on the reference formulas, it
+(systems/peers/diffik.py): the tick is Drake's call on the reference formulas, it
 tracks the tool velocity it is asked with the rotation about z_C free, falls back on a
 non-finite input, applies what Drake returns when stuck, has the controller's ports, and
 tracks within the lag in the loop."""
@@ -19,13 +19,13 @@ from pydrake.multibody.inverse_kinematics import (
 from redres.diagrams.config import Config
 from redres.diagrams.scenario import resolve_scenario
 from redres.diagrams.tracing import simulate
-from redres.systems.diffik_controller import (
+from redres.systems.kinematics import ArmKinematics
+from redres.systems.peers.diffik import (
     DiffIkController,
     DiffIkParameters,
     DiffIkTick,
     desired_spatial_velocity,
 )
-from redres.systems.kinematics import ArmKinematics
 from redres.systems.qp_controller import status_index
 from redres.systems.task_state import ContactReference, evaluate_task_state
 
@@ -46,13 +46,13 @@ def _lag(c: Config, speed: float) -> float:
 
 @pytest.mark.parametrize("feedforward", [False, True])
 def test_the_diffik_tick_is_drakes_call_on_the_reference_formulas(pr2, feedforward):
-    """DiffIkTick.step builds J and V in C in one matmul (systems.diffik_controller):
+    """DiffIkTick.step builds J and V in C in one matmul (systems.peers.diffik):
     its command is Drake's DoDifferentialInverseKinematics on the module docstring's
     J_C and on ``desired_spatial_velocity``, at random postures and contact frames."""
     from pydrake.math import RollPitchYaw
     from pydrake.multibody.inverse_kinematics import DoDifferentialInverseKinematics
 
-    from redres.systems.diffik_controller import (
+    from redres.systems.peers.diffik import (
         DiffIkParameters,
         DiffIkTick,
         desired_spatial_velocity,
