@@ -37,7 +37,6 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 from pydrake.planning import DofMask
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Selector, SelectorParams
 
 from redres.systems.collision import (
     COLLISION_LOG_NAMES,
@@ -130,6 +129,11 @@ def chain_dof_mask(kinematics: ArmKinematics) -> DofMask:
 def _check_active_dof(active_dof: DofMask | None, kinematics: ArmKinematics) -> DofMask:
     """``active_dof`` if it is the chain's mask (None: the chain's); else a ValueError
     saying what is supported."""
+    if np.any(np.diff(kinematics.velocity_indices) <= 0):  # Drake numbers a path base first
+        raise ValueError(
+            f"the chain's velocities {list(kinematics.velocity_indices)} are not in the "
+            "plant's order: the commanded velocities could not be the active DoFs' in order"
+        )
     chain = chain_dof_mask(kinematics)
     if active_dof is None:
         return chain
@@ -220,23 +224,6 @@ def _collision_setup(
     return CollisionSetup(scene_graph, pairs, bounds, plate_ids)
 
 
-def _permutation(order: np.ndarray, size: int) -> Selector:
-    """A Selector whose output ``y`` is its input ``u`` reordered: ``y[i] = u[order[i]]``."""
-    params = SelectorParams()
-    inputs = SelectorParams.InputPortParams()
-    inputs.name, inputs.size = "u", size
-    output = SelectorParams.OutputPortParams()
-    output.name = "y"
-    selections = []
-    for i in order:
-        selection = SelectorParams.OutputSelection()
-        selection.input_port_index, selection.input_offset = 0, int(i)
-        selections.append(selection)
-    output.selections = selections
-    params.inputs, params.outputs = [inputs], [output]
-    return Selector(params)
-
-
 class ControllerDiagram(Diagram):
     """The measure evaluator, a velocity controller and the collision evaluator, as one
     subsystem on a user's plant (the module docstring's ports).
@@ -280,15 +267,7 @@ class ControllerDiagram(Diagram):
         position = builder.ExportInput(evaluator.GetInputPort("position"), "position")
         for name in task.inputs:
             builder.ExportInput(evaluator.GetInputPort(name), name)
-        command = control.GetOutputPort("commanded_velocity")
-        order = np.argsort(self.velocity_indices, kind="stable")
-        if not np.array_equal(order, np.arange(order.size)):  # into the plant's order
-            permute = builder.AddNamedSystem(
-                "plant_order", _permutation(order, kinematics.num_joints)
-            )
-            builder.Connect(command, permute.get_input_port())
-            command = permute.get_output_port()
-        builder.ExportOutput(command, "commanded_velocity")
+        builder.ExportOutput(control.GetOutputPort("commanded_velocity"), "commanded_velocity")
         builder.ExportOutput(control.GetOutputPort("status"), "status")
         builder.ExportOutput(evaluator.GetOutputPort("measures"), "measures")
         builder.ExportOutput(evaluator.GetOutputPort("task_state"), "task_state")

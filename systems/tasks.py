@@ -254,13 +254,18 @@ class PoseTask(Task):
     class Config:
         """The pose rows and the ratios' directions."""
 
-        position_gain: float = 10.0  # [1/s] the position error's time constant: 0.1 s
-        # [s^2/m^2] the position rows' slack: a bound whose slack weighs more wins
-        position_slack_weight: float = 1e7
+        # [1/s] the position error's time constant: 50 ms (10 control ticks at 200 Hz)
+        position_gain: float = 20.0
+        # [s^2/m^2] the position rows' slack weight. Lower than the plate task's w1 (1e7),
+        # so that the singular-region bound's (w0, 1e8) wins when a target leaves the
+        # reach: the bound then gives by little (the how-to's measured figures), while a
+        # reachable target is still tracked to a fraction of a millimetre.
+        position_slack_weight: float = 3e5
         # [m/s] the most the position error may ask for, beyond the fed-forward velocity
+        # (a target out of reach asks for a bounded velocity)
         max_position_correction: float = 0.1
-        orientation_gain: float = 10.0  # [1/s]
-        orientation_slack_weight: float = 1e6  # [s^2/rad^2]
+        orientation_gain: float = 20.0  # [1/s]
+        orientation_slack_weight: float = 3e4  # [s^2/rad^2] below the position's
         max_orientation_correction: float = 0.5  # [rad/s]
         # "velocity", "x", "y" or "z": x_C along the desired velocity, or T's axis
         alpha_direction: str = "velocity"
@@ -347,8 +352,8 @@ class PointTask(Task):
     class Config:
         """The position rows and the task frame's fixed directions."""
 
-        gain: float = 10.0  # [1/s]
-        slack_weight: float = 1e7  # [s^2/m^2]
+        gain: float = 20.0  # [1/s] as the pose task's position_gain
+        slack_weight: float = 3e5  # [s^2/m^2] as the pose task's position_slack_weight
         max_correction: float = 0.1  # [m/s]
         axis: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])  # z_C in W
         alpha_fallback: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0])  # in W
