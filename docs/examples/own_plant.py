@@ -10,6 +10,9 @@ posture; our reference (``AddLissajousReference``) on the table and our controll
   * ``--arm dynamic``: the plant's own dynamics (gravity, contact) under Drake's
     ``InverseDynamicsController``, tracking the integrated command.
 
+The controller reads the plant's whole q (9 positions: the arm's 7, the fingers' 2) and
+commands its active DoFs, the arm's 7 joints; Drake's ``Selector``
+(``AddActiveDofScatter``) spreads them onto the plant's 9 velocities, the fingers' zero.
 The tool's path is computed from the plant afterwards, and the in-plane tracking error
 (the error's component in the table's x-y plane) reported after 2 s.
 
@@ -35,12 +38,13 @@ from pydrake.solvers import Solve
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Integrator, LogVectorOutput, MatrixGain, Multiplexer
+from pydrake.systems.primitives import Demultiplexer, Integrator, LogVectorOutput, Multiplexer
 
-from redres.diagrams import AddLissajousReference, AddTaskController
+from redres.diagrams import AddActiveDofScatter, AddLissajousReference, AddTaskController
 from redres.models.descriptions import add_arm_model
 from redres.systems.lissajous_reference import LissajousParameters
-from redres.systems.qp_controller import STATUS_NAMES, ControllerConfig
+from redres.systems.qp_controller import ControllerConfig, StatusView
+from redres.systems.task_state import ContactReference
 
 PANDA = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
 PACKAGES = {"example-robot-data": "pip:example-robot-data"}
@@ -108,21 +112,19 @@ def build(arm: str):
     )  # fmt: skip
     builder.Connect(reference.GetOutputPort("reference"), controller.GetInputPort("reference"))
 
-    # S (plant positions x chain): where the chain's q sits among the plant's positions.
-    nq, n = plant.num_positions(), controller.num_joints
-    S = np.zeros((nq, n))
-    S[controller.position_indices, np.arange(n)] = 1.0
-    spread = builder.AddSystem(MatrixGain(S))  # the chain's qdot as the plant's
-    builder.Connect(controller.GetOutputPort("commanded_velocity"), spread.get_input_port())
+    # The command (the arm's 7 joints) spread onto the plant's 9 velocities, fingers 0.
+    command = AddActiveDofScatter(
+        builder, controller.active_dof, controller.GetOutputPort("commanded_velocity")
+    ).get_output_port()
+    nq = plant.num_positions()
     q_desired = builder.AddSystem(Integrator(nq))  # q_d: the integral of the command
-    builder.Connect(spread.get_output_port(), q_desired.get_input_port())
-    if arm == "kinematic":  # the arm is the integral: the chain's q picked out of q_d
-        chain = builder.AddSystem(MatrixGain(S.T))
-        builder.Connect(q_desired.get_output_port(), chain.get_input_port())
+    builder.Connect(command, q_desired.get_input_port())
+    if arm == "kinematic":  # the arm is the integral
+        position = q_desired.get_output_port()
     else:  # the plant's own dynamics, its joints tracking [q_d, qdot_cmd]
         desired = builder.AddSystem(Multiplexer([nq, nq]))
         builder.Connect(q_desired.get_output_port(), desired.get_input_port(0))
-        builder.Connect(spread.get_output_port(), desired.get_input_port(1))
+        builder.Connect(command, desired.get_input_port(1))
         ones = np.ones(nq)
         joints = builder.AddSystem(
             InverseDynamicsController(plant, 400.0 * ones, 0.0 * ones, 40.0 * ones, False)
@@ -133,11 +135,11 @@ def build(arm: str):
             joints.get_output_port_generalized_force(),
             plant.get_applied_generalized_force_input_port(),
         )
-        select = np.hstack((S.T, np.zeros((n, plant.num_velocities()))))
-        chain = builder.AddSystem(MatrixGain(select))  # the chain's q from the plant's state
-        builder.Connect(plant.get_state_output_port(), chain.get_input_port())
-    builder.Connect(chain.get_output_port(), controller.GetInputPort("position"))
-    position = chain.get_output_port()
+        position = plant.get_state_output_port()  # [q, v]: q picked out just below
+        split = builder.AddSystem(Demultiplexer([nq, plant.num_velocities()]))
+        builder.Connect(position, split.get_input_port())
+        position = split.get_output_port(0)
+    builder.Connect(position, controller.GetInputPort("position"))  # the plant's whole q
     period = 1.0 / ControllerConfig().control_rate
     loggers = {
         "position": LogVectorOutput(position, builder, period),
@@ -152,42 +154,39 @@ def run(arm: str = "kinematic", duration: float = 20.0) -> dict:
     diagram, plant, controller, q_desired, loggers = build(arm)
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    fingers = [j for j in range(plant.num_positions()) if j not in controller.position_indices]
+    fingers = controller.active_dof.Complement().GetSelectedToFullIndex()
     tool_frame = controller.kinematics.end_effector_frame
-    # The curve's start, read off the reference at t = 0 (p_WC, the first 3 entries).
+    # The curve's start, read off the reference at t = 0.
     reference = diagram.GetSubsystemByName("lissajous_reference")
-    p_WC = reference.GetOutputPort("reference").Eval(reference.GetMyContextFromRoot(context))[:3]
-    q0 = start_posture(plant, tool_frame, p_WC, fingers)
+    start = reference.GetOutputPort("reference").Eval(reference.GetMyContextFromRoot(context))
+    q0 = start_posture(plant, tool_frame, ContactReference.from_vector(start).p_WC, fingers)
     plant.SetPositions(plant_context, q0)
     q_desired.set_integral_value(q_desired.GetMyMutableContextFromRoot(context), q0)
 
     simulator = Simulator(diagram, context)
     simulator.AdvanceTo(duration)
 
-    # The tool's path from the user's plant, at the logged chain positions.
+    # The tool's path from the user's plant, at the logged positions.
     q = loggers["position"].FindLog(context).data()
     times = loggers["position"].FindLog(context).sample_times()
-    p_WCs = loggers["reference"].FindLog(context).data()[:3]
+    p_WCs = loggers["reference"].FindLog(context).data()[:3]  # p_WC [m], ReferenceView
     scratch = plant.CreateDefaultContext()
-    full = q0.copy()
     p_WT = np.empty((3, q.shape[1]))
     for k in range(q.shape[1]):
-        full[controller.position_indices] = q[:, k]
-        plant.SetPositions(scratch, full)
+        plant.SetPositions(scratch, q[:, k])
         X_WF = plant.CalcRelativeTransform(scratch, plant.world_frame(), tool_frame)
         p_WT[:, k] = (X_WF @ X_FT).translation()
     error_P = X_WP.rotation().inverse().matrix() @ (p_WT - p_WCs)
     after = times >= 2.0
     in_plane = np.linalg.norm(error_P[:2, after], axis=0)
-    status = loggers["status"].FindLog(context).data()
-    fallbacks = int(status[STATUS_NAMES.index("fallback_count"), -1])
+    status = StatusView(loggers["status"].FindLog(context).data()[:, -1])
     return {
         "arm": arm,
         "duration_s": duration,
         "in_plane_rms_m": float(np.sqrt(np.mean(in_plane**2))),
         "in_plane_max_m": float(np.max(in_plane)),
         "normal_rms_m": float(np.sqrt(np.mean(error_P[2, after] ** 2))),
-        "fallbacks": fallbacks,
+        "fallbacks": int(status.fallback_count),
         "tool_path_m": p_WT,
     }
 

@@ -20,16 +20,32 @@ from pydrake.geometry import Box, Convex
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, RevoluteJoint, SpatialInertia
+from pydrake.planning import DofMask
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Integrator, LogVectorOutput
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    Integrator,
+    LogVectorOutput,
+    MatrixGain,
+)
 
-from redres.diagrams import AddLissajousReference, AddTaskController, BuildTracingDiagram
+from redres.diagrams import (
+    AddActiveDofScatter,
+    AddLissajousReference,
+    AddTaskController,
+    BuildTracingDiagram,
+)
 from redres.diagrams.config import Config, load_config, resolve_model_path
 from redres.diagrams.scenario import resolve_scenario
 from redres.models import model_path
 from redres.models.descriptions import add_arm_model
 from redres.systems.kinematics import KinematicsError
+from redres.systems.measure_evaluator import MeasuresView
+from redres.systems.qp_controller import StatusView
+from redres.systems.task_state import ContactReference
+from redres.systems.tasks import PoseTask
 
 pytest.importorskip("cmeel", reason="the 'robots' extra (example-robot-data)")
 
@@ -175,7 +191,19 @@ def test_on_the_users_plant_the_commands_are_those_of_our_diagram(name):
     arm.set_default_integral_value(scenario.q0)
     b = user.builder
     b.Connect(reference.GetOutputPort("reference"), controller.GetInputPort("reference"))
-    b.Connect(arm.get_output_port(), controller.GetInputPort("position"))
+    # The plant's whole q: the arm's (the integral) where the chain's sit, the rest at
+    # the plant's defaults (the free box's quaternion included: no DofMask here).
+    plant = user.plant
+    S = np.zeros((plant.num_positions(), controller.num_joints))
+    S[controller.position_indices, np.arange(controller.num_joints)] = 1.0
+    rest = plant.GetDefaultPositions()
+    rest[controller.position_indices] = 0.0
+    whole = b.AddSystem(Adder(2, plant.num_positions()))
+    spread = b.AddSystem(MatrixGain(S))
+    b.Connect(arm.get_output_port(), spread.get_input_port())
+    b.Connect(spread.get_output_port(), whole.get_input_port(0))
+    b.Connect(b.AddSystem(ConstantVectorSource(rest)).get_output_port(), whole.get_input_port(1))
+    b.Connect(whole.get_output_port(), controller.GetInputPort("position"))
     b.Connect(controller.GetOutputPort("commanded_velocity"), arm.get_input_port())
     logger = LogVectorOutput(
         controller.GetOutputPort("commanded_velocity"), b, config.control_period
@@ -282,3 +310,88 @@ def test_bad_input_is_a_one_line_error():
             DiagramBuilder(), plant, tool_frame="l_gripper_tool_frame",
             controller=config.controller,
         )  # fmt: skip
+
+
+_COLLISION_PORTS = ["query_object", "V_WO", "X_WO", "V_WP"]
+_OUTPUTS = ["commanded_velocity", "status", "measures", "task_state", "collision_state",
+            "collision"]  # fmt: skip
+
+
+def _names(system, kind: str) -> list[str]:
+    count = getattr(system, f"num_{kind}_ports")()
+    return [getattr(system, f"get_{kind}_port")(i).get_name() for i in range(count)]
+
+
+@pytest.mark.parametrize("task", ["plate", "pose"])
+@pytest.mark.parametrize("self_collision", [False, True])
+def test_every_port_is_there_whatever_the_configuration(task, self_collision):
+    """The same ports with and without collision rows: the plant's whole q in, the task's
+    inputs, the collision inputs (unconnected: at rest, no query); the active DoFs'
+    velocities out, the status and measures by name."""
+    user = _user_plant("panda")
+    user.config.controller.collision.self_collision = self_collision
+    kwargs = {"task": PoseTask()} if task == "pose" else {}
+    controller = _controller(user, **kwargs)
+    inputs = ["position", *(["reference"] if task == "plate" else
+                            ["desired_pose", "desired_velocity"])]  # fmt: skip
+    assert _names(controller, "input") == inputs + _COLLISION_PORTS
+    assert _names(controller, "output") == _OUTPUTS
+    assert controller.has_collision == self_collision
+    plant = user.plant
+    assert controller.GetInputPort("position").size() == plant.num_positions()
+    assert controller.GetOutputPort("commanded_velocity").size() == controller.num_joints == 7
+    if self_collision:
+        return  # its query_object is SceneGraph's, connected by AddTaskController
+    context = controller.CreateDefaultContext()
+    q = plant.GetDefaultPositions()
+    q[controller.position_indices] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    controller.GetInputPort("position").FixValue(context, q)
+    if task == "plate":
+        reference = ContactReference(np.array([0.5, 0.0, 0.4]), np.zeros(3), np.eye(3))
+        controller.GetInputPort("reference").FixValue(context, reference.to_vector())
+    else:
+        controller.GetInputPort("desired_pose").FixValue(context, RigidTransform([0.5, 0, 0.4]))
+    collision = controller.GetOutputPort("collision").Eval(context)
+    np.testing.assert_array_equal(collision, [np.inf, -1.0, -1.0, 0.0, 0.0])
+    assert controller.GetOutputPort("collision_state").Eval(context).num_pairs == 0
+    measures = MeasuresView(controller.GetOutputPort("measures").Eval(context))
+    assert measures.eta0 > 0.0
+    status = StatusView(controller.GetOutputPort("status").Eval(context))
+    assert status.fallback_count == 0.0  # before the first tick
+
+
+def test_the_active_dofs_are_the_chains_and_another_mask_is_named():
+    user = _user_plant("panda")
+    controller = _controller(user)
+    mask = controller.active_dof
+    assert list(mask.GetSelectedToFullIndex()) == list(controller.velocity_indices)
+    assert mask.size() == user.plant.num_velocities()
+    user = _user_plant("panda")
+    panda = user.plant.GetModelInstanceByName("panda")
+    selected = np.zeros(user.plant.num_velocities(), dtype=bool)
+    for i in user.plant.GetJointIndices(panda):
+        joint = user.plant.get_joint(i)
+        selected[joint.velocity_start() : joint.velocity_start() + joint.num_velocities()] = True
+    with pytest.raises(ValueError, match=r"active_dof selects the velocities .*: the controller "
+                       r"commands exactly the joints on the chain"):  # fmt: skip
+        _controller(user, active_dof=DofMask(selected.tolist()))  # the fingers too
+    with pytest.raises(ValueError, match="active_dof has size 3: it must cover the plant's"):
+        _controller(_user_plant("panda"), active_dof=DofMask(3, True))
+
+
+@pytest.mark.parametrize("others", [False, True])
+def test_the_scatter_puts_each_active_value_at_its_dof(others):
+    """AddActiveDofScatter: entry GetSelectedToFullIndex()[k] is the k-th active value,
+    every other entry the others' (or zero)."""
+    mask = DofMask([False, True, True, False, True])
+    builder = DiagramBuilder()
+    active = builder.AddSystem(ConstantVectorSource([10.0, 20.0, 30.0]))
+    rest = builder.AddSystem(ConstantVectorSource([-1.0, -2.0, -3.0, -4.0, -5.0]))
+    scatter = AddActiveDofScatter(
+        builder, mask, active.get_output_port(), rest.get_output_port() if others else None
+    )
+    builder.ExportOutput(scatter.get_output_port(), "full")
+    diagram = builder.Build()
+    full = diagram.GetOutputPort("full").Eval(diagram.CreateDefaultContext())
+    off = (-1.0, -4.0) if others else (0.0, 0.0)
+    np.testing.assert_array_equal(full, [off[0], 10.0, 20.0, off[1], 30.0])
