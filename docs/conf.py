@@ -74,3 +74,16 @@ nitpicky = False
 # MyST: a relative link to a file that is not a page (a JSON, a PNG, a YAML) becomes a
 # download link; one to nothing at all is a warning, and -W makes it an error.
 suppress_warnings: list[str] = []
+
+
+def _skip_nested_config(app, what, name, obj, skip, options):
+    """An ingredient's or a task's own ``Config`` (``PoseTask.Config``) is not documented
+    as an object of its own: its fields are on the ingredients reference page, and a
+    bare ``Config`` in a signature then means the run's configuration alone."""
+    if name == "Config" and isinstance(obj, type) and "." in obj.__qualname__:
+        return True
+    return None
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_nested_config)

@@ -86,7 +86,7 @@ class CollisionParameters:
     # Links this many joints apart or fewer are not checked against each other (1: a
     # link and its parent; bodies welded together are one link). 2 by default: the PR2
     # model's primitives two joints apart (about its wrist, elbow and shoulder) are
-    # within 6 mm to 5 cm of each other in ordinary postures.
+    # within a few centimetres of each other in ordinary postures.
     adjacent_links: int = 2
     # Pairs never checked, by link or obstacle name (e.g. [[l_shoulder_pan_link,
     # l_upper_arm_roll_link]]).

@@ -137,9 +137,9 @@ class SingularRegionBound(Ingredient):
 
     @dataclass
     class Config:
-        gain: float = 1.0  # [1/s] k0
+        gain: float = 1.0  # [1/s] k0: eta0 nears the bound no faster than 1/gain allows
         bound: float = 0.03  # b0, eta0's lower bound (eta0 in m^3 per rad^6)
-        slack_weight: float = 1e8  # [s^2] w0
+        slack_weight: float = 1e8  # [s^2] w0: how hard the bound is against other rows
 
         def validate(self, prefix: str = "SingularRegionBound.Config") -> None:
             check_nonnegative(self.gain, f"{prefix}.gain")
@@ -162,9 +162,9 @@ class OrientationCone(Ingredient):
 
     @dataclass
     class Config:
-        gain: float = 1.0  # [1/s] k2
+        gain: float = 1.0  # [1/s] k2: z_T nears the cone's edge no faster than this
         bound: float = float(np.cos(np.pi / 6))  # b2: cos of the half-angle (30 deg)
-        slack_weight: float = 1e7  # [s^2] w2
+        slack_weight: float = 1e7  # [s^2] w2: how hard the cone is against other rows
 
         def validate(self, prefix: str = "OrientationCone.Config") -> None:
             check_nonnegative(self.gain, f"{prefix}.gain")
@@ -204,8 +204,10 @@ class JointLimits(Ingredient):
     class Config:
         position_margin: float = 0.02  # [rad] stay this far inside each position limit
         velocity_scale: float = 1.0  # fraction of the plant's velocity limits allowed
-        acceleration_limit: list[float] | float | None = None  # [rad/s^2]
-        jerk_limit: list[float] | float | None = None  # [rad/s^3]
+        # [rad/s^2] |qdot - qdot_prev| / dt at most this; None: no limit
+        acceleration_limit: list[float] | float | None = None
+        # [rad/s^3] |qdot - 2 qdot_prev + qdot_prev2| / dt^2 at most this; None: no limit
+        jerk_limit: list[float] | float | None = None
 
         def validate(self, prefix: str = "JointLimits.Config") -> None:
             check_nonnegative(self.position_margin, f"{prefix}.position_margin")
@@ -246,9 +248,9 @@ class CollisionAvoidance(Ingredient):
 
     @dataclass
     class Config:
-        gain: float = 1.0  # [1/s]
+        gain: float = 1.0  # [1/s] how fast a pair may close in on the safety distance
         safety_distance: float = 0.02  # [m] the distance the rows keep
-        slack_weight: float = 1e9  # [s^2/m^2]
+        slack_weight: float = 1e9  # [s^2/m^2] above every other row's: the arm stays apart
         max_rows: int = 8  # the rows' number, fixed: the closest pairs get one
 
         def validate(self, prefix: str = "CollisionAvoidance.Config") -> None:

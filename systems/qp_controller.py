@@ -149,26 +149,26 @@ class ControllerConfig:
     w_alpha: float = 200.0  # weight of alpha_x in eta3 (paper)
     w_beta: float = 200.0  # weight of beta_z in eta3 for method 1 (paper)
     # [s^2/rad^2] the diagonal of Q in qdot^T Q qdot. It sets how fast the posture drifts
-    # under the eta3 term: with |grad eta3| ~ 200 x 0.4, |qdot| ~ 80 / (2 x 1000) = 0.04
-    # rad/s, i.e. the posture can change by radians over the 628 s run, not per second.
+    # under the eta3 term: |qdot| ~ |grad eta3| / (2 Q), so that the posture changes by
+    # radians over the whole curve, not per second.
     joint_velocity_weight: float = 1000.0
     k0: float = 1.0  # [1/s] eta0 may approach b0 no faster than with a 1 s time constant
     # Singular-region bound on eta0 (sqrt(det(J J^T)) of the 6 x 7 J, in m^3 per rad^6):
-    # about a quarter of the default start's eta0 = 0.109, so the start is well outside.
+    # about a quarter of the default start's eta0, so that the start is well outside.
     b0: float = 0.03
     # Slack weights make the rows nearly hard. Against qdot^T Q qdot, a row
-    # g^T qdot + nu >= d leaves the slack nu = d q / (q + w |g|^2): with |grad eta0|^2 ~ 7e-3
-    # here, w0 = 1e8 leaves 0.15 % of the demanded rate undone.
+    # g^T qdot + nu >= d leaves the slack nu = d q / (q + w |g|^2): at the gradients of
+    # eta0 the default task meets, a fraction of a percent of the demanded rate undone.
     w0: float = 1e8
     # [1/s] tracking gain: a 0.2 s time constant (40 ticks at 200 Hz, far from the one-tick
     # delay limit); without feed-forward the tool lags by |v_WC| / k1 <= 0.7 mm.
     k1: float = 5.0
-    # The tracking slack: the tool velocity is damped by q / (q + w1 alpha^2) with
-    # alpha^2 ~ 0.1 m^2/rad^2: 0.1 % at w1 = 1e7.
+    # The tracking slack: the tool velocity is damped by q / (q + w1 alpha^2), a small
+    # fraction at the ratios alpha of the default task.
     w1: float = 1e7
     k2: float = 1.0  # [1/s] same time constant as the eta0 row
     b2: float = math.cos(math.pi / 6)  # orientation cone: 30 deg (paper)
-    w2: float = 1e7  # |grad eta2|^2 ~ 0.5 near the cone's edge: 0.02 % left undone
+    w2: float = 1e7  # as w0: near the cone's edge, a small fraction left undone
     position_limit_margin: float = 0.02  # [rad] stay this far inside each position limit
     velocity_limit_scale: float = 1.0  # fraction of the model's velocity limits allowed
     # [rad/s^2] |qdot - qdot_prev| / h <= this (h the control period), on the command

@@ -38,6 +38,7 @@ MARKERS = {
     "<!-- generated: cli -->": lambda: cli_reference_markdown(),
     "<!-- generated: summary-keys -->": lambda: summary_reference_markdown(),
     "<!-- generated: logs-columns -->": lambda: logs_reference_markdown(),
+    "<!-- generated: ingredients -->": lambda: ingredients_reference_markdown(),
 }
 
 # ---------------------------------------------------------------- config keys
@@ -287,8 +288,9 @@ _SECTION_TEXT = {
     "`systems/lissajous_reference.py`).",
     "plate": "The working plate P and its motion (`PlateConfig`, `PlateMotionParameters`).",
     "controller": "The controller: the QP's gains, bounds, weights, its solver, collision "
-    "rows and the peers' own sections (`ControllerConfig`, `systems/qp_controller.py`; "
-    "`CollisionParameters`; `systems/peers/parameters.py`).",
+    "rows (`ControllerConfig`, `systems/qp_controller.py`; `CollisionParameters`), as a "
+    "run's `RunControllerConfig`, whose `method` may also name a peer, with the peers' "
+    "own sections (`systems/peers/parameters.py`).",
     "simulation": "How long, in which mode and with which steps (`SimulationConfig`); "
     "`simulation.simulator` is Drake's own `SimulatorConfig`.",
     "recording": "The Meshcat recording (`RecordingConfig`).",
@@ -315,6 +317,54 @@ def config_reference_markdown(keys: list[KeyDoc] | None = None) -> str:
                 continue
             kind = f"{k.type} [{k.unit}]" if k.unit else k.type
             cells = [f"`{k.dotted}`", kind, _code(k.default), k.allowed, k.text]
+            lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------ the ingredients
+
+
+def ingredient_classes() -> list[type]:
+    """The built-in ingredients and tasks, in the order of the paper's recipe."""
+    from redres.systems import ingredients, tasks
+
+    return [
+        ingredients.SingularRegionBound, ingredients.TaskTracking,
+        ingredients.OrientationCone, ingredients.JointLimits,
+        ingredients.CollisionAvoidance, ingredients.TransmissionRatios,
+        ingredients.JointVelocityRegulariser, tasks.PlateTask, tasks.PoseTask,
+        tasks.PointTask,
+    ]  # fmt: skip
+
+
+def _first_paragraph(doc: str | None) -> str:
+    return " ".join(textwrap.dedent(doc or "").strip().split("\n\n")[0].split())
+
+
+def ingredients_reference_markdown() -> str:
+    """Each ingredient and task: its docstring's first paragraph and its ``Config``'s
+    fields (type, default, unit and comment, from the dataclass and its source)."""
+    lines: list[str] = []
+    for cls in ingredient_classes():
+        lines += [f"## `{cls.__module__.removeprefix('redres.')}.{cls.__name__}`", ""]
+        lines += [_first_paragraph(cls.__doc__), ""]
+        config = getattr(cls, "Config", None)
+        if config is None:
+            lines += ["No settings of its own.", ""]
+            continue
+        comments = _comments(config)
+        hints = typing.get_type_hints(config)
+        defaults = config()
+        lines += [f"`{cls.__name__}.Config`:", ""]
+        lines += ["| field | type [unit] | default | what |", "|---|---|---|---|"]
+        for f in dataclasses.fields(config):
+            unit, text = _unit_and_text(comments.get(f.name, ""))
+            kind = _type_text(hints[f.name])
+            kind = f"{kind} [{unit}]" if unit else kind
+            value = getattr(defaults, f.name)
+            shown = f"{value:.6g}" if isinstance(value, float) else _yaml_text(value)
+            cells = [f"`{f.name}`", kind, _code(shown), text]
             lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
         lines.append("")
     return "\n".join(lines)

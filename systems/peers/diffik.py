@@ -108,7 +108,7 @@ def desired_spatial_velocity(state: TaskState, k1: float, feedforward: bool) -> 
     if feedforward:
         v = v + ref.v_WC
     z_T, z_C = kin.R_WT[:, 2], ref.z_C
-    # z_T x z_C written out (timeit here: 1.1 us a call, np.cross 23 us).
+    # z_T x z_C written out (np.cross costs far more on 3-vectors).
     w = k1 * np.array(
         (
             z_T[1] * z_C[2] - z_T[2] * z_C[1],

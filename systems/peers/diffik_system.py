@@ -47,10 +47,10 @@ Drake user would configure it for this task, each choice for a reason:
     the checker's own filters apply (adjacent bodies, the description's filter groups),
     not ``adjacent_links``. The plate is not in the checker. Drake's constraint has no
     term for an obstacle's own velocity (the QP rows' ``n^T u``): a moving obstacle
-    closes in by what it moves in a tick before the next one pushes back (measured on
-    the demo: 0.8 mm below the safety distance). The tracking is a cost weighted
+    closes in by what it moves in a tick before the next one pushes back (the obstacles
+    how-to gives the demo's figures). The tracking is a cost weighted
     ``cartesian_qp_weight`` against the posture's: at Drake's advised 100, the tool
-    leaves the curve while the elbow dodges (44 mm on the demo; 0.46 mm at 1e4).
+    leaves the curve while the elbow dodges (far less at 1e4).
   * A ``SceneGraphCollisionChecker`` of the arm alone (Drake's system requires one; it
     holds the plant), with one implicit context (the controller calls it from one
     thread).

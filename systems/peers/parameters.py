@@ -97,12 +97,13 @@ class PinkParameters:
     # the arm-obstacle pairs (systems.peers.obstacles.PinkObstacles). Its gain [1/s]: the
     # barrier lets a pair close in at gain h / (1 + |h|) (h = d - safety_distance) and
     # pushes it back at that rate inside; it has no term for the obstacle's own motion,
-    # so at pink's default 1.0 the demo's ball (0.18 m/s) runs into the elbow (measured:
-    # -56 mm, 258 fallback ticks in 3 s); 1/dt at 200 Hz makes it one step ahead, as
-    # Drake's CollisionConstraint (19.2 mm, safety 20 mm).
+    # so at pink's default 1.0 the demo's moving ball runs into the elbow (with fallback
+    # ticks); 1/dt at 200 Hz makes it one step ahead, as Drake's CollisionConstraint (the
+    # obstacles how-to gives the demo's figures).
     barrier_gain: float = 200.0
     # The barrier's "safe backup displacement" cost (pink's default 1.0) pulls against
-    # the FrameTask (cost 1): the tool left the curve by 60 mm rms on the demo; 0: 21 um.
+    # the FrameTask (cost 1): the tool leaves the curve on the demo by centimetres; 0:
+    # by micrometres.
     barrier_safe_displacement_gain: float = 0.0
 
     def validate(self, prefix: str = "controller.pink") -> None:

@@ -375,7 +375,7 @@ class PinkTick(ColdStartTick):
 
 def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest rotation (3, 3) taking the unit vector a onto the unit vector b
-    (Rodrigues' formula; the cross product written out: np.cross costs ~20 us)."""
+    (Rodrigues' formula; the cross product written out: np.cross costs far more here)."""
     a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
     b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
     k0, k1, k2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0

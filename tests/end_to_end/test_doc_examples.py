@@ -15,7 +15,7 @@ from helpers import ROOT
 #: Closed-loop runs: out of the fast loop.
 pytestmark = pytest.mark.slow
 
-_ADD = "from redres.diagrams import AddLissajousReference, AddTaskController"
+_ADD = "from redres.diagrams import AddActiveDofScatter, AddLissajousReference, AddTaskController"
 _SCRIPT = "docs/examples/own_plant.py (tests/diagrams/test_task_controller.py runs it)"
 #: (page, first line) of the blocks that are not whole programs, and what runs them.
 FRAGMENTS = {

@@ -98,6 +98,33 @@ def test_the_key_reference_says_what_the_code_says(keys, ref):
         assert f"| `{k.dotted}` |" in text
 
 
+def test_the_ingredients_reference_lists_every_ingredient_and_setting(ref):
+    """Every ingredient and task of the library, and every field of its Config with its
+    default and the unit written beside it, are on the generated page."""
+    import dataclasses
+
+    from redres.systems import ingredients, tasks
+    from redres.systems.ingredients import Ingredient
+    from redres.systems.tasks import Task
+
+    text = ref.ingredients_reference_markdown()
+    listed = set(ref.ingredient_classes())
+    for module, base in ((ingredients, Ingredient), (tasks, Task)):
+        public = {
+            obj for name, obj in vars(module).items()
+            if isinstance(obj, type) and issubclass(obj, base) and obj is not base
+            and obj.__module__ == module.__name__ and not name.startswith("_")
+        }  # fmt: skip
+        assert public <= listed, f"not on the ingredients reference: {public - listed}"
+    for cls in listed:
+        assert f".{cls.__name__}`" in text
+        config = getattr(cls, "Config", None)
+        for f in dataclasses.fields(config) if config is not None else ():
+            assert f"| `{f.name}` |" in text
+    assert "| `position_gain` | number [1/s] | `20` |" in text
+    assert "| `safety_distance` | number [m] | `0.02` |" in text
+
+
 def _help_options(text: str) -> set[str]:
     return set(re.findall(r"(?<![\w+-])(--?[a-z][\w-]*)", text)) - {"-h", "--help"}
 
