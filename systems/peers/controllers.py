@@ -64,18 +64,19 @@ class PeerModel:
     obstacles: Sequence = ()
 
 
-def _add(
-    builder, plant, make, method, *, tool_frame, X_FT, controller, model_instance, obstacles,
-    plate, plant_contact, name,
-) -> ControllerDiagram:  # fmt: skip
+def _add(builder, plant, method: str, controller, make, **where) -> ControllerDiagram:
+    """The peer of ``method``, ``make(kin, controller)`` -> ``(name, system)``, behind our
+    ports; ``controller`` copied (None: the section's defaults), ``where`` the rest of
+    ``add_controller_diagram``'s keywords."""
+    if controller is None:
+        controller = RunControllerConfig(method=method)
+    controller = copy.deepcopy(controller)  # editing the caller's section changes nothing
     controller.validate("controller")
-    weights = controller.measure_weights()
     return add_controller_diagram(
-        builder, plant, lambda kin, collision: make(kin), tool_frame=tool_frame, X_FT=X_FT,
-        task=PlateTask(), collision=controller.collision, weights=weights,
+        builder, plant, lambda kin, collision: make(kin, controller), task=PlateTask(),
+        collision=controller.collision, weights=controller.measure_weights(),
         formulation=controller.formulation, measure_point=controller.measure_point,
-        model_instance=model_instance, obstacles=obstacles, plate=plate,
-        plant_contact=plant_contact, name=name, method=method,
+        method=method, **where,
     )  # fmt: skip
 
 
@@ -97,13 +98,13 @@ def AddDiffIkController(
     chain from the world to ``tool_frame`` of ``plant``: the ports of
     ``AddTaskController`` with the plate task. ``controller``: the run's section (its
     ``k1``, ``feedforward``, ``control_rate``, joint and rate limits)."""
-    controller = (
-        RunControllerConfig(method="diffik") if controller is None else copy.deepcopy(controller)
-    )
-    params = DiffIkParameters.from_controller(controller)
+
+    def make(kin, section):
+        params = DiffIkParameters.from_controller(section)
+        return "diffik_controller", DiffIkController(kin, params)
+
     return _add(
-        builder, plant, lambda kin: ("diffik_controller", DiffIkController(kin, params)),
-        "diffik", tool_frame=tool_frame, X_FT=X_FT, controller=controller,
+        builder, plant, "diffik", controller, make, tool_frame=tool_frame, X_FT=X_FT,
         model_instance=model_instance, obstacles=obstacles, plate=plate,
         plant_contact=plant_contact, name=name,
     )  # fmt: skip
@@ -131,23 +132,18 @@ def AddDiffIkSystemController(
     (their poses from the ``X_WO`` input when they move)."""
     from redres.systems.peers.diffik_system import DiffIkSystemArm, DiffIkSystemController
 
-    if controller is None:
-        controller = RunControllerConfig(method="diffik_system")
-    controller = copy.deepcopy(controller)
-
-    def make(kin):
+    def make(kin, section):
         arm = DiffIkSystemArm(**peer.description)
-        obstacles_ = list(peer.obstacles) if controller.collision.enabled else []
         R_WP = RotationMatrix() if peer.R_WP is None else peer.R_WP
         system = DiffIkSystemController(
-            arm, controller.diffik_system, controller, peer.q_nominal, R_WP, obstacles_
+            arm, section.diffik_system, section, peer.q_nominal, R_WP, _obstacles(peer, section)
         )
         return "diffik_system_controller", system
 
     return _add(
-        builder, plant, make, "diffik_system", tool_frame=tool_frame, X_FT=X_FT,
-        controller=controller, model_instance=model_instance, obstacles=obstacles,
-        plate=plate, plant_contact=plant_contact, name=name,
+        builder, plant, "diffik_system", controller, make, tool_frame=tool_frame, X_FT=X_FT,
+        model_instance=model_instance, obstacles=obstacles, plate=plate,
+        plant_contact=plant_contact, name=name,
     )  # fmt: skip
 
 
@@ -171,21 +167,23 @@ def AddPinkController(
     pink's SelfCollisionBarrier on ``peer.obstacles``."""
     from redres.systems.peers.pink import PinkController, PinocchioArm
 
-    controller = (
-        RunControllerConfig(method="pink") if controller is None else copy.deepcopy(controller)
-    )
-
-    def make(kin):
+    def make(kin, section):
         arm = PinocchioArm(**peer.description)
-        obstacles_ = list(peer.obstacles) if controller.collision.enabled else []
-        system = PinkController(arm, controller.pink, controller, peer.q_nominal, obstacles_)
+        system = PinkController(
+            arm, section.pink, section, peer.q_nominal, _obstacles(peer, section)
+        )
         return "pink_controller", system
 
     return _add(
-        builder, plant, make, "pink", tool_frame=tool_frame, X_FT=X_FT,
-        controller=controller, model_instance=model_instance, obstacles=obstacles,
-        plate=plate, plant_contact=plant_contact, name=name,
+        builder, plant, "pink", controller, make, tool_frame=tool_frame, X_FT=X_FT,
+        model_instance=model_instance, obstacles=obstacles, plate=plate,
+        plant_contact=plant_contact, name=name,
     )  # fmt: skip
+
+
+def _obstacles(peer: PeerModel, controller) -> list:
+    """The obstacles a peer's own model keeps clear of: the peer's, when the rows are on."""
+    return list(peer.obstacles) if controller.collision.enabled else []
 
 
 def AddPeerController(

@@ -7,11 +7,9 @@ user's own ingredient raises the elbow and the hard rows still hold."""
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
-from helpers import ROOT
+from helpers import load_example
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
@@ -30,11 +28,7 @@ pytestmark = pytest.mark.slow
 
 
 def _example():
-    path = ROOT / "docs" / "examples" / "own_ingredient.py"
-    spec = importlib.util.spec_from_file_location("own_ingredient_example", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_example("own_ingredient")
 
 
 def test_the_panda_tracks_a_figure_eight_with_a_turning_orientation():

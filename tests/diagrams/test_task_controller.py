@@ -9,12 +9,11 @@ one-line error."""
 
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from helpers import ROOT
+from helpers import load_example
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.geometry import Box, Convex
 from pydrake.math import RigidTransform
@@ -218,11 +217,7 @@ def test_on_the_users_plant_the_commands_are_those_of_our_diagram(name):
 
 
 def _example():
-    path = ROOT / "docs" / "examples" / "own_plant.py"
-    spec = importlib.util.spec_from_file_location("own_plant_example", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_example("own_plant")
 
 
 @pytest.mark.slow

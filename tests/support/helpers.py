@@ -81,6 +81,20 @@ def random_configurations(kin: ArmKinematics, count: int, seed: int) -> np.ndarr
 
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def load_example(name: str):
+    """The user's script ``docs/examples/<name>.py``, imported as a module (its
+    functions called by the tests that hold what it prints)."""
+    import importlib.util
+
+    path = ROOT / "docs" / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"{name}_example", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 #: The tests' folder and their committed data.
 TESTS = ROOT / "tests"
 DATA = TESTS / "data"
