@@ -533,7 +533,8 @@ class ColdStartTick:
     @staticmethod
     def solved(status: np.ndarray, joints_at_limit: int, success: float = 1.0) -> np.ndarray:
         """``status`` of a tick whose command is applied: ``solver_success`` (0 for one
-        applied without success, DiffIK's kStuck) and the joints at a limit."""
+        applied without success, e.g. a solver that could only scale its answer down) and
+        the joints at a limit."""
         status[_COLD_SUCCESS] = success
         status[_COLD_LIMITS] = float(joints_at_limit)
         return status
