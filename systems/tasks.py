@@ -258,8 +258,7 @@ class PoseTask(Task):
         position_gain: float = 20.0
         # [s^2/m^2] the position rows' slack weight. Lower than the plate task's w1 (1e7),
         # so that the singular-region bound's (w0, 1e8) wins when a target leaves the
-        # reach: the bound then gives by little (the how-to's measured figures), while a
-        # reachable target is still tracked to a fraction of a millimetre.
+        # reach, while a reachable target is still tracked to a fraction of a millimetre.
         position_slack_weight: float = 3e5
         # [m/s] the most the position error may ask for, beyond the fed-forward velocity
         # (a target out of reach asks for a bounded velocity)
