@@ -12,19 +12,19 @@ from redres.diagrams.builders import BuildTracingDiagram, TracingDiagram
 from redres.diagrams.run import simulate
 from redres.diagrams.scenario import Scenario, load_scenario, resolve_scenario
 from redres.diagrams.task_controller import (
+    AddActiveDofScatter,
     AddLissajousReference,
     AddPathReference,
     AddTaskController,
-    PeerModel,
     TaskController,
 )
 
 __all__ = [
+    "AddActiveDofScatter",
     "AddLissajousReference",
     "AddPathReference",
     "AddTaskController",
     "BuildTracingDiagram",
-    "PeerModel",
     "Scenario",
     "TaskController",
     "TracingDiagram",

@@ -440,7 +440,7 @@ def _cmd_robot_sim(args) -> int:
 
 
 def _method(text: str):
-    from redres.systems.qp_controller import METHODS
+    from redres.systems.peers import METHODS
 
     if text in ("0", "1", "2"):
         return int(text)

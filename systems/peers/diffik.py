@@ -108,7 +108,7 @@ def desired_spatial_velocity(state: TaskState, k1: float, feedforward: bool) -> 
     if feedforward:
         v = v + ref.v_WC
     z_T, z_C = kin.R_WT[:, 2], ref.z_C
-    # z_T x z_C written out (timeit here: 1.1 us a call, np.cross 23 us).
+    # z_T x z_C written out (np.cross costs far more on 3-vectors).
     w = k1 * np.array(
         (
             z_T[1] * z_C[2] - z_T[2] * z_C[1],
@@ -176,7 +176,7 @@ class DiffIkTick(ColdStartTick):
 
     def step(self, state: TaskState, previous_fallbacks: float, guess=None, previous_commands=None):
         # The hot path, written for Python's overhead (``python -m
-        # redres.experiments.peers_bench``: "diffik_tick" against the bare "diffik" call):
+        # redres.experiments.bench.peers``: "diffik_tick" against the bare "diffik" call):
         # J_C and V_C written into preallocated arrays (np.matmul's ``out``), the cross
         # product and the limits' tests without temporaries. The same operations as
         # ``desired_spatial_velocity`` and the J_C of the module docstring, so the same
