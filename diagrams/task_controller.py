@@ -9,8 +9,8 @@ velocities [rad/s], time [s].
 ``AddTaskController(builder, plant, tool_frame=..., X_FT=..., task=..., controller=...)``
 adds one subsystem, a :class:`TaskController` (a ``Diagram``), that holds the measure
 evaluator and our QP (``controller.method`` 0, 1 or 2; the recipe ``recipe`` or the
-paper's, ``controller.recipe()``) on the task ``task`` (``systems.tasks``: the paper's
-``PlateTask`` by default, ``PoseTask``, ``PointTask``), for the joints on the chain from
+task's, ``task_recipe(controller, task)``) on the task ``task`` (``systems.tasks``: the
+paper's ``PlateTask`` by default, ``PoseTask``, ``PointTask``), for the joints on the chain from
 the world to ``tool_frame`` of a finalized plant the user made: other models in it (a
 table, objects, a gripper's fingers off the chain) are left to the user. Its kinematics
 are read from that plant (its frames and joint axes, ``systems.kinematics.ArmKinematics``),
@@ -139,7 +139,8 @@ def AddTaskController(
         velocities; only the chain's joints are supported (the default): another mask
         is a ValueError.
       recipe: the QP's ingredients (``systems.ingredients.Recipe``; default:
-        ``controller.recipe()``, the paper's).
+        ``task_recipe(controller, task)``: ``controller.recipe()``, the paper's, with
+        the pose and point tasks' own singular-region slack weight).
       model_instance: where ``tool_frame`` (a name) is looked up; checked when it is a
         Frame.
       obstacles: an ``ObstacleSource`` in ``builder`` whose shapes the collision rows

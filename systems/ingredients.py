@@ -25,6 +25,10 @@ control period); every tick, the ``TaskState`` (the plant's whole q in ``positio
 chain's q, its kinematics -- tool pose, J, dJ/dq -- every measure with its gradient, the
 task frame) and the control period ``dt``.
 
+A controller given no recipe is built with :func:`task_recipe`: the paper's
+(``ControllerConfig.recipe()``), with the task's own slack weight for the
+singular-region bound where the task has one (the pose and point tasks).
+
 How the recipe becomes the QP (:meth:`Recipe.build`): the rows in the recipe's order, the
 task's rows where ``TaskTracking`` stands (first, when the recipe has none), the
 collision rows last (a tick without a pair near is solved without them, from the head of
@@ -35,6 +39,7 @@ weights summed (none: no cost on qdot itself).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -68,6 +73,7 @@ __all__ = [
     "TaskTracking",
     "TransmissionRatios",
     "check_rate_limit",
+    "task_recipe",
 ]
 
 
@@ -471,3 +477,31 @@ def _sorted(pieces: Sequence, transmission) -> BuiltRecipe:
         rows + collision, costs, weight, limits[0], collision[0] if collision else None,
         transmission,
     )  # fmt: skip
+
+
+def task_recipe(controller, task: Task) -> Recipe:
+    """The recipe a controller on ``task`` is built with when it is given none:
+    ``controller.recipe()`` (the paper's, from the ``controller`` section), its
+    ``SingularRegionBound``'s slack weight the task's own
+    (``task.singular_region_slack_weight``) where the task has one, and the
+    ``CollisionAvoidance`` weight, which the paper puts above the bound's, scaled by as
+    much as the bound's is raised (the order of the rows stays the paper's). The plate
+    task has none: its recipe is the paper's, to the bit."""
+    recipe = controller.recipe()
+    weight = task.singular_region_slack_weight
+    if weight is None:
+        return recipe
+    weight = float(weight)
+    bound = next(i for i in recipe.ingredients if isinstance(i, SingularRegionBound))
+    scale = max(1.0, weight / bound.config.slack_weight)
+    ingredients = []
+    for ingredient in recipe.ingredients:
+        if ingredient is bound:
+            ingredient = SingularRegionBound(dataclasses.replace(bound.config, slack_weight=weight))
+        elif isinstance(ingredient, CollisionAvoidance):
+            c = ingredient.config
+            ingredient = CollisionAvoidance(
+                dataclasses.replace(c, slack_weight=scale * c.slack_weight)
+            )
+        ingredients.append(ingredient)
+    return Recipe(ingredients)

@@ -55,6 +55,7 @@ from redres.systems.ingredients import (
     TaskTracking,
     TransmissionRatios,
     check_rate_limit,
+    task_recipe,
 )
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.measures import TaskMeasureWeights
@@ -353,9 +354,10 @@ class TaskQp:
     that tick one QP in sequence: it keeps the last solution on this object and returns
     ``(qdot, status)``; no system calls it.
 
-    The QP is ``recipe`` (``systems.ingredients``; None: ``params.recipe()``, the
-    paper's) built on ``task`` (``systems.tasks``; None: the paper's ``PlateTask``). The
-    paper's recipe on the plate task is written by one compiled call a tick
+    The QP is ``recipe`` (``systems.ingredients``; None: ``task_recipe(params, task)``,
+    the paper's with the task's own singular-region weight) built on ``task``
+    (``systems.tasks``; None: the paper's ``PlateTask``). The paper's recipe on the
+    plate task is written by one compiled call a tick
     (``qp_terms.FusedTaskRows``); any other recipe piece by piece, each through its own
     ``fill``.
 
@@ -392,7 +394,7 @@ class TaskQp:
         self.task = PlateTask() if task is None else task
         if recipe is None:
             params.check_joint_count(self._n)
-            recipe = params.recipe()
+            recipe = task_recipe(params, self.task)
         setup = IngredientSetup(kin, self._dt, self.task, params, collision)
         built = recipe.build(setup)
         self.recipe = recipe

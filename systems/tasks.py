@@ -18,7 +18,9 @@ A task is two things:
   velocity). So the singular-region bound, the cone and the ratios, written once against
   that frame, serve every task, on the same compiled path.
 * **Its tracking rows** (:meth:`Task.rows`): the recipe's ``TaskTracking`` entry stands
-  for them (``systems.ingredients``).
+  for them (``systems.ingredients``), and, when its rows push harder than the paper's
+  against the singular-region bound, the bound's slack weight of its default recipe
+  (:attr:`Task.singular_region_slack_weight`, ``ingredients.task_recipe``).
 
 ``PlateTask`` is the paper's: the contact frame C of a ``reference`` input (a point of a
 curve on a plate, x_C its tangent, z_C the plate normal), ``J_t qdot + nu1 = -k1 (p_WT -
@@ -70,6 +72,13 @@ class Task:
     """
 
     inputs: tuple[str, ...] = ()
+
+    @property
+    def singular_region_slack_weight(self) -> float | None:
+        """[s^2] The singular-region bound's slack weight of the recipe a controller on
+        this task is built with when it is given none (``ingredients.task_recipe``);
+        None: the controller section's ``w0``."""
+        return None
 
     def declare_inputs(self, system: LeafSystem) -> TaskReader:
         """Declares the task's input ports on ``system`` and returns the function that
@@ -256,9 +265,10 @@ class PoseTask(Task):
 
         # [1/s] the position error's time constant: 50 ms (10 control ticks at 200 Hz)
         position_gain: float = 20.0
-        # [s^2/m^2] the position rows' slack weight. Lower than the plate task's w1 (1e7),
-        # so that the singular-region bound's (w0, 1e8) wins when a target leaves the
-        # reach, while a reachable target is still tracked to a fraction of a millimetre.
+        # [s^2/m^2] the position rows' slack weight. Lower than the plate task's w1 (1e7)
+        # and far below the singular-region bound's (singular_region_slack_weight), so
+        # that the bound wins when a target leaves the reach, while a reachable target is
+        # still tracked to a fraction of a millimetre.
         position_slack_weight: float = 3e5
         # [m/s] the most the position error may ask for, beyond the fed-forward velocity
         # (a target out of reach asks for a bounded velocity)
@@ -266,6 +276,17 @@ class PoseTask(Task):
         orientation_gain: float = 20.0  # [1/s]
         orientation_slack_weight: float = 3e4  # [s^2/rad^2] below the position's
         max_orientation_correction: float = 0.5  # [rad/s]
+        # [s^2] the singular-region bound's slack weight (w0) in the recipe a controller
+        # on this task gets when it is given none; None: the controller section's w0.
+        # Past the reach the position rows keep asking for the desired velocity plus the
+        # clipped correction, and the bound gives against that push in inverse
+        # proportion to its weight: the paper's w0, set against the plate task's
+        # tracking, lets eta0 sink further below b0 than a pose task promises; at this
+        # weight what is left is the solver's tolerance (eps_abs / k0). The collision
+        # rows' weight is raised alike, so that they stay above the bound
+        # (ingredients.task_recipe). The figures of every case tried, at both weights:
+        # docs/howto/from_diffik.md.
+        singular_region_slack_weight: float | None = 1e10
         # "velocity", "x", "y" or "z": x_C along the desired velocity, or T's axis
         alpha_direction: str = "velocity"
         alpha_fallback_axis: str = "x"  # T's axis x_C takes while the speed is low
@@ -282,6 +303,9 @@ class PoseTask(Task):
                     raise ValueError(f"{prefix}.{name} = {value}: must be > 0 (inf: no clip)")
             check_choice(self.alpha_direction, f"{prefix}.alpha_direction", ("velocity", *_AXES))
             check_choice(self.alpha_fallback_axis, f"{prefix}.alpha_fallback_axis", _AXES)
+            weight = self.singular_region_slack_weight
+            if weight is not None:
+                check_positive(weight, f"{prefix}.singular_region_slack_weight")
 
     def __init__(self, config: PoseTask.Config | None = None) -> None:
         self.config = PoseTask.Config() if config is None else config
@@ -289,6 +313,10 @@ class PoseTask(Task):
 
     def validate(self) -> None:
         self.config.validate()
+
+    @property
+    def singular_region_slack_weight(self) -> float | None:
+        return self.config.singular_region_slack_weight
 
     def declare_inputs(self, system: LeafSystem) -> TaskReader:
         pose = system.DeclareAbstractInputPort("desired_pose", AbstractValue.Make(RigidTransform()))
@@ -357,6 +385,8 @@ class PointTask(Task):
         axis: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])  # z_C in W
         alpha_fallback: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0])  # in W
         velocity_floor: float = 1e-4  # [m/s]
+        # [s^2] as the pose task's: the position rows push past the reach alike
+        singular_region_slack_weight: float | None = 1e10
 
         def validate(self, prefix: str = "PointTask.Config") -> None:
             check_nonnegative(self.gain, f"{prefix}.gain")
@@ -368,6 +398,9 @@ class PointTask(Task):
             _check_axis(self.axis, f"{prefix}.axis")
             _check_axis(self.alpha_fallback, f"{prefix}.alpha_fallback")
             check_nonnegative(self.velocity_floor, f"{prefix}.velocity_floor")
+            weight = self.singular_region_slack_weight
+            if weight is not None:
+                check_positive(weight, f"{prefix}.singular_region_slack_weight")
 
     def __init__(self, config: PointTask.Config | None = None) -> None:
         self.config = PointTask.Config() if config is None else config
@@ -375,6 +408,10 @@ class PointTask(Task):
 
     def validate(self) -> None:
         self.config.validate()
+
+    @property
+    def singular_region_slack_weight(self) -> float | None:
+        return self.config.singular_region_slack_weight
 
     def declare_inputs(self, system: LeafSystem) -> TaskReader:
         position = system.DeclareVectorInputPort("desired_position", 3)

@@ -22,6 +22,7 @@ from redres.systems.ingredients import (
     SingularRegionBound,
     TaskTracking,
     TransmissionRatios,
+    task_recipe,
 )
 from redres.systems.lissajous_reference import lissajous_point
 from redres.systems.qp_controller import ControllerConfig, TaskQp, status_index
@@ -36,7 +37,7 @@ from redres.systems.qp_terms import (
     TrackingRows,
 )
 from redres.systems.task_state import ContactReference, evaluate_task_state
-from redres.systems.tasks import PlateTask, PoseTask
+from redres.systems.tasks import PlateTask, PointTask, PoseTask
 
 DT = 0.005  # [s]
 
@@ -331,3 +332,50 @@ def test_a_row_and_a_cost_of_ones_own(pr2):
     assert status[status_index("fallback")] == 0.0
     pushed, _ = TaskQp(kin, c, recipe=c.recipe().add(_PushJointOne())).solve(state)
     assert pushed[1] > plain[1] + 1e-4
+
+
+def _configs(recipe: Recipe) -> list:
+    return [(type(i), i.config) for i in recipe.ingredients]
+
+
+def test_the_plate_tasks_recipe_is_the_papers():
+    """task_recipe on the plate task: the section's recipe as it is (the paper's runs
+    give the same commands); every ingredient's settings equal."""
+    c = ControllerConfig(w0=3e8)
+    assert PlateTask().singular_region_slack_weight is None
+    assert _configs(task_recipe(c, PlateTask())) == _configs(c.recipe())
+
+
+@pytest.mark.parametrize("task", [PoseTask(), PointTask()], ids=["pose", "point"])
+def test_the_pose_and_point_tasks_recipes_raise_the_bound_and_keep_the_order(task):
+    """The pose and point tasks' recipes: the paper's, the singular-region bound's slack
+    weight the task's own (its default far above the section's w0), the collision rows'
+    raised by the same factor (they stay above the bound), every other setting the
+    section's; with the task's weight None, the section's w0."""
+    c = ControllerConfig()
+    weight = task.config.singular_region_slack_weight
+    assert weight > 10 * c.w0
+    paper, ours = _configs(c.recipe()), _configs(task_recipe(c, task))
+    assert [kind for kind, _ in ours] == [kind for kind, _ in paper]
+    for (kind, mine), (_, theirs) in zip(ours, paper, strict=True):
+        if kind is SingularRegionBound:
+            assert (mine.gain, mine.bound, mine.slack_weight) == (theirs.gain, theirs.bound, weight)
+        elif kind is CollisionAvoidance:
+            assert mine.slack_weight == pytest.approx(theirs.slack_weight * weight / c.w0)
+            assert mine.slack_weight > weight  # above the bound, as in the paper's
+            assert (mine.gain, mine.safety_distance) == (theirs.gain, theirs.safety_distance)
+        else:
+            assert mine == theirs
+    task.config.singular_region_slack_weight = None
+    assert _configs(task_recipe(c, task)) == paper
+
+
+def test_a_controller_on_a_pose_task_given_no_recipe_has_the_pose_tasks_bound(pr2):
+    """TaskQp with no recipe builds the task's: the singular-region row's weight is the
+    pose task's (the plate task's, the section's w0)."""
+    config, kin, q0 = pr2
+    c = config.controller
+    (row,) = [p for p in TaskQp(kin, c, task=PoseTask()).program.pieces
+              if isinstance(p, SingularityRow)]  # fmt: skip
+    assert row.slack_weight == PoseTask.Config().singular_region_slack_weight
+    assert TaskQp(kin, c).program.pieces[0].slack_weight == c.w0

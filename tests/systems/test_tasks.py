@@ -232,6 +232,10 @@ def test_the_plate_task_is_the_papers_tracking_with_the_controllers_gains():
          "PointTask.Config.axis = [0.0, 0.0, 0.0]: must not be zero"),
         (lambda: PlateTask(PlateTask.Config(slack_weight=-2.0)),
          "PlateTask.Config.slack_weight = -2.0: must be > 0"),
+        (lambda: PoseTask(PoseTask.Config(singular_region_slack_weight=0.0)),
+         "PoseTask.Config.singular_region_slack_weight = 0.0: must be > 0"),
+        (lambda: PointTask(PointTask.Config(singular_region_slack_weight=-1.0)),
+         "PointTask.Config.singular_region_slack_weight = -1.0: must be > 0"),
     ],
 )  # fmt: skip
 def test_a_setting_out_of_range_is_named(make, message):
