@@ -4,7 +4,8 @@ plant, while it tracks a pose.
 A user's script: the Franka Panda of example-robot-data (its fingers included: 9
 positions) in a plant of its own; a figure-eight of the hand with a turning orientation,
 as Drake's ``PiecewisePose``; our controller with the pose task (``AddTaskController(...,
-task=PoseTask())``) and the paper's recipe plus one row of the user's own::
+task=PoseTask())``) and the pose task's recipe (``task_recipe``: the paper's, the
+singular-region bound's weight the pose task's own) plus one row of the user's own::
 
     z_E(q) >= h:   J_z,E qdot + nu >= -k (z_E - h)
 
@@ -44,6 +45,7 @@ from pydrake.trajectories import PiecewisePose
 
 from redres.diagrams import AddActiveDofScatter, AddTaskController
 from redres.models.descriptions import add_arm_model
+from redres.systems.ingredients import task_recipe
 from redres.systems.measure_evaluator import MeasuresView
 from redres.systems.pose_trajectory import PoseTrajectorySource
 from redres.systems.qp_controller import ControllerConfig, StatusView
@@ -62,7 +64,8 @@ class ElbowAbove(ConstraintRows):
 
     size = 1
     # [s^2/m^2] above the pose task's position rows (3e5), below the singular-region
-    # bound's (1e8): the elbow gives before eta0 does.
+    # bound's (PoseTask.Config.singular_region_slack_weight): the elbow gives before eta0
+    # does.
     slack_weight = 1e7
 
     def __init__(self, frame: str, height: float, gain: float = 2.0) -> None:
@@ -128,8 +131,8 @@ def run(
     height: float | None = None, duration: float = 20.0, controller: ControllerConfig | None = None
 ) -> dict:
     """The figure-eight for ``duration`` [s], the elbow row on at ``height`` [m] (None:
-    the paper's recipe alone) beside the recipe of ``controller`` (default: the paper's
-    section); what it measured."""
+    the pose task's recipe alone) beside the recipe ``task_recipe`` makes of
+    ``controller`` (default: the paper's section); what it measured."""
     controller = ControllerConfig() if controller is None else controller
     builder = DiagramBuilder()
     plant = builder.AddSystem(MultibodyPlant(0.0))
@@ -137,10 +140,11 @@ def run(
     plant.Finalize()
     trajectory = figure_eight()
     source = builder.AddSystem(PoseTrajectorySource(trajectory))
-    recipe = controller.recipe()  # the paper's ingredients
+    task = PoseTask()
+    recipe = task_recipe(controller, task)  # what AddTaskController would build alone
     if height is not None:
         recipe.add(ElbowAbove(ELBOW, height))
-    controller = AddTaskController(builder, plant, tool_frame=TOOL, task=PoseTask(), recipe=recipe)
+    controller = AddTaskController(builder, plant, tool_frame=TOOL, task=task, recipe=recipe)
     for name in ("desired_pose", "desired_velocity"):
         builder.Connect(source.GetOutputPort(name), controller.GetInputPort(name))
     # The arm: the integral of the command, spread onto the plant's 9 velocities.
@@ -197,7 +201,7 @@ def main() -> None:
     args = parser.parse_args()
     for height in (None, args.height):
         r = run(height, args.duration)
-        label = "paper's recipe" if height is None else f"with elbow >= {height:.3f} m"
+        label = "pose task's recipe" if height is None else f"with elbow >= {height:.3f} m"
         print(
             f"{label}: elbow at the start {r['elbow_start_m']:.4f} m, lowest after "
             f"{SETTLE:g} s {r['elbow_min_m']:.4f} m; hand rms {r['position_rms_m'] * 1e3:.4f} "

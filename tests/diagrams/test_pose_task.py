@@ -1,7 +1,7 @@
 """The pose task on a Drake user's Panda (example-robot-data, fingers and all: 9
 positions) through ``AddTaskController`` with the plant's whole q as ``position``: a
 reachable figure-eight with a turning orientation, driven by Drake's ``PiecewisePose``
-(docs/examples/own_ingredient.py, its recipe the paper's alone), tracked to under 1 mm
+(docs/examples/own_ingredient.py, its recipe the pose task's alone), tracked to under 1 mm
 and 0.5 deg; a pose at rest with ``desired_velocity`` unconnected is reached; the
 user's own ingredient raises the elbow and the hard rows still hold."""
 
@@ -80,7 +80,7 @@ def test_a_pose_at_rest_is_reached_with_the_velocity_input_unconnected():
 
 def test_the_users_own_ingredient_raises_the_elbow_and_the_hard_rows_hold():
     """docs/examples/own_ingredient.py: the elbow row (its floor 5 cm above where the
-    elbow starts, 7 cm above where the paper's recipe takes it) holds the elbow at the
+    elbow starts, 7 cm above where the pose task's recipe takes it) holds the elbow at the
     floor within its slack's give (1 mm) once it has risen, the hand still tracked; a
     floor out of the elbow's reach gives way, and the hard rows win: the joints stay
     within their limits, and with b0 raised to where the bound is active, eta0 stays
@@ -88,7 +88,7 @@ def test_the_users_own_ingredient_raises_the_elbow_and_the_hard_rows_hold():
     example = _example()
     without = example.run(None, 20.0)
     with_row = example.run(0.64, 20.0)
-    assert without["elbow_min_m"] < 0.64 - 0.03  # the paper's recipe leaves it low
+    assert without["elbow_min_m"] < 0.64 - 0.03  # the pose task's recipe leaves it low
     assert with_row["elbow_start_m"] < 0.64 - 0.03
     assert with_row["elbow_min_m"] >= 0.64 - 1e-3  # raised, and held
     assert with_row["position_rms_m"] < 1e-3 and with_row["fallbacks"] == 0
