@@ -361,15 +361,23 @@ def defaults_part(data: dict) -> str:
         [
             "eta0 min - b0 over each run, from the controller's `measures` at every tick "
             f"(b0 = {section['b0']:g}); {len(cases)} runs, {fallbacks} fallbacks in all. "
-            f"With the pose task's weight the lowest is {ours['eta0_min_minus_b0']:+.1e} "
-            f"({ours['case']}{', polish_active' if ours['polish_active'] else ''}), within "
-            f"the solver's own tolerance, eps_abs / k0 = {section['solver_tolerance']:.0e}; "
-            f"with the paper's it is {paper['eta0_min_minus_b0']:+.1e} ({paper['case']}"
+            f"With the pose task's weight eta0 went at most "
+            f"{_below(ours['eta0_min_minus_b0'], 'b0')} ({ours['case']}"
+            f"{', polish_active' if ours['polish_active'] else ''}), within the solver's own "
+            f"tolerance, eps_abs / k0 = {section['solver_tolerance']:.0e}; with the paper's, "
+            f"{_below(paper['eta0_min_minus_b0'], 'b0')} ({paper['case']}"
             f"{', polish_active' if paper['polish_active'] else ''}).",
             "",
             defaults_table(section),
         ]
     )
+
+
+def _below(difference: float, bound: str) -> str:
+    """``measure - bound`` in words: how far below, or never below."""
+    if difference < 0:
+        return f"{-difference:.1e} below {bound}"
+    return f"never below {bound} ({difference:.1e} above at the closest)"
 
 
 def _degrees_past(eta2_minus_b2: float, b2: float) -> float:
@@ -397,30 +405,31 @@ def give_table(data: dict) -> str:
         (
             "singular-region bound (pose task)",
             f"{d['w0']['pose_task']:.0e}",
-            f"eta0 {bound['eta0_min_minus_b0']:+.1e} below b0 at worst ({bound['case']}); "
-            f"{bound_paper['eta0_min_minus_b0']:+.1e} with the paper's w0 = "
+            f"eta0 {_below(bound['eta0_min_minus_b0'], 'b0')} at worst ({bound['case']}); "
+            f"{_below(bound_paper['eta0_min_minus_b0'], 'b0')} with the paper's w0 = "
             f"{d['w0']['paper']:.0e} ({bound_paper['case']})",
         ),
         (
             "singular-region bound (plate task)",
             f"{d['w0']['paper']:.0e}",
-            f"eta0 min - b0 = {plate['eta0_min_minus_b0']:+.1e} in the paper's run "
-            f"({plate['duration_s']:g} s)",
+            f"eta0 {_below(plate['eta0_min_minus_b0'], 'b0')} in the paper's run "
+            f"({plate['duration_s']:g} s): the bound is not reached there",
         ),
         (
             "orientation cone",
             f"{plate['w2']:.0e}",
             f"{_degrees_past(cone['eta2_min_minus_b2'], b2):.2f} deg past its half-angle at "
-            f"worst ({cone['case']}); a target turned where the wrist cannot follow asks "
-            f"for more than the cone, and it is {_degrees_past(wrist['eta2_min_minus_b2'], b2):.0f}"
-            " deg off at first",
+            f"worst ({cone['case']}); a target turned where the wrist cannot follow asks for "
+            f"more: {_degrees_past(wrist['eta2_min_minus_b2'], b2):.0f} deg past it when the "
+            "target turns",
         ),
         (
             "pose task, position rows",
             f"{PoseTask.Config().position_slack_weight:.0e}",
             f"{_mm(reach['position_rms_mm'])} mm rms, {_mm(reach['position_max_mm'])} mm at "
             f"most on the reachable pick-and-place; {wrist['end_position_error_mm']:.0f} mm "
-            f"off at the end of {wrist['case']} (given to the cone)",
+            f"off at the end of {wrist['case']} (the cone, weighted above them, turns the "
+            "hand toward the target's axis)",
         ),
         (
             "pose task, orientation rows",

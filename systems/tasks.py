@@ -175,12 +175,19 @@ def _task_frame(p, v, x, z, out: np.ndarray) -> None:
     out[0:3] = p
     out[3:6] = v
     out[6:9] = x
-    y = _unit(np.cross(z, x))
-    if y is None:
-        y = _unit(np.cross(z, (1.0, 0.0, 0.0)))
-        y = _unit(np.cross(z, (0.0, 1.0, 0.0))) if y is None else y
-    out[9:12] = y if y is not None else (0.0, 0.0, 0.0)
     out[12:15] = z
+    # z x x on Python floats: this runs every tick, and numpy's cross of two 3-vectors
+    # costs more than the pose task's rows.
+    zx, zy, zz = out[12:15].tolist()
+    xx, xy, xz = out[6:9].tolist()
+    y0, y1, y2 = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx
+    norm = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    if norm > 0.0 and math.isfinite(norm):
+        out[9:12] = (y0 / norm, y1 / norm, y2 / norm)
+        return
+    y = _unit(np.cross(z, (1.0, 0.0, 0.0)))
+    y = _unit(np.cross(z, (0.0, 1.0, 0.0))) if y is None else y
+    out[9:12] = y if y is not None else (0.0, 0.0, 0.0)
 
 
 class PosePositionRows(ConstraintRows):
@@ -341,11 +348,12 @@ class PoseTask(Task):
             x = R[:, fallback] if axis is None else R[:, axis]
             if axis is None:
                 speed = math.sqrt(float(v @ v))
-                if speed >= floor and speed > 0.0:
+                if speed >= floor and 0.0 < speed < math.inf:  # an infinite v: invalid
                     x = v / speed
             out = np.empty(REFERENCE_SIZE)
             _task_frame(p, v, x, R[:, 2], out)
-            if not (np.isfinite(R).all() and np.isfinite(w).all()):
+            # One sum for both: any entry NaN or infinite makes it so (R's are at most 1).
+            if not math.isfinite(float(R.sum()) + float(w.sum())):
                 out[0] = np.nan  # the tick's state invalid: the controller falls back
             return ContactReference.of_port_value(out), PoseTarget(R, np.array(w, float))
 
@@ -426,7 +434,7 @@ class PointTask(Task):
             p = position.Eval(context)
             v = velocity.Eval(context) if velocity.HasValue(context) else zero
             speed = math.sqrt(float(v @ v))
-            x = v / speed if speed >= floor and speed > 0.0 else fallback
+            x = v / speed if speed >= floor and 0.0 < speed < math.inf else fallback
             out = np.empty(REFERENCE_SIZE)
             _task_frame(p, v, x, z, out)
             return ContactReference.of_port_value(out), None

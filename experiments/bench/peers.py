@@ -70,6 +70,7 @@ __all__ = [
     "peer_benchmarks",
     "peers_table",
     "run_peers_bench",
+    "stdout_to_devnull",
 ]
 
 
@@ -90,7 +91,9 @@ def closed_loop_trajectory(config: Config, count: int):
 
 
 @contextlib.contextmanager
-def _stdout_to_devnull():
+def stdout_to_devnull():
+    """File descriptor 1 sent to /dev/null inside (C's stdio flushed on the way out):
+    OSQP inside Drake's system prints a line per call there."""
     sys.stdout.flush()
     saved = os.dup(1)
     devnull = os.open(os.devnull, os.O_WRONLY)
@@ -235,7 +238,7 @@ BENCHMARKS = (
 def run_peers_bench(config: Config, count: int = 200, rounds: int = 15) -> dict:
     """``{"about", "<name>": {"tick_us": stats}, "ratio_tick_vs_<name>"}`` (see above)."""
     benchmarks, about = peer_benchmarks(config, count)
-    with _stdout_to_devnull():
+    with stdout_to_devnull():
         stats = interleaved(benchmarks, count, rounds)
     ours = stats["ours"]["median"]
     data: dict = {"about": about}

@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from redres.experiments.bench import bus, collision, peers, precision
+from redres.experiments.bench import bus, collision, peers, pose, precision
 from redres.experiments.bench.tables import benchmarks_markdown, bus_markdown
 from redres.experiments.bench.timings import (
     osqp_settings,
@@ -36,6 +36,8 @@ def _sections(quick: bool) -> dict[str, Callable[[], dict]]:
         "start-up": lambda: {"startup": startup_benchmarks(3 if quick else 5)},
         # The peers users would weigh, each beside our TaskQp tick on the same states.
         "peers": lambda: {"peers": peers.bench_section(quick)},
+        # The pose task's tick beside Drake's DifferentialInverseKinematicsSystem's.
+        "pose": lambda: {"pose": pose.pose_section(quick)},
         # drive against robot-sim over memq and UDP at 200 Hz and 1 kHz.
         "bus": lambda: {"bus": bus.bus_section(quick)},
         # OSQP's command against the exact solution of the same rows, tick by tick.

@@ -10,6 +10,7 @@ from pathlib import Path
 from redres.experiments.bench.bus import bus_sentence, bus_table
 from redres.experiments.bench.collision import collision_table, collision_target_rows
 from redres.experiments.bench.peers import peers_table
+from redres.experiments.bench.pose import pose_table
 from redres.experiments.bench.precision import precision_table
 
 __all__ = [
@@ -213,6 +214,14 @@ def benchmarks_markdown(data: dict, bus: dict | None = None, by_hand: dict | Non
             "## Peers, each call as its users pay it (experiments/bench/peers.py)",
             "",
             peers_table(data["peers"]),
+        ]
+    if "pose" in data:
+        lines += [
+            "",
+            "## The pose task beside Drake's DifferentialInverseKinematicsSystem "
+            "(experiments/bench/pose.py)",
+            "",
+            pose_table(data["pose"]),
         ]
     if "precision" in data:
         lines += [

@@ -47,6 +47,19 @@ def test_bench_quick_writes_a_valid_bench_json(tmp_path):
     peers = data["peers"]
     assert peers["pink"]["tick_us"]["median"] > 0 and peers["ratio_tick_vs_diffik_system"] > 0
     assert "| pr2 | diffik_system |" in (out / "bench.md").read_text()
+    # The pose task's tick beside Drake's DifferentialInverseKinematicsSystem on the same
+    # pose trajectory of the Panda (experiments/bench/pose.py).
+    pose = data["pose"]
+    for name in ("pose_tick", "pose_qp", "diffik_system"):
+        stats = pose[name]["tick_us"]
+        assert 0 < stats["p10"] <= stats["median"] <= stats["p90"]
+    for name in ("pose_tick", "pose_qp"):
+        assert pose[f"ratio_{name}_vs_diffik_system"] == (
+            pose[name]["tick_us"]["median"] / pose["diffik_system"]["tick_us"]["median"]
+        )
+    assert pose["about"]["states"] == 40 and "Panda" in pose["about"]["arm"]
+    assert "## The pose task beside Drake's" in (out / "bench.md").read_text()
+    assert "| pose_tick |" in (out / "bench.md").read_text()
     # The bus: drive against robot-sim, each transport at each rate.
     bus = data["bus"]
     assert [(c["transport"], c["rate_hz"]) for c in bus["cases"]] == [

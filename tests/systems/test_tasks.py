@@ -167,9 +167,10 @@ def test_the_pose_tasks_frame(arm):
     state = _evaluate(task, kin, q0, {"desired_pose": X, "desired_velocity": V})
     np.testing.assert_array_equal(state.reference.x_C, R[:, 2])
     # A non-finite desired velocity: the tick's state is invalid (the controller holds).
-    bad = SpatialVelocity([np.nan, 0.0, 0.0], [0.0, 0.0, 0.0])
-    state = _evaluate(PoseTask(), kin, q0, {"desired_pose": X, "desired_velocity": bad})
-    assert not state.valid
+    for bad in (SpatialVelocity([np.nan, 0.0, 0.0], [0.0, 0.0, 0.0]),
+                SpatialVelocity([0.0, 0.0, 0.0], [0.0, np.inf, 0.0])):  # fmt: skip
+        state = _evaluate(PoseTask(), kin, q0, {"desired_pose": X, "desired_velocity": bad})
+        assert not state.valid
 
 
 def test_the_measures_of_the_pose_task_are_those_of_its_frame(arm):
