@@ -39,7 +39,6 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.planning import (
     CollisionCheckerParams,
     DofMask,
-    JointLimits,
     RobotDiagramBuilder,
     SceneGraphCollisionChecker,
 )
@@ -51,6 +50,7 @@ from redres.experiments.bench.timing import interleaved
 from redres.models.descriptions import add_arm_model
 from redres.systems.kinematics import ArmKinematics
 from redres.systems.measure_evaluator import MeasureEvaluator
+from redres.systems.peers.diffik_system import active_joint_limits, base_recipe
 from redres.systems.peers.parameters import DiffIkSystemParameters
 from redres.systems.qp_controller import ControllerConfig, TaskQp
 from redres.systems.tasks import PoseTask
@@ -132,37 +132,9 @@ def _diffik_system(controller: ControllerConfig, active: np.ndarray):
         )
     )
     plant = checker.plant()
-    params = DiffIkSystemParameters()
-    scale = controller.velocity_limit_scale
-    limits = JointLimits(
-        position_lower=plant.GetPositionLowerLimits()[active],
-        position_upper=plant.GetPositionUpperLimits()[active],
-        velocity_lower=scale * plant.GetVelocityLowerLimits()[active],
-        velocity_upper=scale * plant.GetVelocityUpperLimits()[active],
-        acceleration_lower=np.full(active.size, -np.inf),
-        acceleration_upper=np.full(active.size, np.inf),
-    )
+    limits = active_joint_limits(plant, active, controller.velocity_limit_scale)
     goal = plant.GetFrameByName(TOOL).scoped_name().to_string()
-    recipe = _DiffIk.Recipe()
-    recipe.AddIngredient(
-        _DiffIk.LeastSquaresCost(
-            _DiffIk.LeastSquaresCost.Config(cartesian_qp_weight=params.cartesian_qp_weight)
-        )
-    )
-    recipe.AddIngredient(
-        _DiffIk.JointCenteringCost(
-            _DiffIk.JointCenteringCost.Config(posture_gain=params.posture_gain)
-        )
-    )
-    recipe.AddIngredient(
-        _DiffIk.JointVelocityLimitConstraint(
-            _DiffIk.JointVelocityLimitConstraint.Config(
-                min_margin=controller.position_limit_margin,
-                influence_margin=params.influence_margin,
-            ),
-            limits,
-        )
-    )
+    recipe = base_recipe(DiffIkSystemParameters(), controller, limits)
     mask = np.zeros(plant.num_velocities(), dtype=bool)
     mask[active] = True
     inf = np.inf

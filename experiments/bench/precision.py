@@ -57,6 +57,7 @@ from redres.diagrams.config import Config
 from redres.diagrams.tracing import BuildTracingDiagram, resolve_scenario, simulate
 from redres.experiments.bench.timing import interleaved
 from redres.experiments.outputs import atomic_write_text, write_json
+from redres.experiments.pages import between_markers, measured_sentence
 from redres.experiments.provenance import provenance
 from redres.experiments.sweep import apply_overrides
 from redres.systems.kinematics import ArmKinematics
@@ -760,16 +761,6 @@ def precision_sentence(data: dict, page: str) -> str:
     )
 
 
-def _provenance_line(data: dict) -> str:
-    p = data["provenance"]
-    m = p["machine"]
-    return (
-        f"Measured {p['date']} at commit {p['commit'][:10]}{' (dirty)' if p['dirty'] else ''} "
-        f"on {m['cpu_count']} cores ({m.get('cpu_model') or m['processor']}), Drake "
-        f"{p['versions']['drake']}" + (" (--quick)" if data["quick"] else "") + "."
-    )
-
-
 def precision_page(data: dict) -> str:
     """docs/explanation/data/precision.md from a precision.json."""
     return "\n".join(
@@ -780,7 +771,7 @@ def precision_page(data: dict) -> str:
             "[precision.json](precision.json); measured again with `python -m "
             f"redres.experiments.bench.precision --out docs/explanation/data` ("
             f"{data['wall_s'] / 60:.0f} minutes here; `redres bench` measures the same "
-            "section into [bench.json](../../bench.json)). " + _provenance_line(data),
+            "section into [bench.json](../../bench.json)). " + measured_sentence(data),
             "",
             "Each scenario is a closed loop as a run makes it (OSQP's commands drive the "
             "arm). At every tick, the QP OSQP was given -- its Hessian, linear term, rows "
@@ -814,13 +805,8 @@ def method_page(docs: Path) -> str:
     between SENTENCE_MARKERS (ValueError without them, once each)."""
     data = json.loads((docs / DATA).read_text())
     page = docs / METHOD
-    text = page.read_text()
-    begin, end = SENTENCE_MARKERS
-    i, j = text.find(begin), text.find(end)
-    if i < 0 or j < i or text.count(begin) != 1 or text.count(end) != 1:
-        raise ValueError(f"{page}: needs one line {begin} and, after it, one line {end}")
     sentence = precision_sentence(data, "data/precision.md")
-    return text[: i + len(begin)] + "\n" + sentence + "\n" + text[j:]
+    return between_markers(page.read_text(), page, SENTENCE_MARKERS, sentence)
 
 
 def run_precision(out: Path, quick: bool) -> dict:

@@ -12,6 +12,7 @@ from redres.experiments.bench.collision import collision_table, collision_target
 from redres.experiments.bench.peers import peers_table
 from redres.experiments.bench.pose import pose_table
 from redres.experiments.bench.precision import precision_table
+from redres.experiments.pages import between_markers
 
 __all__ = [
     "BUS_SENTENCE_MARKERS",
@@ -343,10 +344,5 @@ def bus_sentence_page(docs: Path) -> str:
     bus_path = docs / "bench_bus.json"
     data = json.loads((bus_path if bus_path.is_file() else docs / "bench.json").read_text())
     page = docs / "howto" / "real_arm.md"
-    text = page.read_text()
-    begin, end = BUS_SENTENCE_MARKERS
-    i, j = text.find(begin), text.find(end)
-    if i < 0 or j < i or text.count(begin) != 1 or text.count(end) != 1:
-        raise ValueError(f"{page}: needs one line {begin} and, after it, one line {end}")
     sentence = bus_sentence(data, "../benchmarks.md#the-bus")
-    return text[: i + len(begin)] + "\n" + sentence + "\n" + text[j:]
+    return between_markers(page.read_text(), page, BUS_SENTENCE_MARKERS, sentence)

@@ -118,6 +118,8 @@ __all__ = [
     "DiffIkSystemParameters",
     "DiffIkSystemTick",
     "DiffIkSystemArm",
+    "active_joint_limits",
+    "base_recipe",
     "make_diffik_system",
 ]
 
@@ -203,45 +205,12 @@ def make_diffik_system(
         for a_index, a in enumerate(robot_bodies):
             for b in robot_bodies[a_index + 1 :]:
                 checker.SetCollisionFilteredBetween(a, b, True)
-    scale = controller.velocity_limit_scale
     # The limits of the active dofs (the arm's; with moving obstacles the plant has
     # their joints too, after the arm's).
-    arm_dofs = slice(0, len(index))
-    limits = JointLimits(
-        position_lower=plant.GetPositionLowerLimits()[arm_dofs],
-        position_upper=plant.GetPositionUpperLimits()[arm_dofs],
-        velocity_lower=scale * plant.GetVelocityLowerLimits()[arm_dofs],
-        velocity_upper=scale * plant.GetVelocityUpperLimits()[arm_dofs],
-        acceleration_lower=np.full(len(index), -np.inf),
-        acceleration_upper=np.full(len(index), np.inf),
-    )
+    limits = active_joint_limits(plant, np.arange(len(index)), controller.velocity_limit_scale)
     goal = tool.scoped_name().to_string()
     mask = [1.0, 1.0, 0.0 if params.free_rotation_about_normal else 1.0, 1.0, 1.0, 1.0]
-    masks = {goal: mask}
-    recipe = _DiffIk.Recipe()
-    recipe.AddIngredient(
-        _DiffIk.LeastSquaresCost(
-            _DiffIk.LeastSquaresCost.Config(
-                cartesian_qp_weight=params.cartesian_qp_weight, cartesian_axis_masks=masks
-            )
-        )
-    )
-    recipe.AddIngredient(
-        _DiffIk.JointCenteringCost(
-            _DiffIk.JointCenteringCost.Config(
-                posture_gain=params.posture_gain, cartesian_axis_masks=masks
-            )
-        )
-    )
-    recipe.AddIngredient(
-        _DiffIk.JointVelocityLimitConstraint(
-            _DiffIk.JointVelocityLimitConstraint.Config(
-                min_margin=controller.position_limit_margin,
-                influence_margin=params.influence_margin,
-            ),
-            limits,
-        )
-    )
+    recipe = base_recipe(params, controller, limits, {goal: mask})
     if params.cartesian_velocity_limit:
         recipe.AddIngredient(
             _DiffIk.CartesianVelocityLimitConstraint(
@@ -273,6 +242,57 @@ def make_diffik_system(
         Vd_TG_limit=SpatialVelocity([inf, inf, inf], [inf, inf, inf]),
     )
     return system, index, goal, bodies
+
+
+def active_joint_limits(plant, dofs: np.ndarray, velocity_scale: float) -> JointLimits:
+    """Drake's ``JointLimits`` of the DoFs ``dofs`` of ``plant``: its position limits and
+    ``velocity_scale`` times its velocity limits (no acceleration limit)."""
+    return JointLimits(
+        position_lower=plant.GetPositionLowerLimits()[dofs],
+        position_upper=plant.GetPositionUpperLimits()[dofs],
+        velocity_lower=velocity_scale * plant.GetVelocityLowerLimits()[dofs],
+        velocity_upper=velocity_scale * plant.GetVelocityUpperLimits()[dofs],
+        acceleration_lower=np.full(len(dofs), -np.inf),
+        acceleration_upper=np.full(len(dofs), np.inf),
+    )
+
+
+def base_recipe(
+    params: DiffIkSystemParameters,
+    controller: ControllerConfig,
+    limits: JointLimits,
+    masks: dict | None = None,
+) -> DifferentialInverseKinematicsSystem.Recipe:
+    """The ingredients every configuration of Drake's system here has (the module
+    docstring): the LeastSquaresCost (``cartesian_qp_weight``) and the
+    JointCenteringCost (``posture_gain``) with the same axis masks (None: none), and the
+    JointVelocityLimitConstraint of ``limits``."""
+    masks = {} if masks is None else masks
+    recipe = _DiffIk.Recipe()
+    recipe.AddIngredient(
+        _DiffIk.LeastSquaresCost(
+            _DiffIk.LeastSquaresCost.Config(
+                cartesian_qp_weight=params.cartesian_qp_weight, cartesian_axis_masks=masks
+            )
+        )
+    )
+    recipe.AddIngredient(
+        _DiffIk.JointCenteringCost(
+            _DiffIk.JointCenteringCost.Config(
+                posture_gain=params.posture_gain, cartesian_axis_masks=masks
+            )
+        )
+    )
+    recipe.AddIngredient(
+        _DiffIk.JointVelocityLimitConstraint(
+            _DiffIk.JointVelocityLimitConstraint.Config(
+                min_margin=controller.position_limit_margin,
+                influence_margin=params.influence_margin,
+            ),
+            limits,
+        )
+    )
+    return recipe
 
 
 def _one_thread():
