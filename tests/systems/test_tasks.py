@@ -167,9 +167,10 @@ def test_the_pose_tasks_frame(arm):
     state = _evaluate(task, kin, q0, {"desired_pose": X, "desired_velocity": V})
     np.testing.assert_array_equal(state.reference.x_C, R[:, 2])
     # A non-finite desired velocity: the tick's state is invalid (the controller holds).
-    bad = SpatialVelocity([np.nan, 0.0, 0.0], [0.0, 0.0, 0.0])
-    state = _evaluate(PoseTask(), kin, q0, {"desired_pose": X, "desired_velocity": bad})
-    assert not state.valid
+    for bad in (SpatialVelocity([np.nan, 0.0, 0.0], [0.0, 0.0, 0.0]),
+                SpatialVelocity([0.0, 0.0, 0.0], [0.0, np.inf, 0.0])):  # fmt: skip
+        state = _evaluate(PoseTask(), kin, q0, {"desired_pose": X, "desired_velocity": bad})
+        assert not state.valid
 
 
 def test_the_measures_of_the_pose_task_are_those_of_its_frame(arm):
@@ -232,6 +233,10 @@ def test_the_plate_task_is_the_papers_tracking_with_the_controllers_gains():
          "PointTask.Config.axis = [0.0, 0.0, 0.0]: must not be zero"),
         (lambda: PlateTask(PlateTask.Config(slack_weight=-2.0)),
          "PlateTask.Config.slack_weight = -2.0: must be > 0"),
+        (lambda: PoseTask(PoseTask.Config(singular_region_slack_weight=0.0)),
+         "PoseTask.Config.singular_region_slack_weight = 0.0: must be > 0"),
+        (lambda: PointTask(PointTask.Config(singular_region_slack_weight=-1.0)),
+         "PointTask.Config.singular_region_slack_weight = -1.0: must be > 0"),
     ],
 )  # fmt: skip
 def test_a_setting_out_of_range_is_named(make, message):
