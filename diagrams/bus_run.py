@@ -383,14 +383,15 @@ def run_on_bus(
     log_sink=None,
     live: bool = False,
     record_interrupted: bool = True,
+    defer_recording: bool = False,
     *,
     lcm: DrakeLcm,
     watch: StatusWatch,
     handle: Handle | None = None,
 ) -> TracingRun:
     """Drives the robot on ``lcm`` through ``scenario`` (``drive_scenario``) for
-    ``simulation.duration`` [s] of wall time; the arguments (``record_interrupted``
-    too) as ``run.simulate``'s. ``watch`` has seen the first status. Raises
+    ``simulation.duration`` [s] of wall time; the arguments (``record_interrupted`` and
+    ``defer_recording`` too) as ``run.simulate``'s. ``watch`` has seen the first status. Raises
     RobotLostError (the partial run in its ``run`` attribute), BadStatusError; returns
     ``complete = False`` after Ctrl-C. ``handle(ms)`` handles the bus while the loop
     waits (by default ``lcm.HandleSubscriptions``; another, e.g., also steps a robot
@@ -434,7 +435,10 @@ def run_on_bus(
     run = outputs.finish(config, complete, wall)
     run.summary.hardware = counts.hardware(watch, period)
     if meshcat is not None and (complete or record_interrupted):
-        run.recording_html = FinishRecording(meshcat, built.visualizer, outputs.tool_path.points())
+        points = outputs.tool_path.points()
+        run.keep_recording(
+            lambda: FinishRecording(meshcat, built.visualizer, points), defer_recording
+        )
     run.stop_reason = lost or bad
     run.stop_kind = "lost" if lost else ("bad" if bad else None)
     return run

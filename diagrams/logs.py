@@ -16,17 +16,16 @@ reads either back with named access::
 
 from __future__ import annotations
 
-import os
+import contextlib
 import shutil
-import tempfile
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from redres.models.umask import current_umask
+from redres.models.files import replace_into_place, temporary_directory, temporary_file
 
 __all__ = ["LogChunk", "MemoryLogSink", "NpzLogWriter", "RunLogs"]
 
@@ -124,16 +123,18 @@ class MemoryLogSink:
 
 
 class NpzLogWriter:
-    """Streams the chunks to raw files in a private temporary directory beside ``path``
-    and, at ``close()``, assembles ``logs.npz`` from them in constant memory (each array
-    streamed into its zip member), written to a temporary name and renamed into place.
-    ``abort()`` removes everything it wrote."""
+    """Streams the chunks to raw files in a private temporary folder beside ``path``
+    (``models.files``: ``.logs.npz.redres-tmp-XXXXXXXX/``) and, at ``close()``, assembles
+    ``logs.npz`` from them in constant memory (each array streamed into its zip member),
+    written to a temporary name and renamed into place. ``abort()`` removes everything
+    it wrote. An ``OSError`` of a write (no space left, the folder gone) is raised as it
+    is; ``abort()`` after it raises none (the data it would flush is thrown away)."""
 
     def __init__(self, path: str | Path, columns: dict[str, list[str]], config_yaml: str) -> None:
         self.path = Path(path)
         self._columns = columns
         self._config_yaml = config_yaml
-        self._dir = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", dir=self.path.parent))
+        self._dir = temporary_directory(self.path)
         self._files = {}
         self._rows = 0
         try:
@@ -150,48 +151,68 @@ class NpzLogWriter:
             self._files[name].write(data.tobytes())
         self._rows += chunk.time.size
 
-    def close(self, compress: bool = True) -> Path:
+    def close(self, compress: bool = True, stop: Callable[[], bool] | None = None) -> Path:
         """Writes ``logs.npz`` (atomically) and removes the raw files. ``compress``
         False stores the arrays uncompressed (``np.load`` reads them the same): a
         copy, not a deflate -- what an interrupted run does, so that Ctrl-C returns at
-        once (a long run's deflate takes seconds)."""
-        for f in self._files.values():
-            f.close()
-        fd, tmp = tempfile.mkstemp(
-            prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent
-        )
-        os.close(fd)
+        once (a long run's deflate takes seconds). ``stop()``, asked between blocks of
+        the deflate, True: the deflate is given up and the arrays stored instead, for the
+        same reason."""
+        try:
+            for f in self._files.values():
+                f.close()
+            if compress:
+                try:
+                    return self._assemble(True, stop)
+                except _DeflateStoppedError:
+                    pass
+            return self._assemble(False, None)
+        finally:
+            shutil.rmtree(self._dir, ignore_errors=True)
+
+    def _assemble(self, compress: bool, stop: Callable[[], bool] | None) -> Path:
+        tmp = temporary_file(self.path)
         try:
             # zlib's fastest level: a run's doubles deflate about as well as at the
             # default level 6, in less time.
             method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
             with zipfile.ZipFile(tmp, "w", method, compresslevel=1 if compress else None) as z:
-                self._member(z, "time", (self._rows,), self._dir / "time.raw")
+                self._member(z, "time", (self._rows,), self._dir / "time.raw", stop)
                 for name, cols in self._columns.items():
-                    self._member(z, name, (self._rows, len(cols)), self._dir / f"{name}.raw")
+                    shape = (self._rows, len(cols))
+                    self._member(z, name, shape, self._dir / f"{name}.raw", stop)
                     _write_array(z, f"{name}_columns", np.asarray(cols))
                 _write_array(z, "config_yaml", np.asarray(self._config_yaml))
-            os.chmod(tmp, 0o666 & ~current_umask())
-            os.replace(tmp, self.path)
+            replace_into_place(tmp, self.path)
         except BaseException:
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
             raise
-        finally:
-            shutil.rmtree(self._dir, ignore_errors=True)
         return self.path
 
     def abort(self) -> None:
         for f in self._files.values():
-            f.close()
+            # Closing flushes what is buffered, which fails again on a full disk: it is
+            # thrown away with the rest.
+            with contextlib.suppress(OSError):
+                f.close()
         shutil.rmtree(self._dir, ignore_errors=True)
 
     @staticmethod
-    def _member(z: zipfile.ZipFile, name: str, shape: tuple, raw: Path) -> None:
+    def _member(
+        z: zipfile.ZipFile, name: str, shape: tuple, raw: Path, stop: Callable[[], bool] | None
+    ) -> None:
         header = {"descr": "<f8", "fortran_order": False, "shape": shape}
         with z.open(f"{name}.npy", "w", force_zip64=True) as out:
             np.lib.format.write_array_header_1_0(out, header)
             with open(raw, "rb") as src:
-                shutil.copyfileobj(src, out, 1 << 20)
+                while block := src.read(1 << 20):
+                    if stop is not None and stop():
+                        raise _DeflateStoppedError
+                    out.write(block)
+
+
+class _DeflateStoppedError(Exception):
+    """A deflate given up (``NpzLogWriter.close``'s ``stop``)."""
 
 
 def _write_array(z: zipfile.ZipFile, name: str, array: np.ndarray) -> None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import Meshcat
@@ -37,7 +37,8 @@ class TracingRun:
       summary: the run's summary (``RunSummary``).
       logs: the logged signals (``RunLogs``) when they were kept in memory, else None.
       complete: False when the run was stopped (Ctrl-C) before ``duration``.
-      recording_html: the Meshcat recording (when recorded).
+      recording_html: the Meshcat recording (when recorded; with ``defer_recording``,
+        once :meth:`finish_recording` has made it).
       stop_kind, stop_reason: why a run on the bus stopped early ("lost": the
         watchdog; "bad": a bad status) and the one line that says so; else None.
     """
@@ -50,6 +51,27 @@ class TracingRun:
     recording_html: str | None = None
     stop_kind: str | None = None
     stop_reason: str | None = None
+    _make_recording: Callable[[], str] | None = field(default=None, repr=False)
+
+    @property
+    def recording_pending(self) -> bool:
+        """Whether the recording's page is still to be made (``defer_recording``)."""
+        return self._make_recording is not None
+
+    def finish_recording(self) -> str | None:
+        """The recording's page (``recording_html``), made now if it is pending: a run
+        simulated with ``defer_recording`` keeps its frames in its Meshcat until then,
+        so call this before that Meshcat records another run."""
+        if self._make_recording is not None:
+            make, self._make_recording = self._make_recording, None
+            self.recording_html = make()
+        return self.recording_html
+
+    def keep_recording(self, make: Callable[[], str], defer: bool) -> None:
+        """``make()`` makes the page: now, or at :meth:`finish_recording` when ``defer``."""
+        self._make_recording = make
+        if not defer:
+            self.finish_recording()
 
 
 class _LogDrain:
@@ -231,6 +253,7 @@ def simulate(
     log_sink=None,
     live: bool = False,
     record_interrupted: bool = True,
+    defer_recording: bool = False,
 ) -> TracingRun:
     """Runs ``scenario`` (``diagrams.scenario``: ``resolve_scenario(config)`` or
     ``load_scenario(path)``) with Drake's Simulator; returns the summary (and the logs).
@@ -244,7 +267,9 @@ def simulate(
     they come; by default they are kept in memory and returned in ``TracingRun.logs``.
     Ctrl-C stops the run cleanly between chunks: what was simulated is returned with
     ``complete = False`` (and its recording, unless ``record_interrupted`` is False:
-    the recording's page takes long to make, and longer with more frames).
+    the recording's page takes long to make, and longer with more frames). With
+    ``defer_recording`` the page is made by ``run.finish_recording()`` (so that a
+    caller can write the run's results before it).
     """
     if live and meshcat is None:
         raise ValueError("simulate(live=True) needs a meshcat to show the run in")
@@ -271,5 +296,8 @@ def simulate(
     recording.stop()
     run = outputs.finish(config, complete, wall)
     if meshcat is not None and (complete or record_interrupted):
-        run.recording_html = FinishRecording(meshcat, built.visualizer, outputs.tool_path.points())
+        points = outputs.tool_path.points()
+        run.keep_recording(
+            lambda: FinishRecording(meshcat, built.visualizer, points), defer_recording
+        )
     return run
