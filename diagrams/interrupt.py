@@ -62,11 +62,12 @@ def _raise_stopped(signum, frame) -> None:
 
 
 @contextlib.contextmanager
-def stop_signals_as_interrupt() -> Iterator[None]:
+def stop_signals_as_interrupt(restore: bool = True) -> Iterator[None]:
     """While active (in the main thread), SIGINT, SIGTERM and SIGHUP all raise
     ``Stopped`` (outside a ``StopOnInterrupt``) or ask the run to stop (inside one);
     :func:`received_stop_signal` says which came first. The handlers before it come back
-    on exit. Off the main thread it does nothing.
+    on exit (unless ``restore`` is False: a process about to end keeps what it set).
+    Off the main thread it does nothing.
 
     SIGINT is taken even when the process started with it ignored (``cmd &`` in a
     script ignores it); SIGTERM and SIGHUP started ignored stay ignored (``nohup cmd``
@@ -84,7 +85,7 @@ def stop_signals_as_interrupt() -> Iterator[None]:
         yield
     finally:
         _handled = handled
-        for s, handler in previous.items():
+        for s, handler in previous.items() if restore else ():
             signal.signal(s, handler)
 
 
