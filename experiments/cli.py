@@ -1,9 +1,12 @@
 """The ``redres`` command line.
 
 Exit status: 0 success; 1 a run or a tool failed (a job of ``compare``, Graphviz's
-``dot``); 2 bad input (configuration, model, arguments, output directory) with a one-line
-message and no traceback (``--debug`` shows one); 130 interrupted by Ctrl-C (what was
-simulated is written, ``summary.json`` says ``"complete": false``).
+``dot``); 2 bad input (configuration, model, arguments, output directory; an output that
+cannot be written, e.g. no space left) with a one-line message and no traceback
+(``--debug`` shows one); 128 + the signal's number when a stop signal stopped it -- 130
+Ctrl-C (SIGINT), 143 SIGTERM, 129 SIGHUP, the shell's convention -- with what was
+simulated written (``summary.json`` says ``"complete": false``; a run that had finished
+stays ``"complete": true``, the pictures not drawn listed missing).
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ if TYPE_CHECKING:
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
+#: What a command returns when a stop signal stopped it; ``main`` exits with 128 + the
+#: signal's number (130 for Ctrl-C, 143 for SIGTERM, 129 for SIGHUP).
 EXIT_INTERRUPTED = 130
 
 
@@ -166,7 +171,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench_parser(sub)
     _add_drive_parser(sub)
     _add_robot_sim_parser(sub)
+    _add_plots_parser(sub)
     return parser
+
+
+def _add_plots_parser(sub) -> None:
+    """``redres plots`` and its arguments."""
+    p = sub.add_parser(
+        "plots",
+        help="draw the pictures a run's results file lists as missing (after Ctrl-C, "
+        "SIGTERM or a full disk), from the results in DIR and its folders",
+    )
+    p.add_argument(
+        "dir", metavar="DIR", help="the output directory of a command (e.g. results/trace)"
+    )
+    p.add_argument("--force", action="store_true", help="draw every picture again")
 
 
 def _add_config_parser(sub) -> None:
@@ -572,7 +591,7 @@ def _cmd_trace(args) -> int:
         run = run_trace(scenario, out, record, progress, meshcat, live=args.live)
     print(_summary_table(run.summary))
     print(f"outputs in {out}/", flush=True)
-    if not run.complete:
+    if not run.complete or _stopped():
         return EXIT_INTERRUPTED
     if meshcat is not None:
         wait_until_interrupted(
@@ -602,7 +621,7 @@ def _cmd_compare(args) -> int:
             )
             print(starts_table(data))
             print(f"outputs in {args.out}/")
-            return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
+            return _status(data["complete"])
         result = run_compare(
             config, args.out, engine, methods, record=not args.no_record, force=args.force
         )
@@ -610,7 +629,7 @@ def _cmd_compare(args) -> int:
     print(f"outputs in {result.out}/")
     if result.errors:
         return 1
-    return EXIT_OK if result.complete else EXIT_INTERRUPTED
+    return _status(result.complete)
 
 
 def _cmd_sweep(args) -> int:
@@ -638,7 +657,7 @@ def _cmd_sweep(args) -> int:
     done = sum(1 for r in result.data["runs"] if r["status"] == "done")
     print(f"{done} of {len(result.data['runs'])} runs done, {result.failed} failed")
     print(f"outputs in {result.out}/")
-    if not result.complete:
+    if not result.complete or _stopped():
         return EXIT_INTERRUPTED
     return 1 if result.failed else EXIT_OK
 
@@ -669,7 +688,7 @@ def _cmd_optimize(args) -> int:
     )
     print("final: " + ", ".join(f"{k} = {v:.4f}" for k, v in r.final.items()))
     print(f"outputs in {out}/")
-    return EXIT_OK if r.complete else EXIT_INTERRUPTED
+    return _status(r.complete)
 
 
 def _print_claims(data: dict, out) -> None:
@@ -707,7 +726,7 @@ def _cmd_reproduce(args) -> int:
             force=args.force,
         )
     _print_claims(data, args.out)
-    return EXIT_OK if data["complete"] else EXIT_INTERRUPTED
+    return _status(data["complete"])
 
 
 def _cmd_bench(args) -> int:
@@ -722,9 +741,33 @@ def _cmd_bench(args) -> int:
         print(f"outputs in {out}/ ({data['bench_wall_s']:.0f} s)")
         return EXIT_OK
     data = run_bench(out, args.quick)
-    print((out / "bench.md").read_text())
+    if data["complete"]:
+        print((out / "bench.md").read_text())
     print(f"outputs in {out}/ ({data['bench_wall_s']:.0f} s)")
-    return EXIT_OK
+    return _status(data["complete"])
+
+
+def _cmd_plots(args) -> int:
+    from redres.experiments.redraw import draw_missing_pictures
+
+    drawn = draw_missing_pictures(Path(args.dir), force=args.force)
+    for path in drawn.drawn:
+        print(path)
+    for line in drawn.notes:
+        print(f"redres plots: {line}", file=sys.stderr)
+    return EXIT_INTERRUPTED if drawn.stopped else EXIT_OK
+
+
+def _stopped() -> bool:
+    """Whether a stop signal came during the command (e.g. while its pictures were drawn,
+    after its runs had finished)."""
+    from redres.diagrams.interrupt import received_stop_signal
+
+    return received_stop_signal() is not None
+
+
+def _status(complete: bool) -> int:
+    return EXIT_OK if complete and not _stopped() else EXIT_INTERRUPTED
 
 
 COMMANDS = {
@@ -738,22 +781,42 @@ COMMANDS = {
     "optimize": _cmd_optimize,
     "drive": _cmd_drive,
     "robot-sim": _cmd_robot_sim,
+    "plots": _cmd_plots,
 }
 
 
 def main(argv: list[str] | None = None) -> int:
-    # Ctrl-C raises KeyboardInterrupt even when started with SIGINT ignored (e.g. `cmd &`).
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    from redres.diagrams.interrupt import STOP_SIGNALS, stop_signals_as_interrupt
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return EXIT_OK
+    # SIGTERM and SIGHUP stop a command as Ctrl-C does (and Ctrl-C raises
+    # KeyboardInterrupt even when started with SIGINT ignored, e.g. `cmd &`).
+    try:
+        with stop_signals_as_interrupt(restore=argv is not None):
+            code = _run_command(args)
+            if argv is None:
+                # The process ends now, its outputs written: a signal during its exit
+                # handlers would only print a traceback.
+                for s in STOP_SIGNALS:
+                    signal.signal(s, signal.SIG_IGN)
+    except KeyboardInterrupt:  # the instant the command returned
+        code = EXIT_INTERRUPTED
+    if code == EXIT_INTERRUPTED:
+        code = _interrupted_status()
+    if argv is None and code > 128:
+        _end_quickly()
+    return code
 
+
+def _run_command(args) -> int:
     from redres.diagrams.config import ConfigError
 
     try:
-        code = COMMANDS[args.command](args)
+        return COMMANDS[args.command](args)
     except (ConfigError, UsageError, OutputError, EngineError, MeshcatError) as e:
         if args.debug:
             raise
@@ -762,18 +825,30 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         if args.debug:
             raise
-        print(f"redres {args.command}: interrupted", file=sys.stderr)
-        code = EXIT_INTERRUPTED
-    if code == EXIT_INTERRUPTED and argv is None:
-        _end_quickly()
-    return code
+        print(f"redres {args.command}: interrupted ({_signal_name()})", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _signal_name() -> str:
+    from redres.diagrams.interrupt import received_stop_signal
+
+    return signal.Signals(received_stop_signal() or signal.SIGINT).name
+
+
+def _interrupted_status() -> int:
+    """128 + the number of the stop signal that came first (Ctrl-C when none did: a
+    command that ends interrupted without one, e.g. robot-sim at its end)."""
+    from redres.diagrams.interrupt import received_stop_signal
+
+    return 128 + (received_stop_signal() or signal.SIGINT)
 
 
 def _end_quickly() -> None:
     """Before an interrupted command's process exits (everything written): the objects
     alive now are left out of the interpreter's last garbage collection, which would
-    spend most of the second Ctrl-C is allowed on Drake's diagram, Meshcat, matplotlib
-    and the modules, for memory the process gives back anyway. Exit handlers still run."""
+    spend most of the second a stop signal is allowed on Drake's diagram, Meshcat,
+    matplotlib and the modules, for memory the process gives back anyway. Exit handlers
+    still run."""
     sys.stdout.flush()
     sys.stderr.flush()
     gc.freeze()

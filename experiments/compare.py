@@ -22,10 +22,15 @@ With ``--starts K`` instead::
     DIR/starts.json              per start and method, and mean / std / min / max
     DIR/starts.md, DIR/starts.png
 
-Ctrl-C: the runs that finished are kept (each written as it finished), the others are
-cancelled; comparison.json (``"complete": false``, a run that did not finish null) and
-comparison.md, or starts.json and starts.md, are written, and the figures of the
-interrupted comparison are not drawn, so that the command returns within a second.
+The results (comparison.json and comparison.md, or starts.json and starts.md) are written
+before the figures, which their ``pictures`` block lists (``experiments.pictures``).
+
+A stop signal (Ctrl-C, SIGTERM, SIGHUP): the runs that finished are kept (each written as
+it finished), the others are cancelled; comparison.json (``"complete": false``, a run
+that did not finish null) and comparison.md, or starts.json and starts.md, are written,
+and the figures of the interrupted comparison are not drawn, so that the command returns
+within a second. One while the figures are drawn ends the drawing: the comparison stays
+``"complete": true``, its pictures block says which are missing.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ import numpy as np
 
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config, ConfigError
+from redres.diagrams.interrupt import StopOnInterrupt
 from redres.diagrams.logs import RunLogs
 from redres.diagrams.reference import resolve_reference
 from redres.diagrams.start_configurations import random_start_configurations
@@ -50,6 +56,7 @@ from redres.experiments.outputs import (
     prepare_output_directory,
     write_json,
 )
+from redres.experiments.pictures import draw_pictures, with_pictures_missing
 from redres.experiments.plots import (
     PLOTTED_SIGNALS,
     plot_constraints,
@@ -59,12 +66,13 @@ from redres.experiments.plots import (
 )
 from redres.experiments.progress import JobProgress
 from redres.experiments.provenance import provenance
-from redres.experiments.trace_job import PLOT_SAMPLES, trace_output_bytes
+from redres.experiments.trace_job import PLOT_SAMPLES, logs_config, trace_output_bytes
 from redres.systems.qp_controller import METHODS
 
 __all__ = [
     "DEFAULT_METHODS",
     "ComparisonResult",
+    "comparison_pictures",
     "comparison_table",
     "parse_methods",
     "run_compare",
@@ -129,40 +137,66 @@ def run_compare(
     jobs = [
         TraceJob(label(k), method_config(config, k), out / f"method_{k}", record) for k in methods
     ]
-    outcomes, complete = engine.run(jobs, report_failure, JobProgress("compare"))
-    summaries = {k: o.summary for k, o in zip(methods, outcomes, strict=True)}
-    errors = {k: o.error for k, o in zip(methods, outcomes, strict=True) if o.error}
-    complete = complete and all(s is not None and s.complete for s in summaries.values())
-    write_comparison(out, config, summaries, complete, errors)
+    with StopOnInterrupt() as stop:  # what finished is written whole, whatever comes
+        outcomes, complete = engine.run(jobs, report_failure, JobProgress("compare"))
+        summaries = {k: o.summary for k, o in zip(methods, outcomes, strict=True)}
+        errors = {k: o.error for k, o in zip(methods, outcomes, strict=True) if o.error}
+        complete = complete and all(s is not None and s.complete for s in summaries.values())
+        data = write_comparison(out, summaries, complete, errors)
+    if complete and not stop.requested:
+        draw_pictures(out / "comparison.json", data, comparison_pictures(out, data), out)
     return ComparisonResult(out, summaries, complete, errors)
 
 
-def write_comparison(
-    out: Path, config: Config, summaries: dict, complete: bool = True, errors=()
-) -> None:
-    """comparison.json and comparison.md; the figures too unless the comparison was
-    interrupted (``complete`` False). ``errors``: the methods whose run failed."""
+def write_comparison(out: Path, summaries: dict, complete: bool = True, errors=()) -> dict:
+    """comparison.json and comparison.md, the figures listed missing (not drawn yet:
+    :func:`comparison_pictures`); returns what comparison.json holds. ``errors``: the
+    methods whose run failed."""
     methods = {str(k): None if s is None else s.to_json() for k, s in summaries.items()}
     data = {"methods": methods, "complete": complete, "provenance": provenance()}
+    data = with_pictures_missing(data, out, list(comparison_pictures(out, data)))
     write_json(out / "comparison.json", data)
     atomic_write_text(out / "comparison.md", comparison_table(summaries, errors, complete))
-    if not complete:
-        return
+    return data
+
+
+def comparison_pictures(out: Path, data: dict) -> dict:
+    """Figs. 6-8 of the comparison in ``out`` (file name -> what draws it), from the logs
+    of its runs that have them (``method_K/logs.npz``, each with the configuration it
+    ran); none when no run has its logs."""
+    methods = [
+        _method(k)
+        for k, s in data["methods"].items()
+        if s is not None and (out / f"method_{k}" / "logs.npz").is_file()
+    ]
+    if not methods:
+        return {}
     runs = {}
-    for k, s in summaries.items():
-        logs_path = out / f"method_{k}" / "logs.npz"
-        if s is not None and logs_path.is_file():
-            # Drawn, as each run's own plots, from a decimated copy of the signals drawn.
-            logs = RunLogs.load(logs_path, PLOTTED_SIGNALS, max_samples=PLOT_SAMPLES)
-            runs[k] = (label(k), logs, method_config(config, k))
-    if not runs:
-        return
-    all_runs = list(runs.values())
-    plot_tool_path(all_runs, out / "fig6_trajectory.png", "Fig. 6: reference and tool paths")
-    plot_constraints(all_runs, out / "fig7_constraints.png", "Fig. 7: the constraints")
-    ratio_runs = [runs[k] for k in runs if k != 0]
-    if ratio_runs:
-        plot_ratios(ratio_runs, out / "fig8_ratios.png", "Fig. 8: transmission ratios")
+
+    def loaded() -> dict:
+        if not runs:
+            for k in methods:
+                path = out / f"method_{k}" / "logs.npz"
+                # Drawn, as each run's own plots, from a decimated copy of the signals.
+                logs = RunLogs.load(path, PLOTTED_SIGNALS, max_samples=PLOT_SAMPLES)
+                runs[k] = (label(k), logs, logs_config(path))
+        return runs
+
+    pictures = {
+        "fig6_trajectory.png": lambda: plot_tool_path(
+            list(loaded().values()), out / "fig6_trajectory.png", "Fig. 6: reference and tool paths"
+        ),
+        "fig7_constraints.png": lambda: plot_constraints(
+            list(loaded().values()), out / "fig7_constraints.png", "Fig. 7: the constraints"
+        ),
+    }
+    if any(k != 0 for k in methods):
+        pictures["fig8_ratios.png"] = lambda: plot_ratios(
+            [r for k, r in loaded().items() if k != 0],
+            out / "fig8_ratios.png",
+            "Fig. 8: transmission ratios",
+        )
+    return pictures
 
 
 def _fmt(x, scale=1.0, digits=4) -> str:
@@ -302,18 +336,31 @@ def run_starts(
     out = prepare_output_directory(out, force, needed, f"the outputs of {count} starts")
     starts = start_configurations(config, count, seed)
     jobs = starts_jobs(config, out, starts, methods)
-    outcomes, complete = engine.run(jobs, report_failure, JobProgress("starts"))
-    complete = complete and all(o.summary is not None and o.summary.complete for o in outcomes)
-    m = len(methods)
-    metrics = [
-        [run_metrics(o.summary) for o in outcomes[m * i : m * (i + 1)]] for i in range(count)
-    ]
-    data = starts_data(config, seed, starts, methods, metrics, complete)
+    with StopOnInterrupt() as stop:  # what finished is written whole, whatever comes
+        outcomes, complete = engine.run(jobs, report_failure, JobProgress("starts"))
+        complete = complete and all(o.summary is not None and o.summary.complete for o in outcomes)
+        m = len(methods)
+        metrics = [
+            [run_metrics(o.summary) for o in outcomes[m * i : m * (i + 1)]] for i in range(count)
+        ]
+        data = write_starts(out, starts_data(config, seed, starts, methods, metrics, complete))
+    if complete and not stop.requested:  # not drawn after a stop signal
+        data, _ = draw_pictures(out / "starts.json", data, starts_pictures(out, data), out)
+    return data
+
+
+def write_starts(out: Path, data: dict) -> dict:
+    """starts.json (``data``, starts.png listed missing: not drawn yet) and starts.md;
+    returns what starts.json holds."""
+    data = with_pictures_missing(data, out, list(starts_pictures(out, data)))
     write_json(out / "starts.json", data)
     atomic_write_text(out / "starts.md", starts_table(data))
-    if complete:  # not drawn after Ctrl-C
-        plot_starts(data, out / "starts.png")
     return data
+
+
+def starts_pictures(out: Path, data: dict) -> dict:
+    """starts.png of the starts.json ``data`` in ``out``."""
+    return {"starts.png": lambda: plot_starts(data, out / "starts.png")}
 
 
 def _spread(values: list) -> dict:

@@ -4,8 +4,8 @@
 (``diagrams.bus_run.drive_scenario``), runs it (``run_on_bus``) and writes the outputs of
 ``redres trace`` (``trace_job.run_trace``). Exit status: 0 done; 1 the robot lost (the
 watchdog stopped commanding; the partial outputs written, ``complete: false``); 2 bad
-input or a bad status (no motion commanded from it); 130 Ctrl-C (a zero-velocity
-command published last).
+input or a bad status (no motion commanded from it); 130, 143, 129 stopped by Ctrl-C,
+SIGTERM, SIGHUP (a zero-velocity command published last).
 """
 
 from __future__ import annotations

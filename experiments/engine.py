@@ -8,8 +8,13 @@ directory of the worker; the worker returns the run's files (bytes), and the cli
 writes them into the job's output directory as soon as the job finishes (temporary
 name, then rename) -- so the workers need no filesystem shared with the client. A
 worker that dies mid-run (killed, out of memory) has its job retried on another worker
-by Dask; a job that raises is reported failed with its error, the others go on; Ctrl-C
-cancels what has not finished and keeps what has.
+by Dask; a job that raises is reported failed with its error, the others go on; a stop
+signal (Ctrl-C; SIGTERM, SIGHUP from the command line) cancels what has not finished,
+stops the embedded cluster's workers and keeps what has finished. A job's files are
+written in a temporary folder (``.OUT.redres-tmp-XXXXXXXX`` beside its ``out``) and
+renamed into place, its result file last, so that a job killed at any instant leaves
+its ``out`` without a result file (``--resume`` runs it again) and its temporary folder
+to the next run, which removes it.
 """
 
 from __future__ import annotations
@@ -20,15 +25,18 @@ import logging
 import os
 import sys
 import tempfile
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from redres.diagrams.config import Config
+from redres.diagrams.interrupt import StopOnInterrupt
 from redres.diagrams.summary import RunSummary
 from redres.experiments.errors import EngineError
 from redres.experiments.outputs import OutputError, atomic_write
 from redres.experiments.progress import JobProgress, write
+from redres.models.files import TEMPORARY_MARK, remove_temporaries
 
 __all__ = [
     "ClimbJob",
@@ -44,6 +52,8 @@ ALLOWED_FAILURES = 3
 #: After Ctrl-C, how long [s] a local worker is given to stop before it is killed
 #: (``Engine._stop_local_workers``).
 STOP_TIMEOUT = 0.1
+#: [s] How often the wait for the jobs looks whether a stop signal came.
+POLL_INTERVAL = 0.02
 
 
 @dataclass
@@ -65,7 +75,9 @@ class TraceJob:
         from redres.experiments.trace_job import run_trace
 
         scenario = resolve_scenario(self.config, self.label)
-        run_trace(scenario, tmp, record=self.record, summary_only=self.summary_only)
+        run_trace(
+            scenario, tmp, record=self.record, summary_only=self.summary_only, final_out=self.out
+        )
 
     def keep(self, name: str) -> bool:
         return not self.summary_only or name == self.result_file
@@ -135,7 +147,8 @@ def run_job(job, shared_filesystem: bool = False) -> dict[str, bytes]:
     if shared_filesystem:
         job.out.parent.mkdir(parents=True, exist_ok=True)
         parent = job.out.parent
-    with tempfile.TemporaryDirectory(prefix=".redres-job-", dir=parent) as tmp:
+    prefix = f".{job.out.name}{TEMPORARY_MARK}"
+    with tempfile.TemporaryDirectory(prefix=prefix, dir=parent) as tmp:
         job.run(Path(tmp))
         files = [
             path
@@ -213,8 +226,8 @@ class Engine:
         self._start()
         return self
 
-    def __exit__(self, *exc) -> None:
-        if self._interrupted:
+    def __exit__(self, exc_type, *exc) -> None:
+        if self._interrupted or (exc_type is not None and issubclass(exc_type, KeyboardInterrupt)):
             self._stop_local_workers()
         for closable in (self._client, self._cluster):
             if closable is not None:
@@ -264,56 +277,72 @@ class Engine:
     ) -> tuple[list[JobOutcome], bool]:
         """Runs ``jobs``; writes each finished job's files into its ``out`` at once and
         calls ``on_done``, and shows ``progress`` (ended when the jobs are). Returns the
-        outcomes (in the jobs' order) and whether all of them finished (False after
-        Ctrl-C: the unfinished ones have neither summary nor error)."""
+        outcomes (in the jobs' order) and whether all of them finished (False after a
+        stop signal: the unfinished ones have neither summary nor error).
+
+        From the cluster's start to the return, a stop signal is a request
+        (``StopOnInterrupt``, passed on to the caller's): the wait looks for it every
+        ``POLL_INTERVAL``, so that what finished is collected whole however many signals
+        come."""
         from distributed import as_completed
 
-        self._start()
-        client = self._client
-        local = self._cluster is not None
-        futures = {
-            client.submit(
-                run_job, job, local, pure=False, retries=0, key=f"{job.label}-{id(job)}"
-            ): i
-            for i, job in enumerate(jobs)
-        }
-        outcomes = [JobOutcome(job) for job in jobs]
-        finished = 0
-        complete = True
-        if progress is not None:
-            progress(0, len(jobs))
-        try:
-            for future in as_completed(futures):
-                i = futures[future]
-                outcome = outcomes[i]
-                try:
-                    files = future.result()
-                    if not local:  # a remote cluster's files travel back
-                        write_job_files(outcome.job.out, files, outcome.job.result_file)
-                    outcome.summary = outcome.job.result(files[outcome.job.result_file])
-                except OutputError:
-                    raise
-                except Exception as e:  # a run that raised: reported, the others go on
-                    outcome.error = f"{type(e).__name__}: {e}".strip()
-                finished += 1
-                if on_done is not None:
-                    on_done(outcome)
-                if progress is not None:
-                    progress(finished, len(jobs))
-        except KeyboardInterrupt:
-            complete = False
-            self._interrupted = True
-            # One message for all of them: one per future takes seconds for a reproduction.
-            client.cancel(list(futures))
-            if local:
-                self._stop_local_workers()  # before their folders are looked at
-                _harvest_finished(outcomes)
-        finally:
+        with StopOnInterrupt() as stop:
+            if stop.requested:  # before the jobs: none starts (nor the cluster)
+                return [JobOutcome(job) for job in jobs], False
+            self._start()
+            client = self._client
+            local = self._cluster is not None
+            futures = {
+                client.submit(
+                    run_job, job, local, pure=False, retries=0, key=f"{job.label}-{id(job)}"
+                ): i
+                for i, job in enumerate(jobs)
+            }
+            outcomes = [JobOutcome(job) for job in jobs]
             if progress is not None:
-                progress.close()
-            if local:
-                _remove_partial_jobs(jobs)
-        return outcomes, complete
+                progress(0, len(jobs))
+            try:
+                pending = as_completed(futures)
+                finished = 0
+                while finished < len(jobs) and not stop.requested:
+                    if not pending.has_ready():
+                        time.sleep(POLL_INTERVAL)
+                        continue
+                    future = next(pending)
+                    self._collect(future, outcomes[futures[future]], local)
+                    finished += 1
+                    if on_done is not None:
+                        on_done(outcomes[futures[future]])
+                    if progress is not None:
+                        progress(finished, len(jobs))
+                if stop.requested:
+                    self._interrupted = True
+                    # One message for all of them: one per future takes seconds for a
+                    # reproduction.
+                    client.cancel(list(futures))
+                    if local:
+                        self._stop_local_workers()  # before their folders are looked at
+                        _harvest_finished(outcomes)
+            finally:
+                if progress is not None:
+                    progress.close()
+                if local:
+                    _remove_partial_jobs(jobs)
+        return outcomes, not stop.requested
+
+    @staticmethod
+    def _collect(future, outcome: JobOutcome, local: bool) -> None:
+        """A finished job's result (its files written, for a remote cluster), or its
+        error."""
+        try:
+            files = future.result()
+            if not local:  # a remote cluster's files travel back
+                write_job_files(outcome.job.out, files, outcome.job.result_file)
+            outcome.summary = outcome.job.result(files[outcome.job.result_file])
+        except OutputError:
+            raise
+        except Exception as e:  # a run that raised: reported, the others go on
+            outcome.error = f"{type(e).__name__}: {e}".strip()
 
 
 def _quiet_dask() -> None:
@@ -348,13 +377,10 @@ def _harvest_finished(outcomes: list[JobOutcome]) -> None:
 
 
 def _remove_partial_jobs(jobs) -> None:
-    """The temporary folders of jobs that did not finish (a worker killed mid-run, or
-    Ctrl-C) are removed: nothing half-written stays."""
-    import shutil
-
+    """The temporary folders of jobs that did not finish (a worker killed mid-run, or a
+    stop signal) are removed: nothing half-written stays."""
     for parent in {job.out.parent for job in jobs}:
-        for tmp in parent.glob(".redres-job-*"):
-            shutil.rmtree(tmp, ignore_errors=True)
+        remove_temporaries(parent, recursive=False)
 
 
 def report_failure(outcome: JobOutcome) -> None:

@@ -89,14 +89,18 @@ def start_live_meshcat(host: str = DEFAULT_HOST, port: int | None = None) -> Mes
 
 
 def wait_until_interrupted(message: str | None = None) -> None:
-    """Prints ``message`` (to stderr), sleeps until Ctrl-C (SIGINT) and returns then,
-    without a traceback; a second Ctrl-C during the shutdown that follows is ignored.
-    The message is printed inside the wait, so that a Ctrl-C the moment it appears is
-    the Ctrl-C it asks for."""
+    """Prints ``message`` (to stderr), sleeps until Ctrl-C (SIGINT; SIGTERM and SIGHUP
+    too under ``interrupt.stop_signals_as_interrupt``, as the command line runs) and
+    returns then, without a traceback; a second signal during the shutdown that follows
+    is ignored. The message is printed inside the wait, so that a Ctrl-C the moment it
+    appears is the Ctrl-C it asks for."""
+    from redres.diagrams.interrupt import STOP_SIGNALS
+
     try:
         if message is not None:
             print(message, file=sys.stderr, flush=True)
         while True:
             time.sleep(3600.0)
     except KeyboardInterrupt:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for s in STOP_SIGNALS:
+            signal.signal(s, signal.SIG_IGN)

@@ -40,10 +40,11 @@ from pathlib import Path
 import numpy as np
 
 from redres.diagrams.arm import arm_kinematics, start_posture
-from redres.diagrams.config import Config
+from redres.diagrams.config import Config, config_from_data, config_to_dict
 from redres.diagrams.interrupt import StopOnInterrupt
 from redres.diagrams.reference import resolve_reference
 from redres.experiments.outputs import write_json
+from redres.experiments.pictures import draw_pictures, with_pictures_missing
 from redres.experiments.plots import save_figure
 from redres.systems import measures as m
 from redres.systems.kinematics import ArmKinematics
@@ -60,6 +61,7 @@ __all__ = [
     "coordinate_search",
     "fixed_step_climb",
     "measure_values",
+    "optimize_pictures",
     "run_optimize",
 ]
 
@@ -457,12 +459,14 @@ def run_optimize(
 ) -> OptimizeResult:
     """Climbs from the config's initial positions, the measures at the config's
     ``controller.measure_point``; ``numeric_method`` (``NUMERIC_METHODS``) chooses the
-    reading of ``gradient = "numeric"``. Writes optimize.json and posture.png.
+    reading of ``gradient = "numeric"``. Writes optimize.json (with the configuration,
+    and a ``pictures`` block: ``experiments.pictures``), then posture.png.
 
-    ``progress(iterations, value)`` is called before each step. Ctrl-C (in the main
-    thread) stops the climb where it is: optimize.json is written with
-    ``"stopped_because": "interrupted"`` and ``"complete": false``, posture.png is not
-    drawn (so that the command returns at once)."""
+    ``progress(iterations, value)`` is called before each step. A stop signal (Ctrl-C;
+    SIGTERM, SIGHUP from the command line; in the main thread) stops the climb where it
+    is: optimize.json is written with ``"stopped_because": "interrupted"`` and
+    ``"complete": false``, posture.png is not drawn (so that the command returns at
+    once). One while posture.png is drawn leaves it missing, the climb complete."""
     if numeric_method not in NUMERIC_METHODS:
         raise ValueError(
             f"numeric_method = {numeric_method!r}: must be one of {', '.join(NUMERIC_METHODS)}"
@@ -485,10 +489,19 @@ def run_optimize(
             result = coordinate_search(kin, q0, x_C, z_C, measure, step, **kw)
         else:
             result = climb(kin, q0, x_C, z_C, measure, gradient, step, **kw)
-    write_json(out / "optimize.json", result.to_json())
-    if result.complete:
-        plot_postures(kin, config, result, out / "posture.png")
+        data = result.to_json() | {"config": config_to_dict(config)}
+        data = with_pictures_missing(data, out, ["posture.png"])
+        write_json(out / "optimize.json", data)
+    if result.complete and not interrupt.requested:
+        draw_pictures(out / "optimize.json", data, optimize_pictures(out, data), out)
     return result
+
+
+def optimize_pictures(out: Path, data: dict) -> dict:
+    """posture.png of the climb whose optimize.json (``data``, with its configuration)
+    is in ``out``."""
+    config = config_from_data(data["config"], str(out / "optimize.json"))
+    return {"posture.png": lambda: plot_postures(arm_kinematics(config), data, out / "posture.png")}
 
 
 # --------------------------------------------------------------------- picture
@@ -504,12 +517,13 @@ def _chain_points(kin: ArmKinematics, q: np.ndarray) -> np.ndarray:
     return np.array(points)
 
 
-def plot_postures(kin: ArmKinematics, config: Config, result: OptimizeResult, path: Path) -> Path:
-    """The initial (grey) and final (coloured) postures, seen from two sides."""
+def plot_postures(kin: ArmKinematics, result: dict, path: Path) -> Path:
+    """The initial (grey) and final (coloured) postures of a climb (``result``: its
+    optimize.json), seen from two sides."""
     import matplotlib.pyplot as plt
 
-    a = _chain_points(kin, result.initial_positions)
-    b = _chain_points(kin, result.final_positions)
+    a = _chain_points(kin, np.asarray(result["initial_positions"]))
+    b = _chain_points(kin, np.asarray(result["final_positions"]))
     fig = plt.figure(figsize=(10, 5))
     for k, (elev, azim) in enumerate(((20, -60), (89, -90))):
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")
@@ -529,10 +543,11 @@ def plot_postures(kin: ArmKinematics, config: Config, result: OptimizeResult, pa
         ax.set_zlim(mid[2] - half, mid[2] + half)
         if k == 0:
             ax.legend(fontsize=8, loc="upper left")
-    name = result.measure
+    name = result["measure"]
     fig.suptitle(
-        f"max {name} ({result.gradient} gradient): {result.initial[name]:.4g} -> "
-        f"{result.final[name]:.4g}, tool held within {1e3 * result.tool_displacement_m:.3f} mm"
+        f"max {name} ({result['gradient']} gradient): {result['initial'][name]:.4g} -> "
+        f"{result['final'][name]:.4g}, tool held within "
+        f"{1e3 * result['tool_displacement_m']:.3f} mm"
     )
     fig.tight_layout()
     return save_figure(fig, path)

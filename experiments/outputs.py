@@ -1,6 +1,8 @@
 """Writing outputs safely: output directories checked before anything runs, every file
-written to a temporary name and renamed into place, so that an interrupted or failed
-write never leaves a half-written file.
+written to a temporary name and renamed into place (``models.files``:
+``.NAME.redres-tmp-XXXXXXXX``), so that an interrupted, failed or killed write never
+leaves a half-written file under a final name; what a killed run left under temporary
+names is removed by the next run in that directory (:func:`prepare_output_directory`).
 
 An output path that cannot be created or written -- a missing parent that cannot be
 created, a file in the way, no permission, a read-only filesystem, a full disk -- is an
@@ -12,12 +14,16 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 from redres.experiments.errors import OutputError
-from redres.models.umask import current_umask
+from redres.models.files import (
+    is_temporary,
+    remove_temporaries,
+    replace_into_place,
+    temporary_file,
+)
 
 __all__ = [
     "MARKER",
@@ -25,6 +31,8 @@ __all__ = [
     "atomic_write",
     "atomic_write_text",
     "check_free_space",
+    "holds_outputs",
+    "output_error",
     "prepare_output_directory",
     "write_json",
 ]
@@ -40,16 +48,26 @@ def _reason(e: OSError) -> str:
     return str(e)
 
 
+def output_error(path: str | Path, e: OSError, doing: str = "write") -> OutputError:
+    """The one line of a failed write: the file and the reason, e.g.
+    ``results/trace/logs.npz: cannot write: no space left on device``."""
+    return OutputError(f"{path}: cannot {doing}: {_reason(e)}")
+
+
 def _error(path: Path, e: OSError) -> OutputError:
-    where = Path(e.filename) if getattr(e, "filename", None) else path
-    return OutputError(f"{where}: cannot write: {_reason(e)}")
+    filename = getattr(e, "filename", None)
+    # The final name, not the temporary one the OSError may name.
+    where = path if not filename or is_temporary(Path(filename)) else Path(filename)
+    return output_error(where, e)
 
 
 def prepare_output_directory(
     path: str | Path, force: bool, needed_bytes: float = 0.0, what: str = "the outputs"
 ) -> Path:
     """Creates ``path`` (and its parents), checks it can be written in and that
-    ``needed_bytes`` fit on its filesystem.
+    ``needed_bytes`` fit on its filesystem; removes what a killed run left there under
+    temporary names (``models.files.remove_temporaries``), which does not make it
+    "not empty".
 
     Raises OutputError: a file is in the way, the directory cannot be created or
     written in, it exists, is not empty and ``force`` is not given, or the outputs would
@@ -61,7 +79,7 @@ def prepare_output_directory(
             raise OutputError(f"--out {path}: {parent} exists and is not a directory")
         if parent.exists():
             break
-    if path.is_dir() and any(p.name != MARKER for p in path.iterdir()) and not force:
+    if not force and holds_outputs(path):
         raise OutputError(
             f"--out {path}: the directory exists and is not empty (from another run?); "
             "choose another directory or pass --force to overwrite its files"
@@ -73,6 +91,7 @@ def prepare_output_directory(
         (path / MARKER).touch()
     except OSError as e:
         raise OutputError(f"--out {path}: cannot create or write: {_reason(e)}") from None
+    remove_temporaries(path)
     try:
         check_free_space(path, needed_bytes, what)
     except OutputError:
@@ -84,6 +103,19 @@ def prepare_output_directory(
     return path
 
 
+def _is_output(path: Path) -> bool:
+    """Whether ``path`` in an output directory is an output (not the marker, not a
+    leftover temporary)."""
+    return path.name != MARKER and not is_temporary(path)
+
+
+def holds_outputs(path: str | Path) -> bool:
+    """Whether the directory ``path`` holds outputs (more than the marker and what a
+    killed run left under temporary names)."""
+    path = Path(path)
+    return path.is_dir() and any(_is_output(p) for p in path.iterdir())
+
+
 def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
     """Calls ``write(tmp)`` on a temporary file beside ``path``, then renames it.
 
@@ -93,15 +125,12 @@ def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
+        tmp_path = temporary_file(path)
     except OSError as e:
         raise _error(path, e) from None
-    tmp_path = Path(tmp)
     try:
         write(tmp_path)
-        os.chmod(tmp_path, 0o666 & ~current_umask())
-        os.replace(tmp_path, path)
+        replace_into_place(tmp_path, path)
     except OSError as e:
         tmp_path.unlink(missing_ok=True)
         raise _error(path, e) from None

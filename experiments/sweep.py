@@ -12,11 +12,14 @@ Layout of ``--out DIR``::
     DIR/sweep_<metric>.png       each main metric over each swept parameter
 
 ``--resume`` on the same DIR runs only the runs whose summary.json is missing and never
-rewrites a finished run's files.
+rewrites a finished run's files (what a killed sweep left under temporary names is
+removed first); with nothing missing it draws the figures a stopped sweep left undrawn.
 
-Ctrl-C keeps the finished runs, cancels the others and writes sweep.json
+sweep.json, sweep.csv and sweep.md are written before the figures (sweep.json's
+``pictures`` block lists them, ``experiments.pictures``). A stop signal (Ctrl-C, SIGTERM,
+SIGHUP) keeps the finished runs, cancels the others and writes sweep.json
 (``"complete": false``), sweep.csv and sweep.md at once; the figures are drawn by the
-``--resume`` that completes the sweep.
+``--resume`` that completes the sweep (or ``redres plots DIR``).
 """
 
 from __future__ import annotations
@@ -44,19 +47,22 @@ from redres.diagrams.config import (
     dump_config,
     is_config_schema,
 )
+from redres.diagrams.interrupt import StopOnInterrupt
 from redres.diagrams.summary import RunSummary
 from redres.experiments.engine import Engine, TraceJob, report_failure
 from redres.experiments.metrics import SWEEP_METRICS
 from redres.experiments.outputs import (
-    MARKER,
     atomic_write_text,
+    holds_outputs,
     prepare_output_directory,
     write_json,
 )
+from redres.experiments.pictures import draw_pictures, with_pictures_missing
 from redres.experiments.plots import save_figure
 from redres.experiments.progress import JobProgress
 from redres.experiments.provenance import provenance
 from redres.experiments.trace_job import trace_output_bytes
+from redres.models.files import remove_temporaries
 
 __all__ = [
     "MAIN_METRICS",
@@ -64,6 +70,7 @@ __all__ = [
     "SweepResult",
     "SweepSpec",
     "apply_overrides",
+    "sweep_pictures",
     "parse_grid",
     "parse_random",
     "run_sweep",
@@ -239,18 +246,29 @@ def run_sweep(
     out = Path(out)
     done: dict[str, RunSummary] = {}
     if resume and out.is_dir():
+        remove_temporaries(out)  # what a killed sweep left
         for p in points:
             path = out / "runs" / p.id / "summary.json"
             if path.is_file():
                 done[p.id] = RunSummary.from_json(json.loads(path.read_text()))
     todo = [p for p in points if p.id not in done]
     needed = sum(trace_output_bytes(p.config, record) for p in todo[:1]) * len(todo)
-    if not (resume and out.is_dir() and any(c.name != MARKER for c in out.iterdir())):
+    if not (resume and holds_outputs(out)):
         out = prepare_output_directory(out, force, needed, f"the outputs of {len(todo)} runs")
     jobs = [
         TraceJob(f"run {p.id}", p.config, out / "runs" / p.id, record, summary_only=not record)
         for p in todo
     ]
+    with StopOnInterrupt() as stop:  # what finished is written whole, whatever comes
+        data, complete, failed = _run_and_record(base, spec, out, engine, points, todo, jobs, done)
+    if complete and not stop.requested:
+        data, _ = draw_pictures(out / "sweep.json", data, sweep_pictures(out, data), out)
+    return SweepResult(out, data, complete, failed)
+
+
+def _run_and_record(base, spec, out, engine, points, todo, jobs, done) -> tuple[dict, bool, int]:
+    """The jobs run, and the sweep's records written (sweep.json, sweep.csv, sweep.md):
+    what sweep.json holds, whether the sweep is complete, how many runs failed."""
     outcomes, complete = engine.run(jobs, report_failure, JobProgress("sweep"))
     errors = {p.id: o.error for p, o in zip(todo, outcomes, strict=True) if o.error}
     for p, o in zip(todo, outcomes, strict=True):
@@ -276,8 +294,7 @@ def run_sweep(
         "runs": runs,
         "provenance": provenance(),
     }
-    write_sweep_outputs(out, data)
-    return SweepResult(out, data, complete, len(errors))
+    return write_sweep_outputs(out, data), complete, len(errors)
 
 
 # ------------------------------------------------------------------ outputs
@@ -294,7 +311,14 @@ def metric_rows(data: dict) -> list[dict]:
     return rows
 
 
-def write_sweep_outputs(out: Path, data: dict) -> None:
+#: The metrics of the sweep's figures (``sweep_<metric>.png``).
+FIGURE_METRICS = ("tracking_error_rms_mm", "alpha_x_mean", "beta_z_mean", "eta0_min")
+
+
+def write_sweep_outputs(out: Path, data: dict) -> dict:
+    """sweep.json (``data``, the figures listed missing: not drawn yet), sweep.csv and
+    sweep.md; returns what sweep.json holds."""
+    data = with_pictures_missing(data, out, [f"sweep_{m}.png" for m in FIGURE_METRICS])
     write_json(out / "sweep.json", data)
     rows = metric_rows(data)
     buffer = io.StringIO()
@@ -304,10 +328,16 @@ def write_sweep_outputs(out: Path, data: dict) -> None:
         writer.writerows(rows)
     atomic_write_text(out / "sweep.csv", buffer.getvalue())
     atomic_write_text(out / "sweep.md", sweep_table(data, rows))
-    if not data["complete"]:  # interrupted: no figures, so that Ctrl-C returns at once
-        return
-    for metric in ("tracking_error_rms_mm", "alpha_x_mean", "beta_z_mean", "eta0_min"):
-        plot_metric(data, rows, metric, out / f"sweep_{metric}.png")
+    return data
+
+
+def sweep_pictures(out: Path, data: dict) -> dict:
+    """The sweep's figures (file name -> what draws it) from its sweep.json ``data``."""
+    rows = metric_rows(data)
+    return {
+        f"sweep_{m}.png": (lambda m=m: plot_metric(data, rows, m, out / f"sweep_{m}.png"))
+        for m in FIGURE_METRICS
+    }
 
 
 def _cell(v) -> str:

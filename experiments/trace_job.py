@@ -1,19 +1,25 @@
 """One ``redres trace`` run written to its output directory (also what each job of
 ``redres compare``, ``sweep`` and ``reproduce`` does).
 
-Files of ``--out DIR``:
+Files of ``--out DIR``, in the order they are written:
   * ``logs.npz`` -- every logged signal over time, streamed to disk as the run goes
     (``diagrams.logs``), with column names and the config;
+  * ``summary.json`` -- the run's summary, as soon as the logs are whole; its
+    ``pictures`` block (``experiments.pictures``) lists the pictures below as missing;
   * ``recording.html`` -- the Meshcat recording (self-contained, opens in a browser);
   * ``tool_path.png``, ``constraints.png``, ``ratios.png`` -- the plots (from a
     decimated copy of the logs of at most ``PLOT_SAMPLES`` samples);
-  * ``summary.json`` -- written last: its presence says the other files are complete.
+  * ``summary.json`` again, its ``pictures`` block saying which were drawn.
 
-A run stopped by Ctrl-C (``complete: false``) writes its logs -- uncompressed, a copy
-instead of a deflate -- and its summary, and neither its plots nor its recording, so that
-the command returns within a second of the signal (on a long run the deflate, the plots
-and the recording's page each take longer than that); :func:`write_plots_from_logs`
-draws the plots afterwards from its ``logs.npz``.
+A run stopped by a stop signal (Ctrl-C; SIGTERM, SIGHUP from the command line) during
+the simulation (``complete: false``) writes its logs -- uncompressed, a copy instead of a
+deflate -- and its summary, and neither its plots nor its recording, so that the command
+returns within a second of the signal (on a long run the deflate, the plots and the
+recording's page each take longer than that). One that arrives after the simulation
+finished keeps the run ``complete: true``: the logs are written (stored uncompressed if
+the signal came during their deflate), then the summary, and the pictures not drawn yet
+are listed missing. ``redres plots DIR`` (:func:`trace_pictures` from ``logs.npz``)
+draws them afterwards.
 """
 
 from __future__ import annotations
@@ -29,29 +35,34 @@ from redres.diagrams.arm import LoadedArm, load_arm
 from redres.diagrams.builders import column_names
 from redres.diagrams.config import Config, dump_config, parse_config
 from redres.diagrams.drawing import ClearScene
+from redres.diagrams.interrupt import StopOnInterrupt
 from redres.diagrams.logs import LogChunk, NpzLogWriter, RunLogs
 from redres.diagrams.obstacles import log_names as collision_log_names
 from redres.diagrams.run import TracingRun, simulate
 from redres.diagrams.scenario import Scenario
 from redres.experiments.outputs import (
-    OutputError,
     atomic_write_text,
     check_free_space,
+    output_error,
     write_json,
 )
+from redres.experiments.pictures import RECORDING, draw_pictures, with_pictures_missing
 
 __all__ = [
     "DecimatedLogSink",
     "TRACE_FILES",
     "trace_output_bytes",
     "estimate_output_bytes",
-    "write_plots_from_logs",
+    "logs_config",
+    "logs_pictures",
     "recording_meshcat",
     "run_trace",
+    "trace_pictures",
+    "write_plots_from_logs",
 ]
 
-#: The files a run writes into its ``--out`` (summary.json, the one that says the others
-#: are complete, first: a run removes them in this order before it writes).
+#: The files a run writes into its ``--out`` (summary.json first: a run removes them in
+#: this order before it writes).
 TRACE_FILES = (
     "summary.json",
     "logs.npz",
@@ -186,7 +197,9 @@ def estimate_output_bytes(
     return total + 5e6  # plots, summary
 
 
-def write_plots(logs: RunLogs, config: Config, out: Path) -> list[Path]:
+def trace_pictures(logs: RunLogs, config: Config, out: Path) -> dict[str, Callable]:
+    """The plots of a run (file name -> what draws it into ``out``) from its ``logs``
+    (every signal, or a decimated copy: at most ``PLOT_SAMPLES`` samples are drawn)."""
     # matplotlib (slow to import) only when the run is over: not before the first tick.
     from redres.experiments.plots import (
         plot_collision,
@@ -196,34 +209,60 @@ def write_plots(logs: RunLogs, config: Config, out: Path) -> list[Path]:
     )
 
     runs = [(f"method {config.controller.method}", logs, config)]
-    paths = [
-        plot_tool_path(runs, out / "tool_path.png"),
-        plot_constraints(runs, out / "constraints.png"),
-        plot_ratios(runs, out / "ratios.png"),
-    ]
+    pictures = {
+        "tool_path.png": lambda: plot_tool_path(runs, out / "tool_path.png"),
+        "constraints.png": lambda: plot_constraints(runs, out / "constraints.png"),
+        "ratios.png": lambda: plot_ratios(runs, out / "ratios.png"),
+    }
     if "collision" in logs.columns:
-        paths.append(plot_collision(logs, config, out / "collision.png"))
-    return paths
+        pictures["collision.png"] = lambda: plot_collision(logs, config, out / "collision.png")
+    return pictures
 
 
-#: The summary's warning of a run stopped by Ctrl-C, whose plots and recording are not
-#: written.
+def _plot_names(config: Config) -> list[str]:
+    names = ["tool_path.png", "constraints.png", "ratios.png"]
+    return names + (["collision.png"] if collision_log_names(config) else [])
+
+
+#: The summary's warning of a run stopped during its simulation, whose plots and
+#: recording are not written.
 INTERRUPTED_OUTPUTS = (
     "the run was interrupted: its plots and recording were not written (so that Ctrl-C "
-    "returns at once); redres.experiments.trace_job.write_plots_from_logs(DIR) draws the "
-    "plots from DIR/logs.npz"
+    "returns at once); `redres plots DIR` draws the plots from DIR/logs.npz"
 )
 
 
-def write_plots_from_logs(out: str | Path) -> list[Path]:
-    """The plots of the run whose outputs are in ``out``, drawn from its ``logs.npz``
-    (every k-th sample, at most ``PLOT_SAMPLES``) and the configuration stored in it:
-    for a run stopped by Ctrl-C, which draws none. Returns the paths written."""
+def logs_config(path: str | Path) -> Config:
+    """The configuration a run's ``logs.npz`` stores (the one it ran)."""
+    with np.load(path) as data:
+        return parse_config(str(data["config_yaml"]), f"{path} (config_yaml)")
+
+
+def logs_pictures(out: str | Path) -> dict[str, Callable]:
+    """:func:`trace_pictures` of the run whose outputs are in ``out``, drawn from its
+    ``logs.npz`` (every k-th sample, at most ``PLOT_SAMPLES``) and the configuration
+    stored in it (``redres plots``), read when the first is drawn."""
     out = Path(out)
     path = out / "logs.npz"
-    with np.load(path) as data:
-        config = parse_config(str(data["config_yaml"]), f"{path} (config_yaml)")
-    return write_plots(RunLogs.load(path, max_samples=PLOT_SAMPLES), config, out)
+    config = logs_config(path)
+    loaded = []
+
+    def logs() -> RunLogs:
+        if not loaded:
+            loaded.append(RunLogs.load(path, max_samples=PLOT_SAMPLES))
+        return loaded[0]
+
+    return {
+        name: (lambda name=name: trace_pictures(logs(), config, out)[name]())
+        for name in _plot_names(config)
+    }
+
+
+def write_plots_from_logs(out: str | Path) -> list[Path]:
+    """Draws the plots of the run whose outputs are in ``out`` from its ``logs.npz``
+    (:func:`logs_pictures`; what ``redres plots`` does for a run, which also writes the
+    summary's pictures block); returns the paths written."""
+    return [draw() for draw in logs_pictures(out).values()]
 
 
 def run_trace(
@@ -235,6 +274,7 @@ def run_trace(
     live: bool = False,
     summary_only: bool = False,
     runner: Callable[..., TracingRun] = simulate,
+    final_out: Path | None = None,
 ) -> TracingRun:
     """Simulates ``scenario`` (recorded in this thread's headless Meshcat,
     :func:`recording_meshcat`, when ``record``, or in ``meshcat`` when given) and
@@ -242,10 +282,15 @@ def run_trace(
     ``TRACE_FILES``, removed first). With ``live`` (and
     ``meshcat``), the run is shown in ``meshcat`` as it goes (``simulate``). Raises
     OutputError when the outputs would not fit on the disk (checked before the run) or
-    cannot be written. With ``summary_only`` only summary.json is written (no logs, no
+    cannot be written (a picture that cannot: after summary.json says it is missing).
+    The results (logs.npz, summary.json) are written before the pictures (the module
+    docstring); a stop signal while they are written is taken once they are whole, one
+    while the pictures are drawn ends the drawing. With ``summary_only`` only
+    summary.json is written (no logs, no
     plots, no recording: what a ``TraceJob(summary_only=True)`` keeps). ``runner`` runs
     the diagram (``simulate``'s arguments; e.g. ``diagrams.bus_run.run_on_bus``, the
-    robot on the bus)."""
+    robot on the bus). ``final_out``: where the files will be when ``out`` is a
+    temporary folder (a job's), for the summary's ``redres plots`` command."""
     config = scenario.config
     n = scenario.kin.num_joints
     check_free_space(out, scenario_output_bytes(scenario, record), "this run's outputs")
@@ -255,10 +300,11 @@ def run_trace(
         try:
             (out / name).unlink(missing_ok=True)
         except OSError as e:
-            raise OutputError(f"{out / name}: cannot remove: {e.strerror}") from None
+            raise output_error(out / name, e, "remove") from None
     if summary_only:
-        run = simulate(scenario, progress=progress, log_sink=_Tee())
-        write_json(out / "summary.json", run.summary.to_json())
+        with StopOnInterrupt():  # the summary is written whole, whatever comes
+            run = simulate(scenario, progress=progress, log_sink=_Tee())
+            write_json(out / "summary.json", run.summary.to_json())
         return run
     if record and meshcat is None:
         meshcat = recording_meshcat()
@@ -266,30 +312,39 @@ def run_trace(
     try:
         writer = NpzLogWriter(out / "logs.npz", columns, dump_config(config))
     except OSError as e:
-        raise OutputError(f"{out / 'logs.npz'}: cannot write: {e.strerror}") from None
+        raise output_error(out / "logs.npz", e) from None
     plots = DecimatedLogSink(columns)
-    try:
-        run = runner(
-            scenario,
-            meshcat=meshcat,
-            progress=progress,
-            log_sink=_Tee(writer, plots),
-            live=live,
-            record_interrupted=False,
-        )
-        writer.close(compress=run.complete)
-    except OSError as e:
-        writer.abort()
-        raise OutputError(f"{out / 'logs.npz'}: cannot write: {e.strerror}") from None
-    except BaseException:
-        writer.abort()
-        raise
-    if run.complete:
-        write_plots(plots.logs(), config, out)
-    elif run.stop_kind is None:  # Ctrl-C (the robot lost or a bad status: drive says why)
-        run.summary.warnings.append(INTERRUPTED_OUTPUTS)
-    if run.recording_html is not None:
-        atomic_write_text(out / "recording.html", run.recording_html)
-    # The summary last: its presence says the other files are complete.
-    write_json(out / "summary.json", run.summary.to_json())
+    # From here to the summary written, a stop signal is a request: the simulation
+    # stops at its next chunk (or does not start), the results are written whole.
+    with StopOnInterrupt() as stop:
+        try:
+            run = runner(
+                scenario,
+                meshcat=meshcat,
+                progress=progress,
+                log_sink=_Tee(writer, plots),
+                live=live,
+                record_interrupted=False,
+                defer_recording=True,
+            )
+            writer.close(compress=run.complete, stop=lambda: stop.requested)
+        except OSError as e:
+            writer.abort()
+            raise output_error(out / "logs.npz", e) from None
+        except BaseException:
+            writer.abort()
+            raise
+        if not run.complete and run.stop_kind is None:  # stopped (drive says why else)
+            run.summary.warnings.append(INTERRUPTED_OUTPUTS)
+        names = ([RECORDING] if record else []) + _plot_names(config)
+        shown = final_out or out
+        summary = with_pictures_missing(run.summary.to_json(), shown, names)
+        write_json(out / "summary.json", summary)
+    if not run.complete or stop.requested:
+        return run
+    pictures = {}
+    if run.recording_pending:  # first: only this run can make it
+        pictures[RECORDING] = lambda: atomic_write_text(out / RECORDING, run.finish_recording())
+    pictures |= trace_pictures(plots.logs(), config, out)
+    draw_pictures(out / "summary.json", summary, pictures, shown)
     return run

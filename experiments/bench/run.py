@@ -1,5 +1,9 @@
 """``redres bench``: every section measured in one run, into bench.json, and bench.md
-from it (``tables``); ``--only bus``: the bus section alone."""
+from it (``tables``); ``--only bus``: the bus section alone.
+
+A stop signal (Ctrl-C, SIGTERM, SIGHUP) ends the section being measured: bench.json is
+written with the sections measured before it and ``"complete": false`` (bench.md, which
+needs every section, is not), and the command exits as stopped."""
 
 from __future__ import annotations
 
@@ -7,6 +11,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from redres.diagrams.interrupt import StopOnInterrupt
 from redres.experiments.bench import bus, collision, peers
 from redres.experiments.bench.tables import benchmarks_markdown, bus_markdown
 from redres.experiments.bench.timings import (
@@ -42,18 +47,26 @@ def _sections(quick: bool) -> dict[str, Callable[[], dict]]:
 
 
 def run_bench(out: Path, quick: bool) -> dict:
-    """Runs every benchmark; writes ``bench.json`` and ``bench.md`` into ``out``."""
+    """Runs every benchmark; writes ``bench.json`` and ``bench.md`` into ``out`` (only
+    the sections measured, in bench.json, ``"complete": false``, after a stop signal)."""
     started = time.perf_counter()
     data = {"provenance": provenance()}
     sections = _sections(quick)
+    complete = True
     with SectionProgress("bench", len(sections)) as progress:
-        for name, measure in sections.items():
-            progress(name)
-            data |= measure()
-        progress.done()
+        try:
+            for name, measure in sections.items():
+                progress(name)
+                data |= measure()
+            progress.done()
+        except KeyboardInterrupt:  # the section being measured is given up
+            complete = False
     data["bench_wall_s"] = time.perf_counter() - started
-    write_json(out / "bench.json", data)
-    atomic_write_text(out / "bench.md", benchmarks_markdown(data))
+    data["complete"] = complete
+    with StopOnInterrupt():  # written whole, whatever comes
+        write_json(out / "bench.json", data)
+        if complete:
+            atomic_write_text(out / "bench.md", benchmarks_markdown(data))
     return data
 
 
@@ -63,6 +76,7 @@ def run_bus_bench(out: Path, quick: bool) -> dict:
     started = time.perf_counter()
     data = {"provenance": provenance(), "quick": quick, "bus": bus.bus_section(quick)}
     data["bench_wall_s"] = time.perf_counter() - started
-    write_json(out / "bench_bus.json", data)
-    atomic_write_text(out / "bench_bus.md", bus_markdown(data))
+    with StopOnInterrupt():  # written whole, whatever comes
+        write_json(out / "bench_bus.json", data)
+        atomic_write_text(out / "bench_bus.md", bus_markdown(data))
     return data

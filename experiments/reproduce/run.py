@@ -19,9 +19,13 @@ Runs, on the Dask engine, into ``--out DIR``:
     (with a base of their own when it is shorter than the starts'); with ``--conditions``
     or ``--full`` only;
 
-then writes ``REPORT.md`` and ``reproduce.json`` (every claim with its verdict and
+then writes ``reproduce.json`` and ``REPORT.md`` (every claim with its verdict and
 effect, the conditions study, the data to rebuild the report with ``--report-only``,
-the provenance, what the run leaves to ``--full``). Before the jobs start it prints
+the provenance, what the run leaves to ``--full``) -- the results, before any figure:
+compare/comparison.json, starts/starts.json and reproduce.json list their figures in a
+``pictures`` block (``experiments.pictures``), which says which are missing when a stop
+signal came while they were drawn (``redres plots DIR`` draws them). Before the jobs
+start it prints
 its estimated wall time, from a calibration on the engine's workers
 (``reproduce.cost``). No parameter is tuned to reach a number of the paper.
 
@@ -41,16 +45,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from redres.diagrams.config import Config
+from redres.diagrams.interrupt import StopOnInterrupt, Stopped, received_stop_signal
 from redres.experiments.compare import (
-    plot_starts,
+    comparison_pictures,
     run_metrics,
     start_configurations,
     starts_data,
-    starts_table,
+    starts_pictures,
     write_comparison,
+    write_starts,
 )
 from redres.experiments.engine import Engine
 from redres.experiments.outputs import atomic_write_text, prepare_output_directory, write_json
+from redres.experiments.pictures import draw_pictures, with_pictures_missing
 from redres.experiments.progress import JobProgress
 from redres.experiments.provenance import provenance
 from redres.experiments.reproduce.claims import PAPER
@@ -62,7 +69,7 @@ from redres.experiments.reproduce.cost import (
     calibrated_text,
 )
 from redres.experiments.reproduce.fig7 import bounds_tolerances, condition_config_params
-from redres.experiments.reproduce.figures import draw_figures
+from redres.experiments.reproduce.figures import report_pictures
 from redres.experiments.reproduce.judge import judge
 from redres.experiments.reproduce.plan import Configs, Plan, plan_jobs, reproduce_configs
 from redres.experiments.reproduce.report import report_markdown
@@ -111,6 +118,8 @@ def run_reproduce(
     if calibration is None:  # on the engine's workers (the cluster starts here)
         if isinstance(engine, Engine):
             calibration = calibrate_on(engine, configs.runs, out / ".calibration", in_flight)
+            if received_stop_signal() is not None:  # during the start: nothing ran yet
+                raise Stopped(received_stop_signal())
         else:
             calibration = calibrate(configs.runs)
     spent = time.perf_counter() - started
@@ -121,25 +130,50 @@ def run_reproduce(
     # sample postures, which would delay the outputs of a reproduction stopped by Ctrl-C.
     bounds = {name: bounds_tolerances(c) for name, c in configs.by_condition.items()}
     jobs_started = time.perf_counter()
-    outcomes, complete = engine.run(plan.jobs, None, JobProgress("reproduce"))
-    jobs_s = time.perf_counter() - jobs_started
-    results = _collect(plan, outcomes, configs.runs_of, settings, len(starts))
-    timings = {"before_jobs_s": jobs_started - started, "jobs_s": jobs_s}
+    # From the jobs' start to the results written, a stop signal is a request: the jobs
+    # that finished are collected, the data, the verdicts and REPORT.md written whole,
+    # and (after one) no figure is drawn, so that the command returns within a second.
+    with StopOnInterrupt() as stop:
+        outcomes, complete = engine.run(plan.jobs, None, JobProgress("reproduce"))
+        jobs_s = time.perf_counter() - jobs_started
+        results = _collect(plan, outcomes, configs.runs_of, settings, len(starts))
+        timings = {"before_jobs_s": jobs_started - started, "jobs_s": jobs_s}
+        compare = write_comparison(out / "compare", _by_method(results), complete)
+        main = _write_starts(
+            out / "starts", configs.runs, settings, seed, starts, results, complete
+        )
+        data = _reproduce_data(configs, settings, seed, estimated, complete, results, main, bounds)
+        data["timings_s"] = timings
+        data |= judge(data)
+        data = with_pictures_missing(data, out, list(report_pictures(out, data)))
+        _write_timed_report(out, configs.compare, data, started, jobs_s)
+    if not complete or stop.requested:
+        return data
+    for results, data_of, pictures in (
+        (
+            out / "compare" / "comparison.json",
+            compare,
+            comparison_pictures(out / "compare", compare),
+        ),
+        (out / "starts" / "starts.json", main, starts_pictures(out / "starts", main)),
+    ):
+        _, finished = draw_pictures(results, data_of, pictures, results.parent)
+        if not finished:  # a stop signal: the rest is not drawn either
+            return data
+    data, finished = draw_pictures(out / "reproduce.json", data, report_pictures(out, data), out)
+    if finished:  # the wall time with the figures
+        _write_timed_report(out, configs.compare, data, started, jobs_s)
+    return data
 
-    # After Ctrl-C (``complete`` False) the data, the verdicts and REPORT.md are written
-    # and no figure is drawn, so that the command returns within a second.
-    write_comparison(out / "compare", configs.compare, _by_method(results), complete)
-    main = _write_starts(out / "starts", configs.runs, settings, seed, starts, results, complete)
-    data = _reproduce_data(configs, settings, seed, estimated, complete, results, main, bounds)
-    data["timings_s"] = timings
-    data |= judge(data)
-    if complete:
-        draw_figures(out, data)
-    # The wall time up to here (the report's text and reproduce.json last).
+
+def _write_timed_report(
+    out: Path, config: Config, data: dict, started: float, jobs_s: float
+) -> None:
+    """reproduce.json and REPORT.md, with the wall time up to now."""
+    timings = data["timings_s"]
     timings["total_s"] = time.perf_counter() - started
     timings["after_jobs_s"] = timings["total_s"] - timings["before_jobs_s"] - jobs_s
-    write_report(out, configs.compare, data)
-    return data
+    write_report(out, config, data)
 
 
 def _prepare_output(
@@ -172,15 +206,10 @@ def _write_starts(
     complete: bool,
 ) -> dict:
     """starts/: the base's runs from the random starts as ``redres compare --starts``
-    writes them (starts.json, starts.md; starts.png when ``complete``)."""
+    writes them (starts.json, starts.md; starts.png is drawn after the results)."""
     methods = settings.starts_methods
     metrics = [[runs.get(str(k)) for k in methods] for runs in results.runs["base"]]
-    main = starts_data(config, seed, starts, methods, metrics, complete)
-    write_json(out / "starts.json", main)
-    atomic_write_text(out / "starts.md", starts_table(main))
-    if complete:
-        plot_starts(main, out / "starts.png")
-    return main
+    return write_starts(out, starts_data(config, seed, starts, methods, metrics, complete))
 
 
 def _reproduce_data(
@@ -305,6 +334,8 @@ def rebuild_report(config: Config, out: Path) -> dict:
     data |= judge(data)
     # The runs keep their provenance; the verdicts say which code judged them.
     data["judged"] = provenance()
-    draw_figures(out, data)
-    write_report(out, config, data)
+    pictures = report_pictures(out, data)
+    with StopOnInterrupt():  # the report is written whole, whatever comes
+        write_report(out, config, with_pictures_missing(data, out, list(pictures)))
+    data, _ = draw_pictures(out / "reproduce.json", data, pictures, out)
     return data

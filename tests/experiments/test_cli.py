@@ -53,7 +53,7 @@ def test_trace_writes_every_output(trace_dir):
         assert f.is_file() and f.stat().st_size > 0, name
     for png in trace_dir.glob("*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert not list(trace_dir.glob(".*.tmp"))  # no temporary file left behind
+    assert not list(trace_dir.glob(".*.redres-tmp-*"))  # no temporary file left behind
 
 
 def test_the_recording_draws_the_reference_blue_and_the_tool_path_red(trace_dir):

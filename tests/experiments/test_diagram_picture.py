@@ -109,7 +109,7 @@ def test_diagram_command_writes_the_dot_text_and_the_pictures(tmp_path, dot):
     svg = (out / "diagram.svg").read_text()
     assert "<svg" in svg and "task_qp_controller" in svg and "joint_controller" in svg
     assert (out / "diagram.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert not list(out.glob(".*.tmp"))
+    assert not list(out.glob(".*.redres-tmp-*"))
 
 
 def test_without_dot_the_command_says_how_to_install_it(tmp_path):

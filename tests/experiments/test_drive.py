@@ -254,15 +254,17 @@ def test_bad_status_exits_2_and_commands_nothing(bus, listener, tmp_path, case):
     assert listener.commands == []
 
 
-def test_ctrl_c_publishes_zero_last_and_exits_130(bus, robot_sim, listener, tmp_path):
+def test_sigterm_publishes_zero_last_and_exits_143(bus, robot_sim, listener, tmp_path):
+    """SIGTERM (a service manager's stop) as Ctrl-C: the last command says stand still.
+    (SIGINT goes the same way, through the same handler: diagrams/interrupt.py.)"""
     robot_sim()
     out = tmp_path / "drive"
     drive = _drive(bus[1], out, 30)
     listener.wait_for_commands(200)
     assert any(np.any(m.joint_velocity) for _, m in listener.commands)
-    drive.send_signal(signal.SIGINT)
+    drive.send_signal(signal.SIGTERM)
     _, stderr = drive.communicate(timeout=30)
-    assert drive.returncode == 130, stderr
+    assert drive.returncode == 143, stderr
     time.sleep(0.2)
     last = listener.commands[-1][1]
     assert last.num_joint_velocity == 7 and not np.any(last.joint_velocity)

@@ -97,7 +97,7 @@ def test_a_disk_full_while_the_logs_are_written_is_an_error_with_nothing_left(
     monkeypatch.setattr(logs_module.NpzLogWriter, "add", add)
     c = Config()
     c.simulation.duration = 5.0
-    with pytest.raises(OutputError, match="logs.npz: cannot write: No space left on device"):
+    with pytest.raises(OutputError, match="logs.npz: cannot write: no space left on device"):
         run_trace(resolve_scenario(c), tmp_path, record=False)
     assert list(tmp_path.iterdir()) == []
 

@@ -328,7 +328,7 @@ def test_ctrl_c_stops_cleanly_and_writes_what_ran(tmp_path):
     assert any("plots and recording were not written" in w for w in s["warnings"])
     logs = np.load(out / "logs.npz")
     assert logs["time"][-1] == pytest.approx(s["duration_s"], abs=0.01)
-    assert not list(out.glob(".*.tmp"))
+    assert not list(out.glob(".*.redres-tmp-*"))
 
 
 # -------------------------------------------------------- outputs and parallel

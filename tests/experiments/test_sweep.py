@@ -86,7 +86,7 @@ def test_a_killed_worker_has_its_run_redone_and_the_sweep_completes(tmp_path):
     assert marker.is_file()  # a worker did die, in the middle of a run
     data = _data(out)
     assert data["complete"] and [r["status"] for r in data["runs"]] == ["done", "done"]
-    assert not list(out.rglob(".redres-job-*"))  # the killed run's partial folder is gone
+    assert not list(out.rglob(".*.redres-tmp-*"))  # the killed run's partial folder is gone
 
 
 def test_a_failing_run_is_reported_and_the_others_go_on(tmp_path):
@@ -122,22 +122,26 @@ def test_resume_runs_only_what_is_missing_and_keeps_finished_files(tmp_path, red
     assert again.returncode == 2 and "not empty" in again.stderr
 
 
-def test_ctrl_c_keeps_every_finished_run(tmp_path):
+def test_sigterm_keeps_every_finished_run_and_resume_runs_only_the_others(tmp_path):
+    """SIGTERM (what SLURM, Kubernetes and systemd send) to the command, mid-sweep: exit
+    143, the cluster stopped, every finished run kept and listed done, nothing
+    half-written; ``--resume`` then runs only the others, never rewriting a finished
+    run's files. (Ctrl-C: test_interrupt_latency.py.)"""
     out = tmp_path / "sw"
+    args = [
+        "sweep",
+        "--duration",
+        "20",
+        "--no-record",
+        "--workers",
+        "1",
+        "--grid",
+        "controller.k1=2,3,4,5",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.Popen(
-        [
-            *REDRES,
-            "sweep",
-            "--duration",
-            "20",
-            "--no-record",
-            "--workers",
-            "1",
-            "--grid",
-            "controller.k1=2,3,4,5,6,7,8,9",
-            "--out",
-            str(out),
-        ],
+        [*REDRES, *args],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -146,19 +150,23 @@ def test_ctrl_c_keeps_every_finished_run(tmp_path):
     )
     deadline = time.time() + 240
     while time.time() < deadline and not list((out / "runs").glob("*/summary.json")):
-        time.sleep(0.2)
+        time.sleep(0.05)
     assert list((out / "runs").glob("*/summary.json")), "no run finished"
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stderr[-3000:]
+    assert proc.returncode == 143, stderr[-3000:]
     data = _data(out)
     assert data["complete"] is False
-    done = [r for r in data["runs"] if r["status"] == "done"]
-    assert 1 <= len(done) < 8
-    for r in done:
-        assert (out / "runs" / r["id"] / "summary.json").is_file()
-    assert not list(out.rglob(".redres-job-*"))  # nothing half-written left
+    done = {r["id"] for r in data["runs"] if r["status"] == "done"}
+    assert 1 <= len(done) < 4
+    kept = {i: (out / "runs" / i / "summary.json").stat().st_mtime_ns for i in done}
+    assert not [p for p in out.rglob(".*") if p.name != ".redres-output"]  # nothing half-written
     assert "Traceback" not in stderr
+    proc = redres(*args, "--resume")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert f"{4 - len(done)}/{4 - len(done)} runs" in proc.stderr  # only those missing ran
+    assert {i: (out / "runs" / i / "summary.json").stat().st_mtime_ns for i in done} == kept
+    assert _data(out)["complete"] and _data(out)["pictures"]["missing"] == []
 
 
 @pytest.mark.parametrize(
