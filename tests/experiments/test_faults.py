@@ -318,6 +318,18 @@ def test_sweep_stopped_after_its_runs_resumes_with_its_figures(
     assert_whole(out)
 
 
+@pytest.mark.parametrize("command", ["compare", "sweep", "reproduce"])
+def test_the_engines_commands_stopped_while_they_start_write_nothing(
+    tmp_path, fault, monkeypatch, redres_main, command
+):
+    """While the configuration is resolved, before the output directory or a cluster."""
+    use_serial_engine(monkeypatch.setattr)
+    fault("start", SIGTERM)
+    args = {"compare": COMPARE, "sweep": SWEEP, "reproduce": ("reproduce", "--no-record")}
+    stopped_by(redres_main(*args[command], "--out", tmp_path / "out"), SIGTERM)
+    assert not (tmp_path / "out").exists()
+
+
 #: A PNG of one pixel: what a figure saves to in the reproduction's tests, where what
 #: counts is when each picture is written, not how it looks (matplotlib's drawing of
 #: its dozens of figures would take most of their time).
