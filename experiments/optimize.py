@@ -475,6 +475,9 @@ def run_optimize(
     q0 = start_posture(config, kin)
     x_C, z_C = task_directions(config)
     point = resolve_measure_point(kin, config.controller.measure_point)
+    # Before the climb, not after: a climb stopped by Ctrl-C writes its optimize.json at
+    # once (this takes tens of milliseconds).
+    config_data = config_to_dict(config)
     with StopOnInterrupt() as interrupt:
 
         def stop(iterations: int, value: float) -> bool:
@@ -489,7 +492,7 @@ def run_optimize(
             result = coordinate_search(kin, q0, x_C, z_C, measure, step, **kw)
         else:
             result = climb(kin, q0, x_C, z_C, measure, gradient, step, **kw)
-        data = result.to_json() | {"config": config_to_dict(config)}
+        data = result.to_json() | {"config": config_data}
         data = with_pictures_missing(data, out, ["posture.png"])
         write_json(out / "optimize.json", data)
     if result.complete and not interrupt.requested:
