@@ -142,12 +142,15 @@ def test_trace_returns_within_a_second_with_its_logs_and_summary(tmp_path):
     assert drawn and all(p.read_bytes()[:4] == b"\x89PNG" for p in drawn)
 
 
-def _dask_outputs_interrupted(out: Path, data: dict, runs: list[Path]) -> None:
+def _dask_outputs_interrupted(out: Path, data: dict, runs: list[Path], finished=()) -> None:
+    """No figure of the interrupted command; a picture only in the folder of a run that
+    finished before the signal (its folder is put in place whole, result file and all:
+    ``finished``); a run cut short keeps no summary (its job's files are removed), so
+    none is mistaken for a finished run."""
     assert data["complete"] is False
-    assert not _pictures(out)
-    # A run cut short keeps no summary (its job's files are removed), so none is
-    # mistaken for a finished run.
-    assert not [p for p in runs if (p / "summary.json").exists()]
+    for picture in _pictures(out):
+        assert picture.parent in finished, picture
+    assert not [p for p in runs if (p / "summary.json").exists() and p not in finished]
     _no_temporaries(out)
 
 
@@ -203,7 +206,11 @@ def test_reproduce_returns_within_a_second_with_its_report(tmp_path):
     starts = json.loads((out / "starts" / "starts.json").read_text())
     assert compare["complete"] is False and starts["complete"] is False
     runs = [*out.rglob("method_*"), *out.rglob("optimize_*")]
-    _dask_outputs_interrupted(out, data, runs)
+    # On a fast machine a short job of the default start may finish within the first
+    # seconds: kept whole, and counted (in comparison.json, reproduce.json) as finished.
+    finished = [out / "compare" / f"method_{k}" for k, s in compare["methods"].items() if s]
+    finished += [out / f"optimize_{k}" for k, c in data["optimize"].items() if c]
+    _dask_outputs_interrupted(out, data, runs, finished)
 
 
 def test_optimize_returns_within_a_second_with_where_the_climb_was(tmp_path):
