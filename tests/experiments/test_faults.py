@@ -548,3 +548,22 @@ def test_a_sweep_killed_mid_run_resumes_without_rerunning_a_finished_run(
     assert data["complete"] and [r["status"] for r in data["runs"]] == ["done"] * 2
     assert not temporaries(out)
     assert_whole(out)
+
+
+# --------------------------------------------------------------------- bench
+def test_bench_stopped_in_a_section_keeps_the_sections_measured(tmp_path, monkeypatch, redres_main):
+    """The sections measured before the signal are in bench.json, ``complete: false``;
+    bench.md (which needs every section) is not written."""
+    from redres.experiments.bench import run as bench_run
+
+    def stopped():
+        os.kill(os.getpid(), SIGTERM)
+        return {"never": 1}
+
+    sections = {"first": lambda: {"first": {"value": 1.0}}, "second": stopped}
+    monkeypatch.setattr(bench_run, "_sections", lambda quick: sections)
+    out = tmp_path / "out"
+    stopped_by(redres_main("bench", "--quick", "--out", out), SIGTERM)
+    data = json.loads((out / "bench.json").read_text())
+    assert data["complete"] is False and data["first"] == {"value": 1.0} and "never" not in data
+    assert not (out / "bench.md").exists() and not temporaries(out)
