@@ -97,8 +97,26 @@ class Task:
         """Raises ValueError naming the first setting out of range."""
 
 
+class _ConfiguredTask(Task):
+    """A task of ours: its settings in its nested ``Config`` dataclass, checked when the
+    task is made; the singular-region slack weight its config's, where it has one."""
+
+    Config: type
+
+    def __init__(self, config=None) -> None:
+        self.config = type(self).Config() if config is None else config
+        self.validate()
+
+    def validate(self) -> None:
+        self.config.validate()
+
+    @property
+    def singular_region_slack_weight(self) -> float | None:
+        return getattr(self.config, "singular_region_slack_weight", None)
+
+
 # ------------------------------------------------------------------- the plate
-class PlateTask(Task):
+class PlateTask(_ConfiguredTask):
     """The paper's task: the tool tip on a curve drawn on a plate, z_T in a cone about the
     plate normal, the ratios along the curve's tangent (alpha_x) and about the normal
     (beta_z).
@@ -131,11 +149,7 @@ class PlateTask(Task):
                 )
 
     def __init__(self, config: PlateTask.Config | None = None) -> None:
-        self.config = PlateTask.Config() if config is None else config
-        self.validate()
-
-    def validate(self) -> None:
-        self.config.validate()
+        super().__init__(config)
 
     def declare_inputs(self, system: LeafSystem) -> TaskReader:
         port = system.DeclareVectorInputPort("reference", REFERENCE_SIZE)
@@ -243,7 +257,7 @@ def _check_axis(value, name: str) -> None:
         raise ValueError(f"{name} = {list(value)}: must not be zero")
 
 
-class PoseTask(Task):
+class PoseTask(_ConfiguredTask):
     """The tool frame T at a desired pose ``X_WTd``, moving at ``V_WTd``, as Drake's
     differential IK is driven (e.g. by a ``PiecewisePose`` trajectory and its
     derivative).
@@ -315,15 +329,7 @@ class PoseTask(Task):
                 check_positive(weight, f"{prefix}.singular_region_slack_weight")
 
     def __init__(self, config: PoseTask.Config | None = None) -> None:
-        self.config = PoseTask.Config() if config is None else config
-        self.validate()
-
-    def validate(self) -> None:
-        self.config.validate()
-
-    @property
-    def singular_region_slack_weight(self) -> float | None:
-        return self.config.singular_region_slack_weight
+        super().__init__(config)
 
     def declare_inputs(self, system: LeafSystem) -> TaskReader:
         pose = system.DeclareAbstractInputPort("desired_pose", AbstractValue.Make(RigidTransform()))
@@ -370,7 +376,7 @@ class PoseTask(Task):
 
 
 # ------------------------------------------------------------------- the point
-class PointTask(Task):
+class PointTask(_ConfiguredTask):
     """The tool tip at a desired point moving at a desired velocity, its orientation free
     but for the recipe's cone about a fixed axis.
 
@@ -411,15 +417,7 @@ class PointTask(Task):
                 check_positive(weight, f"{prefix}.singular_region_slack_weight")
 
     def __init__(self, config: PointTask.Config | None = None) -> None:
-        self.config = PointTask.Config() if config is None else config
-        self.validate()
-
-    def validate(self) -> None:
-        self.config.validate()
-
-    @property
-    def singular_region_slack_weight(self) -> float | None:
-        return self.config.singular_region_slack_weight
+        super().__init__(config)
 
     def declare_inputs(self, system: LeafSystem) -> TaskReader:
         position = system.DeclareVectorInputPort("desired_position", 3)
