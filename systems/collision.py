@@ -246,24 +246,9 @@ class CollisionPairs:
         SceneGraph and their checked pairs queried one by one."""
         inspector = scene_graph.model_inspector()
         group, neighbours = _link_groups(plant)
-        fixed = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
-        geometries: dict[GeometryId, _Geometry] = {}
-        plate_ids = list(plate_ids)
-        for i in range(plant.num_bodies()):
-            body = plant.get_body(BodyIndex(i))
-            kind = "robot" if i in fixed else "arm"
-            for gid in plant.GetCollisionGeometriesForBody(body):
-                if gid in plate_ids:
-                    continue
-                geometries[gid] = _Geometry(
-                    kind, body.name(), i, group[i], -1, inspector.GetPoseInFrame(gid)
-                )
-        for k, (gid, name) in enumerate(zip(obstacle_ids, obstacle_names, strict=True)):
-            geometries[gid] = _Geometry(
-                "obstacle", name, obstacle=k, X_BG=_frame_pose(inspector, gid)
-            )
-        for gid in plate_ids:
-            geometries[gid] = _Geometry("plate", "plate", X_BG=_frame_pose(inspector, gid))
+        geometries = _collect_geometries(
+            plant, inspector, group, obstacle_ids, obstacle_names, list(plate_ids)
+        )
         self.geometries = geometries
         # The plate's excluded links: named, or the end effector's body and its welds.
         excluded_links = set(params.plate_excluded_links)
@@ -282,17 +267,7 @@ class CollisionPairs:
                 if g is not None:
                     self._groups[(a_id, b_id)] = g
                     self._groups[(b_id, a_id)] = g
-        # SceneGraph: obstacles and the plate are never checked against anything but the
-        # arm's links.
-        not_arm = [gid for gid, g in geometries.items() if g.kind != "arm"]
-        movable = [gid for gid, g in geometries.items() if g.kind in ("obstacle", "plate")]
-        if movable:
-            others = list(geometries) if plant_contact else not_arm
-            scene_graph.collision_filter_manager().Apply(
-                CollisionFilterDeclaration().ExcludeBetween(
-                    GeometrySet(movable), GeometrySet(others)
-                )
-            )
+        _filter_movable(scene_graph, geometries, plant_contact)
         # The checked pairs SceneGraph filters, and each geometry's bounding radius [m]
         # about its own origin.
         self.explicit_pairs = [
@@ -345,6 +320,43 @@ class CollisionPairs:
         alone, so that a run's log columns are known before its diagram is built
         (``collision_log_names``)."""
         return collision_report_groups(self.obstacle_names, self._plate, self._self)
+
+
+def _collect_geometries(
+    plant: MultibodyPlant, inspector, group, obstacle_ids, obstacle_names, plate_ids: list
+) -> dict[GeometryId, _Geometry]:
+    """Every collision geometry the evaluator knows: the plant's bodies' (those welded to
+    the world "robot", the others "arm"; the plate's left out), then the obstacles and
+    the plate, each with its pose in its frame."""
+    fixed = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
+    geometries: dict[GeometryId, _Geometry] = {}
+    for i in range(plant.num_bodies()):
+        body = plant.get_body(BodyIndex(i))
+        kind = "robot" if i in fixed else "arm"
+        for gid in plant.GetCollisionGeometriesForBody(body):
+            if gid in plate_ids:
+                continue
+            geometries[gid] = _Geometry(
+                kind, body.name(), i, group[i], -1, inspector.GetPoseInFrame(gid)
+            )
+    for k, (gid, name) in enumerate(zip(obstacle_ids, obstacle_names, strict=True)):
+        geometries[gid] = _Geometry("obstacle", name, obstacle=k, X_BG=_frame_pose(inspector, gid))
+    for gid in plate_ids:
+        geometries[gid] = _Geometry("plate", "plate", X_BG=_frame_pose(inspector, gid))
+    return geometries
+
+
+def _filter_movable(scene_graph: SceneGraph, geometries: dict, plant_contact: bool) -> None:
+    """SceneGraph never checks the obstacles and the plate against anything but the
+    arm's links (with ``plant_contact``, against nothing: their pairs are queried one by
+    one, since the plant cannot take contact with geometry it does not own)."""
+    not_arm = [gid for gid, g in geometries.items() if g.kind != "arm"]
+    movable = [gid for gid, g in geometries.items() if g.kind in ("obstacle", "plate")]
+    if movable:
+        others = list(geometries) if plant_contact else not_arm
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeBetween(GeometrySet(movable), GeometrySet(others))
+        )
 
 
 def _reach_sphere(plant: MultibodyPlant, geometries: dict, radius: dict):
