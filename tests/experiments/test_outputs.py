@@ -41,17 +41,34 @@ def _bad_paths(tmp_path):
     }
 
 
-@pytest.mark.parametrize("case", ["uncreatable", "a file in the way", "the out path is a file"])
-@pytest.mark.parametrize("command", sorted(COMMANDS))
-def test_an_unusable_output_path_exits_2_with_one_line(tmp_path, command, case):
-    path, reason = _bad_paths(tmp_path)[case]
-    proc = redres(*COMMANDS[command], "--out", path, timeout=300)
+def assert_refused(proc, command: str, path, reason: str, tmp_path) -> None:
+    """Exit status 2, one line naming the path and the reason, nothing written."""
     assert proc.returncode == 2, proc.stderr[-2000:]
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith(f"redres {command}: error: ") and str(path) in lines[0]
     assert reason in lines[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]  # nothing written
+
+
+@pytest.mark.parametrize("case", ["uncreatable", "a file in the way", "the out path is a file"])
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_an_unusable_output_path_exits_2_with_one_line(tmp_path, redres_main, command, case):
+    """In this process (``main(argv)``): the check comes before any run or cluster, and
+    what it prints and returns is what the process would (the subprocess test below)."""
+    path, reason = _bad_paths(tmp_path)[case]
+    proc = redres_main(*COMMANDS[command], "--out", path)
+    assert_refused(proc, command, path, reason, tmp_path)
+
+
+def test_the_console_script_refuses_an_unusable_output_path_with_one_line(tmp_path):
+    """The same in a process of its own, as a user runs it (an engine's command: Dask
+    imported): its exit status, and no other line on stderr (a warning at import, a
+    message at exit) beside the error."""
+    command = "compare"
+    path, reason = _bad_paths(tmp_path)["a file in the way"]
+    proc = redres(*COMMANDS[command], "--out", path, timeout=300)
+    assert_refused(proc, command, path, reason, tmp_path)
 
 
 @pytest.mark.parametrize(
@@ -102,8 +119,8 @@ def test_a_disk_full_while_the_logs_are_written_is_an_error_with_nothing_left(
     assert list(tmp_path.iterdir()) == []
 
 
-def test_outputs_that_would_not_fit_are_refused_up_front(tmp_path):
-    proc = redres("trace", "--duration", "100000000", "--out", tmp_path / "huge")
+def test_outputs_that_would_not_fit_are_refused_up_front(tmp_path, redres_main):
+    proc = redres_main("trace", "--duration", "100000000", "--out", tmp_path / "huge")
     assert proc.returncode == 2
     assert "would need about" in proc.stderr and "TB" in proc.stderr
     assert not (tmp_path / "huge").exists()
