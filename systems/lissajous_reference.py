@@ -33,7 +33,7 @@ from redres.systems.checks import check_finite, check_positive
 from redres.systems.plate_motion import ZERO_3, PlateFollower, write_contact_reference
 from redres.systems.task_state import REFERENCE_SIZE, ContactReference
 
-__all__ = ["LissajousParameters", "LissajousReference", "lissajous_point"]
+__all__ = ["LissajousParameters", "LissajousReference", "lissajous_point", "lissajous_points_P"]
 
 
 @dataclass
@@ -88,6 +88,16 @@ def lissajous_point(
     w, v = (_ZERO, _ZERO) if V_WP is None else (V_WP.rotational(), V_WP.translational())
     lissajous_vector(t, params, X_WP.rotation().matrix(), np.asarray(X_WP.translation()), w, v, out)
     return ContactReference.from_vector(out)
+
+
+def lissajous_points_P(ts: np.ndarray, params: LissajousParameters) -> np.ndarray:
+    """The curve's points ``p_PC`` (N, 3) [m] in P at the times ``ts`` (N,) [s], in one
+    array operation: what a drawing or the curve's length needs (thousands of points),
+    where :func:`lissajous_point`'s frame and velocity, one time at a time, are not."""
+    ts = np.asarray(ts, dtype=float)
+    x = params.a * np.cos(params.omega_x * ts - params.delta_x)
+    y = params.b * np.cos(params.omega_y * ts - params.delta_y)
+    return np.column_stack([x, y, np.zeros_like(ts)])
 
 
 _ZERO = ZERO_3  # the plate at rest (PlateFollower)
