@@ -120,20 +120,30 @@ def listener(bus):
     lis.close()
 
 
+def _drive_args(bus_config, out, duration, *extra) -> list:
+    """``redres drive``'s arguments: the Panda on the test's bus, for ``duration`` [s]."""
+    config = ["--config", PANDA, "--config", bus_config]
+    return ["drive", *config, "--duration", duration, "--out", out, "--no-record", *extra]
+
+
 def _drive(bus_config, out, duration, *extra) -> subprocess.Popen:
-    return _start(
-        "drive",
-        "--config",
-        PANDA,
-        "--config",
-        bus_config,
-        "--duration",
-        duration,
-        "--out",
-        out,
-        "--no-record",
-        *extra,
-    )
+    return _start(*_drive_args(bus_config, out, duration, *extra))
+
+
+#: A run that finishes: long enough for the statistics after the settle time
+#: (``SETTLED``) to cover a second of tracking, which is what they are read for.
+RUN_S = 3.0  # [s]
+#: The statistics "after settle" from here: 10 of the controller's time constants
+#: (0.2 s; the default 5 s is 25).
+SETTLED = 2.0  # [s]
+
+
+def _settled_sooner(tmp_path):
+    """The ``--config`` file of a finishing run: its "after settle" statistics from
+    ``SETTLED`` on."""
+    path = tmp_path / "settle.yaml"
+    path.write_text(f"simulation:\n  settle_time: {SETTLED}\n")
+    return path
 
 
 def _summary(out) -> dict:
@@ -149,12 +159,12 @@ def _within_limits(summary: dict) -> None:
 def test_drive_traces_the_curve_from_the_robots_status(bus, robot_sim, listener, tmp_path):
     sim = robot_sim()
     out = tmp_path / "drive"
-    drive = _drive(bus[1], out, 7)
+    drive = _drive(bus[1], out, RUN_S, "--config", _settled_sooner(tmp_path))
     stdout, stderr = drive.communicate(timeout=120)
     assert drive.returncode == 0, stderr
     s = _summary(out)
-    assert s["complete"]
-    assert s["settle_time_s"] < 7
+    assert s["complete"] and s["duration_s"] == pytest.approx(RUN_S)
+    assert s["settle_time_s"] < RUN_S
     assert s["tracking_error_after_settle_m"]["rms"] < 1e-3
     _within_limits(s)
     hw = s["hardware"]
@@ -223,12 +233,13 @@ def test_drive_killed_robot_sim_holds(bus, robot_sim, listener, tmp_path):
 def test_lossy_late_bus_completes_counted(bus, robot_sim, listener, tmp_path):
     robot_sim("--drop-status", "0.1", "--status-delay-ms", "20")
     out = tmp_path / "drive"
-    drive = _drive(bus[1], out, 6)
+    drive = _drive(bus[1], out, RUN_S, "--config", _settled_sooner(tmp_path))
     _, stderr = drive.communicate(timeout=120)
     assert drive.returncode == 0, stderr
     s = _summary(out)
     hw = s["hardware"]
     assert s["complete"] and hw["watchdog_stops"] == 0
+    assert s["settle_time_s"] < RUN_S
     # 20 ms late: every status arrives more than a tick (5 ms) after it was taken.
     assert hw["status_late"] >= 0.9 * hw["status_received"]
     assert hw["status_missing"] > 0.05 * hw["status_received"]
@@ -237,20 +248,34 @@ def test_lossy_late_bus_completes_counted(bus, robot_sim, listener, tmp_path):
 
 
 @pytest.mark.parametrize("case", ["nan", "joint_count", "limits", "mode"])
-def test_bad_status_exits_2_and_commands_nothing(bus, listener, tmp_path, case):
+def test_bad_status_exits_2_and_commands_nothing(bus, listener, tmp_path, redres_main, case):
+    """drive in this process (``main(argv)``: its exit status and stderr; it commands
+    nothing, so no timing of its own is at stake), the bad status published from a
+    thread until it returns."""
     _, cases = bad_statuses()
     message, expected = cases[case]
     out = tmp_path / "drive"
-    drive = _drive(bus[1], out, 5)
-    deadline = time.perf_counter() + START_TIMEOUT
-    while drive.poll() is None and time.perf_counter() < deadline:
-        message.utime = int(time.time() * 1e6)
-        listener.publish("PANDA_STATUS", message)
-        time.sleep(0.001)
-    _, stderr = drive.communicate(timeout=10)
-    assert drive.returncode == 2, stderr
-    lines = stderr.strip().splitlines()
+    done = threading.Event()
+
+    def publish() -> None:
+        lcm = DrakeLcm(bus[0])
+        deadline = time.perf_counter() + START_TIMEOUT
+        while not done.is_set() and time.perf_counter() < deadline:
+            message.utime = int(time.time() * 1e6)
+            lcm.Publish("PANDA_STATUS", message.encode())
+            time.sleep(0.001)
+
+    publisher = threading.Thread(target=publish, daemon=True)
+    publisher.start()
+    try:
+        proc = redres_main(*_drive_args(bus[1], out, 5))
+    finally:
+        done.set()
+        publisher.join()
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and expected in lines[0] and "PANDA_STATUS" in lines[0]
+    time.sleep(0.05)  # a command in flight would have arrived
     assert listener.commands == []
 
 
