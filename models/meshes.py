@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib.metadata
 import logging
 import os
 import shutil
@@ -77,9 +78,10 @@ def mesh_cache_dir() -> Path:
 
 
 def _converter_version() -> str:
-    import trimesh
-
-    return f"redres-mesh-{_FORMAT_VERSION};trimesh-{trimesh.__version__}"
+    # trimesh's version from its package metadata (what trimesh.__version__ reads):
+    # every lookup of a converted mesh needs it, and importing trimesh for it would
+    # make each load of a model with STL or DAE meshes pay for trimesh's slow import.
+    return f"redres-mesh-{_FORMAT_VERSION};trimesh-{importlib.metadata.version('trimesh')}"
 
 
 def _cache_key(source: Path, content: bytes) -> str:
