@@ -4,7 +4,8 @@ import json
 
 import numpy as np
 import pytest
-from helpers import recording_objects, redres
+from helpers import recording_objects
+from in_process import redres_in_process_printed
 
 from redres.diagrams.logs import RunLogs
 
@@ -33,7 +34,9 @@ REQUIRED_SUMMARY_KEYS = {
 @pytest.fixture(scope="module")
 def trace_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("trace") / "run"
-    proc = redres("trace", "--duration", "2", "--method", "1", "--out", out)
+    # In this process (main(argv)): the files, the exit status and what it printed are
+    # the process's (the console script's own process: test_outputs.py, test_faults.py).
+    proc = redres_in_process_printed("trace", "--duration", "2", "--method", "1", "--out", out)
     assert proc.returncode == 0, proc.stderr
     assert "trace [" in proc.stderr  # the progress bar
     assert "|eta1|" in proc.stdout  # the summary table
