@@ -341,10 +341,20 @@ PIXEL = bytes.fromhex(
 
 @pytest.fixture
 def quick_figures(monkeypatch):
+    """Every figure saved as ``PIXEL``; a climb's posture.png (two 3-D panels, the
+    slowest of them to build) not built at all, its one pixel written through the same
+    atomic write (the instant ``write:posture.png`` stays where it was)."""
     from matplotlib.figure import Figure
+
+    from redres.experiments import optimize, outputs
 
     monkeypatch.setattr(Figure, "savefig", lambda self, path, **kw: Path(path).write_bytes(PIXEL))
     monkeypatch.setattr(Figure, "tight_layout", lambda self, *a, **k: None)
+    monkeypatch.setattr(
+        optimize,
+        "plot_postures",
+        lambda kin, result, path: outputs.atomic_write(path, lambda t: t.write_bytes(PIXEL)),
+    )
 
 
 def _tiny_reproduction(out: Path):
