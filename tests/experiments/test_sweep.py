@@ -4,14 +4,16 @@ here, and nothing listening beyond the loopback interface."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import dask
 import pytest
-from helpers import REDRES, ROOT, is_loopback, listening_addresses, redres
+from helpers import REDRES, ROOT, is_loopback, listening_addresses, redres_in_process
 
 from redres.diagrams.config import Config
 from redres.experiments.sweep import SweepSpec, apply_overrides, parse_grid, plan
@@ -23,28 +25,26 @@ FAULTS = Path(__file__).parents[1] / "support" / "dask_faults.py"
 SHORT = ("--duration", "2", "--no-record")
 
 
-def _sweep(tmp_path, *args, env=None, timeout=300):
-    return redres("sweep", *SHORT, *args, env=env, timeout=timeout)
-
-
 def _data(out: Path) -> dict:
     return json.loads((out / "sweep.json").read_text())
 
 
-def test_a_two_by_two_grid_end_to_end(tmp_path):
-    out = tmp_path / "sw"
-    proc = _sweep(
-        tmp_path,
-        "--grid",
-        "controller.w1=1e3,1e7",
-        "--grid",
-        "controller.method=0,2",
-        "--workers",
-        "2",
-        "--out",
-        out,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
+#: The 2 x 2 grid of the end-to-end test, which the --resume test starts from.
+GRID = ("--grid", "controller.w1=1e3,1e7", "--grid", "controller.method=0,2", "--workers", "2")
+
+
+@pytest.fixture(scope="module")
+def grid_sweep(tmp_path_factory) -> tuple[int, Path]:
+    """The 2 x 2 grid swept once (in this process: the Dask workers are processes of
+    their own anyway), read by the end-to-end test and copied by the --resume test:
+    its exit status and its output directory."""
+    out = tmp_path_factory.mktemp("grid") / "sw"
+    return redres_in_process(None, "sweep", *SHORT, *GRID, "--out", out).returncode, out
+
+
+def test_a_two_by_two_grid_end_to_end(grid_sweep):
+    status, out = grid_sweep
+    assert status == 0
     data = _data(out)
     assert data["complete"] is True
     assert data["engine"] == {"scheduler": "local", "workers": 2}
@@ -74,14 +74,21 @@ def test_a_two_by_two_grid_end_to_end(tmp_path):
     assert rms[(1e3, 2)] > rms[(1e3, 0)]
 
 
-def test_a_killed_worker_has_its_run_redone_and_the_sweep_completes(tmp_path):
+def _faulty_sweep(redres_main, *args):
+    """``redres sweep`` in this process, its local workers loaded with the faults of
+    tests/support/dask_faults.py (the nannies take the preload from the client's Dask
+    configuration)."""
+    with dask.config.set({"distributed.worker.preload": [str(FAULTS)]}):
+        return redres_main("sweep", *SHORT, *args)
+
+
+def test_a_killed_worker_has_its_run_redone_and_the_sweep_completes(
+    tmp_path, redres_main, monkeypatch
+):
     out = tmp_path / "sw"
     marker = tmp_path / "killed"
-    env = {
-        "DASK_DISTRIBUTED__WORKER__PRELOAD": json.dumps([str(FAULTS)]),
-        "REDRES_TEST_KILL_MARKER": str(marker),
-    }
-    proc = _sweep(tmp_path, "--grid", "controller.k1=4.125,5", "--out", out, env=env)
+    monkeypatch.setenv("REDRES_TEST_KILL_MARKER", str(marker))  # the workers inherit it
+    proc = _faulty_sweep(redres_main, "--grid", "controller.k1=4.125,5", "--out", out)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert marker.is_file()  # a worker did die, in the middle of a run
     data = _data(out)
@@ -89,10 +96,9 @@ def test_a_killed_worker_has_its_run_redone_and_the_sweep_completes(tmp_path):
     assert not list(out.rglob(".*.redres-tmp-*"))  # the killed run's partial folder is gone
 
 
-def test_a_failing_run_is_reported_and_the_others_go_on(tmp_path):
+def test_a_failing_run_is_reported_and_the_others_go_on(tmp_path, redres_main):
     out = tmp_path / "sw"
-    env = {"DASK_DISTRIBUTED__WORKER__PRELOAD": json.dumps([str(FAULTS)])}
-    proc = _sweep(tmp_path, "--grid", "controller.k1=3.125,5", "--out", out, env=env)
+    proc = _faulty_sweep(redres_main, "--grid", "controller.k1=3.125,5", "--out", out)
     assert proc.returncode == 1, proc.stderr[-3000:]
     data = _data(out)
     status = {r["params"]["controller.k1"]: r for r in data["runs"]}
@@ -103,35 +109,40 @@ def test_a_failing_run_is_reported_and_the_others_go_on(tmp_path):
     assert not (out / "runs" / status[3.125]["id"]).exists()
 
 
-def test_resume_runs_only_what_is_missing_and_keeps_finished_files(tmp_path, redres_main):
+def test_resume_runs_only_what_is_missing_and_keeps_finished_files(
+    tmp_path, redres_main, grid_sweep
+):
+    status, finished = grid_sweep
+    assert status == 0
     out = tmp_path / "sw"
-    grid = ("--grid", "controller.k1=2,5")
-    assert _sweep(tmp_path, *grid, "--out", out).returncode == 0
-    runs = {r["params"]["controller.k1"]: r["id"] for r in _data(out)["runs"]}
-    kept = out / "runs" / runs[2] / "summary.json"
-    before = (kept.stat().st_mtime_ns, kept.read_bytes())
-    (out / "runs" / runs[5] / "summary.json").unlink()
-    proc = _sweep(tmp_path, *grid, "--out", out, "--resume")
+    shutil.copytree(finished, out)  # a finished sweep of our own (times kept: copy2)
+    runs = {tuple(r["params"].values()): r["id"] for r in _data(out)["runs"]}
+    kept = [out / "runs" / i / "summary.json" for key, i in runs.items() if key != (1e7, 2)]
+    before = [(k.stat().st_mtime_ns, k.read_bytes()) for k in kept]
+    (out / "runs" / runs[(1e7, 2)] / "summary.json").unlink()
+    proc = redres_main("sweep", *SHORT, *GRID, "--out", out, "--resume")
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "1/1 runs" in proc.stderr  # only the missing one ran
-    assert (kept.stat().st_mtime_ns, kept.read_bytes()) == before
+    assert [(k.stat().st_mtime_ns, k.read_bytes()) for k in kept] == before
     data = _data(out)
     assert data["complete"] and all(r["status"] == "done" for r in data["runs"])
     # Without --resume or --force, a finished sweep's directory is not overwritten.
-    again = redres_main("sweep", *SHORT, *grid, "--out", out)
+    again = redres_main("sweep", *SHORT, *GRID, "--out", out)
     assert again.returncode == 2 and "not empty" in again.stderr
 
 
-def test_sigterm_keeps_every_finished_run_and_resume_runs_only_the_others(tmp_path):
+def test_sigterm_keeps_every_finished_run_and_resume_runs_only_the_others(tmp_path, redres_main):
     """SIGTERM (what SLURM, Kubernetes and systemd send) to the command, mid-sweep: exit
     143, the cluster stopped, every finished run kept and listed done, nothing
-    half-written; ``--resume`` then runs only the others, never rewriting a finished
-    run's files. (Ctrl-C: test_interrupt_latency.py.)"""
+    half-written; ``--resume`` (in this process: no signal needed) then runs only the
+    others, never rewriting a finished run's files. One worker: the runs one after the
+    other, so that three are still to run when the first has finished.
+    (Ctrl-C: test_interrupt_latency.py.)"""
     out = tmp_path / "sw"
     args = [
         "sweep",
         "--duration",
-        "20",
+        "5",
         "--no-record",
         "--workers",
         "1",
@@ -162,7 +173,7 @@ def test_sigterm_keeps_every_finished_run_and_resume_runs_only_the_others(tmp_pa
     kept = {i: (out / "runs" / i / "summary.json").stat().st_mtime_ns for i in done}
     assert not [p for p in out.rglob(".*") if p.name != ".redres-output"]  # nothing half-written
     assert "Traceback" not in stderr
-    proc = redres(*args, "--resume")
+    proc = redres_main(*args, "--resume")
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert f"{4 - len(done)}/{4 - len(done)} runs" in proc.stderr  # only those missing ran
     assert {i: (out / "runs" / i / "summary.json").stat().st_mtime_ns for i in done} == kept
@@ -213,7 +224,7 @@ def test_the_plan_is_the_product_of_the_grids_with_seeded_draws():
     assert c.controller.w1 == 1e3 and c.plate.xyz == [0.6, 0.3, 0.6]
 
 
-def test_a_sweep_on_a_scheduler_and_workers_started_here(tmp_path):
+def test_a_sweep_on_a_scheduler_and_workers_started_here(tmp_path, redres_main):
     dask = str(Path(sys.executable).parent / "dask")
     scheduler_file = tmp_path / "scheduler.json"
     env = {**os.environ, "MPLBACKEND": "Agg"}
@@ -261,8 +272,8 @@ def test_a_sweep_on_a_scheduler_and_workers_started_here(tmp_path):
                 )
             )
         out = tmp_path / "sw"
-        proc = _sweep(
-            tmp_path, "--grid", "controller.w1=1e5,1e7", "--scheduler", address, "--out", out
+        proc = redres_main(
+            "sweep", *SHORT, "--grid", "controller.w1=1e5,1e7", "--scheduler", address, "--out", out
         )
         assert proc.returncode == 0, proc.stderr[-3000:]
         data = _data(out)
@@ -280,18 +291,19 @@ def test_a_sweep_on_a_scheduler_and_workers_started_here(tmp_path):
 
 def test_a_sweep_and_its_workers_listen_on_loopback_only(tmp_path):
     """Every listening socket of the sweep's process tree (the scheduler in the client,
-    the nannies, the workers, their Meshcat servers) is on 127.0.0.1."""
+    the nannies, the workers, their Meshcat servers) is on 127.0.0.1. A recorded run per
+    worker: each opens a Meshcat server while it runs."""
     out = tmp_path / "sw"
     proc = subprocess.Popen(
         [
             *REDRES,
             "sweep",
             "--duration",
-            "10",
+            "4",
             "--workers",
             "2",
             "--grid",
-            "controller.k1=2,3,4,5",
+            "controller.k1=2,3",
             "--out",
             str(out),
         ],
