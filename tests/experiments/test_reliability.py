@@ -10,6 +10,8 @@ import re
 import signal
 import subprocess
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import psutil
@@ -170,13 +172,13 @@ def test_bad_configuration_exits_2_with_one_line(tmp_path, index, redres_main):
     assert not (tmp_path / "out").exists()
 
 
-def test_a_rejected_run_leaves_its_output_directory_usable(tmp_path):
+def test_a_rejected_run_leaves_its_output_directory_usable(tmp_path, redres_main):
     bad = tmp_path / "bad.yaml"
     bad.write_text("arm: {model: nowhere.urdf}\n")
     out = tmp_path / "out"
-    assert redres("trace", "--config", bad, "--out", out).returncode == 2
+    assert redres_main("trace", "--config", bad, "--out", out).returncode == 2
     assert not out.exists() or not [p for p in out.iterdir() if not p.name.startswith(".")]
-    proc = redres("trace", "--duration", "1", "--no-record", "--out", out)
+    proc = redres_main("trace", "--duration", "1", "--no-record", "--out", out)
     assert proc.returncode == 0, proc.stderr
 
 
@@ -302,27 +304,13 @@ def test_non_finite_reference_in_the_loop_falls_back(monkeypatch):
     assert np.all(np.isfinite(run.logs["position"]))
 
 
-def test_ctrl_c_stops_cleanly_and_writes_what_ran(tmp_path):
-    out = tmp_path / "interrupted"
-    proc = subprocess.Popen(
-        [*REDRES, "trace", "--duration", "300", "--out", str(out)],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    # wait until the simulation is under way (the progress bar has started)
-    deadline = time.time() + 120
-    started = False
-    while time.time() < deadline and not started:
-        line = proc.stderr.readline()
-        started = "trace [" in line and "0.5%" not in line
-    assert started
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stderr[-2000:]
+def test_ctrl_c_stops_cleanly_and_writes_what_ran(long_run):
+    """Ctrl-C to a recorded run under way (the long run below): exit 130, the logs and
+    the summary of what ran, nothing half-written."""
+    out = long_run.out
+    assert long_run.status == 130, long_run.stderr[-2000:]
     s = json.loads((out / "summary.json").read_text())
-    assert s["complete"] is False and 0 < s["duration_s"] < 300
+    assert s["complete"] is False and 0 < s["duration_s"] < LONG_DURATION
     # Not the recording nor the plots: Ctrl-C returns at once (test_interrupt_latency).
     assert not (out / "recording.html").exists() and not list(out.glob("*.png"))
     assert any("plots and recording were not written" in w for w in s["warnings"])
@@ -392,7 +380,60 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
 
 
 # ------------------------------------------------------------------- long runs
-def test_memory_stays_flat_over_a_long_run(tmp_path):
+#: The long run's simulated duration [s]: far beyond what it runs before Ctrl-C.
+LONG_DURATION = 100000
+
+
+@dataclass
+class LongRun:
+    """What the long run left: its output folder, its progress lines on stderr (each
+    with the time.time() it was read), the resident memory [B] at 220 s and at 420 s of
+    simulated time, the seconds from Ctrl-C to its exit, its exit status and stderr."""
+
+    out: Path
+    progress: list[tuple[float, str]]
+    rss: tuple[int, int]
+    latency: float
+    status: int
+    stderr: str
+
+
+@pytest.fixture(scope="module")
+def long_run(tmp_path_factory) -> LongRun:
+    """``redres trace --duration 100000``, recorded (the recording stops at
+    recording.max_duration, here 30 s), its progress read on a pipe and its memory
+    sampled until 420 s of simulated time, then Ctrl-C: one run that the memory, the
+    steady-progress and the Ctrl-C tests read."""
+    tmp = tmp_path_factory.mktemp("long")
+    config = tmp / "long.yaml"
+    config.write_text("recording: {max_duration: 30}\n")
+    out = tmp / "long"
+    proc = subprocess.Popen(
+        [*REDRES, "trace", "--config", str(config), "--duration", str(LONG_DURATION)]
+        + ["--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lines: list[tuple[float, str]] = []
+    try:
+        p = psutil.Process(proc.pid)
+        _wait_for_simulated_time(proc, 220.0, lines)
+        first = p.memory_info().rss
+        _wait_for_simulated_time(proc, 420.0, lines)
+        second = p.memory_info().rss
+    finally:
+        sent = time.time()
+        proc.send_signal(signal.SIGINT)
+        _, rest = proc.communicate(timeout=120)
+    latency = time.time() - sent
+    stderr = "".join(line for _, line in lines) + rest
+    progress = [(t, line) for t, line in lines if line.startswith("trace [")]
+    return LongRun(out, progress, (first, second), latency, proc.returncode, stderr)
+
+
+def test_memory_stays_flat_over_a_long_run(long_run):
     """A run far longer than its recording: the resident memory of the process, sampled
     at 220 s and at 420 s of simulated time (read off its progress lines, so that the
     window is the same on a slow machine and a fast one: 40 000 log samples, 5.8 MB of
@@ -404,38 +445,22 @@ def test_memory_stays_flat_over_a_long_run(tmp_path):
     simulated second. Before 200 s the process grows by design (the plots' copy filling
     up), so the window is read in simulated time: sampled by wall time instead, it fell
     before 200 s on a slower machine and saw that growth."""
-    config = tmp_path / "long.yaml"
-    config.write_text("recording: {max_duration: 30}\n")
-    out = tmp_path / "long"
-    proc = subprocess.Popen(
-        [*REDRES, "trace", "--config", str(config), "--duration", "100000", "--out", str(out)],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        p = psutil.Process(proc.pid)
-        _wait_for_simulated_time(proc, 220.0)
-        first = p.memory_info().rss
-        _wait_for_simulated_time(proc, 420.0)
-        second = p.memory_info().rss
-    finally:
-        proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=120)
-    assert proc.returncode == 130
+    assert long_run.status == 130, long_run.stderr[-2000:]
+    first, second = long_run.rss
     growth_mb = (second - first) / 1e6
     assert growth_mb < 4.0, (first / 1e6, second / 1e6)
-    s = json.loads((out / "summary.json").read_text())
+    s = json.loads((long_run.out / "summary.json").read_text())
     assert any("recording covers the first 30 s" in w for w in s["warnings"])
 
 
-def _wait_for_simulated_time(proc, t: float, timeout: float = 300.0) -> None:
+def _wait_for_simulated_time(proc, t: float, lines: list, timeout: float = 300.0) -> None:
     """Reads the process's progress lines ("trace [...]  t = <s> / ...") until one says
-    its simulated time is at least ``t`` [s]."""
+    its simulated time is at least ``t`` [s]; what it read is appended to ``lines``."""
     deadline = time.time() + timeout
     while time.time() < deadline:
-        for _, line in _wait_for_progress(proc, "trace [", deadline - time.time()):
+        read = _wait_for_progress(proc, "trace [", deadline - time.time())
+        lines += read
+        for _, line in read:
             match = re.search(r"t =\s*([0-9.]+) /", line)
             if match and float(match.group(1)) >= t:
                 return
@@ -456,35 +481,18 @@ def _wait_for_progress(proc, text: str, timeout: float = 120.0) -> list[tuple[fl
     raise AssertionError(f"no progress line with {text!r}: {lines[-5:]}")
 
 
-def test_ctrl_c_stops_a_very_long_run_within_seconds_with_steady_progress(tmp_path):
-    """--duration 3000 (a minute of wall time): the progress, on a pipe, is a line at
-    least every 2 s; Ctrl-C after a few seconds stops the run within a few seconds:
-    the loop checks between chunks of ~0.25 s of wall time, then the outputs of what
-    ran are written (the bound, 10 s, is loose: a loaded machine may be slow)."""
-    out = tmp_path / "long"
-    proc = subprocess.Popen(
-        [*REDRES, "trace", "--duration", "3000", "--no-record", "--out", str(out)],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    lines = _wait_for_progress(proc, "trace [")
-    started = time.time()
-    while time.time() - started < 7.0:
-        line = proc.stderr.readline()
-        lines.append((time.time(), line))
-    sent = time.time()
-    proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=120)
-    latency = time.time() - sent
-    assert proc.returncode == 130
-    assert latency < 10.0, latency
-    progress = [t for t, line in lines if line.startswith("trace [")]
-    gaps = np.diff(progress)
-    assert len(progress) >= 3 and np.max(gaps) < 3.5, gaps
-    s = json.loads((out / "summary.json").read_text())
-    assert s["complete"] is False and 0 < s["duration_s"] < 3000
+def test_ctrl_c_stops_a_very_long_run_within_seconds_with_steady_progress(long_run):
+    """The long run (420 s simulated, many seconds of wall time, before Ctrl-C): the
+    progress, on a pipe, is a line at least every 2 s from the first on; Ctrl-C stops
+    the run within a few seconds: the loop checks between chunks of ~0.25 s of wall
+    time, then the outputs of what ran are written (the bound, 10 s, is loose: a loaded
+    machine may be slow)."""
+    assert long_run.status == 130
+    assert long_run.latency < 10.0, long_run.latency
+    gaps = np.diff([t for t, _ in long_run.progress])
+    assert len(long_run.progress) >= 3 and np.max(gaps) < 3.5, gaps
+    s = json.loads((long_run.out / "summary.json").read_text())
+    assert s["complete"] is False and 0 < s["duration_s"] < LONG_DURATION
 
 
 def test_the_run_does_not_depend_on_how_it_is_chunked(monkeypatch):
