@@ -9,12 +9,13 @@ import socket
 import urllib.request
 
 import pytest
-from helpers import RunningRedres, is_loopback, listening_addresses, redres
+from helpers import RunningRedres, is_loopback, listening_addresses
 from pydrake.geometry import Meshcat, MeshcatParams
 
 from redres.diagrams.config import Config
 from redres.diagrams.scenario import resolve_scenario
 from redres.diagrams.tracing import simulate
+from redres.experiments import live
 
 #: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
 pytestmark = pytest.mark.slow
@@ -61,10 +62,16 @@ def test_a_live_run_moves_the_scene_and_draws_the_tool_path_as_it_goes(live):
         assert not any(path for _, path in seen)
 
 
-def test_live_trace_serves_the_page_during_and_after_the_run_until_ctrl_c(tmp_path):
+def _second_run_started(message=None) -> None:
+    raise AssertionError(f"a second live run started on a port already taken: {message}")
+
+
+def test_live_trace_serves_the_page_during_and_after_the_run_until_ctrl_c(
+    tmp_path, redres_main, monkeypatch
+):
     out = tmp_path / "live"
     port = free_port()
-    duration, rate = 6.0, 1.0  # [s], [1]
+    duration, rate = 3.0, 1.0  # [s], [1]
     run = RunningRedres(
         "trace",
         "--live",
@@ -83,17 +90,11 @@ def test_live_trace_serves_the_page_during_and_after_the_run_until_ctrl_c(tmp_pa
         run.wait_for(r"trace \[")  # the simulation is under way
         assert http_status(url) == 200
         assert not (out / "summary.json").exists()  # still running
-        # A second live run cannot have the same port: a one-line error, exit 2.
-        taken = redres(
-            "trace",
-            "--live",
-            "--port",
-            port,
-            "--duration",
-            "1",
-            "--out",
-            tmp_path / "second",
-            timeout=120,
+        # A second live run (in this process) cannot have the same port: a one-line
+        # error, exit 2. Were it to start, it fails here instead of serving until Ctrl-C.
+        monkeypatch.setattr(live, "wait_until_interrupted", _second_run_started)
+        taken = redres_main(
+            "trace", "--live", "--port", port, "--duration", "1", "--out", tmp_path / "second"
         )
         assert taken.returncode == 2
         assert re.search(rf"^redres trace: error: .*port {port}", taken.stderr, re.M)
