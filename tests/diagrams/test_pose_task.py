@@ -27,14 +27,26 @@ pytest.importorskip("cmeel", reason="the 'robots' extra (example-robot-data)")
 pytestmark = pytest.mark.slow
 
 
+#: [s] one lap of the figure-eight (its period): the whole curve and every turn of the
+#: orientation; a second lap repeats the first (the same lowest elbow, eta0 and rms).
+LAP = 10.0
+
+
 def _example():
     return load_example("own_ingredient")
 
 
-def test_the_panda_tracks_a_figure_eight_with_a_turning_orientation():
-    """20 s, two laps: position rms < 1 mm, orientation rms < 0.5 deg (the issue's
-    bounds), no fallback, the joints within their limits, eta0 above b0."""
-    r = _example().run(None, 20.0)
+@pytest.fixture(scope="module")
+def recipe_alone() -> dict:
+    """One lap with the pose task's recipe alone (no elbow row, the paper's b0): what the
+    tracking test and the elbow test both read."""
+    return _example().run(None, LAP)
+
+
+def test_the_panda_tracks_a_figure_eight_with_a_turning_orientation(recipe_alone):
+    """One lap: position rms < 1 mm, orientation rms < 0.5 deg (the issue's bounds), no
+    fallback, the joints within their limits, eta0 above b0."""
+    r = recipe_alone
     assert r["position_rms_m"] < 1e-3
     assert r["orientation_rms_deg"] < 0.5
     assert r["fallbacks"] == 0 and r["within_position_limits"]
@@ -78,7 +90,7 @@ def test_a_pose_at_rest_is_reached_with_the_velocity_input_unconnected():
     np.testing.assert_array_equal(q[7:], ready[7:])  # the fingers: not commanded
 
 
-def test_the_users_own_ingredient_raises_the_elbow_and_the_hard_rows_hold():
+def test_the_users_own_ingredient_raises_the_elbow_and_the_hard_rows_hold(recipe_alone):
     """docs/examples/own_ingredient.py: the elbow row (its floor 5 cm above where the
     elbow starts, 7 cm above where the pose task's recipe takes it) holds the elbow at the
     floor within its slack's give (1 mm) once it has risen, the hand still tracked; a
@@ -86,8 +98,8 @@ def test_the_users_own_ingredient_raises_the_elbow_and_the_hard_rows_hold():
     within their limits, and with b0 raised to where the bound is active, eta0 stays
     above it within 1e-3."""
     example = _example()
-    without = example.run(None, 20.0)
-    with_row = example.run(0.64, 20.0)
+    without = recipe_alone
+    with_row = example.run(0.64, LAP)
     assert without["elbow_min_m"] < 0.64 - 0.03  # the pose task's recipe leaves it low
     assert with_row["elbow_start_m"] < 0.64 - 0.03
     assert with_row["elbow_min_m"] >= 0.64 - 1e-3  # raised, and held
@@ -95,8 +107,8 @@ def test_the_users_own_ingredient_raises_the_elbow_and_the_hard_rows_hold():
     assert with_row["within_position_limits"]
     b0 = 0.07  # without the row, eta0's lowest is near it: the bound is active
     bounded = ControllerConfig(b0=b0)
-    assert example.run(None, 20.0, bounded)["eta0_min"] < b0 + 2e-3
-    too_high = example.run(1.0, 20.0, bounded)
+    assert example.run(None, LAP, bounded)["eta0_min"] < b0 + 2e-3
+    too_high = example.run(1.0, LAP, bounded)
     assert too_high["elbow_min_m"] < 0.9  # out of the elbow's reach: the row gives
     assert too_high["within_position_limits"] and too_high["fallbacks"] == 0
     assert too_high["eta0_min"] >= b0 - 1e-3
