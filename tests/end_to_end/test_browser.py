@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import ROOT, redres
+from helpers import ROOT
 from PIL import Image
 from pydrake.geometry import MeshcatParams
 
@@ -84,10 +84,12 @@ def _chromium(html: Path, png: Path) -> subprocess.CompletedProcess:
         ("models/pr2_official.yaml", "pr2"),  # the official PR2 description, its meshes
     ],
 )
-def test_recording_shows_the_arm(tmp_path, config_file, model_name):
+def test_recording_shows_the_arm(tmp_path, redres_main, config_file, model_name):
+    # ``redres trace`` in this process (main(argv)): the recording it writes is the
+    # property, not the process that writes it.
     out = tmp_path / "run"
     extra = ["--config", config_file] if config_file else []
-    proc = redres("trace", *extra, "--duration", "1", "--out", out)
+    proc = redres_main("trace", *extra, "--duration", "1", "--out", out)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["warnings"] == [] and summary["model"]["meshes"]["left_out"] == 0
