@@ -6,10 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform
 
 from redres.diagrams.config import Config, ConfigError, parse_config
 from redres.diagrams.reference import resolve_reference
 from redres.diagrams.scenario import resolve_scenario
+from redres.systems.lissajous_reference import lissajous_point
 from redres.systems.path_reference import resolve_path_file
 
 STAR_SVG = resolve_path_file("star.svg")
@@ -35,6 +37,12 @@ def test_the_lissajous_curve_from_its_closed_form():
             0.0,
         ]
         np.testing.assert_allclose(ref.point(t).p_WC, X_WP.multiply(p_PC), atol=1e-12)
+    # points_P (the drawn curve, its length): the points the controller's reference
+    # (lissajous_point, every tick) is at, at the same times
+    points_P, times = ref.points_P(401), np.linspace(0.0, li.period(), 401)
+    for k in (0, 57, 200, 333, 400):
+        expected = lissajous_point(times[k], li, RigidTransform()).p_WC
+        np.testing.assert_allclose(points_P[k], expected, rtol=0, atol=1e-15)
     # points_W: one closed period (first point = last), on the plate in W
     points = ref.points_W(401)
     np.testing.assert_allclose(points[:, 0], points[:, -1], atol=1e-12)
