@@ -78,11 +78,12 @@ PERIOD = ControllerConfig().control_period
 LINE_SPEED, LINE_DURATION, HOLD = 0.1, 8.0, 2.0
 
 
-def add_panda(builder: DiagramBuilder | None = None) -> MultibodyPlant:
-    """The user's plant: the Panda alone, finalized (added to ``builder`` if given)."""
+def add_panda() -> MultibodyPlant:
+    """The user's plant: the Panda alone, finalized. The controllers read its kinematics
+    only (the arm is ideal: its q is what they command), so it stays out of the diagram,
+    where the simulator would integrate its free dynamics (the Panda falling under
+    gravity, 18 states) at every step for nothing; ``Built`` keeps it alive."""
     plant = MultibodyPlant(0.0)
-    if builder is not None:
-        plant = builder.AddSystem(plant)
     add_arm_model(plant, PANDA, packages=PACKAGES)
     plant.Finalize()
     return plant
@@ -145,7 +146,7 @@ def drake_diffik_diagram(trajectory, q0: np.ndarray) -> Built:
     trajectory's pose of T, with the plant's joint limits and ``q0`` as its nominal
     posture; its ``joint_positions`` are the arm's q."""
     builder = DiagramBuilder()
-    plant = add_panda(builder)
+    plant = add_panda()
     source = builder.AddSystem(PoseTrajectorySource(trajectory))
     params = DifferentialInverseKinematicsParameters(plant.num_positions(), plant.num_velocities())
     params.set_nominal_joint_position(q0)
@@ -176,7 +177,7 @@ def redres_diagram(trajectory, q0: np.ndarray, task=None, config=None) -> Built:
     ``Integrator`` from ``q0`` makes them the arm's q, which the controller reads back
     whole."""
     builder = DiagramBuilder()
-    plant = add_panda(builder)
+    plant = add_panda()
     source = builder.AddSystem(PoseTrajectorySource(trajectory))
     task = PoseTask() if task is None else task
     controller = AddTaskController(builder, plant, tool_frame=TOOL, task=task, controller=config)

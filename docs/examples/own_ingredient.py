@@ -135,7 +135,9 @@ def run(
     ``controller`` (default: the paper's section); what it measured."""
     controller = ControllerConfig() if controller is None else controller
     builder = DiagramBuilder()
-    plant = builder.AddSystem(MultibodyPlant(0.0))
+    # The user's plant, for its kinematics only (the arm is the Integrator below): out of
+    # the diagram, where the simulator would integrate its free dynamics at every step.
+    plant = MultibodyPlant(0.0)
     add_arm_model(plant, PANDA, packages=PACKAGES)
     plant.Finalize()
     trajectory = figure_eight()

@@ -58,7 +58,7 @@ def test_a_pose_at_rest_is_reached_with_the_velocity_input_unconnected():
     rad away is reached within 1 s (the corrections clipped at 0.1 m/s and 0.5 rad/s)."""
     example = _example()
     builder = DiagramBuilder()
-    plant = builder.AddSystem(MultibodyPlant(0.0))
+    plant = MultibodyPlant(0.0)  # its kinematics only: out of the diagram (the example's)
     add_arm_model(plant, example.PANDA, packages=example.PACKAGES)
     plant.Finalize()
     controller = AddTaskController(builder, plant, tool_frame=example.TOOL, task=PoseTask())
