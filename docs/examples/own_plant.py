@@ -94,7 +94,11 @@ def start_posture(plant, tool_frame, p_WC: np.ndarray, finger_indices) -> np.nda
 def build(arm: str):
     """The user's diagram; returns it, its plant, the controller and the loggers."""
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.001)
+    # The kinematic arm is the Integrator below and the plant gives only its kinematics:
+    # it is built in a builder of its own, out of the diagram, where the simulator would
+    # step its dynamics (the arm falling onto the table) every millisecond for nothing.
+    plant_builder = builder if arm == "dynamic" else DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(plant_builder, time_step=0.001)
     add_arm_model(plant, PANDA, packages=PACKAGES, collision=True)  # STL hulls made convex
     panda = plant.GetModelInstanceByName("panda")
     for index in plant.GetJointIndices(panda):  # an actuator on each joint, fingers too
@@ -153,14 +157,14 @@ def run(arm: str = "kinematic", duration: float = 20.0) -> dict:
     """Builds and simulates the user's diagram; returns what it measured."""
     diagram, plant, controller, q_desired, loggers = build(arm)
     context = diagram.CreateDefaultContext()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
     fingers = controller.active_dof.Complement().GetSelectedToFullIndex()
     tool_frame = controller.kinematics.end_effector_frame
     # The curve's start, read off the reference at t = 0.
     reference = diagram.GetSubsystemByName("lissajous_reference")
     start = reference.GetOutputPort("reference").Eval(reference.GetMyContextFromRoot(context))
     q0 = start_posture(plant, tool_frame, ContactReference.from_vector(start).p_WC, fingers)
-    plant.SetPositions(plant_context, q0)
+    if arm == "dynamic":  # the plant's own state: the arm starts there
+        plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q0)
     q_desired.set_integral_value(q_desired.GetMyMutableContextFromRoot(context), q0)
 
     simulator = Simulator(diagram, context)
