@@ -103,16 +103,6 @@ def lissajous_points_P(ts: np.ndarray, params: LissajousParameters) -> np.ndarra
 _ZERO = ZERO_3  # the plate at rest (PlateFollower)
 
 
-def lissajous_points_P(ts: np.ndarray, params: LissajousParameters) -> np.ndarray:
-    """The curve's points p_PC (N, 3) [m] in P at the times ``ts`` (N,) [s], at once:
-    the position of :func:`lissajous_point` on a plate at rest, for drawing the curve and
-    measuring its length (thousands of points, where a call per point costs seconds)."""
-    ts = np.asarray(ts, dtype=float)
-    x = params.a * np.cos(params.omega_x * ts - params.delta_x)
-    y = params.b * np.cos(params.omega_y * ts - params.delta_y)
-    return np.column_stack([x, y, np.zeros_like(ts)])
-
-
 def lissajous_vector(
     t: float,
     p: LissajousParameters,
