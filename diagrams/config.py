@@ -16,6 +16,7 @@ LCM ``DrakeVisualizer`` that publishes over UDP multicast, and a batch run needs
 the Meshcat recording (``RecordingConfig``).
 """
 
+import copy
 import dataclasses
 import math
 import re
@@ -241,11 +242,17 @@ class SimulationConfig:
 
     def __reduce__(self):
         # Drake's SimulatorConfig does not pickle: a SimulationConfig travels as YAML
-        # (to worker processes, e.g.); copies are made the same way.
+        # (to worker processes, e.g.).
         return (_simulation_from_yaml, (yaml_dump_typed(self),))
 
     def __deepcopy__(self, memo) -> "SimulationConfig":
-        return _simulation_from_yaml(yaml_dump_typed(self))
+        # Field by field (Drake's SimulatorConfig deep-copies itself): a YAML round trip
+        # per copy made planning a reproduction's thousand jobs take seconds.
+        return dataclasses.replace(
+            self,
+            joint_control=copy.deepcopy(self.joint_control, memo),
+            simulator=copy.deepcopy(self.simulator, memo),
+        )
 
     def validate(self, control_period: float, prefix: str = "simulation") -> None:
         check_positive(self.duration, f"{prefix}.duration")
