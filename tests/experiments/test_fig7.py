@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 from helpers import DATA as TEST_DATA
-from plans import planned_jobs
+from plans import FAKE_CALIBRATION, planned_jobs
 
 from redres.diagrams.arm import arm_kinematics
 from redres.diagrams.config import Config, ConfigError
@@ -35,7 +35,7 @@ DATA = TEST_DATA / "fig7_bounds_runs.json"
 
 
 def _plan(settings, tmp_path, monkeypatch) -> list:
-    return planned_jobs(monkeypatch, tmp_path / "rep", settings)
+    return planned_jobs(monkeypatch, tmp_path / "rep", settings, calibration=FAKE_CALIBRATION)
 
 
 SMALL = reproduce_settings.ReproduceSettings(

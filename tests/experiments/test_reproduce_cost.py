@@ -10,16 +10,13 @@ from pathlib import Path
 
 import pytest
 from helpers import ROOT
+from plans import FAKE_CALIBRATION as FAKE
 
 from redres.diagrams.config import Config
 from redres.experiments import compare
 from redres.experiments.engine import ClimbJob, TraceJob
 from redres.experiments.reproduce import cost as reproduce_cost
-from redres.experiments.reproduce.cost import Calibration, calibrated_estimate, makespan
-
-#: A machine whose costs are round numbers: 1 s a tracing job's set-up, 100 us a tick,
-#: 1 ms a climb step.
-FAKE = Calibration(setup_s=1.0, tick_s=1e-4, step_s=1e-3)
+from redres.experiments.reproduce.cost import calibrated_estimate, makespan
 
 
 def test_the_committed_run_s_costs_are_its_reproduce_json_s():

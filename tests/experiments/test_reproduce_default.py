@@ -7,18 +7,14 @@ from __future__ import annotations
 import dataclasses
 from collections import Counter
 
+from plans import FAKE_CALIBRATION as FAKE
 from plans import planned_jobs
 
 from redres.diagrams.config import Config
 from redres.experiments.engine import ClimbJob, TraceJob
 from redres.experiments.reproduce import fig7, report
 from redres.experiments.reproduce import settings as reproduce_settings
-from redres.experiments.reproduce.cost import Calibration
 from redres.experiments.reproduce.settings import CLIMBS, DEFAULT, FULL, METHODS
-
-#: A machine whose costs are round numbers: 1 s a tracing job's set-up, 100 us a tick,
-#: 1 ms a climb step.
-FAKE = Calibration(setup_s=1.0, tick_s=1e-4, step_s=1e-3)
 
 
 def _plan(settings, tmp_path, monkeypatch, capsys=None) -> list:

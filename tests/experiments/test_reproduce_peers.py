@@ -6,7 +6,7 @@ import copy
 
 import pytest
 from claims_data import BOUNDS, _climbs, _run
-from plans import planned_jobs
+from plans import FAKE_CALIBRATION, planned_jobs
 
 from redres.experiments.engine import TraceJob
 from redres.experiments.reproduce.claims import ConditionData, evaluate_claims
@@ -36,7 +36,7 @@ def test_the_peers_are_planned_in_compare_only(tmp_path, monkeypatch):
         grid={"controller.w1": [1e3]},
         paper_start=False,
     )
-    jobs = planned_jobs(monkeypatch, tmp_path / "rep", settings)
+    jobs = planned_jobs(monkeypatch, tmp_path / "rep", settings, calibration=FAKE_CALIBRATION)
     traces = [j for j in jobs if isinstance(j, TraceJob)]
 
     def methods(part):

@@ -9,6 +9,12 @@ import pytest
 
 from redres.diagrams.config import Config
 from redres.experiments.reproduce import run as reproduce_run
+from redres.experiments.reproduce.cost import Calibration
+
+#: A machine whose costs are round numbers: 1 s a tracing job's set-up, 100 us a tick,
+#: 1 ms a climb step. A plan given it is not preceded by a calibration (two runs and two
+#: climbs in the test's process), which only the printed estimate reads.
+FAKE_CALIBRATION = Calibration(setup_s=1.0, tick_s=1e-4, step_s=1e-3)
 
 
 class PlannedError(Exception):
