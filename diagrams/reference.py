@@ -17,7 +17,11 @@ import math
 import numpy as np
 from pydrake.math import RigidTransform
 
-from redres.systems.lissajous_reference import LissajousParameters, lissajous_point
+from redres.systems.lissajous_reference import (
+    LissajousParameters,
+    lissajous_point,
+    lissajous_points_P,
+)
 from redres.systems.path_reference import PathTimeLaw, path_point
 from redres.systems.task_state import ContactReference
 
@@ -67,9 +71,7 @@ class RunReference:
             return np.column_stack([points, np.zeros(len(points))])
         period = self.lissajous.period()
         span = period if math.isfinite(period) else self.run_duration
-        ts = np.linspace(0.0, span, num_points)
-        at_rest = RigidTransform()
-        return np.array([lissajous_point(t, self.lissajous, at_rest).p_WC for t in ts])
+        return lissajous_points_P(np.linspace(0.0, span, num_points), self.lissajous)
 
     def points_W(self, num_points: int = 2000) -> np.ndarray:
         """:meth:`points_P` in W on the plate at rest, (3, N) [m]."""

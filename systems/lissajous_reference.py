@@ -33,7 +33,7 @@ from redres.systems.checks import check_finite, check_positive
 from redres.systems.plate_motion import ZERO_3, PlateFollower, write_contact_reference
 from redres.systems.task_state import REFERENCE_SIZE, ContactReference
 
-__all__ = ["LissajousParameters", "LissajousReference", "lissajous_point"]
+__all__ = ["LissajousParameters", "LissajousReference", "lissajous_point", "lissajous_points_P"]
 
 
 @dataclass
@@ -91,6 +91,16 @@ def lissajous_point(
 
 
 _ZERO = ZERO_3  # the plate at rest (PlateFollower)
+
+
+def lissajous_points_P(ts: np.ndarray, params: LissajousParameters) -> np.ndarray:
+    """The curve's points ``p_PC`` (N, 3) [m] in the plate's frame P at the times ``ts``
+    (N,) [s]: :func:`lissajous_point`'s positions on a plate at rest, in arrays (a curve
+    drawn or measured whole has tens of thousands of points)."""
+    ts = np.asarray(ts, dtype=float)
+    x = params.a * np.cos(params.omega_x * ts - params.delta_x)
+    y = params.b * np.cos(params.omega_y * ts - params.delta_y)
+    return np.column_stack([x, y, np.zeros(ts.size)])
 
 
 def lissajous_vector(
