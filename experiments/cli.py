@@ -731,6 +731,7 @@ def _cmd_reproduce(args) -> int:
 
 def _cmd_bench(args) -> int:
     from redres.experiments.bench.run import run_bench, run_bus_bench
+    from redres.experiments.bench.size import FULL, QUICK
     from redres.experiments.outputs import prepare_output_directory
 
     default = "results/bench_bus" if args.only == "bus" else "results/bench"
@@ -740,7 +741,7 @@ def _cmd_bench(args) -> int:
         print((out / "bench_bus.md").read_text())
         print(f"outputs in {out}/ ({data['bench_wall_s']:.0f} s)")
         return EXIT_OK
-    data = run_bench(out, args.quick)
+    data = run_bench(out, QUICK if args.quick else FULL)
     if data["complete"]:
         print((out / "bench.md").read_text())
     print(f"outputs in {out}/ ({data['bench_wall_s']:.0f} s)")

@@ -50,6 +50,7 @@ from pydrake.systems.framework import BusValue
 
 from redres.diagrams.config import Config, load_config
 from redres.diagrams.scenario import resolve_scenario
+from redres.experiments.bench.size import BenchSize
 from redres.experiments.bench.timing import interleaved
 from redres.experiments.provenance import provenance
 from redres.models import model_path
@@ -258,18 +259,18 @@ def _arm_key(name: str | None) -> str:
     return name.removesuffix(".yaml") if name else "pr2"
 
 
-def bench_section(quick: bool) -> dict:
+def bench_section(size: BenchSize) -> dict:
     """``redres bench``'s ``peers``: :func:`run_peers_bench` on the PR2 at the top level
-    and, unless ``quick``, on each published configuration under ``arms``; or why it was
-    skipped (the ``peers`` extra not installed)."""
+    and, unless ``size.quick``, on each published configuration under ``arms``; or why
+    it was skipped (the ``peers`` extra not installed)."""
     try:
         import pink  # noqa: F401
         import pinocchio  # noqa: F401
     except ImportError as e:
         return {"skipped": f"the 'peers' extra is not installed ({e})"}
-    count, rounds = (40, 8) if quick else (100, 15)
+    count, rounds = size.states, size.rounds
     section = run_peers_bench(Config(), count, rounds)
-    if not quick:
+    if not size.quick:
         section["arms"] = {
             _arm_key(name): run_peers_bench(load_config(model_path(name)), count, rounds)
             for name in PEER_ARMS[1:]

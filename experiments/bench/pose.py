@@ -46,6 +46,7 @@ from pydrake.systems.framework import BusValue
 from pydrake.trajectories import PiecewisePose
 
 from redres.experiments.bench.peers import stdout_to_devnull
+from redres.experiments.bench.size import BenchSize
 from redres.experiments.bench.timing import interleaved
 from redres.models.descriptions import add_arm_model
 from redres.systems.kinematics import ArmKinematics
@@ -205,7 +206,7 @@ def pose_benchmarks(count: int) -> tuple[dict[str, Callable[[int], object]], dic
     return benchmarks, about
 
 
-def pose_section(quick: bool) -> dict:
+def pose_section(size: BenchSize) -> dict:
     """``redres bench``'s ``pose``: ``{"about", "<name>": {"tick_us": stats},
     "ratio_<name>_vs_diffik_system"}``; or why it was skipped (the ``robots`` extra
     not installed)."""
@@ -213,7 +214,7 @@ def pose_section(quick: bool) -> dict:
         import cmeel  # noqa: F401  (example-robot-data's packaging)
     except ImportError as e:
         return {"skipped": f"the 'robots' extra is not installed ({e})"}
-    count, rounds = (40, 8) if quick else (100, 15)
+    count, rounds = size.states, size.rounds
     benchmarks, about = pose_benchmarks(count)
     with stdout_to_devnull():
         stats = interleaved(benchmarks, count, rounds)

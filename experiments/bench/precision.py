@@ -55,6 +55,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from redres.diagrams.config import Config
 from redres.diagrams.tracing import BuildTracingDiagram, resolve_scenario, simulate
+from redres.experiments.bench.size import FULL, QUICK, BenchSize
 from redres.experiments.bench.timing import interleaved
 from redres.experiments.outputs import atomic_write_text, write_json
 from redres.experiments.pages import between_markers, measured_sentence
@@ -577,17 +578,17 @@ def closed_loops(duration: float) -> dict:
     return {"duration_s": duration, "scenarios": out}
 
 
-def precision_section(quick: bool) -> dict:
-    """``redres bench``'s ``precision``: every scenario measured (``quick``: 5 s runs,
-    20 ticks timed 5 times each; else 20 s runs, 100 ticks timed 10 times, and the closed
-    loops of each setting), and every scenario's ticks pooled (``pooled``: per setting,
-    the active and the inactive ticks' errors); or why it was skipped (no daqp: the
-    ``peers`` extra)."""
+def precision_section(size: BenchSize) -> dict:
+    """``redres bench``'s ``precision``: every scenario measured (runs of
+    ``size.precision_s``, ``size.precision_ticks`` ticks timed ``size.precision_passes``
+    times each; unless ``size.quick``, the closed loops of each setting too), and every
+    scenario's ticks pooled (``pooled``: per setting, the active and the inactive ticks'
+    errors); or why it was skipped (no daqp: the ``peers`` extra)."""
     try:
         import daqp  # noqa: F401
     except ImportError as e:
         return {"skipped": f"the 'peers' extra (daqp) is not installed ({e})"}
-    duration, count, passes = (5.0, 20, 5) if quick else (20.0, 100, 10)
+    duration, count, passes = size.precision_s, size.precision_ticks, size.precision_passes
     scenarios, errors, actives = {}, [], []
     for name in SCENARIOS:
         scenarios[name], e, a = measure_scenario(name, duration, count, passes)
@@ -612,7 +613,7 @@ def precision_section(quick: bool) -> dict:
         "scenarios": scenarios,
         "pooled": pooled,
     }
-    if not quick:
+    if not size.quick:
         section["closed_loop"] = closed_loops(CLOSED_LOOP_S)
     return section
 
@@ -812,7 +813,8 @@ def method_page(docs: Path) -> str:
 def run_precision(out: Path, quick: bool) -> dict:
     """Measures the section; writes ``out/precision.json`` and ``out/precision.md``."""
     started = time.perf_counter()
-    data = {"provenance": provenance(), "quick": quick, "precision": precision_section(quick)}
+    size = QUICK if quick else FULL
+    data = {"provenance": provenance(), "quick": quick, "precision": precision_section(size)}
     data["wall_s"] = time.perf_counter() - started
     write_json(out / "precision.json", data)
     if "skipped" not in data["precision"]:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from redres.diagrams.interrupt import StopOnInterrupt
 from redres.experiments.bench import bus, collision, peers, pose, precision
+from redres.experiments.bench.size import BenchSize
 from redres.experiments.bench.tables import benchmarks_markdown, bus_markdown
 from redres.experiments.bench.timings import (
     osqp_settings,
@@ -27,35 +28,38 @@ from redres.experiments.provenance import provenance
 __all__ = ["run_bench", "run_bus_bench"]
 
 
-def _sections(quick: bool) -> dict[str, Callable[[], dict]]:
+def _sections(size: BenchSize) -> dict[str, Callable[[], dict]]:
     """bench.json's sections, in its order: name -> what measures it (its keys)."""
     return {
-        "per-call timings": lambda: timings_section(quick),
+        "per-call timings": lambda: timings_section(size),
         "OSQP settings": lambda: {
-            "osqp_settings": osqp_settings(20 if quick else 60, 3 if quick else 6)
+            "osqp_settings": osqp_settings(size.osqp_states, size.osqp_rounds)
         },
-        "simulation": lambda: {"simulation": simulation_benchmarks(quick, jobs=2)},
+        "simulation": lambda: {"simulation": simulation_benchmarks(size, jobs=2)},
         "collision": lambda: {
-            "collision": collision.collision_benchmarks(20 if quick else 40, 4 if quick else 8)
+            "collision": collision.collision_benchmarks(
+                size.collision_states, size.collision_rounds
+            )
         },
-        "start-up": lambda: {"startup": startup_benchmarks(3 if quick else 5)},
+        "start-up": lambda: {"startup": startup_benchmarks(size.startup_rounds)},
         # The peers users would weigh, each beside our TaskQp tick on the same states.
-        "peers": lambda: {"peers": peers.bench_section(quick)},
+        "peers": lambda: {"peers": peers.bench_section(size)},
         # The pose task's tick beside Drake's DifferentialInverseKinematicsSystem's.
-        "pose": lambda: {"pose": pose.pose_section(quick)},
+        "pose": lambda: {"pose": pose.pose_section(size)},
         # drive against robot-sim over memq and UDP at 200 Hz and 1 kHz.
-        "bus": lambda: {"bus": bus.bus_section(quick)},
+        "bus": lambda: {"bus": bus.bus_section(size.quick, duration_s=size.bus_s)},
         # OSQP's command against the exact solution of the same rows, tick by tick.
-        "precision": lambda: {"precision": precision.precision_section(quick)},
+        "precision": lambda: {"precision": precision.precision_section(size)},
     }
 
 
-def run_bench(out: Path, quick: bool) -> dict:
-    """Runs every benchmark; writes ``bench.json`` and ``bench.md`` into ``out`` (only
-    the sections measured, in bench.json, ``"complete": false``, after a stop signal)."""
+def run_bench(out: Path, size: BenchSize) -> dict:
+    """Runs every benchmark at ``size`` (``size.FULL``, or ``size.QUICK`` with
+    ``--quick``); writes ``bench.json`` and ``bench.md`` into ``out`` (only the sections
+    measured, in bench.json, ``"complete": false``, after a stop signal)."""
     started = time.perf_counter()
     data = {"provenance": provenance()}
-    sections = _sections(quick)
+    sections = _sections(size)
     complete = True
     with SectionProgress("bench", len(sections)) as progress:
         try:

@@ -38,6 +38,7 @@ from redres.experiments.bench.loops import (
     diffik_benchmark,
     random_setup,
 )
+from redres.experiments.bench.size import BenchSize
 from redres.experiments.bench.timing import interleaved
 from redres.systems import _fast_kernels
 from redres.systems import measures as m
@@ -387,11 +388,11 @@ def startup_benchmarks(rounds: int) -> dict:
     }
 
 
-def simulation_benchmarks(quick: bool, jobs: int) -> dict:
+def simulation_benchmarks(size: BenchSize, jobs: int) -> dict:
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        duration = "10" if quick else "60"
+        duration = f"{size.simulation_s:g}"
         for mode in ("kinematic", "dynamic"):
             r = _trace_in_subprocess(
                 ["--duration", duration, "--mode", mode, "--no-record"], tmp / mode
@@ -402,7 +403,7 @@ def simulation_benchmarks(quick: bool, jobs: int) -> dict:
                 "wall_s": s["wall_time_s"],
                 "real_time_factor": s["real_time_factor"],
             }
-        if quick:
+        if size.quick:
             return out
         r = _trace_in_subprocess([], tmp / "full")
         s = r["summary"]
@@ -443,10 +444,10 @@ def simulation_benchmarks(quick: bool, jobs: int) -> dict:
     return out
 
 
-def timings_section(quick: bool) -> dict:
+def timings_section(size: BenchSize) -> dict:
     """bench.json's per-call figures: dJ/dq, the measures, the controller's and the
     simulation's tick against DiffIK's, the tick's pieces, and OSQP's warm start."""
-    count, rounds = (40, 8) if quick else (100, 15)
+    count, rounds = size.states, size.rounds
     s = random_setup(count)
     benchmarks = {
         **jacobian_derivative_benchmarks(s),
@@ -462,7 +463,7 @@ def timings_section(quick: bool) -> dict:
     jd = group("jacobian_derivative/")
     diffik = stats["diffik_tick"]["median"]
     return {
-        "quick": quick,
+        "quick": size.quick,
         "configurations": count,
         "rounds": rounds,
         "jacobian_derivative_us": jd,
@@ -482,7 +483,7 @@ def timings_section(quick: bool) -> dict:
         / jd["analytic"]["median"],
         "analytic_vs_autodiff_max_abs_error": _analytic_vs_autodiff(s, min(count, 5)),
         "diffik_status": str(diffik_benchmark(s)(0).status),
-        "warm_start": warm_start_experiment(200 if quick else 400),
+        "warm_start": warm_start_experiment(size.warm_start_ticks),
     }
 
 

@@ -3,19 +3,55 @@
 import json
 
 import pytest
-from helpers import redres
 
+from redres.experiments.bench import run as bench_run
 from redres.experiments.bench.precision import SCENARIOS
+from redres.experiments.bench.size import QUICK, BenchSize
 
 #: Closed-loop runs, CLI subprocesses, browsers or servers: out of the fast loop.
 pytestmark = pytest.mark.slow
 
+#: Every section for a few seconds: what is checked is bench.json's and bench.md's
+#: structure, which does not depend on how long each section measures (QUICK: about
+#: two minutes here). The precision runs' first second is the paper start's time with
+#: the singular-region row at its bound (active rows in every pooled setting).
+SMALL = BenchSize(
+    quick=True,
+    states=6,
+    rounds=2,
+    warm_start_ticks=20,
+    osqp_states=5,
+    osqp_rounds=1,
+    simulation_s=1.0,
+    collision_states=5,
+    collision_rounds=1,
+    startup_rounds=1,
+    bus_s=0.5,
+    precision_s=1.0,
+    precision_ticks=5,
+    precision_passes=1,
+)
 
-def test_bench_quick_writes_a_valid_bench_json(tmp_path):
+
+def test_bench_quick_writes_a_valid_bench_json(tmp_path, redres_main, monkeypatch):
+    """``redres bench --quick`` through the CLI's main (in this process: the bench
+    starts its own processes for the start-up and the simulation sections), the size
+    it asks for recorded and the sections measured at SMALL."""
+    asked = []
+    measure = bench_run.run_bench
+
+    def at_small_size(out, size):
+        asked.append(size)
+        return measure(out, SMALL)
+
+    monkeypatch.setattr(bench_run, "run_bench", at_small_size)
     out = tmp_path / "bench"
-    proc = redres("bench", "--quick", "--out", out, timeout=600)
+    proc = redres_main("bench", "--quick", "--out", out)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    # --quick is QUICK: 40 states in batches of the per-call, peers' and pose timings.
+    assert asked == [QUICK] and QUICK.quick and QUICK.states == 40
     data = json.loads((out / "bench.json").read_text())
+    assert data["complete"] and data["quick"]
     for key in ("analytic", "autodiff", "central_difference"):
         stats = data["jacobian_derivative_us"][key]
         assert set(stats) >= {"median", "p10", "p90"}
@@ -57,7 +93,7 @@ def test_bench_quick_writes_a_valid_bench_json(tmp_path):
         assert pose[f"ratio_{name}_vs_diffik_system"] == (
             pose[name]["tick_us"]["median"] / pose["diffik_system"]["tick_us"]["median"]
         )
-    assert pose["about"]["states"] == 40 and "Panda" in pose["about"]["arm"]
+    assert pose["about"]["states"] == SMALL.states and "Panda" in pose["about"]["arm"]
     assert "## The pose task beside Drake's" in (out / "bench.md").read_text()
     assert "| pose_tick |" in (out / "bench.md").read_text()
     # The bus: drive against robot-sim, each transport at each rate.
