@@ -11,6 +11,7 @@ from helpers import ROOT, redres
 
 from redres.experiments.metrics import STARTS_METRICS
 from redres.experiments.peers_table import BEGIN, END, peers_rows, replace_section
+from redres.experiments.peers_table import main as peers_table_main
 
 #: What the table reads of each run (experiments.metrics).
 TABLE_METRICS = (
@@ -127,7 +128,9 @@ def test_the_rows_are_the_starts_figures_and_the_bench_figures():
 
 
 @pytest.mark.slow
-def test_the_generator_writes_the_table_and_the_readme_section(tmp_path):
+def test_the_generator_writes_the_table_and_the_readme_section(tmp_path, capsys):
+    """The generator through its main (in this process); its refusal of a README
+    without the markers as a process of its own (``python -m``: the exit status)."""
     starts = tmp_path / "starts_pr2.json"
     starts.write_text(json.dumps(_starts()))
     bench = tmp_path / "bench.json"
@@ -135,14 +138,8 @@ def test_the_generator_writes_the_table_and_the_readme_section(tmp_path):
     readme = tmp_path / "README.md"
     readme.write_text(f"# Title\n\nbefore\n\n{BEGIN}\nold table\n{END}\n\nafter\n")
     out = tmp_path / "peers.md"
-    cmd = [sys.executable, "-m", "redres.experiments.peers_table", starts, "--bench", bench]
-    proc = subprocess.run(
-        [*map(str, cmd), "--out", str(out), "--readme", str(readme)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-    )
-    assert proc.returncode == 0, proc.stderr
+    args = [str(starts), "--bench", str(bench)]
+    assert peers_table_main([*args, "--out", str(out), "--readme", str(readme)]) == 0
     table = out.read_text()
     assert "| PR2 (ours) (3 x 60) | method 2 | 0.4000 (0.5000) | 0.0400 (0.030) |" in table
     assert "| PR2 (ours) (1 of 3 x 60) | pink | 0.2000 (0.2000) | 0.0100 (0.030) |" in table
@@ -153,16 +150,15 @@ def test_the_generator_writes_the_table_and_the_readme_section(tmp_path):
     assert text.endswith(END + "\n\nafter\n") and "old table" not in text
     assert table.rstrip("\n") in text
     # Written again: the same file (the section replaced, not added).
-    again = subprocess.run(
-        [*map(str, cmd), "--readme", str(readme)], capture_output=True, text=True, cwd=ROOT
-    )
-    assert again.returncode == 0 and readme.read_text() == text
+    assert peers_table_main([*args, "--readme", str(readme)]) == 0
+    assert readme.read_text() == text
     # A README without the markers: one line, exit 2, nothing written.
     bare = tmp_path / "BARE.md"
     bare.write_text("# no markers\n")
     (tmp_path / "nothing.md").unlink(missing_ok=True)
+    cmd = [sys.executable, "-m", "redres.experiments.peers_table", *args]
     bad = subprocess.run(
-        [*map(str, cmd), "--readme", str(bare), "--out", str(tmp_path / "nothing.md")],
+        [*cmd, "--readme", str(bare), "--out", str(tmp_path / "nothing.md")],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -170,13 +166,10 @@ def test_the_generator_writes_the_table_and_the_readme_section(tmp_path):
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and BEGIN in bad.stderr
     assert bare.read_text() == "# no markers\n" and not (tmp_path / "nothing.md").exists()
     # Not a starts.json: named.
-    bad = subprocess.run(
-        [*map(str, (sys.executable, "-m", "redres.experiments.peers_table", bench))],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-    )
-    assert bad.returncode == 2 and "not a starts.json" in bad.stderr
+    capsys.readouterr()
+    assert peers_table_main([str(bench)]) == 2
+    err = capsys.readouterr().err
+    assert "not a starts.json" in err and err.count("\n") == 1
 
 
 def test_replace_section_needs_both_markers_in_order():
