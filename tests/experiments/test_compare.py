@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import assert_same_run, redres
+from helpers import assert_same_run, redres, redres_in_process
 
 from redres.diagrams.config import Config
 from redres.experiments.compare import start_configurations
@@ -16,9 +16,11 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def compare_dir(tmp_path_factory):
+    """``redres compare`` through the CLI's main in this process (its runs on the
+    cluster's worker processes): the exit status and the outputs, as a process's."""
     out = tmp_path_factory.mktemp("compare") / "run"
-    proc = redres("compare", "--duration", "3", "--workers", "2", "--out", out)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    proc = redres_in_process(None, "compare", "--duration", "3", "--workers", "2", "--out", out)
+    assert proc.returncode == 0
     return out
 
 

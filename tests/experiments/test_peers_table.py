@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from helpers import ROOT, redres
+from helpers import ROOT
 
 from redres.experiments.metrics import STARTS_METRICS
 from redres.experiments.peers_table import BEGIN, END, peers_rows, replace_section
@@ -185,12 +185,13 @@ def test_the_starts_metrics_hold_what_the_table_reads():
 
 
 @pytest.mark.slow
-def test_compare_from_random_starts_with_the_peers(tmp_path):
-    """``redres compare --methods 2,diffik,diffik_system,pink --starts 2`` (0.5 s runs):
-    every method's runs finish and starts.json holds the table's figures for each."""
+def test_compare_from_random_starts_with_the_peers(tmp_path, redres_main):
+    """``redres compare --methods 2,diffik,diffik_system,pink --starts 2`` (0.5 s runs;
+    through the CLI's main, the runs on the cluster's workers): every method's runs
+    finish and starts.json holds the table's figures for each."""
     pytest.importorskip("pinocchio", reason="the 'peers' extra")
     out = tmp_path / "starts"
-    proc = redres(
+    proc = redres_main(
         "compare",
         "--methods",
         "2,diffik,diffik_system,pink",
