@@ -99,6 +99,9 @@ class ClimbJob:
     step: float = 0.01
     max_iterations: int = 50000
     numeric_method: str = "climb"  # the reading of gradient "numeric" (optimize)
+    # False: optimize.json alone, its pictures block listing posture.png as missing
+    # (``redres plots`` draws it), as a traced run from a random start keeps its summary.
+    pictures: bool = True
 
     result_file = "optimize.json"
 
@@ -112,6 +115,7 @@ class ClimbJob:
             self.step,
             tmp,
             self.numeric_method,
+            pictures=self.pictures,
             max_iterations=self.max_iterations,
         )
 

@@ -455,12 +455,14 @@ def run_optimize(
     out: Path,
     numeric_method: str = "climb",
     progress: Callable[[int, float], None] | None = None,
+    pictures: bool = True,
     **kw,
 ) -> OptimizeResult:
     """Climbs from the config's initial positions, the measures at the config's
     ``controller.measure_point``; ``numeric_method`` (``NUMERIC_METHODS``) chooses the
     reading of ``gradient = "numeric"``. Writes optimize.json (with the configuration,
-    and a ``pictures`` block: ``experiments.pictures``), then posture.png.
+    and a ``pictures`` block: ``experiments.pictures``), then posture.png (not with
+    ``pictures`` False: the block lists it missing, ``redres plots`` draws it).
 
     ``progress(iterations, value)`` is called before each step. A stop signal (Ctrl-C;
     SIGTERM, SIGHUP from the command line; in the main thread) stops the climb where it
@@ -495,7 +497,7 @@ def run_optimize(
         data = result.to_json() | {"config": config_data}
         data = with_pictures_missing(data, out, ["posture.png"])
         write_json(out / "optimize.json", data)
-    if result.complete and not interrupt.requested:
+    if pictures and result.complete and not interrupt.requested:
         draw_pictures(out / "optimize.json", data, optimize_pictures(out, data), out)
     return result
 

@@ -154,10 +154,18 @@ def _folder(name: str) -> str:
 
 
 def _add_climbs(
-    plan: Plan, config: Config, out: Path, prefix: str, what: str, slot: Slot, iterations: int
+    plan: Plan,
+    config: Config,
+    out: Path,
+    prefix: str,
+    what: str,
+    slot: Slot,
+    iterations: int,
+    pictures: bool = True,
 ) -> None:
     """Every climb of ``CLIMBS`` from ``config``'s start, each into ``out/<prefix><key>``,
-    its slot ``slot`` with the climb's key; ``what`` names the start in the jobs' labels."""
+    its slot ``slot`` with the climb's key; ``what`` names the start in the jobs' labels;
+    ``pictures``: each climb's posture.png drawn (``ClimbJob.pictures``)."""
     for measure, gradient, *method in CLIMBS:
         key = climb_key(measure, gradient, *method)
         job = ClimbJob(
@@ -168,6 +176,7 @@ def _add_climbs(
             gradient,
             max_iterations=iterations,
             numeric_method=(method or ["climb"])[0],
+            pictures=pictures,
         )
         plan.add(job, Slot(slot.kind, slot.condition, slot.start, key))
 
@@ -183,12 +192,14 @@ def _add_runs(plan: Plan, config: Config, out: Path, starts: list, methods, cond
 def _add_start_climbs(
     plan: Plan, config: Config, out: Path, starts: list, condition: str, iterations: int
 ) -> None:
-    """The climbs from each start of ``starts``, into ``out/start_SS/<climb>``."""
+    """The climbs from each start of ``starts``, into ``out/start_SS/<climb>``: their
+    optimize.json alone (the report reads their figures; the pictures of the climbs from
+    the default start are the report's, those of hundreds of random starts no one's)."""
     for i, q0 in enumerate(starts):
         folder = out / f"start_{i:02d}"
         slot = Slot("climb", condition, i, "")
         what = f"{condition} start {i}"
-        _add_climbs(plan, with_start(config, q0), folder, "", what, slot, iterations)
+        _add_climbs(plan, with_start(config, q0), folder, "", what, slot, iterations, False)
 
 
 def plan_jobs(

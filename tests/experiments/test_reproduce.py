@@ -5,7 +5,6 @@ from reproduce.json alone."""
 import json
 
 import pytest
-from helpers import redres
 
 from redres.diagrams.config import Config
 from redres.experiments.engine import Engine
@@ -17,7 +16,7 @@ from redres.experiments.reproduce.settings import STARTS_METHODS, ReproduceSetti
 pytestmark = pytest.mark.slow
 
 
-def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
+def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path, redres_main):
     """A small reproduction end to end (the default's structure, few short runs): every
     claim judged by the rule, the conditions study, the report and its figures; then the
     report rebuilt from reproduce.json alone. Three starts (claims.MIN_STARTS: every claim
@@ -80,15 +79,24 @@ def test_reproduce_writes_the_report_and_the_conditions_study(tmp_path):
     assert "Tolerances (derived in experiments/reproduce/fig7.py" in report
     assert "Estimated before running" in report and "last 1 s (a shorter curve" in report
     assert (out / "climbs" / "fig4_readings.png").is_file()
+    # The climbs from the random starts keep optimize.json alone (posture.png listed
+    # missing: redres plots draws it); those from the default start, their pictures.
+    climb = out / "climbs" / "start_00" / "eta0_analytic"
+    assert not (climb / "posture.png").exists()
+    assert json.loads((climb / "optimize.json").read_text())["pictures"]["missing"] == [
+        "posture.png"
+    ]
+    assert (out / "optimize_eta0_analytic" / "posture.png").is_file()
     for c in data["claims"]:
         assert c["claim"] in report.replace("\\|", "|")
         assert (out / "conditions" / f"{c['key']}.png").is_file()
     for fig in ("compare/fig6_trajectory.png", "starts/starts.png"):
         assert f"]({fig})" in report and (out / fig).is_file()
     assert "provenance" in data and data["provenance"]["versions"]["drake"].startswith("1.51")
-    # The report again from reproduce.json alone: the same verdicts.
+    # The report again from reproduce.json alone (the CLI's main, in this process): the
+    # same verdicts.
     (out / "REPORT.md").unlink()
-    proc = redres("reproduce", "--report-only", "--out", out)
+    proc = redres_main("reproduce", "--report-only", "--out", out)
     assert proc.returncode == 0, proc.stderr[-2000:]
     again = json.loads((out / "reproduce.json").read_text())
     assert [c["verdict"] for c in again["claims"]] == [c["verdict"] for c in data["claims"]]

@@ -42,6 +42,9 @@ def test_the_default_plan(tmp_path, monkeypatch, capsys):
     assert len(climbs) == len(CLIMBS) * (1 + 10)
     assert sum(1 for j in climbs if "climbs" in j.out.parts) == 10 * len(CLIMBS)
     assert {j.max_iterations for j in climbs} == {20000}
+    # Their pictures: the default start's (the report shows them), not the random starts'.
+    assert {j.pictures for j in climbs if "climbs" in j.out.parts} == {False}
+    assert {j.pictures for j in climbs if "climbs" not in j.out.parts} == {True}
     # No conditions study.
     assert not [j for j in jobs if "conditions" in j.out.parts]
     assert len(jobs) == len(METHODS) + 36 + 77
