@@ -103,16 +103,6 @@ def lissajous_points_P(ts: np.ndarray, params: LissajousParameters) -> np.ndarra
 _ZERO = ZERO_3  # the plate at rest (PlateFollower)
 
 
-def lissajous_points_P(ts: np.ndarray, params: LissajousParameters) -> np.ndarray:
-    """The curve's points ``p_PC`` (N, 3) [m] in the plate's frame P at the times ``ts``
-    (N,) [s]: :func:`lissajous_point`'s positions on a plate at rest, in arrays (a curve
-    drawn or measured whole has tens of thousands of points)."""
-    ts = np.asarray(ts, dtype=float)
-    x = params.a * np.cos(params.omega_x * ts - params.delta_x)
-    y = params.b * np.cos(params.omega_y * ts - params.delta_y)
-    return np.column_stack([x, y, np.zeros(ts.size)])
-
-
 def lissajous_vector(
     t: float,
     p: LissajousParameters,
