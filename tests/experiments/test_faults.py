@@ -29,7 +29,7 @@ import faults
 import numpy as np
 import pytest
 from faults import SerialEngine, use_serial_engine
-from helpers import ROOT, TESTS
+from helpers import PIXEL, ROOT, TESTS, figures_as_pixels
 
 from redres.models.files import is_temporary
 
@@ -330,26 +330,14 @@ def test_the_engines_commands_stopped_while_they_start_write_nothing(
     assert not (tmp_path / "out").exists()
 
 
-#: A PNG of one pixel: what a figure saves to in the reproduction's tests, where what
-#: counts is when each picture is written, not how it looks (matplotlib's drawing of
-#: its dozens of figures would take most of their time).
-PIXEL = bytes.fromhex(
-    "89504e470d0a1a0a0000000d4948445200000001000000010806000000"
-    "1f15c4890000000d49444154789c6360000002000001e221bc330000000049454e44ae426082"
-)
-
-
 @pytest.fixture
 def quick_figures(monkeypatch):
     """Every figure saved as ``PIXEL``; a climb's posture.png (two 3-D panels, the
     slowest of them to build) not built at all, its one pixel written through the same
     atomic write (the instant ``write:posture.png`` stays where it was)."""
-    from matplotlib.figure import Figure
-
     from redres.experiments import optimize, outputs
 
-    monkeypatch.setattr(Figure, "savefig", lambda self, path, **kw: Path(path).write_bytes(PIXEL))
-    monkeypatch.setattr(Figure, "tight_layout", lambda self, *a, **k: None)
+    figures_as_pixels(monkeypatch)
     monkeypatch.setattr(
         optimize,
         "plot_postures",

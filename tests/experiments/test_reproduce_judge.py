@@ -7,13 +7,21 @@ from __future__ import annotations
 import json
 import shutil
 
-from helpers import ROOT
+import pytest
+from helpers import ROOT, figures_as_pixels
 
 from redres.diagrams.config import Config
 from redres.experiments.reproduce.claims import VERDICTS
 from redres.experiments.reproduce.run import rebuild_report
 
 COMMITTED = ROOT / "docs" / "reproduce" / "reproduce.json"
+
+
+@pytest.fixture(autouse=True)
+def _figures_unrendered(monkeypatch):
+    """The verdicts and the report's text are what these tests read: the figures a
+    rebuild draws are saved unrendered (test_reproduce's --report-only draws them)."""
+    figures_as_pixels(monkeypatch)
 
 
 def test_the_committed_run_judged_by_the_new_rule(tmp_path):

@@ -320,3 +320,21 @@ def recording_objects(html: str) -> dict[str, dict]:
                 entry["color"] = ((c >> 16) & 255, (c >> 8) & 255, c & 255)
         out[message["path"]] = entry
     return out
+
+
+#: A PNG of one pixel: what a figure saves to in the tests where what counts is when each
+#: picture is written, or the text beside it, not how it looks (matplotlib's rendering of
+#: a reproduction's dozens of figures would take most of their time).
+PIXEL = bytes.fromhex(
+    "89504e470d0a1a0a0000000d4948445200000001000000010806000000"
+    "1f15c4890000000d49444154789c6360000002000001e221bc330000000049454e44ae426082"
+)
+
+
+def figures_as_pixels(monkeypatch) -> None:
+    """Every matplotlib figure saved as ``PIXEL`` (through the same call, to the same
+    path), without its layout or rendering."""
+    from matplotlib.figure import Figure
+
+    monkeypatch.setattr(Figure, "savefig", lambda self, path, **kw: Path(path).write_bytes(PIXEL))
+    monkeypatch.setattr(Figure, "tight_layout", lambda self, *a, **k: None)
