@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections import defaultdict
 
 import pytest
@@ -97,9 +98,12 @@ def pytest_configure(config):
     (``@njit(cache=True)``, cached beside systems/_fast_kernels.py) before the workers
     start, so that the workers, and the redres processes and Dask workers the tests start,
     load them from the cache: from a clean clone each of them compiled them itself (tens
-    of seconds before a first short run, against about a second from the cache)."""
+    of seconds before a first short run, against about a second from the cache). With
+    the cache already there it starts the workers at once."""
     if hasattr(config, "workerinput") or not config.getoption("numprocesses", default=None):
         return
+    if _tick_kernels_cached():
+        return  # a warm cache: the workers load it, nothing to wait for here
     from redres.diagrams.config import Config
     from redres.diagrams.run import simulate
     from redres.diagrams.scenario import resolve_scenario
@@ -107,3 +111,30 @@ def pytest_configure(config):
     c = Config()
     c.simulation.duration = 0.05  # [s] 10 ticks
     simulate(resolve_scenario(c))
+
+
+#: The kernels a tick of the default run calls (what ``pytest_configure`` compiles).
+_TICK_KERNELS = (
+    "task_state_into",
+    "task_rows",
+    "joint_limit_bounds",
+    "qp_command",
+    "contact_reference",
+    "reference_tracking_rows",
+    "weighted_sum",
+    "barrier_row",
+)
+
+
+def _tick_kernels_cached() -> bool:
+    """Whether each kernel of a tick has numba's cache index on disk. It reads numba's
+    private ``_cache`` attributes: any doubt (another numba, no cache) answers False,
+    and the kernels are compiled once more as from a clean clone. A stale index (the
+    source edited since) is numba's to refresh; the workers then compile that kernel."""
+    try:
+        from redres.systems import _fast_kernels
+
+        paths = [getattr(_fast_kernels, n)._cache._cache_file._index_path for n in _TICK_KERNELS]
+    except (AttributeError, ImportError):
+        return False
+    return all(os.path.exists(p) for p in paths)
