@@ -35,6 +35,7 @@ def test_the_pose_table_is_on_the_page_when_the_section_is(tmp_path):
     from redres.experiments.bench.pose import pose_table
 
     bench = json.loads((ROOT / "docs" / "bench.json").read_text())
+    bench.pop("pose", None)  # a bench.json of before the section
     assert "## The pose task" not in benchmarks_markdown(bench)
     skipped = {"skipped": "the 'robots' extra is not installed"}
     assert "skipped (the 'robots' extra" in pose_table(skipped)
