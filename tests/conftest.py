@@ -3,7 +3,14 @@
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
 from collections import defaultdict
+from pathlib import Path
 
 import pytest
 from helpers import ARM_CASES, ArmCase
@@ -93,24 +100,67 @@ def redres_main(capfd):
     return run
 
 
+#: What the warm-up process runs: 10 ticks of the default run (every kernel of a tick).
+_WARM_UP = """
+from redres.diagrams.config import Config
+from redres.diagrams.run import simulate
+from redres.diagrams.scenario import resolve_scenario
+
+c = Config()
+c.simulation.duration = 0.05  # [s] 10 ticks
+simulate(resolve_scenario(c))
+"""
+
+#: The environment variable that tells the workers where the warm-up's end is marked.
+_KERNELS_READY = "REDRES_TEST_KERNELS_READY"
+_WARM_UP_KEY = pytest.StashKey[tuple]()
+
+
 def pytest_configure(config):
-    """With pytest-xdist (``-n``), the controller compiles the numba kernels of a tick once
-    (``@njit(cache=True)``, cached beside systems/_fast_kernels.py) before the workers
-    start, so that the workers, and the redres processes and Dask workers the tests start,
-    load them from the cache: from a clean clone each of them compiled them itself (tens
-    of seconds before a first short run, against about a second from the cache). With
-    the cache already there it starts the workers at once."""
+    """With pytest-xdist (``-n``) and no numba cache of a tick's kernels yet (a clean
+    clone), a process of the controller's compiles them once (``@njit(cache=True)``,
+    cached beside systems/_fast_kernels.py) while the workers start and collect, and the
+    workers wait for it before their first test: the workers, and the redres processes
+    and Dask workers the tests start, then load the kernels from the cache, where each
+    of them compiled them itself (tens of seconds before a first short run, against
+    about a second from the cache). With the cache already there, nothing waits."""
     if hasattr(config, "workerinput") or not config.getoption("numprocesses", default=None):
         return
     if _tick_kernels_cached():
-        return  # a warm cache: the workers load it, nothing to wait for here
-    from redres.diagrams.config import Config
-    from redres.diagrams.run import simulate
-    from redres.diagrams.scenario import resolve_scenario
+        return
+    folder = Path(tempfile.mkdtemp(prefix="redres-kernels-"))
+    ready = folder / "ready"
+    with open(folder / "warm_up.log", "wb") as log:
+        process = subprocess.Popen(
+            [sys.executable, "-P", "-c", _WARM_UP], stdout=log, stderr=subprocess.STDOUT
+        )
 
-    c = Config()
-    c.simulation.duration = 0.05  # [s] 10 ticks
-    simulate(resolve_scenario(c))
+    def mark_the_end() -> None:  # whatever the end: the workers must not wait forever
+        ready.write_text(str(process.wait()))
+
+    threading.Thread(target=mark_the_end, daemon=True).start()
+    os.environ[_KERNELS_READY] = str(ready)  # the workers, started after this, inherit it
+    config.stash[_WARM_UP_KEY] = (process, folder)
+
+
+def pytest_unconfigure(config):
+    """The warm-up stopped if the session ended first, its folder removed."""
+    process, folder = config.stash.get(_WARM_UP_KEY, (None, None))
+    if process is not None:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def pytest_collection_finish(session):
+    """A worker waits, once it has collected, for the warm-up to end (compiled or not:
+    if not, the worker compiles what it calls itself)."""
+    ready = os.environ.get(_KERNELS_READY)
+    if ready is None or not hasattr(session.config, "workerinput"):
+        return
+    while not os.path.exists(ready):
+        time.sleep(0.05)
 
 
 #: The kernels a tick of the default run calls (what ``pytest_configure`` compiles).
