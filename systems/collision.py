@@ -359,6 +359,27 @@ def _filter_movable(scene_graph: SceneGraph, geometries: dict, plant_contact: bo
         )
 
 
+def _geometry_tables(plant: MultibodyPlant, pairs: CollisionPairs):
+    """Per geometry: its body's frame and its pose in it as ``(R_BG, p_BG)`` (the arm's),
+    and F's origin in G, p_GFo [m] (the obstacles', the plate's)."""
+    X_BG = {
+        gid: (g.X_BG.rotation().matrix(), np.asarray(g.X_BG.translation()))
+        for gid, g in pairs.geometries.items()
+        if g.kind == "arm"
+    }
+    body_frames = {
+        gid: plant.get_body(BodyIndex(g.body)).body_frame()
+        for gid, g in pairs.geometries.items()
+        if g.kind == "arm"
+    }
+    p_GFo = {
+        gid: g.X_BG.inverse().translation()
+        for gid, g in pairs.geometries.items()
+        if g.kind in ("obstacle", "plate")
+    }
+    return X_BG, body_frames, p_GFo
+
+
 def _reach_sphere(plant: MultibodyPlant, geometries: dict, radius: dict):
     """``(p_WA, R)``: a sphere in W holding every arm geometry at every configuration of
     a serial chain of revolute joints -- centred on the first joint's origin (fixed: its
@@ -523,38 +544,13 @@ class CollisionEvaluator(LeafSystem):
         self._group_index = {
             g: len(COLLISION_LOG_NAMES) + 3 * i for i, g in enumerate(self.report_groups)
         }
-        # What a tick with no pair within reach publishes (read only, shared by every
-        # Context: a value, not a state).
-        self._nothing = CollisionState.empty(n)
-        for array in (self._nothing.distance, self._nothing.gradient, self._nothing.velocity):
-            array.flags.writeable = False
-        self._nothing_log = np.full(len(self.log_names), -1.0)
-        self._nothing_log[0] = np.inf
-        self._nothing_log[3:5] = 0.0
-        for j in self._group_index.values():
-            self._nothing_log[j] = np.inf
+        self._nothing, self._nothing_log = self._nothing_near(n)
         self._v_identity = bool(
             self._v_index.size == plant.num_velocities()
             and np.array_equal(self._v_index, np.arange(plant.num_velocities()))
         )
-        # Per geometry: its body's frame and pose in it as (R_BG, p_BG) (arm), and F's
-        # origin in G (obstacles, plate).
-        self._X_BG = {
-            gid: (g.X_BG.rotation().matrix(), np.asarray(g.X_BG.translation()))
-            for gid, g in pairs.geometries.items()
-            if g.kind == "arm"
-        }
         self._world_frame = plant.world_frame()
-        self._body_frames = {
-            gid: plant.get_body(BodyIndex(g.body)).body_frame()
-            for gid, g in pairs.geometries.items()
-            if g.kind == "arm"
-        }
-        self._p_GFo = {
-            gid: g.X_BG.inverse().translation()
-            for gid, g in pairs.geometries.items()
-            if g.kind in ("obstacle", "plate")
-        }
+        self._X_BG, self._body_frames, self._p_GFo = _geometry_tables(plant, pairs)
         self._position_port = self.DeclareVectorInputPort(
             "position", plant.num_positions() if whole_positions else n
         )
@@ -581,6 +577,25 @@ class CollisionEvaluator(LeafSystem):
             float(np.linalg.norm(np.asarray(p) - self._p_WA)) > clearance + r
             for (p, r), clearance in zip(origin_bounds, self._clearance, strict=True)
         )
+        self._declare_outputs(n)
+
+    def _nothing_near(self, n: int) -> tuple[CollisionState, np.ndarray]:
+        """What a tick with no pair within reach publishes: the state (read only, shared
+        by every Context: a value, not a state) and the log's row."""
+        nothing = CollisionState.empty(n)
+        for array in (nothing.distance, nothing.gradient, nothing.velocity):
+            array.flags.writeable = False
+        log = np.full(len(self.log_names), -1.0)
+        log[0] = np.inf
+        log[3:5] = 0.0
+        for j in self._group_index.values():
+            log[j] = np.inf
+        return nothing, log
+
+    def _declare_outputs(self, n: int) -> None:
+        """``collision_state`` and ``collision``: computed each tick, or, when no pair can
+        ever come near (``never_near``), the constant ``_nothing_near`` outputs that depend
+        on nothing (Drake computes them once per Context)."""
         if self.never_near:
             nothing = {self.nothing_ticket()}
             self._state_port = self.DeclareAbstractOutputPort(
