@@ -348,9 +348,10 @@ def quick_figures(monkeypatch):
 def _tiny_reproduction(out: Path):
     """``run_reproduce`` of a few short runs and climbs (its structure, not its verdicts)
     on the serial engine, the calibration given, under the command line's signals."""
+    from plans import FAKE_CALIBRATION
+
     from redres.diagrams.config import Config
     from redres.diagrams.interrupt import stop_signals_as_interrupt
-    from redres.experiments.reproduce.cost import Calibration
     from redres.experiments.reproduce.run import run_reproduce
     from redres.experiments.reproduce.settings import ReproduceSettings
 
@@ -365,10 +366,9 @@ def _tiny_reproduction(out: Path):
         paper_start=False,
         conditions=False,
     )
-    calibration = Calibration(1.0, 1e-3, 1e-4, 0.0, on_workers=False)
     with stop_signals_as_interrupt():
         return run_reproduce(
-            config, out, SerialEngine(), settings, record=False, calibration=calibration
+            config, out, SerialEngine(), settings, record=False, calibration=FAKE_CALIBRATION
         )
 
 
