@@ -5,7 +5,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["between_markers", "measured_sentence"]
+__all__ = ["between_markers", "measured_sentence", "wall_time"]
+
+
+def wall_time(seconds: float) -> str:
+    """A measurement's wall time as a page says it: "58 s", "4 minutes"."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.0f} minutes"
 
 
 def measured_sentence(data: dict) -> str:
